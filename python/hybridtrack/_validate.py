@@ -1,0 +1,35 @@
+"""Input checks done in Python before any array crosses into Rust."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import InputDataError
+
+
+def as_float_array(value, name: str, shape: tuple, *, allow_empty: bool = False) -> np.ndarray:
+    """Return ``value`` as a C-contiguous float64 array of ``shape`` (``-1`` = any length).
+
+    Lists and integer arrays are converted; float32 and other float types are refused, since a
+    silent cast would hide a precision loss the caller should know about.
+    """
+    arr = np.asarray(value)
+    if arr.dtype.kind in "iub":
+        arr = arr.astype(np.float64)
+    if arr.dtype != np.float64:
+        raise InputDataError(f"{name}: expected float64 values, got dtype {arr.dtype}; convert with .astype(np.float64)")
+    if arr.ndim != len(shape) or any(s != -1 and s != a for s, a in zip(shape, arr.shape)):
+        want = "(" + ", ".join("n" if s == -1 else str(s) for s in shape) + ")"
+        raise InputDataError(f"{name}: expected shape {want}, got {arr.shape}")
+    if arr.size == 0 and not allow_empty:
+        raise InputDataError(f"{name}: the array is empty (shape {arr.shape})")
+    if not np.all(np.isfinite(arr)):
+        bad = np.argwhere(~np.isfinite(arr))[0]
+        raise InputDataError(f"{name}: value at index {tuple(int(i) for i in bad)} is {arr[tuple(bad)]}; all values must be finite")
+    return np.ascontiguousarray(arr)
+
+
+def as_threads(threads) -> int:
+    if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 0:
+        raise InputDataError(f"threads: expected a whole number >= 0 (0 = one per core), got {threads!r}")
+    return int(threads)

@@ -1,0 +1,281 @@
+"""The 10-part cylinder body model (paper Section II): names, dimensions, joint limits and
+forward kinematics.
+
+Conventions (the same in Rust, ``rust/src/body``):
+
+* World frame: right-handed, millimetres, **z up**. In the rest pose (the 25-vector of zeros)
+  the person stands upright with the pelvis at the origin, facing **+y**, the subject's right
+  towards **+x**, arms hanging, legs straight.
+* Each part has a local frame whose origin is the joint it rotates about (the cylinder's base).
+  Torso and head extend along local +z, the limbs along local -z. The torso is an elliptic
+  cylinder (semi-axes ``torso_radius_x`` across, ``torso_radius_y`` front to back), the other
+  parts circular cylinders with flat caps.
+* Rotations: a joint's angles ``(theta_x, theta_y, theta_z)``, in **radians**, give
+  ``R = Rz(theta_z) @ Ry(theta_y) @ Rx(theta_x)`` relative to the parent frame (extrinsic x, y, z;
+  ``scipy.spatial.transform.Rotation.from_euler("xyz", ...)``). Elbows and knees have one angle,
+  ``Rx``. The torso's translation is the pelvis (torso base centre) in world coordinates.
+* Signs at the rest pose: ``*_rx`` > 0 swings a limb forward (shoulder or hip flexion); an elbow
+  bends with ``r_elbow_rx`` > 0 and a knee with ``*_knee_rx`` < 0; ``r_shoulder_ry`` < 0 raises
+  the right arm sideways, ``l_shoulder_ry`` > 0 the left.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+from . import _core
+from ._validate import as_float_array
+from .errors import ModelFileError
+
+DOF_NAMES: tuple[str, ...] = tuple(_core.DOF_NAMES)
+"""The 25 entries of the pose vector ``x``, in order."""
+JOINT_NAMES: tuple[str, ...] = tuple(_core.JOINT_NAMES)
+"""The 15 named joints returned by forward kinematics, in order."""
+PART_NAMES: tuple[str, ...] = tuple(_core.PART_NAMES)
+"""The 10 body parts, indexed 0..9."""
+PART_PARENT: tuple[int, ...] = (-1, 0, 1, 0, 3, 0, 5, 0, 7, 0)
+N_DOF = len(DOF_NAMES)
+N_JOINTS = len(JOINT_NAMES)
+N_PARTS = len(PART_NAMES)
+DOF_INDEX = {name: i for i, name in enumerate(DOF_NAMES)}
+JOINT_INDEX = {name: i for i, name in enumerate(JOINT_NAMES)}
+
+#: Which pose entries belong to each part: (first index, count).
+PART_DOF_SLICE: tuple[tuple[int, int], ...] = ((3, 3), (6, 3), (9, 1), (10, 3), (13, 1), (14, 3), (17, 1), (18, 3), (21, 1), (22, 3))
+
+#: Pose entries of the global position and heading; the articulation is everything else.
+GLOBAL_DOFS = (0, 1, 2, 5)
+
+_ATTACH = ("r_shoulder", "l_shoulder", "r_hip", "l_hip", "neck")
+_DEFAULT_LENGTHS = (520.0, 290.0, 260.0, 290.0, 260.0, 430.0, 420.0, 430.0, 420.0, 260.0)
+_DEFAULT_RADII = (150.0, 45.0, 38.0, 45.0, 38.0, 70.0, 52.0, 70.0, 52.0, 80.0)
+
+
+def _vec3(v, name: str) -> tuple[float, float, float]:
+    a = np.asarray(v, dtype=np.float64).reshape(-1)
+    if a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise ModelFileError(f"body dimensions: {name} must be three finite numbers, got {v!r}")
+    return (float(a[0]), float(a[1]), float(a[2]))
+
+
+@dataclass(frozen=True)
+class BodyDimensions:
+    """Sizes of the body model, in millimetres, with adult defaults (about 1.75 m tall).
+
+    ``lengths`` and ``radii`` follow :data:`PART_NAMES`; ``radii[0]`` is the torso's semi-axis
+    across the body (x) and ``torso_radius_y`` its semi-axis front to back. The attachment points
+    are in the torso frame (origin at the pelvis, z up the spine, x to the subject's right).
+    """
+
+    lengths: tuple[float, ...] = _DEFAULT_LENGTHS
+    radii: tuple[float, ...] = _DEFAULT_RADII
+    torso_radius_y: float = 100.0
+    r_shoulder: tuple[float, float, float] = (195.0, 0.0, 470.0)
+    l_shoulder: tuple[float, float, float] = (-195.0, 0.0, 470.0)
+    r_hip: tuple[float, float, float] = (95.0, 0.0, -20.0)
+    l_hip: tuple[float, float, float] = (-95.0, 0.0, -20.0)
+    neck: tuple[float, float, float] = (0.0, 0.0, 520.0)
+
+    def __post_init__(self) -> None:
+        for name in ("lengths", "radii"):
+            vals = tuple(float(v) for v in getattr(self, name))
+            if len(vals) != N_PARTS or not all(math.isfinite(v) and v > 0 for v in vals):
+                raise ModelFileError(f"body dimensions: {name} must be {N_PARTS} positive finite numbers, got {vals}")
+            object.__setattr__(self, name, vals)
+        if not (math.isfinite(self.torso_radius_y) and self.torso_radius_y > 0):
+            raise ModelFileError(f"body dimensions: torso_radius_y must be positive, got {self.torso_radius_y}")
+        object.__setattr__(self, "torso_radius_y", float(self.torso_radius_y))
+        for name in _ATTACH:
+            object.__setattr__(self, name, _vec3(getattr(self, name), name))
+
+    def length(self, part: str) -> float:
+        return self.lengths[PART_NAMES.index(part)]
+
+    def radius(self, part: str) -> float:
+        return self.radii[PART_NAMES.index(part)]
+
+    def to_array(self) -> np.ndarray:
+        """The flat ``(36,)`` layout the Rust core takes."""
+        out = list(self.lengths) + list(self.radii) + [self.torso_radius_y]
+        for name in _ATTACH:
+            out.extend(getattr(self, name))
+        return np.asarray(out, dtype=np.float64)
+
+    @classmethod
+    def from_array(cls, a) -> "BodyDimensions":
+        a = np.asarray(a, dtype=np.float64).reshape(-1)
+        if a.shape != (_core.N_BODY_PARAMS,):
+            raise ModelFileError(f"body dimensions: expected {_core.N_BODY_PARAMS} numbers, got {a.shape[0]}")
+        attach = {name: tuple(a[21 + 3 * k: 24 + 3 * k]) for k, name in enumerate(_ATTACH)}
+        return cls(lengths=tuple(a[:10]), radii=tuple(a[10:20]), torso_radius_y=float(a[20]), **attach)
+
+    def to_dict(self) -> dict:
+        d = {
+            "lengths": dict(zip(PART_NAMES, self.lengths)),
+            "radii": dict(zip(PART_NAMES, self.radii)),
+            "torso_radius_y": self.torso_radius_y,
+        }
+        d.update({name: list(getattr(self, name)) for name in _ATTACH})
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict, *, source: str = "body dimensions") -> "BodyDimensions":
+        try:
+            kwargs = {
+                "lengths": tuple(float(d["lengths"][p]) for p in PART_NAMES),
+                "radii": tuple(float(d["radii"][p]) for p in PART_NAMES),
+                "torso_radius_y": float(d["torso_radius_y"]),
+            }
+            kwargs.update({name: tuple(d[name]) for name in _ATTACH})
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ModelFileError(f"{source}: missing or malformed entry {exc}") from None
+        return cls(**kwargs)
+
+    def save(self, path) -> None:
+        Path(path).write_text(json.dumps(self.to_dict(), indent=2))
+
+    @classmethod
+    def load(cls, path) -> "BodyDimensions":
+        path = Path(path)
+        try:
+            d = json.loads(path.read_text())
+        except FileNotFoundError:
+            raise ModelFileError(f"{path}: body file not found") from None
+        except (OSError, json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise ModelFileError(f"{path}: not a readable JSON body file ({exc})") from None
+        return cls.from_dict(d, source=str(path))
+
+    def scaled(self, factor: float) -> "BodyDimensions":
+        """Every length and offset times ``factor``."""
+        return replace(
+            self,
+            lengths=tuple(v * factor for v in self.lengths),
+            radii=tuple(v * factor for v in self.radii),
+            torso_radius_y=self.torso_radius_y * factor,
+            **{name: tuple(v * factor for v in getattr(self, name)) for name in _ATTACH},
+        )
+
+
+_DEG = math.pi / 180.0
+_INF = math.inf
+
+#: Default joint limits (lower, upper) in radians, from ranges of motion in the biomechanics
+#: literature (AAOS ranges, rounded outwards a little so that real mocap stays inside them).
+#: The paper's example is an elbow bending through 135 degrees; measured active flexion is closer
+#: to 145-150, which we allow so that tight boxing guards are not clamped.
+_DEFAULT_LIMITS = {
+    "torso_tx": (-_INF, _INF), "torso_ty": (-_INF, _INF), "torso_tz": (-_INF, _INF),
+    "torso_rx": (-90 * _DEG, 90 * _DEG), "torso_ry": (-90 * _DEG, 90 * _DEG), "torso_rz": (-_INF, _INF),
+    # Shoulder: flexion forward up to 180, extension back 60; abduction 180, adduction 40;
+    # rotation about the vertical +-100.
+    "r_shoulder_rx": (-60 * _DEG, 180 * _DEG), "r_shoulder_ry": (-180 * _DEG, 40 * _DEG), "r_shoulder_rz": (-100 * _DEG, 100 * _DEG),
+    "r_elbow_rx": (0.0, 150 * _DEG),
+    "l_shoulder_rx": (-60 * _DEG, 180 * _DEG), "l_shoulder_ry": (-40 * _DEG, 180 * _DEG), "l_shoulder_rz": (-100 * _DEG, 100 * _DEG),
+    "l_elbow_rx": (0.0, 150 * _DEG),
+    # Hip: flexion 125, extension 30; abduction 45, adduction 30; rotation +-50.
+    "r_hip_rx": (-30 * _DEG, 125 * _DEG), "r_hip_ry": (-45 * _DEG, 30 * _DEG), "r_hip_rz": (-50 * _DEG, 50 * _DEG),
+    "r_knee_rx": (-150 * _DEG, 0.0),
+    "l_hip_rx": (-30 * _DEG, 125 * _DEG), "l_hip_ry": (-30 * _DEG, 45 * _DEG), "l_hip_rz": (-50 * _DEG, 50 * _DEG),
+    "l_knee_rx": (-150 * _DEG, 0.0),
+    # Neck: flexion/extension 50/60, lateral bend 45, rotation 80.
+    "neck_rx": (-60 * _DEG, 50 * _DEG), "neck_ry": (-45 * _DEG, 45 * _DEG), "neck_rz": (-80 * _DEG, 80 * _DEG),
+}
+
+
+@dataclass(frozen=True)
+class JointLimits:
+    """Lower and upper bounds of each pose entry (Eq 41); infinite where a DoF is free."""
+
+    lower: tuple[float, ...] = field(default_factory=lambda: tuple(_DEFAULT_LIMITS[n][0] for n in DOF_NAMES))
+    upper: tuple[float, ...] = field(default_factory=lambda: tuple(_DEFAULT_LIMITS[n][1] for n in DOF_NAMES))
+
+    def __post_init__(self) -> None:
+        lo = tuple(float(v) for v in self.lower)
+        hi = tuple(float(v) for v in self.upper)
+        if len(lo) != N_DOF or len(hi) != N_DOF:
+            raise ModelFileError(f"joint limits: need {N_DOF} lower and upper bounds, got {len(lo)} and {len(hi)}")
+        for name, a, b in zip(DOF_NAMES, lo, hi):
+            if math.isnan(a) or math.isnan(b) or a > b:
+                raise ModelFileError(f"joint limits: {name} has lower {a} > upper {b} (or a NaN)")
+        object.__setattr__(self, "lower", lo)
+        object.__setattr__(self, "upper", hi)
+
+    @property
+    def lower_array(self) -> np.ndarray:
+        return np.asarray(self.lower)
+
+    @property
+    def upper_array(self) -> np.ndarray:
+        return np.asarray(self.upper)
+
+    def clamp(self, poses) -> np.ndarray:
+        """Eq 41: clamp ``poses: (25,)`` or ``(N, 25)`` into the limits."""
+        p = np.asarray(poses)
+        single = p.ndim == 1
+        p2 = as_float_array(p.reshape(1, -1) if single else p, "poses", (-1, N_DOF))
+        out = _core.clamp_poses(p2, self.lower_array, self.upper_array)
+        return out[0] if single else out
+
+    def contains(self, poses, tol: float = 0.0) -> np.ndarray:
+        p = np.atleast_2d(np.asarray(poses, dtype=np.float64))
+        return np.all((p >= self.lower_array - tol) & (p <= self.upper_array + tol), axis=-1)
+
+    def to_dict(self) -> dict:
+        return {n: [a, b] for n, a, b in zip(DOF_NAMES, self.lower, self.upper)}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "JointLimits":
+        try:
+            return cls(lower=tuple(float(d[n][0]) for n in DOF_NAMES), upper=tuple(float(d[n][1]) for n in DOF_NAMES))
+        except (KeyError, TypeError, ValueError, IndexError) as exc:
+            raise ModelFileError(f"joint limits: missing or malformed entry {exc}") from None
+
+
+class Kinematics(NamedTuple):
+    """Forward kinematics of ``N`` poses: ``transforms (N, 10, 4, 4)`` local-to-world per part,
+    ``joints (N, 15, 3)`` in world mm (order :data:`JOINT_NAMES`)."""
+
+    transforms: np.ndarray
+    joints: np.ndarray
+
+
+def forward_kinematics(poses, body: BodyDimensions | None = None) -> Kinematics:
+    """Forward kinematics of ``poses: (25,)`` or ``(N, 25)``; a single pose gives arrays
+    without the leading ``N`` axis."""
+    body = body or BodyDimensions()
+    p = np.asarray(poses)
+    single = p.ndim == 1
+    p2 = as_float_array(p.reshape(1, -1) if single else p, "poses", (-1, N_DOF), allow_empty=True)
+    tf, joints = _core.forward_kinematics_batch(p2, body.to_array())
+    return Kinematics(tf[0], joints[0]) if single else Kinematics(tf, joints)
+
+
+def joint_positions(poses, body: BodyDimensions | None = None) -> np.ndarray:
+    """The 15 named joints of ``poses``: ``(15, 3)`` or ``(N, 15, 3)``."""
+    return forward_kinematics(poses, body).joints
+
+
+def rest_pose(height: float = 0.0) -> np.ndarray:
+    """The rest pose with the pelvis raised to ``height`` mm."""
+    x = np.zeros(N_DOF)
+    x[2] = height
+    return x
+
+
+def standing_height(body: BodyDimensions) -> float:
+    """Height of the pelvis above the feet's soles in the rest pose (legs straight)."""
+    return -body.r_hip[2] + body.length("r_upper_leg") + body.length("r_lower_leg")
+
+
+__all__ = [
+    "DOF_NAMES", "JOINT_NAMES", "PART_NAMES", "PART_PARENT", "N_DOF", "N_JOINTS", "N_PARTS",
+    "DOF_INDEX", "JOINT_INDEX", "PART_DOF_SLICE", "GLOBAL_DOFS",
+    "BodyDimensions", "JointLimits", "Kinematics", "forward_kinematics", "joint_positions",
+    "rest_pose", "standing_height",
+]

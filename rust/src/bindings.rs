@@ -1,0 +1,213 @@
+//! The one place that knows pyo3 and numpy: converts arrays, releases the GIL around the heavy
+//! call (`py.detach`), and maps `CoreError` to `hybridtrack.errors.InputDataError`.
+//!
+//! Python validates every input first (`hybridtrack/_validate.py`); the checks here are the
+//! cheap second line so that nothing can panic on user data.
+
+use numpy::ndarray::{Array1, Array2, Array3, Array4};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArray4, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+
+use crate::batch::map_indexed;
+use crate::body::{
+    forward_kinematics, joints_from_frames, BodyDims, JointLimits, DOF_NAMES, JOINT_NAMES, N_DOF, N_JOINTS, N_PARTS,
+    PART_NAMES,
+};
+use crate::body::dims::N_BODY_PARAMS;
+use crate::error::CoreError;
+use crate::likelihood::{correspondences, distance_term, LikelihoodConfig, Scene};
+use crate::nearest::PosedBody;
+
+
+/// `CoreError` -> `hybridtrack.errors.InputDataError` (a `ValueError`), or a plain `ValueError`
+/// if the Python package cannot be imported.
+fn to_py(py: Python<'_>, e: CoreError) -> PyErr {
+    let msg = e.to_string();
+    match py.import("hybridtrack.errors").and_then(|m| m.getattr("InputDataError")) {
+        Ok(cls) => match cls.call1((msg.clone(),)) {
+            Ok(inst) => PyErr::from_value(inst),
+            Err(_) => PyValueError::new_err(msg),
+        },
+        Err(_) => PyValueError::new_err(msg),
+    }
+}
+
+/// Copy a 2-D float64 array (any strides) into row-major rows of `cols`.
+fn rows(py: Python<'_>, a: &PyReadonlyArray2<'_, f64>, what: &'static str, cols: usize) -> PyResult<(usize, Vec<f64>)> {
+    let v = a.as_array();
+    if v.ncols() != cols {
+        return Err(to_py(py, CoreError::Shape { what, expected: format!("(n, {cols})"), got: format!("{:?}", v.shape()) }));
+    }
+    Ok((v.nrows(), v.iter().copied().collect()))
+}
+
+fn vec1(a: &PyReadonlyArray1<'_, f64>) -> Vec<f64> {
+    a.as_array().iter().copied().collect()
+}
+
+fn body_from(py: Python<'_>, body: &PyReadonlyArray1<'_, f64>) -> PyResult<BodyDims> {
+    BodyDims::from_slice(&vec1(body)).map_err(|e| to_py(py, e))
+}
+
+fn check_poses(py: Python<'_>, poses: &[f64]) -> PyResult<()> {
+    crate::error::check_finite("poses", poses).map_err(|e| to_py(py, e))
+}
+
+/// Forward kinematics of `poses: (N, 25)` with `body: (36,)`.
+/// Returns `(transforms: (N, 10, 4, 4), joints: (N, 15, 3))`, world millimetres.
+#[pyfunction]
+fn forward_kinematics_batch<'py>(
+    py: Python<'py>,
+    poses: PyReadonlyArray2<'py, f64>,
+    body: PyReadonlyArray1<'py, f64>,
+) -> PyResult<(Bound<'py, PyArray4<f64>>, Bound<'py, PyArray3<f64>>)> {
+    let (n, x) = rows(py, &poses, "poses", N_DOF)?;
+    check_poses(py, &x)?;
+    let dims = body_from(py, &body)?;
+    let mut tf = Array4::<f64>::zeros((n, N_PARTS, 4, 4));
+    let mut joints = Array3::<f64>::zeros((n, N_JOINTS, 3));
+    for i in 0..n {
+        let frames = forward_kinematics(&x[i * N_DOF..(i + 1) * N_DOF], &dims).map_err(|e| to_py(py, e))?;
+        for (p, f) in frames.part.iter().enumerate() {
+            for r in 0..3 {
+                for c in 0..3 {
+                    tf[[i, p, r, c]] = f.rotation[(r, c)];
+                }
+                tf[[i, p, r, 3]] = f.translation[r];
+            }
+            tf[[i, p, 3, 3]] = 1.0;
+        }
+        for (j, v) in joints_from_frames(&frames, &dims).iter().enumerate() {
+            for c in 0..3 {
+                joints[[i, j, c]] = v[c];
+            }
+        }
+    }
+    Ok((tf.into_pyarray(py), joints.into_pyarray(py)))
+}
+
+/// Nearest model points of `points: (S, 3)` for one `pose: (25,)`.
+/// Returns `(points: (S, 3), normals: (S, 3), part: (S,) int64, distance: (S,), inside: (S,) bool)`.
+#[pyfunction]
+#[allow(clippy::type_complexity)]
+fn nearest_points<'py>(
+    py: Python<'py>,
+    pose: PyReadonlyArray1<'py, f64>,
+    body: PyReadonlyArray1<'py, f64>,
+    points: PyReadonlyArray2<'py, f64>,
+) -> PyResult<(
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray1<i64>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<bool>>,
+)> {
+    let x = vec1(&pose);
+    let dims = body_from(py, &body)?;
+    let (s, pts) = rows(py, &points, "points", 3)?;
+    crate::error::check_finite("points", &pts).map_err(|e| to_py(py, e))?;
+    let frames = forward_kinematics(&x, &dims).map_err(|e| to_py(py, e))?;
+    let posed = PosedBody::new(frames, dims);
+    // Normals do not enter the nearest-point query; give the scene unit placeholders.
+    let normals = vec![1.0f64, 0.0, 0.0].repeat(s);
+    let result = py.detach(|| -> Result<_, CoreError> {
+        if s == 0 {
+            return Ok(Vec::new());
+        }
+        let scene = Scene::from_rows(&pts, &normals)?;
+        Ok(correspondences(&posed, &scene))
+    });
+    let c = result.map_err(|e| to_py(py, e))?;
+    let mut q = Array2::<f64>::zeros((s, 3));
+    let mut n = Array2::<f64>::zeros((s, 3));
+    let mut part = Array1::<i64>::zeros(s);
+    let mut dist = Array1::<f64>::zeros(s);
+    let mut inside = Array1::<bool>::from_elem(s, false);
+    for (i, b) in c.iter().enumerate() {
+        for k in 0..3 {
+            q[[i, k]] = b.projection.point[k];
+            n[[i, k]] = b.projection.normal[k];
+        }
+        part[i] = b.part as i64;
+        dist[i] = b.projection.distance;
+        inside[i] = b.projection.is_inside;
+    }
+    Ok((q.into_pyarray(py), n.into_pyarray(py), part.into_pyarray(py), dist.into_pyarray(py), inside.into_pyarray(py)))
+}
+
+fn likelihood_config(py: Python<'_>, epsilon: f64, truncation: f64, sigma: f64) -> PyResult<LikelihoodConfig> {
+    let cfg = LikelihoodConfig { epsilon, truncation, sigma };
+    cfg.validate().map_err(|e| to_py(py, e))?;
+    Ok(cfg)
+}
+
+/// D (Eq 30) of each of `poses: (N, 25)` against `points, normals: (S, 3)`. Returns `(N,)`.
+#[pyfunction]
+#[pyo3(signature = (poses, body, points, normals, epsilon, truncation, sigma, threads=0))]
+#[allow(clippy::too_many_arguments)]
+fn distance_terms<'py>(
+    py: Python<'py>,
+    poses: PyReadonlyArray2<'py, f64>,
+    body: PyReadonlyArray1<'py, f64>,
+    points: PyReadonlyArray2<'py, f64>,
+    normals: PyReadonlyArray2<'py, f64>,
+    epsilon: f64,
+    truncation: f64,
+    sigma: f64,
+    threads: usize,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let (n, x) = rows(py, &poses, "poses", N_DOF)?;
+    check_poses(py, &x)?;
+    let dims = body_from(py, &body)?;
+    let (_, pts) = rows(py, &points, "points", 3)?;
+    let (_, nrm) = rows(py, &normals, "normals", 3)?;
+    let cfg = likelihood_config(py, epsilon, truncation, sigma)?;
+    let scene = Scene::from_rows(&pts, &nrm).map_err(|e| to_py(py, e))?;
+    let out = py.detach(|| {
+        map_indexed(n, threads, |i| {
+            let frames = crate::body::kinematics::forward_kinematics_unchecked(&x[i * N_DOF..(i + 1) * N_DOF], &dims);
+            distance_term(&PosedBody::new(frames, dims.clone()), &scene, &cfg)
+        })
+    });
+    Ok(Array1::from(out.map_err(|e| to_py(py, e))?).into_pyarray(py))
+}
+
+/// Clamp `poses: (N, 25)` to `[lower, upper]` (Eq 41). Returns a new `(N, 25)` array.
+#[pyfunction]
+fn clamp_poses<'py>(
+    py: Python<'py>,
+    poses: PyReadonlyArray2<'py, f64>,
+    lower: PyReadonlyArray1<'py, f64>,
+    upper: PyReadonlyArray1<'py, f64>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let (n, mut x) = rows(py, &poses, "poses", N_DOF)?;
+    check_poses(py, &x)?;
+    let limits = JointLimits::new(&vec1(&lower), &vec1(&upper)).map_err(|e| to_py(py, e))?;
+    for row in x.chunks_exact_mut(N_DOF) {
+        limits.clamp(row);
+    }
+    let a = Array2::from_shape_vec((n, N_DOF), x).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    Ok(a.into_pyarray(py))
+}
+
+/// The default body's flat parameter array, `(36,)`.
+#[pyfunction]
+fn default_body<'py>(py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+    Array1::from(BodyDims::default().to_vec()).into_pyarray(py)
+}
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("DOF_NAMES", DOF_NAMES.to_vec())?;
+    m.add("JOINT_NAMES", JOINT_NAMES.to_vec())?;
+    m.add("PART_NAMES", PART_NAMES.to_vec())?;
+    m.add("N_BODY_PARAMS", N_BODY_PARAMS)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add_function(wrap_pyfunction!(forward_kinematics_batch, m)?)?;
+    m.add_function(wrap_pyfunction!(nearest_points, m)?)?;
+    m.add_function(wrap_pyfunction!(distance_terms, m)?)?;
+    m.add_function(wrap_pyfunction!(clamp_poses, m)?)?;
+    m.add_function(wrap_pyfunction!(default_body, m)?)?;
+    Ok(())
+}

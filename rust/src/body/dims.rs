@@ -1,0 +1,110 @@
+//! Body dimensions: part lengths, radii and where the limbs and head attach to the torso.
+
+use crate::error::{check_finite, check_len, CoreError, Result};
+use crate::math::Vector;
+
+use super::dof::*;
+
+/// Attachment points on the torso, in the torso frame (origin at the pelvis, the torso base).
+pub const N_ATTACH: usize = 5;
+pub const ATTACH_R_SHOULDER: usize = 0;
+pub const ATTACH_L_SHOULDER: usize = 1;
+pub const ATTACH_R_HIP: usize = 2;
+pub const ATTACH_L_HIP: usize = 3;
+pub const ATTACH_NECK: usize = 4;
+
+/// Length of the flat parameter array: lengths (10), radii (10), torso semi-axis along y (1),
+/// attachment points (5 x 3).
+pub const N_BODY_PARAMS: usize = N_PARTS + N_PARTS + 1 + 3 * N_ATTACH;
+
+/// Body dimensions in millimetres.
+///
+/// `radius[TORSO]` is the torso's semi-axis along its local x (half the width, left to right)
+/// and `torso_radius_y` its semi-axis along y (half the depth, back to front).
+#[derive(Clone, Debug, PartialEq)]
+pub struct BodyDims {
+    pub length: [f64; N_PARTS],
+    pub radius: [f64; N_PARTS],
+    pub torso_radius_y: f64,
+    pub attach: [Vector; N_ATTACH],
+}
+
+impl BodyDims {
+    /// Parse the flat layout described at [`N_BODY_PARAMS`], rejecting non-finite or
+    /// non-positive sizes.
+    pub fn from_slice(p: &[f64]) -> Result<Self> {
+        check_len("body parameters", p, N_BODY_PARAMS)?;
+        check_finite("body parameters", p)?;
+        let mut length = [0.0; N_PARTS];
+        let mut radius = [0.0; N_PARTS];
+        length.copy_from_slice(&p[0..N_PARTS]);
+        radius.copy_from_slice(&p[N_PARTS..2 * N_PARTS]);
+        let torso_radius_y = p[2 * N_PARTS];
+        for (i, v) in length.iter().chain(radius.iter()).chain(std::iter::once(&torso_radius_y)).enumerate() {
+            if *v <= 0.0 {
+                return Err(CoreError::Invalid {
+                    what: "body parameters",
+                    reason: format!("lengths and radii must be positive; entry {i} is {v}"),
+                });
+            }
+        }
+        let base = 2 * N_PARTS + 1;
+        let attach = std::array::from_fn(|k| Vector::new(p[base + 3 * k], p[base + 3 * k + 1], p[base + 3 * k + 2]));
+        Ok(Self { length, radius, torso_radius_y, attach })
+    }
+
+    pub fn to_vec(&self) -> Vec<f64> {
+        let mut v = Vec::with_capacity(N_BODY_PARAMS);
+        v.extend_from_slice(&self.length);
+        v.extend_from_slice(&self.radius);
+        v.push(self.torso_radius_y);
+        for a in &self.attach {
+            v.extend_from_slice(a.as_slice());
+        }
+        v
+    }
+
+    /// Where `part` is attached, in its parent's frame.
+    #[inline]
+    pub fn offset_in_parent(&self, part: usize) -> Vector {
+        match part {
+            R_UPPER_ARM => self.attach[ATTACH_R_SHOULDER],
+            L_UPPER_ARM => self.attach[ATTACH_L_SHOULDER],
+            R_UPPER_LEG => self.attach[ATTACH_R_HIP],
+            L_UPPER_LEG => self.attach[ATTACH_L_HIP],
+            HEAD => self.attach[ATTACH_NECK],
+            // A lower limb hangs from the far end of its parent.
+            _ => match PARENT[part] {
+                Some(parent) => self.axis_end(parent),
+                None => Vector::zeros(),
+            },
+        }
+    }
+
+    /// The far end of a part's axis, in the part's own frame.
+    #[inline]
+    pub fn axis_end(&self, part: usize) -> Vector {
+        let l = self.length[part];
+        if points_down(part) { Vector::new(0.0, 0.0, -l) } else { Vector::new(0.0, 0.0, l) }
+    }
+}
+
+impl Default for BodyDims {
+    /// An adult of about 1.75 m; the same numbers as `BodyDimensions()` in Python.
+    fn default() -> Self {
+        let length = [520.0, 290.0, 260.0, 290.0, 260.0, 430.0, 420.0, 430.0, 420.0, 260.0];
+        let radius = [150.0, 45.0, 38.0, 45.0, 38.0, 70.0, 52.0, 70.0, 52.0, 80.0];
+        Self {
+            length,
+            radius,
+            torso_radius_y: 100.0,
+            attach: [
+                Vector::new(195.0, 0.0, 470.0),
+                Vector::new(-195.0, 0.0, 470.0),
+                Vector::new(95.0, 0.0, -20.0),
+                Vector::new(-95.0, 0.0, -20.0),
+                Vector::new(0.0, 0.0, 520.0),
+            ],
+        }
+    }
+}

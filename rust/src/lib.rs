@@ -1,0 +1,19 @@
+//! hybridtrack's Rust core: the body model's geometry and kinematics, nearest points, the
+//! likelihood (Eqs 29-31) and force/moment refinement (Eqs 32-41), for many particles in
+//! parallel.
+//!
+//! Everything here is plain Rust on slices and nalgebra types returning `Result<_, CoreError>`;
+//! only `bindings` (behind the `python` feature) knows pyo3 and numpy.
+
+pub mod batch;
+pub mod body;
+pub mod error;
+pub mod likelihood;
+pub mod math;
+pub mod nearest;
+pub mod refine;
+
+#[cfg(feature = "python")]
+mod bindings;
+
+pub use error::{CoreError, Result};
