@@ -102,4 +102,94 @@ def log_likelihood(d, config: LikelihoodConfig | None = None):
     return -np.asarray(d) / config.sigma**2
 
 
-__all__ = ["LikelihoodConfig", "NearestPoints", "nearest_points", "distance_term", "log_likelihood"]
+
+
+
+class SurfaceSample(NamedTuple):
+    """Points on the model's surface: ``points (S, 3)``, outward unit ``normals (S, 3)`` and
+    the ``part (S,)`` each lies on."""
+
+    points: np.ndarray
+    normals: np.ndarray
+    part: np.ndarray
+
+
+def _part_inside(p_local: np.ndarray, part: int, body: BodyDimensions, margin: float) -> np.ndarray:
+    """Whether local points lie strictly inside ``part`` (shrunk by ``margin`` mm)."""
+    length = body.lengths[part]
+    h = -p_local[:, 2] if part not in (0, 9) else p_local[:, 2]
+    within = (h > margin) & (h < length - margin)
+    if part == 0:
+        a, b = body.radii[0] - margin, body.torso_radius_y - margin
+        return within & ((p_local[:, 0] / a) ** 2 + (p_local[:, 1] / b) ** 2 < 1.0)
+    return within & (np.hypot(p_local[:, 0], p_local[:, 1]) < body.radii[part] - margin)
+
+
+def sample_surface(pose, n_points: int, body: BodyDimensions | None = None, rng=None,
+                   visible_only: bool = True, margin: float = 1.0) -> SurfaceSample:
+    """About ``n_points`` points spread uniformly (by area) over the model's surface at ``pose``.
+
+    With ``visible_only`` the points buried inside another part (where parts overlap, e.g. the
+    top of a thigh inside the torso) are dropped, as a visual hull would never see them, so
+    slightly fewer than ``n_points`` may come back. For synthetic tests and initialisation.
+    """
+    from .body import N_PARTS, forward_kinematics
+
+    body = body or BodyDimensions()
+    rng = np.random.default_rng(rng)
+    tf = forward_kinematics(_pose(pose), body).transforms
+    areas, pieces = [], []
+    for k in range(N_PARTS):
+        length, r = body.lengths[k], body.radii[k]
+        ry = body.torso_radius_y if k == 0 else r
+        # Ramanujan's perimeter of the ellipse (exact for a circle).
+        h = ((r - ry) / (r + ry)) ** 2
+        perimeter = np.pi * (r + ry) * (1 + 3 * h / (10 + np.sqrt(4 - 3 * h)))
+        areas.append(perimeter * length + 2 * np.pi * r * ry)
+    counts = rng.multinomial(n_points, np.asarray(areas) / np.sum(areas))
+    for k, count in enumerate(counts):
+        if count == 0:
+            continue
+        length, r = body.lengths[k], body.radii[k]
+        ry = body.torso_radius_y if k == 0 else r
+        lateral_area = areas[k] - 2 * np.pi * r * ry
+        on_lateral = rng.random(count) < lateral_area / areas[k]
+        sign = 1.0 if k in (0, 9) else -1.0
+        # Lateral face: uniform in height; the angle sampled by arc length (rejection on the
+        # ellipse's speed) so the density is uniform in area.
+        phi = rng.uniform(0, 2 * np.pi, count)
+        if k == 0:
+            speed = np.hypot(r * np.sin(phi), ry * np.cos(phi))
+            keep = rng.random(count) * max(r, ry) <= speed
+            while not np.all(keep):
+                redo = ~keep
+                phi[redo] = rng.uniform(0, 2 * np.pi, redo.sum())
+                speed = np.hypot(r * np.sin(phi), ry * np.cos(phi))
+                keep = rng.random(count) * max(r, ry) <= speed
+        z = sign * rng.uniform(0, length, count)
+        lat_p = np.stack([r * np.cos(phi), ry * np.sin(phi), z], axis=1)
+        lat_n = np.stack([np.cos(phi) / r, np.sin(phi) / ry, np.zeros(count)], axis=1)
+        lat_n /= np.linalg.norm(lat_n, axis=1, keepdims=True)
+        # Caps: uniform on the (elliptic) disc.
+        rho = np.sqrt(rng.random(count))
+        far = rng.random(count) < 0.5
+        cap_p = np.stack([r * rho * np.cos(phi), ry * rho * np.sin(phi), np.where(far, sign * length, 0.0)], axis=1)
+        cap_n = np.zeros((count, 3))
+        cap_n[:, 2] = np.where(far, sign, -sign)
+        p_local = np.where(on_lateral[:, None], lat_p, cap_p)
+        n_local = np.where(on_lateral[:, None], lat_n, cap_n)
+        R, t = tf[k, :3, :3], tf[k, :3, 3]
+        pieces.append((p_local @ R.T + t, n_local @ R.T, np.full(count, k)))
+    points = np.concatenate([p[0] for p in pieces])
+    normals = np.concatenate([p[1] for p in pieces])
+    part = np.concatenate([p[2] for p in pieces])
+    if visible_only:
+        buried = np.zeros(len(points), bool)
+        for k in range(N_PARTS):
+            R, t = tf[k, :3, :3], tf[k, :3, 3]
+            inside = _part_inside((points - t) @ R, k, body, margin)
+            buried |= inside & (part != k)
+        points, normals, part = points[~buried], normals[~buried], part[~buried]
+    return SurfaceSample(points, normals, part)
+
+__all__ = ["LikelihoodConfig", "NearestPoints", "SurfaceSample", "nearest_points", "distance_term", "log_likelihood", "sample_surface"]
