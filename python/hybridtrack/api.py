@@ -1,0 +1,111 @@
+"""The library calls behind the command line: everything the CLI does is callable from here."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .body import BodyDimensions
+from .errors import InputDataError, ModelFileError
+
+
+def load_prior(path):
+    from .prior import VQPCAPrior
+
+    path = Path(path)
+    if not path.exists():
+        raise ModelFileError(f"{path}: model file not found (make one with 'hybridtrack train MOTION --out {path}')")
+    return VQPCAPrior.load(path)
+
+
+def make_tracker(prior, method="hybrid", particles=None, threads=0, seed=0, body=None, **filter_overrides):
+    from .tracker import FilterConfig, Tracker, TrackerConfig
+
+    if isinstance(body, (str, Path)):
+        body = BodyDimensions.load(body)
+    cfg = TrackerConfig(filter=FilterConfig(method=method, n_particles=particles, **filter_overrides),
+                        threads=threads, seed=seed)
+    return Tracker(cfg, prior=prior, body=body)
+
+
+def track_sequence(sequence, model, out, method="hybrid", particles=None, threads=0, seed=0, start=0, stop=None,
+                   body=None, init_from_ground_truth=False, overlays=None, plots=False, progress=False) -> dict:
+    """Track a sequence folder and write ``out``; returns the summary (also in summary.json)."""
+    from .evaluate import load_track, plot_joint_angles
+    from .pipeline import write_overlays
+    from .sequence import Sequence
+
+    seq = sequence if hasattr(sequence, "read_frame") else Sequence.open(sequence)
+    prior = model if hasattr(model, "assign") else load_prior(model)
+    tracker = make_tracker(prior, method, particles, threads, seed, body)
+    tracker.run(seq, out_dir=out, start=start, stop=stop, init_from_ground_truth=init_from_ground_truth,
+                progress=progress)
+    summary = json.loads((Path(out) / "summary.json").read_text())
+    if overlays or plots:
+        track = load_track(out)
+        gt = seq.ground_truth
+        if overlays:
+            write_overlays(seq, track, Path(out) / "overlays", every=overlays, gt=gt)
+        if plots:
+            gt_dict = None
+            if gt is not None and getattr(gt, "poses", None) is not None:
+                gt_dict = {"poses": np.asarray(gt.poses), "frames": np.asarray(gt.frames)}
+            plot_joint_angles(track, gt_dict, Path(out) / "joint_angles.png")
+    return summary
+
+
+def comparison_table(rows: list[dict]) -> str:
+    """A table like the paper's Table II from rows of method, particles, seconds, metrics."""
+    head = f"{'method':<8} {'particles':>9} {'s/frame':>8} {'fps':>6} {'MPJPE mm':>9} {'RMSE mm':>8} {'angle deg':>9} {'>100mm':>7}"
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        m = r.get("metrics", {})
+        ang = m.get("angle_rmse_deg")
+        lines.append(f"{r['method']:<8} {r['particles']:>9} {r['seconds']:>8.3f} {1 / max(r['seconds'], 1e-9):>6.1f} "
+                     f"{m.get('mpjpe_mm', float('nan')):>9.1f} {m.get('rmse_mm', float('nan')):>8.1f} "
+                     f"{(float('nan') if ang is None else ang):>9.1f} {m.get('frames_over_100mm', -1):>7}")
+    return "\n".join(lines)
+
+
+def run_demo(out="demo_out", n_frames=60, motion="walk", threads=0, seed=0, methods=("hybrid", "icp", "pf"),
+             echo=print, size=(640, 480)) -> list[dict]:
+    """Generate, render, train, track with every method and compare, with no input files."""
+    from .cameras import Rig
+    from .mocap import procedural
+    from .prior import VQPCAPrior
+    from .synth import SynthConfig, render_sequence
+    from .tracker import DEFAULT_PARTICLES
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    body = BodyDimensions()
+    train = procedural.generate(motion, 200, fps=60.0, seed=seed + 1, body=body)
+    test = procedural.generate(motion, n_frames, fps=60.0, seed=seed + 2, body=body)
+    echo(f"[demo] generated a {motion} motion: {train.n_frames} training and {test.n_frames} test frames")
+    prior = VQPCAPrior(n_regions=20, n_dims=3, random_state=seed).fit(train.poses)
+    prior.body = body
+    prior.save(out / "model.npz")
+    echo(f"[demo] trained the motion prior (M = 20 regions, m = 3 dimensions) -> {out / 'model.npz'}")
+    seq_dir = render_sequence(test, out / "sequence", rig=Rig.default(7, size), config=SynthConfig(seed=seed))
+    echo(f"[demo] rendered 7 cameras x {size[0]}x{size[1]} -> {seq_dir}")
+    rows = []
+    for method in methods:
+        summary = track_sequence(seq_dir, prior, out / method, method=method, threads=threads, seed=seed)
+        rows.append({"method": method, "particles": 1 if method == "icp" else DEFAULT_PARTICLES[method],
+                     "seconds": summary["timing"]["seconds_per_frame_mean"], "metrics": summary.get("metrics", {})})
+        m = summary.get("metrics", {})
+        echo(f"[demo] {method}: RMSE {m.get('rmse_mm', float('nan')):.1f} mm, "
+             f"{summary['timing']['seconds_per_frame_mean']:.3f} s/frame")
+    table = comparison_table(rows)
+    (out / "comparison.txt").write_text(table + "\n")
+    echo("")
+    echo(table)
+    echo(f"\n[demo] done in {time.perf_counter() - t0:.0f} s; outputs in {out.resolve()}")
+    return rows
+
+
+__all__ = ["load_prior", "make_tracker", "track_sequence", "comparison_table", "run_demo"]

@@ -1,0 +1,78 @@
+"""Finding the person in a frame without ground truth: a global search over position, heading
+and the prior's poses, each candidate refined, the best kept.
+
+Why this way: the hull tells where the person stands (its points' centroid) and how tall they
+are, but neither the heading nor the articulation; the front/back ambiguity of a cylinder model
+is broken only by the joint limits (knees bend backwards, elbows forwards), which the refined fit
+respects. So every heading on a circle is tried with every region centre of the motion prior
+(the typical poses of the motion), the force/moment refinement pulls each candidate onto its
+nearest fit, and the lowest D wins. Several distinct winners seed the particle set, so the
+filter can still resolve an ambiguity over the next frames.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .body import GLOBAL_DOFS, N_DOF, BodyDimensions, JointLimits, standing_height
+from .geometry import LikelihoodConfig
+
+
+@dataclass(frozen=True)
+class InitConfig:
+    """``headings``: evenly spaced headings tried; ``poses_per_heading``: prior poses tried at
+    each (region centres, most populated first); ``iterations``: refinement iterations per
+    candidate; ``ankle_height``: mm from the sole to the ankle, to place the pelvis."""
+
+    headings: int = 12
+    poses_per_heading: int = 12
+    iterations: int = 15
+    ankle_height: float = 80.0
+
+
+def candidate_articulations(prior, n: int) -> np.ndarray:
+    """Up to ``n`` articulations ``(k, 25)`` (global entries zero): the prior's region centres,
+    the most visited first, or the rest pose if there is no prior."""
+    if prior is None:
+        return np.zeros((1, N_DOF))
+    order = np.argsort(-np.asarray(getattr(prior, "region_weights_", np.ones(len(prior.centers_)))), kind="stable")
+    X = np.zeros((len(prior.centers_), N_DOF))
+    X[:, prior.dofs_] = prior.centers_
+    X = X[order[:n]]
+    X[:, list(GLOBAL_DOFS)] = 0.0
+    return X
+
+
+def global_search(points, normals, body: BodyDimensions, limits: JointLimits, prior, refine_fn,
+                  config: InitConfig = InitConfig(), around=None, keep: int = 1):
+    """Candidates over heading x prior pose at the hull's position, refined by ``refine_fn(poses)
+    -> (poses, D)``; returns the ``keep`` best ``(poses (keep, 25), D (keep,))``.
+
+    ``around``: a previous estimate whose position is tried too (re-initialisation after a lost
+    track)."""
+    points = np.asarray(points)
+    centre = np.median(points[:, :2], axis=0)
+    floor = np.percentile(points[:, 2], 1.0)
+    z = floor + standing_height(body) + config.ankle_height
+    positions = [np.array([centre[0], centre[1], z])]
+    if around is not None:
+        positions.append(np.asarray(around[:3], dtype=np.float64))
+    arts = candidate_articulations(prior, config.poses_per_heading)
+    headings = np.arange(config.headings) * (2 * np.pi / config.headings)
+    cands = []
+    for pos in positions:
+        for h in headings:
+            for a in arts:
+                x = a.copy()
+                x[:3] = pos
+                x[5] = h
+                cands.append(x)
+    cands = limits.clamp(np.asarray(cands))
+    refined, d = refine_fn(cands)
+    order = np.argsort(d, kind="stable")
+    return refined[order[:keep]], d[order[:keep]]
+
+
+__all__ = ["InitConfig", "candidate_articulations", "global_search"]

@@ -1,0 +1,201 @@
+"""From a sequence folder to tracker observations, and from tracker results to the output folder.
+
+The front end reads one frame at a time (memory stays flat whatever the sequence's length):
+images -> silhouettes (background model, or the sequence's own masks) -> visual hull points and
+normals. The writer appends each finished frame to ``OUT/frames.jsonl`` at once, so an
+interrupted run keeps what it has finished, and completes ``track.npz``, ``track.bvh`` and
+``summary.json`` at the end (or at the interruption).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+import warnings
+from dataclasses import asdict, is_dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .body import DOF_NAMES, JOINT_NAMES
+from .errors import InputDataError
+
+#: Bones drawn in overlays, as pairs of joint names.
+BONES = (("pelvis", "thorax"), ("thorax", "head"), ("r_shoulder", "r_elbow"), ("r_elbow", "r_wrist"),
+         ("l_shoulder", "l_elbow"), ("l_elbow", "l_wrist"), ("r_hip", "r_knee"), ("r_knee", "r_ankle"),
+         ("l_hip", "l_knee"), ("l_knee", "l_ankle"), ("r_shoulder", "l_shoulder"), ("r_hip", "l_hip"),
+         ("thorax", "r_shoulder"), ("thorax", "l_shoulder"), ("pelvis", "r_hip"), ("pelvis", "l_hip"))
+
+
+class FrontEnd:
+    """Silhouettes and visual hull for each frame of a :class:`hybridtrack.sequence.Sequence`."""
+
+    def __init__(self, sequence, silhouettes=None, hull=None):
+        from .hull import HullConfig
+        from .silhouettes import BackgroundModel, SilhouetteConfig
+
+        self.sequence = sequence
+        self.silhouette_config = silhouettes or SilhouetteConfig()
+        self.hull_config = hull or HullConfig()
+        self.background = None
+        self.problems: list[str] = []
+        if not getattr(sequence, "has_masks", False):
+            backgrounds = {name: sequence.background(name) for name in sequence.camera_names}
+            self.background = BackgroundModel.fit(sequence.camera_names, backgrounds, self.silhouette_config)
+
+    def observe(self, frame):
+        """``(Observation, seconds)`` for one :class:`hybridtrack.sequence.Frame`."""
+        from .hull import visual_hull
+        from .tracker import Observation
+
+        t0 = time.perf_counter()
+        masks = frame.masks if frame.masks else self.background.segment(frame.images)
+        hull = visual_hull(masks, self.sequence.rig, self.hull_config)
+        return Observation(hull.points, hull.normals), time.perf_counter() - t0
+
+    def observations(self, start: int = 0, stop: int | None = None):
+        """Yield ``(frame_index, Observation, seconds)``; a camera whose image is missing or
+        unreadable in a frame is dropped from that frame with a warning, and tracking goes on."""
+        n = self.sequence.n_frames
+        stop = n if stop is None else min(stop, n)
+        if not 0 <= start < stop:
+            raise InputDataError(f"frames {start}:{stop} are outside the sequence's 0:{n}")
+        for i in range(start, stop):
+            frame = self.sequence.read_frame(i, on_error="skip")
+            for problem in getattr(frame, "problems", []) or []:
+                self.problems.append(problem)
+                warnings.warn(problem, RuntimeWarning, stacklevel=2)
+            obs, seconds = self.observe(frame)
+            yield i, obs, seconds
+
+
+def _jsonable(v):
+    if is_dataclass(v):
+        return {k: _jsonable(x) for k, x in asdict(v).items()}
+    if isinstance(v, dict):
+        return {k: _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, (np.floating, np.integer)):
+        return v.item()
+    if isinstance(v, float) and not np.isfinite(v):
+        return None if np.isnan(v) else ("inf" if v > 0 else "-inf")
+    return v
+
+
+class TrackWriter:
+    """Writes a run's outputs into ``out_dir`` as frames finish."""
+
+    def __init__(self, out_dir, tracker, extra_config: dict | None = None):
+        self.out = Path(out_dir)
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.tracker = tracker
+        self.extra = extra_config or {}
+        self.started = time.time()
+        self._jsonl = open(self.out / "frames.jsonl", "w")
+
+    def write(self, r) -> None:
+        self._jsonl.write(json.dumps(_jsonable(r.to_json())) + "\n")
+        self._jsonl.flush()
+
+    def close(self, results, sequence=None) -> dict:
+        from .evaluate import evaluate_track
+        from .tracker import TrackResult
+
+        self._jsonl.close()
+        tr = TrackResult(results)
+        summary = {
+            "hybridtrack": __import__("hybridtrack").__version__,
+            "config": _jsonable(self.tracker.config.to_dict()),
+            "body": self.tracker.body.to_dict(),
+            "frames_done": len(results),
+            "complete": True,
+            **_jsonable(self.extra),
+        }
+        if sequence is not None:
+            summary["sequence"] = str(getattr(sequence, "path", ""))
+            summary["frames_total"] = int(sequence.n_frames)
+        if len(results):
+            arrays = tr.to_arrays()
+            np.savez(self.out / "track.npz", **arrays)
+            secs = tr.seconds
+            front = np.array([r.timings.get("front_end", 0.0) for r in results])
+            summary["timing"] = {
+                "seconds_per_frame_mean": float(secs.mean()),
+                "seconds_per_frame_median": float(np.median(secs)),
+                "front_end_seconds_mean": float(front.mean()),
+                "tracking_seconds_mean": float((secs - front).mean()),
+                "frames_per_second": float(1.0 / max(secs.mean(), 1e-12)),
+                "first_frame_seconds": float(secs[0]),
+            }
+            summary["reinitialisations"] = int(arrays["reinitialised"].sum()) - 1
+            fps = float(getattr(sequence, "fps", 60.0) or 60.0) if sequence is not None else 60.0
+            try:
+                from .mocap import write_bvh
+
+                write_bvh(self.out / "track.bvh", tr.poses, self.tracker.body, fps)
+            except ImportError:  # pragma: no cover - the BVH writer ships with the package
+                pass
+            gt = getattr(sequence, "ground_truth", None) if sequence is not None else None
+            if gt is not None:
+                gt_dict = {"joints": np.asarray(gt.joints), "frames": np.asarray(gt.frames)}
+                if getattr(gt, "poses", None) is not None:
+                    gt_dict["poses"] = np.asarray(gt.poses)
+                summary["metrics"] = evaluate_track(arrays, gt_dict).to_dict()
+        (self.out / "summary.json").write_text(json.dumps(summary, indent=2))
+        return summary
+
+
+def draw_skeleton(image, pixels, color, thickness=2):
+    import cv2
+
+    idx = {n: i for i, n in enumerate(JOINT_NAMES)}
+    for a, b in BONES:
+        pa, pb = pixels[idx[a]], pixels[idx[b]]
+        if np.all(np.isfinite(pa)) and np.all(np.isfinite(pb)):
+            cv2.line(image, tuple(int(v) for v in pa), tuple(int(v) for v in pb), color, thickness, cv2.LINE_AA)
+    for p in pixels:
+        if np.all(np.isfinite(p)):
+            cv2.circle(image, tuple(int(v) for v in p), 3, color, -1, cv2.LINE_AA)
+    return image
+
+
+def write_overlays(sequence, track: dict, out_dir, every: int = 10, gt=None) -> list[Path]:
+    """The estimate (green) and the ground truth (red) drawn over every camera's image, tiled
+    into one PNG per chosen frame, like the paper's Fig 5."""
+    import cv2
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    frames = np.asarray(track["frames"]).astype(int)
+    gt_lookup = {}
+    if gt is not None:
+        gt_lookup = {int(f): k for k, f in enumerate(np.asarray(gt.frames).astype(int))}
+    written = []
+    for k in range(0, len(frames), max(1, every)):
+        f = int(frames[k])
+        frame = sequence.read_frame(f, on_error="skip")
+        tiles = []
+        for name, img in frame.images.items():
+            cam = sequence.rig[name]
+            canvas = img.copy()
+            if f in gt_lookup:
+                draw_skeleton(canvas, cam.project(np.asarray(gt.joints)[gt_lookup[f]]), (0, 0, 255))
+            draw_skeleton(canvas, cam.project(track["joints"][k]), (0, 200, 0))
+            cv2.putText(canvas, f"{name} frame {f}", (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1)
+            tiles.append(canvas)
+        if not tiles:
+            continue
+        cols = min(4, len(tiles))
+        h, w = tiles[0].shape[:2]
+        grid = np.zeros((h * ((len(tiles) + cols - 1) // cols), w * cols, 3), np.uint8)
+        for i, t in enumerate(tiles):
+            r, c = divmod(i, cols)
+            grid[r * h:(r + 1) * h, c * w:(c + 1) * w] = cv2.resize(t, (w, h))
+        path = out / f"{f:06d}.png"
+        cv2.imwrite(str(path), grid)
+        written.append(path)
+    return written
+
+
+__all__ = ["FrontEnd", "TrackWriter", "write_overlays", "draw_skeleton", "BONES"]
