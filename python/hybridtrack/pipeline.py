@@ -53,20 +53,44 @@ class FrontEnd:
         hull = visual_hull(masks, self.sequence.rig, self.hull_config)
         return Observation(hull.points, hull.normals), time.perf_counter() - t0
 
-    def observations(self, start: int = 0, stop: int | None = None):
+    def observations(self, start: int = 0, stop: int | None = None, prefetch: bool = True):
         """Yield ``(frame_index, Observation, seconds)``; a camera whose image is missing or
-        unreadable in a frame is dropped from that frame with a warning, and tracking goes on."""
+        unreadable in a frame is dropped from that frame with a warning, and tracking goes on.
+
+        With ``prefetch`` the next frame is read and turned into hull points on a second thread
+        while the caller tracks the current one (OpenCV and the Rust core release the GIL, so
+        the two overlap on two cores). Only one frame is ever held ahead: memory stays flat.
+        """
         n = self.sequence.n_frames
         stop = n if stop is None else min(stop, n)
         if not 0 <= start < stop:
             raise InputDataError(f"frames {start}:{stop} are outside the sequence's 0:{n}")
-        for i in range(start, stop):
+
+        def load(i):
             frame = self.sequence.read_frame(i, on_error="skip")
+            obs, seconds = self.observe(frame)
+            return frame, obs, seconds
+
+        def emit(i, item):
+            frame, obs, seconds = item
             for problem in getattr(frame, "problems", []) or []:
                 self.problems.append(problem)
-                warnings.warn(problem, RuntimeWarning, stacklevel=2)
-            obs, seconds = self.observe(frame)
-            yield i, obs, seconds
+                warnings.warn(problem, RuntimeWarning, stacklevel=3)
+            return i, obs, seconds
+
+        if not prefetch:
+            for i in range(start, stop):
+                yield emit(i, load(i))
+            return
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="hybridtrack-frontend") as pool:
+            pending = pool.submit(load, start)
+            for i in range(start, stop):
+                item = pending.result()
+                if i + 1 < stop:
+                    pending = pool.submit(load, i + 1)
+                yield emit(i, item)
 
 
 def _jsonable(v):
@@ -127,6 +151,10 @@ class TrackWriter:
                 "tracking_seconds_mean": float((secs - front).mean()),
                 "frames_per_second": float(1.0 / max(secs.mean(), 1e-12)),
                 "first_frame_seconds": float(secs[0]),
+                # Wall clock of the whole run, first (initialisation) frame included; with the
+                # front end prefetching, this is less than the sum of the per-frame times.
+                "wall_seconds": float(time.time() - self.started),
+                "frames_per_second_wall": float(len(results) / max(time.time() - self.started, 1e-12)),
             }
             summary["reinitialisations"] = int(arrays["reinitialised"].sum()) - 1
             fps = float(getattr(sequence, "fps", 60.0) or 60.0) if sequence is not None else 60.0
