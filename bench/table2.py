@@ -31,8 +31,9 @@ SPLITS = {
                 "test": ("walking/07_05.amc", "walking/07.asf", (200, 517))},
     "jogging": {"train": ("jogging/HDM_bd_jogLeftCircle4StepsRstart_001_120.amc", "jogging/HDM_bd.asf", (0, 244)),
                 "test": ("jogging/HDM_bd_jogLeftCircle4StepsRstart_002_120.amc", "jogging/HDM_bd.asf", (0, 247))},
-    "boxing": {"train": ("boxing/135_06.amc", "boxing/135.asf", (0, 200)),
-               "test": ("boxing/135_06.amc", "boxing/135.asf", (200, 800))},
+    # The kata opens with ~200 raw frames of standing still: training starts at the first punches.
+    "boxing": {"train": ("boxing/135_06.amc", "boxing/135.asf", (200, 440)),
+               "test": ("boxing/135_06.amc", "boxing/135.asf", (440, 1040))},
 }
 PAPER = {  # Table II of the paper: seconds per frame and RMSE (mm), MATLAB, 2008
     "hybrid": {"particles": 40, "seconds": {"walking": 15, "jogging": 14, "boxing": 17},
