@@ -78,6 +78,47 @@ pub fn euler_xyz(tx: Real, ty: Real, tz: Real) -> Matrix3 {
     rot_z(tz) * rot_y(ty) * rot_x(tx)
 }
 
+/// Angles `(theta_x, theta_y, theta_z)` with `R = Rz Ry Rx`, chosen among the two solutions
+/// (and their 2 pi shifts) as the one nearest to `near`, so that a small change of `R` gives a
+/// small change of the angles.
+///
+/// Near gimbal lock (`|cos theta_y| < 1e-9`) only `theta_x -+ theta_z` is defined; `theta_x`
+/// then keeps its value from `near` and `theta_z` takes the rest.
+pub fn euler_xyz_from_matrix(r: &Matrix3, near: [Real; 3]) -> [Real; 3] {
+    use std::f64::consts::PI;
+    let wrap_near = |a: Real, target: Real| a + (2.0 * PI) * ((target - a) / (2.0 * PI)).round();
+    let cos_y = (r[(0, 0)] * r[(0, 0)] + r[(1, 0)] * r[(1, 0)]).sqrt();
+    let ty = (-r[(2, 0)]).atan2(cos_y);
+    if cos_y > 1e-9 {
+        let tx = r[(2, 1)].atan2(r[(2, 2)]);
+        let tz = r[(1, 0)].atan2(r[(0, 0)]);
+        let cand = |a: Real, b: Real, c: Real| {
+            let s = [wrap_near(a, near[0]), wrap_near(b, near[1]), wrap_near(c, near[2])];
+            let e = (s[0] - near[0]).powi(2) + (s[1] - near[1]).powi(2) + (s[2] - near[2]).powi(2);
+            (s, e)
+        };
+        let (s1, e1) = cand(tx, ty, tz);
+        let (s2, e2) = cand(tx + PI, PI - ty, tz + PI);
+        if e2 < e1 { s2 } else { s1 }
+    } else if r[(2, 0)] < 0.0 {
+        // Case: theta_y = +pi/2, R01 = sin(tx - tz), R11 = cos(tx - tz).
+        let tx = near[0];
+        let diff = r[(0, 1)].atan2(r[(1, 1)]);
+        [tx, wrap_near(ty, near[1]), wrap_near(tx - diff, near[2])]
+    } else {
+        // Case: theta_y = -pi/2, R01 = -sin(tx + tz), R11 = cos(tx + tz).
+        let tx = near[0];
+        let sum = (-r[(0, 1)]).atan2(r[(1, 1)]);
+        [tx, wrap_near(ty, near[1]), wrap_near(sum - tx, near[2])]
+    }
+}
+
+/// The rotation by `|w|` radians about `w / |w|` (Rodrigues), the identity for `w = 0`.
+#[inline]
+pub fn rotation_from_vector(w: &Vector) -> Matrix3 {
+    na::Rotation3::new(*w).into_inner()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -96,5 +137,18 @@ mod tests {
         let t = Rigid { rotation: euler_xyz(0.1, 0.2, 0.3), translation: Vector::new(1.0, 2.0, 3.0) };
         let p = Vector::new(-4.0, 5.0, 0.5);
         assert!((t.apply_inverse(&t.apply(&p)) - p).norm() < 1e-12);
+    }
+
+    #[test]
+    fn euler_round_trip_picks_the_nearest_solution() {
+        for &(a, b, c) in &[(0.3, -0.2, 1.1), (2.9, 1.2, -3.0), (-1.0, 0.0, 0.5), (0.2, 1.5707963, 0.4)] {
+            let r = euler_xyz(a, b, c);
+            let e = euler_xyz_from_matrix(&r, [a + 0.01, b - 0.01, c + 0.01]);
+            assert!((euler_xyz(e[0], e[1], e[2]) - r).norm() < 1e-7);
+            assert!((e[0] - a).abs() < 1e-6 && (e[1] - b).abs() < 1e-6 && (e[2] - c).abs() < 1e-6, "{e:?}");
+        }
+        // Near pi the angles continue past it instead of jumping by 2 pi.
+        let e = euler_xyz_from_matrix(&euler_xyz(3.2, 0.1, -3.3), [3.15, 0.1, -3.25]);
+        assert!((e[0] - 3.2).abs() < 1e-9 && (e[2] + 3.3).abs() < 1e-9);
     }
 }

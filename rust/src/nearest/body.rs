@@ -98,6 +98,29 @@ pub fn project_point_body(body: &PosedBody, p_world: &Vector) -> BodyProjection 
     best.expect("the body has parts")
 }
 
+/// As [`project_point_body`], trying `hint` (e.g. the part this point was assigned to in the
+/// previous refinement iteration) first. The other parts are then visited in index order and
+/// skipped when their lower bound exceeds the best distance, which with a good hint skips
+/// nearly all of them; the result is the same as [`project_point_body`]'s for any hint
+/// (exact minimum, ties to the lower part index).
+pub fn project_point_body_hinted(body: &PosedBody, p_world: &Vector, hint: usize) -> BodyProjection {
+    let hint = if hint < N_PARTS { hint } else { 0 };
+    let mut best = BodyProjection { part: hint, projection: body.project_point_part(hint, p_world) };
+    for part in 0..N_PARTS {
+        if part == hint {
+            continue;
+        }
+        if body.distance_lower_bound(part, p_world) > best.projection.distance {
+            continue;
+        }
+        let proj = body.project_point_part(part, p_world);
+        if proj.distance < best.projection.distance || (proj.distance == best.projection.distance && part < best.part) {
+            best = BodyProjection { part, projection: proj };
+        }
+    }
+    best
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -130,6 +153,18 @@ mod tests {
             prop_assert!((got.projection.distance - d).abs() < 1e-9);
             // The returned point is at the returned distance.
             prop_assert!(((got.projection.point - p).norm() - got.projection.distance).abs() < 1e-9);
+        }
+
+        #[test]
+        fn hinted_search_equals_the_plain_one(
+            rot in prop::collection::vec(-1.5..1.5f64, N_DOF - 3),
+            q in prop::collection::vec(-1200.0..1200.0f64, 3),
+            hint in 0usize..N_PARTS,
+        ) {
+            let pose: Vec<f64> = [0.0, 0.0, 900.0].into_iter().chain(rot).collect();
+            let body = posed(&pose);
+            let p = Vector::new(q[0], q[1], q[2] + 900.0);
+            prop_assert_eq!(project_point_body_hinted(&body, &p, hint), project_point_body(&body, &p));
         }
 
         #[test]

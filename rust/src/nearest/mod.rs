@@ -25,4 +25,4 @@ pub struct SurfaceProjection {
     pub is_inside: bool,
 }
 
-pub use body::{project_point_body, BodyProjection, PosedBody};
+pub use body::{project_point_body, project_point_body_hinted, BodyProjection, PosedBody};
