@@ -18,6 +18,7 @@ use crate::body::dims::N_BODY_PARAMS;
 use crate::error::CoreError;
 use crate::likelihood::{correspondences, distance_term, LikelihoodConfig, Scene};
 use crate::nearest::PosedBody;
+use crate::refine::{RefineConfig, RefineProblem, Solver};
 
 
 /// `CoreError` -> `hybridtrack.errors.InputDataError` (a `ValueError`), or a plain `ValueError`
@@ -191,6 +192,119 @@ fn clamp_poses<'py>(
     Ok(a.into_pyarray(py))
 }
 
+/// The refinement settings as they cross from Python, in one tuple:
+/// `(max_iter, tol, min_improvement, step, max_halvings, damping, plane_weight, solver)` with
+/// `solver` either `"gauss_newton"` or `"jacobi"`.
+type RefineArgs = (usize, f64, f64, f64, usize, f64, f64, String);
+
+fn refine_config(py: Python<'_>, a: &RefineArgs) -> PyResult<RefineConfig> {
+    let solver = match a.7.as_str() {
+        "gauss_newton" => Solver::GaussNewton,
+        "jacobi" => Solver::Jacobi,
+        other => {
+            return Err(to_py(py, CoreError::Invalid { what: "refine config", reason: format!("unknown solver {other:?}; use \"gauss_newton\" or \"jacobi\"") }))
+        }
+    };
+    let cfg = RefineConfig { max_iter: a.0, tol: a.1, min_improvement: a.2, step: a.3, max_halvings: a.4, damping: a.5, plane_weight: a.6, solver };
+    cfg.validate().map_err(|e| to_py(py, e))?;
+    Ok(cfg)
+}
+
+/// Everything `refine_poses` and `refine_step` share, converted to plain Rust data.
+struct RefineInputs {
+    dims: BodyDims,
+    scene: Scene,
+    likelihood: LikelihoodConfig,
+    limits: JointLimits,
+    config: RefineConfig,
+}
+
+#[allow(clippy::too_many_arguments)]
+fn refine_inputs(
+    py: Python<'_>,
+    body: &PyReadonlyArray1<'_, f64>,
+    points: &PyReadonlyArray2<'_, f64>,
+    normals: &PyReadonlyArray2<'_, f64>,
+    lower: &PyReadonlyArray1<'_, f64>,
+    upper: &PyReadonlyArray1<'_, f64>,
+    epsilon: f64,
+    truncation: f64,
+    config: &RefineArgs,
+) -> PyResult<RefineInputs> {
+    let dims = body_from(py, body)?;
+    let (_, pts) = rows(py, points, "points", 3)?;
+    let (_, nrm) = rows(py, normals, "normals", 3)?;
+    let likelihood = likelihood_config(py, epsilon, truncation, 1.0)?;
+    let scene = Scene::from_rows(&pts, &nrm).map_err(|e| to_py(py, e))?;
+    let limits = JointLimits::new(&vec1(lower), &vec1(upper)).map_err(|e| to_py(py, e))?;
+    let config = refine_config(py, config)?;
+    Ok(RefineInputs { dims, scene, likelihood, limits, config })
+}
+
+impl RefineInputs {
+    fn problem(&self) -> RefineProblem<'_> {
+        RefineProblem { dims: &self.dims, scene: &self.scene, likelihood: &self.likelihood, limits: &self.limits, config: &self.config }
+    }
+}
+
+/// Refine `poses: (N, 25)` against `points, normals: (S, 3)` (Eqs 32-41), with `body: (36,)`,
+/// limits `lower, upper: (25,)`, the likelihood's `epsilon, truncation` and `config` (see
+/// `RefineArgs`). Returns `(poses: (N, 25), distance: (N,), iterations: (N,) int64)`.
+#[pyfunction]
+#[pyo3(signature = (poses, body, points, normals, lower, upper, epsilon, truncation, config, threads=0))]
+#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+fn refine_poses<'py>(
+    py: Python<'py>,
+    poses: PyReadonlyArray2<'py, f64>,
+    body: PyReadonlyArray1<'py, f64>,
+    points: PyReadonlyArray2<'py, f64>,
+    normals: PyReadonlyArray2<'py, f64>,
+    lower: PyReadonlyArray1<'py, f64>,
+    upper: PyReadonlyArray1<'py, f64>,
+    epsilon: f64,
+    truncation: f64,
+    config: RefineArgs,
+    threads: usize,
+) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<i64>>)> {
+    let (n, x) = rows(py, &poses, "poses", N_DOF)?;
+    check_poses(py, &x)?;
+    let inputs = refine_inputs(py, &body, &points, &normals, &lower, &upper, epsilon, truncation, &config)?;
+    let out = py.detach(|| inputs.problem().refine_batch(&x, threads)).map_err(|e| to_py(py, e))?;
+    let mut refined = Array2::<f64>::zeros((n, N_DOF));
+    let mut dist = Array1::<f64>::zeros(n);
+    let mut iters = Array1::<i64>::zeros(n);
+    for (i, o) in out.iter().enumerate() {
+        for k in 0..N_DOF {
+            refined[[i, k]] = o.pose[k];
+        }
+        dist[i] = o.distance;
+        iters[i] = o.iterations as i64;
+    }
+    Ok((refined.into_pyarray(py), dist.into_pyarray(py), iters.into_pyarray(py)))
+}
+
+/// One refinement iteration of `pose: (25,)` at the initial step scale, without the line
+/// search (for parity tests). Returns the new pose `(25,)`.
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+fn refine_step<'py>(
+    py: Python<'py>,
+    pose: PyReadonlyArray1<'py, f64>,
+    body: PyReadonlyArray1<'py, f64>,
+    points: PyReadonlyArray2<'py, f64>,
+    normals: PyReadonlyArray2<'py, f64>,
+    lower: PyReadonlyArray1<'py, f64>,
+    upper: PyReadonlyArray1<'py, f64>,
+    epsilon: f64,
+    truncation: f64,
+    config: RefineArgs,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let x = vec1(&pose);
+    let inputs = refine_inputs(py, &body, &points, &normals, &lower, &upper, epsilon, truncation, &config)?;
+    let out = py.detach(|| inputs.problem().step_once(&x)).map_err(|e| to_py(py, e))?;
+    Ok(Array1::from(out.to_vec()).into_pyarray(py))
+}
+
 /// The default body's flat parameter array, `(36,)`.
 #[pyfunction]
 fn default_body<'py>(py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
@@ -209,5 +323,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(distance_terms, m)?)?;
     m.add_function(wrap_pyfunction!(clamp_poses, m)?)?;
     m.add_function(wrap_pyfunction!(default_body, m)?)?;
+    m.add_function(wrap_pyfunction!(refine_poses, m)?)?;
+    m.add_function(wrap_pyfunction!(refine_step, m)?)?;
     Ok(())
 }
