@@ -713,6 +713,41 @@ mod tests {
 
     #[test]
     #[ignore]
+    fn debug_timing() {
+        let (dims, lk, _limits) = problem_parts();
+        let mut rng = Lcg(7);
+        let x0 = truth();
+        let scene = sample_scene(&x0, 2000, 3.0, 0.1, &mut rng);
+        let body = PosedBody::new(forward_kinematics(&x0, &dims).unwrap(), dims.clone());
+        let mut hints = vec![0u8; scene.len()];
+        let mut stats = [PartStats::ZERO; N_PARTS];
+        evaluate(&body, &scene, &lk, &mut hints, &mut stats);
+        let reps = 50;
+        let mut acc = 0.0;
+        let mut time = |name: &str, f: &mut dyn FnMut() -> f64| {
+            let best = (0..7)
+                .map(|_| {
+                    let t = std::time::Instant::now();
+                    for _ in 0..reps {
+                        acc += f();
+                    }
+                    t.elapsed().as_secs_f64() / (reps * scene.len()) as f64
+                })
+                .fold(f64::INFINITY, f64::min);
+            println!("{name}: {:.1} ns/point", best * 1e9);
+        };
+        let h2 = hints.clone();
+        time("evaluate", &mut || evaluate(&body, &scene, &lk, &mut hints, &mut stats));
+        time("unhinted nearest", &mut || scene.points.iter().map(|p| crate::nearest::project_point_body(&body, p).projection.distance).sum());
+        time("hinted nearest", &mut || scene.points.iter().zip(&h2).map(|(p, h)| project_point_body_hinted(&body, p, *h as usize).projection.distance).sum());
+        time("one part", &mut || scene.points.iter().zip(&h2).map(|(p, h)| body.project_point_part(*h as usize, p).distance).sum());
+        time("torso only", &mut || scene.points.iter().map(|p| body.project_point_part(0, p).distance).sum());
+        time("r_upper_leg only", &mut || scene.points.iter().map(|p| body.project_point_part(5, p).distance).sum());
+        println!("{acc}");
+    }
+
+    #[test]
+    #[ignore]
     fn debug_print() {
         let (dims, lk, limits) = problem_parts();
         let mut rng = Lcg(7);

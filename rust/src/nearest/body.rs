@@ -15,6 +15,39 @@ use crate::math::{Rigid, Vector};
 pub struct PosedBody {
     pub frames: BodyFrames,
     pub dims: BodyDims,
+    /// Each part's bounding capsule in world coordinates, computed once per pose.
+    capsules: [Capsule; N_PARTS],
+}
+
+/// The capsule around a part: its axis segment `base + s axis`, `0 <= s <= length`, and its
+/// largest radius. The part lies inside it, so `|p - segment| - radius` bounds the distance
+/// from `p` to the part's surface from below.
+#[derive(Clone, Copy, Debug)]
+struct Capsule {
+    base: Vector,
+    axis: Vector,
+    length: f64,
+    radius: f64,
+}
+
+impl Capsule {
+    /// Squared distance from `p` to the axis segment.
+    #[inline(always)]
+    fn segment_distance_squared(&self, p: &Vector) -> f64 {
+        let d = p - self.base;
+        let s = d.dot(&self.axis);
+        let sc = s.clamp(0.0, self.length);
+        // |d - sc axis|^2 = |d|^2 - 2 sc s + sc^2
+        (d.norm_squared() - 2.0 * sc * s + sc * sc).max(0.0)
+    }
+
+    /// Can the part's surface be at a distance `<= best` from `p`? (False means certainly not.)
+    #[inline(always)]
+    fn may_be_within(&self, p: &Vector, best: f64) -> bool {
+        let reach = best + self.radius;
+        // A little slack so that rounding never prunes a part that ties.
+        self.segment_distance_squared(p) <= reach * reach * (1.0 + 1e-12) + 1e-12
+    }
 }
 
 /// The projection of a world point onto the body, in world coordinates.
@@ -26,7 +59,14 @@ pub struct BodyProjection {
 
 impl PosedBody {
     pub fn new(frames: BodyFrames, dims: BodyDims) -> Self {
-        Self { frames, dims }
+        let capsules = std::array::from_fn(|k| {
+            let f = &frames.part[k];
+            let down = points_down(k);
+            let z = if down { -1.0 } else { 1.0 };
+            let radius = if k == TORSO { dims.radius[TORSO].max(dims.torso_radius_y) } else { dims.radius[k] };
+            Capsule { base: f.translation, axis: f.rotation * Vector::new(0.0, 0.0, z), length: dims.length[k], radius }
+        });
+        Self { frames, dims, capsules }
     }
 
     #[inline]
@@ -60,16 +100,8 @@ impl PosedBody {
     /// part's axis segment less its largest radius (the part lies inside that capsule).
     #[inline]
     fn distance_lower_bound(&self, part: usize, p_world: &Vector) -> f64 {
-        let f = self.frame(part);
-        let d = &self.dims;
-        let p = f.apply_inverse(p_world);
-        let end = d.axis_end(part).z;
-        let (lo, hi) = if end < 0.0 { (end, 0.0) } else { (0.0, end) };
-        let dz = p.z - p.z.clamp(lo, hi);
-        let r_max = if part == TORSO { d.radius[TORSO].max(d.torso_radius_y) } else { d.radius[part] };
-        let radial = (p.x * p.x + p.y * p.y).sqrt();
-        let r_out = (radial - r_max).max(0.0);
-        (r_out * r_out + dz * dz).sqrt()
+        let c = &self.capsules[part];
+        (c.segment_distance_squared(p_world).sqrt() - c.radius).max(0.0)
     }
 }
 
@@ -110,7 +142,7 @@ pub fn project_point_body_hinted(body: &PosedBody, p_world: &Vector, hint: usize
         if part == hint {
             continue;
         }
-        if body.distance_lower_bound(part, p_world) > best.projection.distance {
+        if !body.capsules[part].may_be_within(p_world, best.projection.distance) {
             continue;
         }
         let proj = body.project_point_part(part, p_world);

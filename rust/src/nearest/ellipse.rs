@@ -4,8 +4,9 @@
 //! The nearest point of a query `(x0, y0)` in the first quadrant is
 //! `(a^2 x0 / (t + a^2), b^2 y0 / (t + b^2))` where `t` is the root of
 //! `F(t) = (a x0 / (t + a^2))^2 + (b y0 / (t + b^2))^2 - 1` on `t > -b^2` (with `a >= b`).
-//! `F` is convex and decreasing there, so Newton's method started left of the root climbs to it
-//! monotonically; `t0 = max(a x0 - a^2, b y0 - b^2)` is such a start (each term alone is >= 1).
+//! `F` is convex and decreasing there; `t0 = max(a x0 - a^2, b y0 - b^2)` lies left of the
+//! root (one term alone is >= 1), and Newton's method on `1 / sqrt(F + 1) = 1` (concave,
+//! nearly linear) climbs from there to the root monotonically in a few steps.
 
 /// Nearest point on the ellipse with semi-axes `a` (along x) and `b` (along y) to `(x, y)`.
 pub fn closest_point_on_ellipse(a: f64, b: f64, x: f64, y: f64) -> (f64, f64) {
@@ -30,14 +31,18 @@ fn closest_first_quadrant(a: f64, b: f64, x0: f64, y0: f64) -> (f64, f64) {
                 let db = t + b2;
                 let ra = a * x0 / da;
                 let rb = b * y0 / db;
-                let f = ra * ra + rb * rb - 1.0;
-                if f <= 0.0 {
+                let phi2 = ra * ra + rb * rb;
+                if phi2 <= 1.0 {
                     break;
                 }
-                let fp = -2.0 * (ra * ra / da + rb * rb / db);
-                let step = -f / fp;
+                // Newton on psi(t) = 1 / sqrt(F(t) + 1) = 1, not on F: psi is a power mean
+                // (p = -2) of the linear (t + a^2) / (a x0), (t + b^2) / (b y0), hence concave
+                // and nearly linear (exactly so for a circle), so Newton from the left still
+                // climbs monotonically to the root but in a few steps instead of dozens.
+                let phi = phi2.sqrt();
+                let step = (phi - 1.0) * phi2 / (ra * ra / da + rb * rb / db);
                 t += step;
-                if step <= 1e-14 * (t.abs() + b2) {
+                if step <= 1e-15 * (t.abs() + b2) {
                     break;
                 }
             }
@@ -92,5 +97,34 @@ mod tests {
         assert_eq!(closest_point_on_ellipse(150.0, 100.0, 400.0, 0.0), (150.0, 0.0));
         let (qx, qy) = closest_point_on_ellipse(150.0, 100.0, 10.0, 0.0);
         assert!(qx > 10.0 && qy > 0.0);
+    }
+}
+#[cfg(test)]
+mod timing {
+    #[test]
+    #[ignore]
+    fn ellipse_timing() {
+        let mut pts = vec![];
+        let mut s = 1u64;
+        for _ in 0..4000 {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            let u = (s >> 11) as f64 / (1u64 << 53) as f64;
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            let v = (s >> 11) as f64 / (1u64 << 53) as f64;
+            pts.push((u * 1600.0 - 800.0, v * 1600.0 - 800.0));
+        }
+        let mut best = f64::INFINITY;
+        let mut acc = 0.0;
+        for _ in 0..7 {
+            let t = std::time::Instant::now();
+            for _ in 0..50 {
+                for &(x, y) in &pts {
+                    let (qx, qy) = super::closest_point_on_ellipse(150.0, 100.0, x, y);
+                    acc += qx + qy;
+                }
+            }
+            best = best.min(t.elapsed().as_secs_f64() / (50.0 * pts.len() as f64));
+        }
+        println!("ellipse: {:.1} ns ({acc})", best * 1e9);
     }
 }
