@@ -136,9 +136,9 @@ def _project_torso(p, length, a, b):
     return q, n, dist, inside
 
 
-def nearest_points(x, points, body: BodyDimensions):
-    """``(points (S, 3), normals (S, 3), part (S,), distance (S,), inside (S,))``: for each scene
-    point the nearest point over all ten parts (ties to the lower part index)."""
+def project_parts(x, points, body: BodyDimensions):
+    """Every scene point projected on every part: ``(points (10, S, 3), normals (10, S, 3),
+    distance (10, S), inside (10, S))`` in world coordinates."""
     R, t, _ = forward_kinematics(x, body)
     pts = np.asarray(points, dtype=float)
     S = len(pts)
@@ -153,6 +153,14 @@ def nearest_points(x, points, body: BodyDimensions):
         else:
             q, n, d, inside = _project_cylinder(local, body.lengths[k], body.radii[k], _DOWN[k])
         Q[k], N[k], D[k], I[k] = q @ R[k].T + t[k], n @ R[k].T, d, inside
+    return Q, N, D, I
+
+
+def nearest_points(x, points, body: BodyDimensions):
+    """``(points (S, 3), normals (S, 3), part (S,), distance (S,), inside (S,))``: for each scene
+    point the nearest point over all ten parts (ties to the lower part index)."""
+    Q, N, D, I = project_parts(x, points, body)
+    S = D.shape[1]
     part = np.argmin(D, axis=0)
     idx = np.arange(S)
     return Q[part, idx], N[part, idx], part, D[part, idx], I[part, idx]
