@@ -15,6 +15,39 @@ use crate::math::{Rigid, Vector};
 pub struct PosedBody {
     pub frames: BodyFrames,
     pub dims: BodyDims,
+    /// Each part's bounding capsule in world coordinates, computed once per pose.
+    capsules: [Capsule; N_PARTS],
+}
+
+/// The capsule around a part: its axis segment `base + s axis`, `0 <= s <= length`, and its
+/// largest radius. The part lies inside it, so `|p - segment| - radius` bounds the distance
+/// from `p` to the part's surface from below.
+#[derive(Clone, Copy, Debug)]
+struct Capsule {
+    base: Vector,
+    axis: Vector,
+    length: f64,
+    radius: f64,
+}
+
+impl Capsule {
+    /// Squared distance from `p` to the axis segment.
+    #[inline(always)]
+    fn segment_distance_squared(&self, p: &Vector) -> f64 {
+        let d = p - self.base;
+        let s = d.dot(&self.axis);
+        let sc = s.clamp(0.0, self.length);
+        // |d - sc axis|^2 = |d|^2 - 2 sc s + sc^2
+        (d.norm_squared() - 2.0 * sc * s + sc * sc).max(0.0)
+    }
+
+    /// Can the part's surface be at a distance `<= best` from `p`? (False means certainly not.)
+    #[inline(always)]
+    fn may_be_within(&self, p: &Vector, best: f64) -> bool {
+        let reach = best + self.radius;
+        // A little slack so that rounding never prunes a part that ties.
+        self.segment_distance_squared(p) <= reach * reach * (1.0 + 1e-12) + 1e-12
+    }
 }
 
 /// The projection of a world point onto the body, in world coordinates.
@@ -26,7 +59,14 @@ pub struct BodyProjection {
 
 impl PosedBody {
     pub fn new(frames: BodyFrames, dims: BodyDims) -> Self {
-        Self { frames, dims }
+        let capsules = std::array::from_fn(|k| {
+            let f = &frames.part[k];
+            let down = points_down(k);
+            let z = if down { -1.0 } else { 1.0 };
+            let radius = if k == TORSO { dims.radius[TORSO].max(dims.torso_radius_y) } else { dims.radius[k] };
+            Capsule { base: f.translation, axis: f.rotation * Vector::new(0.0, 0.0, z), length: dims.length[k], radius }
+        });
+        Self { frames, dims, capsules }
     }
 
     #[inline]
@@ -60,16 +100,8 @@ impl PosedBody {
     /// part's axis segment less its largest radius (the part lies inside that capsule).
     #[inline]
     fn distance_lower_bound(&self, part: usize, p_world: &Vector) -> f64 {
-        let f = self.frame(part);
-        let d = &self.dims;
-        let p = f.apply_inverse(p_world);
-        let end = d.axis_end(part).z;
-        let (lo, hi) = if end < 0.0 { (end, 0.0) } else { (0.0, end) };
-        let dz = p.z - p.z.clamp(lo, hi);
-        let r_max = if part == TORSO { d.radius[TORSO].max(d.torso_radius_y) } else { d.radius[part] };
-        let radial = (p.x * p.x + p.y * p.y).sqrt();
-        let r_out = (radial - r_max).max(0.0);
-        (r_out * r_out + dz * dz).sqrt()
+        let c = &self.capsules[part];
+        (c.segment_distance_squared(p_world).sqrt() - c.radius).max(0.0)
     }
 }
 
@@ -96,6 +128,29 @@ pub fn project_point_body(body: &PosedBody, p_world: &Vector) -> BodyProjection 
         }
     }
     best.expect("the body has parts")
+}
+
+/// As [`project_point_body`], trying `hint` (e.g. the part this point was assigned to in the
+/// previous refinement iteration) first. The other parts are then visited in index order and
+/// skipped when their lower bound exceeds the best distance, which with a good hint skips
+/// nearly all of them; the result is the same as [`project_point_body`]'s for any hint
+/// (exact minimum, ties to the lower part index).
+pub fn project_point_body_hinted(body: &PosedBody, p_world: &Vector, hint: usize) -> BodyProjection {
+    let hint = if hint < N_PARTS { hint } else { 0 };
+    let mut best = BodyProjection { part: hint, projection: body.project_point_part(hint, p_world) };
+    for part in 0..N_PARTS {
+        if part == hint {
+            continue;
+        }
+        if !body.capsules[part].may_be_within(p_world, best.projection.distance) {
+            continue;
+        }
+        let proj = body.project_point_part(part, p_world);
+        if proj.distance < best.projection.distance || (proj.distance == best.projection.distance && part < best.part) {
+            best = BodyProjection { part, projection: proj };
+        }
+    }
+    best
 }
 
 #[cfg(test)]
@@ -130,6 +185,18 @@ mod tests {
             prop_assert!((got.projection.distance - d).abs() < 1e-9);
             // The returned point is at the returned distance.
             prop_assert!(((got.projection.point - p).norm() - got.projection.distance).abs() < 1e-9);
+        }
+
+        #[test]
+        fn hinted_search_equals_the_plain_one(
+            rot in prop::collection::vec(-1.5..1.5f64, N_DOF - 3),
+            q in prop::collection::vec(-1200.0..1200.0f64, 3),
+            hint in 0usize..N_PARTS,
+        ) {
+            let pose: Vec<f64> = [0.0, 0.0, 900.0].into_iter().chain(rot).collect();
+            let body = posed(&pose);
+            let p = Vector::new(q[0], q[1], q[2] + 900.0);
+            prop_assert_eq!(project_point_body_hinted(&body, &p, hint), project_point_body(&body, &p));
         }
 
         #[test]
