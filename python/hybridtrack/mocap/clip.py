@@ -31,6 +31,8 @@ class MocapClip:
     poses: np.ndarray | None = None
     body: BodyDimensions | None = None
     source: str = ""
+    #: Retargeting figures (:class:`hybridtrack.mocap.retarget.RetargetError`) when retargeted.
+    retarget_error: object | None = None
 
     @property
     def n_frames(self) -> int:
@@ -41,7 +43,7 @@ class MocapClip:
             name=self.name, fps=self.fps, joints=self.joints[start:stop],
             extras={k: v[start:stop] for k, v in self.extras.items()},
             poses=None if self.poses is None else self.poses[start:stop],
-            body=self.body, source=self.source,
+            body=self.body, source=self.source, retarget_error=self.retarget_error,
         )
 
     @classmethod
