@@ -8,7 +8,7 @@ amplitudes, interpolated smoothly from cycle to cycle. Position follows from the
 
 * the pelvis height puts the lower ankle on the floor (z = 0; in the cylinder model the sole is
   the lower leg's end, as in :func:`hybridtrack.body.standing_height`);
-* the pelvis moves horizontally so that the stance ankle (by gait phase) does not slide, so the
+* the pelvis moves horizontally so that the stance ankle does not slide, so the
   body travels forward (+y at the start) and turns with its slowly curving heading.
 
 Jogging therefore has no flight phase: one foot is always on the floor (a simplification).
@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.ndimage import gaussian_filter1d
 
 from ..body import DOF_INDEX, N_DOF, BodyDimensions, JointLimits, forward_kinematics
 from ..errors import InputDataError
@@ -139,21 +140,26 @@ def _boxing(n_frames, fps, rng) -> np.ndarray:
     return x
 
 
-def _place_on_floor(x: np.ndarray, body: BodyDimensions, phase: np.ndarray | None) -> np.ndarray:
-    """Pelvis height: the lower ankle on z = 0. With a gait ``phase``, the pelvis moves so that
-    the stance ankle (the right one in the first half of each ``phase`` cycle, counted from the
-    right hip's peak flexion, the left in the second)
-    does not slide. (The model has no feet, so the stance leg is not always the lower one: a
-    real rear foot lengthens the leg by lifting its heel.)"""
+def _place_on_floor(x: np.ndarray, body: BodyDimensions, travel: bool, smooth_frames: float = 0.0) -> np.ndarray:
+    """Pelvis height: the lower ankle on z = 0. With ``travel``, the pelvis moves so that the
+    stance ankle does not slide; the stance ankle is the one moving backwards fastest relative
+    to the pelvis along the heading (the model has no feet, so the lower ankle is not always the
+    stance one: a real rear foot lengthens its leg by lifting the heel). The pelvis therefore
+    never moves backwards while a foot pushes. The steps are smoothed over ``smooth_frames``
+    (Gaussian sigma), trading a little foot slide for a smooth pelvis speed."""
     x = x.copy()
     x[:, 0:3] = 0.0
-    ank = forward_kinematics(x, body).joints[:, [11, 14]]  # r_ankle, l_ankle relative to the pelvis
-    x[:, 2] = -np.min(ank[:, :, 2], axis=1)
-    if phase is not None and len(x) > 1:
-        stance = (np.mod(phase, 1.0) >= 0.5).astype(int)
-        idx = np.arange(1, len(x))
-        step = -(ank[idx, stance[1:], :2] - ank[idx - 1, stance[1:], :2])
-        x[1:, 0:2] = np.cumsum(step, axis=0)
+    ank = forward_kinematics(x, body).joints[:, [11, 14], :2]  # r_ankle, l_ankle relative to the pelvis
+    x[:, 2] = -np.min(forward_kinematics(x, body).joints[:, [11, 14], 2], axis=1)
+    if travel and len(x) > 1:
+        step = ank[1:] - ank[:-1]  # (T-1, 2 feet, 2)
+        heading = x[1:, 5]
+        fwd = np.stack([-np.sin(heading), np.cos(heading)], axis=-1)
+        stance = np.argmin(np.einsum("tfk,tk->tf", step, fwd), axis=1)
+        push = -step[np.arange(len(stance)), stance]
+        if smooth_frames > 0:
+            push = gaussian_filter1d(push, smooth_frames, axis=0, mode="nearest")
+        x[1:, 0:2] = np.cumsum(push, axis=0)
     return x
 
 
@@ -169,11 +175,11 @@ def generate(kind: str, n_frames: int, fps: float = 60.0, seed: int = 0, body: B
     body = body or BodyDimensions()
     rng = np.random.default_rng(seed)
     if kind == "box":
-        x, phase = _boxing(int(n_frames), float(fps), rng), None
+        x = _boxing(int(n_frames), float(fps), rng)
     else:
-        x, phase = _gait(int(n_frames), float(fps), rng, jog=(kind == "jog"))
+        x, _ = _gait(int(n_frames), float(fps), rng, jog=(kind == "jog"))
     x = JointLimits().clamp(x)
-    x = _place_on_floor(x, body, phase)
+    x = _place_on_floor(x, body, travel=(kind != "box"), smooth_frames=0.08 * fps)
     return MocapClip.from_poses(x, body, fps=fps, name=f"procedural-{kind}-seed{seed}")
 
 
