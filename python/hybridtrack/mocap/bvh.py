@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ..body import DOF_INDEX, N_DOF, BodyDimensions, PART_DOF_SLICE
+from ..body import N_DOF, PART_DOF_SLICE, BodyDimensions
 from ..errors import MocapFormatError
 
 _POS = ("Xposition", "Yposition", "Zposition")
@@ -180,8 +180,6 @@ def _parse_joint(tok: _Tokens, joints: list[BvhJoint], parent: int, line: int, n
         if len(set(chans)) != len(chans):
             raise tok.error(f"joint {name}: a channel is listed twice", cline)
         channels = tuple(chans)
-    elif parent >= 0 or True:
-        channels = ()
     me = len(joints)
     joints.append(BvhJoint(name=name, parent=parent, offset=offset, channels=channels, line=line))
     while True:
@@ -210,13 +208,12 @@ def read_bvh(path) -> BvhMotion:
         raise MocapFormatError(f"{path}, line {len(lines)}: no MOTION section (truncated or not a BVH file)")
     tok = _Tokens(str(path), lines[:motion_line])
     tok.expect("HIERARCHY")
-    root_line = tok.expect("ROOT")
+    tok.expect("ROOT")
     name, line = tok.next("the root joint's name")
     joints: list[BvhJoint] = []
     _parse_joint(tok, joints, -1, line, name)
     if tok.peek() is not None:
         raise tok.error(f"unexpected {tok.peek()!r} after the hierarchy (only one ROOT is supported)")
-    del root_line
     starts, c = [], 0
     for j in joints:
         starts.append(c)
@@ -374,14 +371,12 @@ def bvh_joints_world(motion: BvhMotion, mm_per_unit: float | None = None) -> tup
         # the head rotates) from the head joint.
         hk = motion.index(scheme["head"][0])
         head_joint = pos[:, hk]
-        par = motion.joints[hk].parent
         bone_local = motion.joints[hk].offset if not motion.joints[hk].channels or "Xposition" not in motion.joints[hk].channels \
             else motion.frames[0, motion.channel_start[hk]:motion.channel_start[hk] + 3]
         # The head bone direction in world: the parent's rotation applied to the offset, then
         # turned like the head itself (the head's own rotation relative to its rest).
         direction = G[:, hk, :3, :3] @ bone_local
         direction /= np.maximum(np.linalg.norm(direction, axis=-1, keepdims=True), 1e-12)
-        del par
         up = np.array([0.0, 1.0, 0.0])
         height = float(np.median(head_joint @ up - np.minimum(raw["r_ankle"] @ up, raw["l_ankle"] @ up))) + 0.04 * leg
         raw["head"] = head_joint + HEAD_TOP_FRACTION * height * direction
@@ -409,8 +404,6 @@ def write_bvh(path, poses, body: BodyDimensions | None = None, fps: float = 60.0
     pelvis -> hips; every other joint has 3 rotation channels (knees and elbows only ever turn
     about x). Wrists and ankles are joints with an End Site towards the hand end and the toe.
     """
-    from ..body import forward_kinematics  # noqa: F401  (documentation: the same frames)
-
     body = body or BodyDimensions()
     poses = np.asarray(poses, dtype=np.float64)
     if poses.ndim != 2 or poses.shape[1] != N_DOF or poses.shape[0] == 0:
@@ -472,7 +465,7 @@ def write_bvh(path, poses, body: BodyDimensions | None = None, fps: float = 60.0
         for c in children.get(name, []):
             emit(c, depth + 1)
         if name in ends:
-            out += [f"{ind}\tEnd Site", f"{ind}\t{{", f"{ind}\t\tOFFSET {fmt(A @ ends[name] * s)}", f"{ind}\t}}"]
+            out.extend([f"{ind}\tEnd Site", f"{ind}\t{{", f"{ind}\t\tOFFSET {fmt(A @ ends[name] * s)}", f"{ind}\t}}"])
         out.append(f"{ind}}}")
 
     emit("pelvis", 0)
@@ -498,4 +491,3 @@ def write_bvh(path, poses, body: BodyDimensions | None = None, fps: float = 60.0
 
 __all__ = ["BvhJoint", "BvhMotion", "read_bvh", "write_bvh", "bvh_joints_world", "BVH_SCHEMES",
            "Y_UP_TO_Z_UP", "detect_scheme"]
-_ = DOF_INDEX
