@@ -17,7 +17,7 @@ training take's path. The tracker keeps position and heading from its own dynami
 is joint angles; its global terms are not learned from ~100 frames.
 
 **EM** (Section IV): initialisation (random centres from the data, ``Sigma_i = I``,
-``a_ij = 1/M``); E-step: forward-backward in log space with ``b_j = N(x; r_j, Sigma_j)``
+``a_ij = 1/M``); E-step: scaled forward-backward with ``b_j = N(x; r_j, Sigma_j)``
 (Eqs 1-7); M-step: partition by reconstruction distance (Eqs 8-10), centroids and covariances
 (Eqs 12-13) with ``reg * I`` added so that a region of few frames is never singular, bases
 (Eq 14), transitions (Eqs 15-17). An empty region is re-seeded at the worst-reconstructed frame.
@@ -39,7 +39,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy.special import logsumexp
 
 from .body import DOF_NAMES, GLOBAL_DOFS, N_DOF, BodyDimensions
 from .errors import InputDataError, ModelFileError
@@ -111,30 +110,39 @@ def log_gaussian(Y: np.ndarray, centers: np.ndarray, covariances: np.ndarray) ->
 
 
 def forward_backward(log_b: np.ndarray, transmat: np.ndarray, startprob: np.ndarray):
-    """Eqs 1-7 and 15-16 in log space for one sequence: ``log_b (T, M)`` -> ``(gamma (T, M),
-    xi_sum (M, M) = sum_t xi_t(i, j), log p(x_1:T))``."""
+    """Eqs 1-7 and 15-16 for one sequence, scaled (Rabiner's normalised recursions): ``log_b
+    (T, M)`` -> ``(gamma (T, M), xi_sum (M, M) = sum_t xi_t(i, j), log p(x_1:T))``.
+
+    Each frame's ``b_j`` is divided by its largest value and each ``alpha_t`` by its sum
+    ``c_t``; ``log p = sum_t (log c_t + max_j log b_j(x_t))``. ``transmat`` must be strictly
+    positive wherever a path is needed (the learner's pseudocount sees to that)."""
     T, M = log_b.shape
-    with np.errstate(divide="ignore"):
-        log_a = np.log(transmat)
-        log_pi = np.log(startprob)
-    log_alpha = np.empty((T, M))
-    log_beta = np.zeros((T, M))  # Eq 6: beta_T(i) = 1
+    shift = log_b.max(axis=1, keepdims=True)
+    b = np.exp(log_b - shift)
+    alpha = np.empty((T, M))
+    beta = np.empty((T, M))
+    c = np.empty(T)
     # Eq 3: alpha_1(j) = pi_j b_j(x_1)
-    log_alpha[0] = log_pi + log_b[0]
+    a = startprob * b[0]
+    c[0] = a.sum()
+    alpha[0] = a / c[0]
     for t in range(1, T):
         # Eq 2: alpha_t(j) = b_j(x_t) sum_i alpha_{t-1}(i) a_ij
-        log_alpha[t] = log_b[t] + logsumexp(log_alpha[t - 1][:, None] + log_a, axis=0)
+        a = b[t] * (alpha[t - 1] @ transmat)
+        c[t] = a.sum()
+        alpha[t] = a / c[t]
+    # Eq 6: beta_T(i) = 1
+    beta[-1] = 1.0
     for t in range(T - 2, -1, -1):
-        # Eq 5: beta_t(i) = sum_j a_ij b_j(x_{t+1}) beta_{t+1}(j)
-        log_beta[t] = logsumexp(log_a + (log_b[t + 1] + log_beta[t + 1])[None, :], axis=1)
-    log_p = float(logsumexp(log_alpha[-1]))
-    # Eq 7: gamma_t(j) = alpha_t(j) beta_t(j) / p(x_1:T)
-    gamma = np.exp(log_alpha + log_beta - log_p)
+        # Eq 5: beta_t(i) = sum_j a_ij b_j(x_{t+1}) beta_{t+1}(j)  (scaled by c_{t+1})
+        beta[t] = transmat @ (b[t + 1] * beta[t + 1]) / c[t + 1]
+    log_p = float(np.sum(np.log(c)) + np.sum(shift))
+    # Eq 7: gamma_t(j) = alpha_t(j) beta_t(j) / p(x_1:T)  (the scaled product is already normalised)
+    gamma = alpha * beta
     xi_sum = np.zeros((M, M))
     if T > 1:
         # Eq 16: xi_t(i, j) = alpha_t(i) a_ij b_j(x_{t+1}) beta_{t+1}(j) / p(x_1:T), summed over t
-        lx = log_alpha[:-1, :, None] + log_a[None] + (log_b[1:] + log_beta[1:])[:, None, :] - log_p
-        xi_sum = np.exp(logsumexp(lx, axis=0))
+        xi_sum = transmat * (alpha[:-1].T @ (b[1:] * beta[1:] / c[1:, None]))
     return gamma, xi_sum, log_p
 
 

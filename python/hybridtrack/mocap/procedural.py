@@ -112,30 +112,52 @@ def _boxing(n_frames, fps, rng) -> np.ndarray:
     x[:, _D["neck_rz"]] = 12 * _DEG
     x[:, _D["neck_rx"]] = 8 * _DEG
     guard_sh, guard_el = 40 * _DEG, 125 * _DEG
-    for side, sgn in (("r", 1.0), ("l", -1.0)):
-        x[:, _D[f"{side}_shoulder_rx"]] = guard_sh
-        x[:, _D[f"{side}_shoulder_ry"]] = sgn * 12 * _DEG
+    # The guard drifts: slow smooth wandering of the arms, head and torso (a few degrees).
+    knots = np.arange(0.0, t[-1] + 1.0, 0.5)
+    drift = _smooth_knots(rng.normal(0.0, 1.0, (len(knots), 9)), knots, t) * _DEG
+    for side, sgn, k in (("r", 1.0, 0), ("l", -1.0, 3)):
+        x[:, _D[f"{side}_shoulder_rx"]] = guard_sh + 5 * drift[:, k]
+        x[:, _D[f"{side}_shoulder_ry"]] = sgn * 12 * _DEG + 4 * drift[:, k + 1]
         x[:, _D[f"{side}_shoulder_rz"]] = sgn * 10 * _DEG
-        x[:, _D[f"{side}_elbow_rx"]] = guard_el
-    # Punches: jab (left) and cross (right) at random intervals; each extends in ~0.11 s,
-    # holds briefly and retracts in ~0.2 s. The profile is a smooth rise and fall.
+        x[:, _D[f"{side}_elbow_rx"]] = guard_el + 6 * drift[:, k + 2]
+    x[:, _D["neck_rx"]] += 4 * drift[:, 6]
+    x[:, _D["neck_ry"]] += 3 * drift[:, 7]
+    x[:, _D["torso_ry"]] += 3 * drift[:, 8]
+    x[:, _D["torso_rx"]] += 2 * drift[:, 6]
+
+    def profile(start, rise, hold, fall):
+        u = t - start
+        return np.where(u < 0, 0.0, np.where(u < rise, np.sin(0.5 * math.pi * np.clip(u / rise, 0, 1)) ** 2,
+                        np.where(u < rise + hold, 1.0,
+                                 np.cos(0.5 * math.pi * np.clip((u - rise - hold) / fall, 0, 1)) ** 2)))
+
+    # Punches: jabs (left) and crosses (right) at random intervals, each with its own target
+    # (height, line, reach); the elbow extends in ~0.11 s slightly ahead of the shoulder,
+    # holds briefly and retracts in ~0.2 s.
     time = 0.4 + rng.uniform(0, 0.3)
     while time < t[-1]:
         side = "l" if rng.uniform() < 0.55 else "r"
-        reach = rng.uniform(0.85, 1.0)
-        rise, hold, fall = rng.uniform(0.09, 0.13), rng.uniform(0.03, 0.07), rng.uniform(0.17, 0.25)
-        u = t - time
-        prof = np.where(u < 0, 0.0, np.where(u < rise, np.sin(0.5 * math.pi * np.clip(u / rise, 0, 1)) ** 2,
-                        np.where(u < rise + hold, 1.0,
-                                 np.cos(0.5 * math.pi * np.clip((u - rise - hold) / fall, 0, 1)) ** 2)))
-        prof = prof * reach
         sgn = 1.0 if side == "r" else -1.0
-        x[:, _D[f"{side}_shoulder_rx"]] += (85 * _DEG - guard_sh) * prof
-        x[:, _D[f"{side}_elbow_rx"]] += (8 * _DEG - guard_el) * prof
-        x[:, _D[f"{side}_shoulder_ry"]] += sgn * 6 * _DEG * prof
-        # A cross turns the torso left (rz > 0 brings the right shoulder forward), a jab less.
-        x[:, _D["torso_rz"]] += (22 if side == "r" else 8) * _DEG * prof * sgn
-        x[:, _D["neck_rz"]] -= (15 if side == "r" else 5) * _DEG * prof * sgn
+        rise, hold, fall = rng.uniform(0.09, 0.13), rng.uniform(0.03, 0.07), rng.uniform(0.17, 0.25)
+        lead = rng.uniform(0.01, 0.03)
+        p_el = profile(time, rise, hold, fall)
+        p_sh = profile(time + lead, rise, hold, fall)
+        sh_target = rng.uniform(70, 95) * _DEG  # punch height
+        el_target = rng.uniform(4, 20) * _DEG  # reach
+        line = rng.uniform(0, 14) * _DEG  # towards the midline
+        twist = rng.uniform(-15, 15) * _DEG
+        x[:, _D[f"{side}_shoulder_rx"]] += (sh_target - guard_sh) * p_sh
+        x[:, _D[f"{side}_elbow_rx"]] += (el_target - guard_el) * p_el
+        x[:, _D[f"{side}_shoulder_ry"]] += sgn * line * p_sh
+        x[:, _D[f"{side}_shoulder_rz"]] += twist * p_sh
+        # A cross turns the torso left (rz > 0 brings the right shoulder forward), a jab less;
+        # the other hand tightens its guard, the head slips off the line.
+        x[:, _D["torso_rz"]] += (rng.uniform(15, 25) if side == "r" else rng.uniform(4, 10)) * _DEG * p_sh * sgn
+        x[:, _D["torso_ry"]] += rng.uniform(0, 6) * _DEG * p_sh * sgn
+        x[:, _D["neck_rz"]] -= rng.uniform(5, 15) * _DEG * p_sh * sgn
+        other = "l" if side == "r" else "r"
+        x[:, _D[f"{other}_elbow_rx"]] += rng.uniform(0, 10) * _DEG * p_sh
+        x[:, _D["l_knee_rx" if side == "r" else "r_knee_rx"]] -= rng.uniform(0, 8) * _DEG * p_sh
         time += rise + hold + fall + rng.uniform(0.25, 0.8)
     return x
 
