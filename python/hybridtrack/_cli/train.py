@@ -50,7 +50,9 @@ def load_training_clip(spec: str, skeleton: Path | None, fps: float | None, seed
     from ..mocap.procedural import KINDS, generate
 
     if spec in KINDS:
-        return generate(spec, n_frames, fps=fps or 60.0, seed=seed)
+        clip = generate(spec, n_frames, fps=fps or 60.0, seed=seed)
+        clip.source = f"procedural:{spec}:seed={seed}:frames={n_frames}"
+        return clip
     path = Path(spec)
     clip = load_motion(path, skeleton=skeleton if path.suffix.lower() == ".amc" else None, fps=source_fps)
     if fps is not None and abs(fps - clip.fps) > 1e-6:
@@ -77,7 +79,7 @@ def run(args) -> int:
     X = np.concatenate([c.poses for c in clips])
     lengths = [c.n_frames for c in clips]
     prior = VQPCAPrior(n_regions=args.regions, n_dims=args.dims, random_state=args.seed)
-    prior.fit(X, lengths, body=clips[0].body, names=[c.source or c.name for c in clips])
+    prior.fit(X, lengths, body=clips[0].body, names=[c.source for c in clips])
     prior.save(args.out)
     err = prior.reconstruction_error(X)
     print(f"trained on {X.shape[0]} frames from {len(clips)} motion(s); M={args.regions}, m={args.dims}; "
