@@ -17,7 +17,8 @@ training take's path. The tracker keeps position and heading from its own dynami
 is joint angles; its global terms are not learned from ~100 frames.
 
 **EM** (Section IV): initialisation (random centres from the data, ``Sigma_i = I``,
-``a_ij = 1/M``); E-step: scaled forward-backward with ``b_j = N(x; r_j, Sigma_j)``
+``a_ij = 1/M``; as every direction is an eigenvector of ``I``, the first partition is by plain
+distance to the centres); E-step: scaled forward-backward with ``b_j = N(x; r_j, Sigma_j)``
 (Eqs 1-7); M-step: partition by reconstruction distance (Eqs 8-10), centroids and covariances
 (Eqs 12-13) with ``reg * I`` added so that a region of few frames is never singular, bases
 (Eq 14), transitions (Eqs 15-17). An empty region is re-seeded at the worst-reconstructed frame.
@@ -236,7 +237,10 @@ class VQPCAPrior:
         pool = uniq if len(uniq) >= M else np.arange(T)
         centers = Y[rng.choice(pool, size=M, replace=False)].copy()
         covs = np.tile(np.eye(n), (M, 1, 1))
-        bases = np.tile(np.eye(n)[:, :m], (M, 1, 1))
+        # Every direction is an eigenvector of Sigma_i = I, so no m of them is preferred: the
+        # first partition uses no subspace (plain distance to the centres), rather than m
+        # arbitrary axes, which would ignore those pose entries. Likewise for re-seeded regions.
+        bases = np.zeros((M, n, m))
         transmat = np.full((M, M), 1.0 / M)
         startprob = np.full(M, 1.0 / M)
         monitor = ConvergenceMonitor(tol=float(self.tol), max_iter=int(self.max_iter))
@@ -261,7 +265,7 @@ class VQPCAPrior:
                     k = int(np.argmax(d))
                     centers[i] = Y[k]
                     covs[i] = np.eye(n)
-                    bases[i] = np.eye(n)[:, :m]
+                    bases[i] = 0.0
                     labels[k] = i
             err = float(np.mean(np.min(self._distances(Y, centers, bases), axis=1)))
             monitor.report(err, loglik)
