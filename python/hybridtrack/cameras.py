@@ -1,0 +1,564 @@
+"""Calibrated cameras and camera rigs: projection with lens distortion, viewing rays, and the two
+calibration formats the project reads (EasyMocap / ZJU-MoCap ``intri.yml`` + ``extri.yml``, and
+Pose2Sim / anipose ``Calib.toml``).
+
+Conventions (OpenCV's pinhole model, the world of :mod:`hybridtrack.body`):
+
+* World: right-handed, millimetres, z up. Camera frame: x right, y down, z forward (the optical
+  axis). ``X_cam = R @ X_world + T`` with ``T`` in **millimetres**; the camera centre is
+  ``C = -R^T T``.
+* Pixels: ``(u, v)`` with ``u`` along the image width; integer coordinates are pixel centres
+  (OpenCV's convention, so ``mask[v, u]`` is the pixel at ``(u, v)``).
+* Distortion: OpenCV's five coefficients ``(k1, k2, p1, p2, k3)``.
+
+Calibration files store metres (EasyMocap and Pose2Sim both do); they are converted to and from
+millimetres here, when read and written, and nowhere else.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Iterator
+
+import cv2
+import numpy as np
+
+from .errors import CalibrationError
+
+#: Metres in the calibration files, millimetres inside the project.
+MM_PER_M = 1000.0
+
+
+def _matrix(value, name: str, shape: tuple[int, ...], where: str) -> np.ndarray:
+    try:
+        arr = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise CalibrationError(f"{where}: {name} is not a numeric array ({exc})") from None
+    if arr.size != math.prod(shape):
+        raise CalibrationError(f"{where}: {name} has {arr.size} values (shape {arr.shape}), expected shape {shape}")
+    arr = arr.reshape(shape)
+    if not np.all(np.isfinite(arr)):
+        raise CalibrationError(f"{where}: {name} contains non-finite values: {arr.tolist()}")
+    arr.setflags(write=False)
+    return arr
+
+
+def _distortion(value, where: str) -> np.ndarray:
+    d = np.array(value, dtype=np.float64).ravel()
+    if d.size in (4, 5):
+        d = np.concatenate([d, np.zeros(5 - d.size)])
+    elif d.size > 5:
+        if np.any(d[5:] != 0):
+            raise CalibrationError(
+                f"{where}: dist has {d.size} coefficients with non-zero rational/thin-prism terms {d[5:].tolist()}; "
+                "only OpenCV's 5-coefficient model (k1 k2 p1 p2 k3) is supported"
+            )
+        d = d[:5].copy()
+    else:
+        raise CalibrationError(f"{where}: dist has {d.size} coefficients, expected 4 or 5 (k1 k2 p1 p2 [k3])")
+    return _matrix(d, "dist", (5,), where)
+
+
+def check_rotation(R, where: str, tol: float = 1e-6) -> np.ndarray:
+    """Return ``R`` as a read-only (3, 3) float64 array, or raise :class:`CalibrationError` if it is
+    not a proper rotation (orthonormal to ``tol``, determinant +1)."""
+    R = _matrix(R, "R", (3, 3), where)
+    err = float(np.abs(R @ R.T - np.eye(3)).max())
+    det = float(np.linalg.det(R))
+    if err > tol or abs(det - 1.0) > tol:
+        raise CalibrationError(
+            f"{where}: R is no rotation (|R R^T - I|max = {err:.3g}, det = {det:.6g}); "
+            "give a 3x3 orthonormal matrix with determinant +1 or a Rodrigues vector"
+        )
+    return R
+
+
+@dataclass(frozen=True, eq=False)
+class Camera:
+    """One calibrated camera.
+
+    ``K (3, 3)`` intrinsics in pixels; ``dist (5,)`` OpenCV ``k1 k2 p1 p2 k3``; ``R (3, 3)`` world to
+    camera rotation; ``T (3,)`` mm, ``X_cam = R @ X_world + T``; ``size = (width, height)`` pixels,
+    or ``None`` when the calibration does not say (a :class:`~hybridtrack.sequence.Sequence` fills it
+    in from the images). All arrays are read-only float64.
+    """
+
+    name: str
+    K: np.ndarray
+    dist: np.ndarray
+    R: np.ndarray
+    T: np.ndarray
+    size: tuple[int, int] | None = None
+    _Rt: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        where = f"camera {self.name!r}"
+        if not isinstance(self.name, str) or not self.name:
+            raise CalibrationError(f"camera name must be a non-empty string, got {self.name!r}")
+        K = _matrix(self.K, "K", (3, 3), where)
+        if not (K[0, 0] > 0 and K[1, 1] > 0) or np.any(K[2] != (0.0, 0.0, 1.0)) or K[1, 0] != 0.0:
+            raise CalibrationError(f"{where}: K must be [[fx, s, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0, got {K.tolist()}")
+        object.__setattr__(self, "K", K)
+        object.__setattr__(self, "dist", _distortion(self.dist, where))
+        object.__setattr__(self, "R", check_rotation(self.R, where))
+        object.__setattr__(self, "T", _matrix(self.T, "T", (3,), where))
+        if self.size is not None:
+            try:
+                w, h = (int(s) for s in self.size)
+                ok = (w, h) == tuple(float(s) for s in self.size) and w > 0 and h > 0
+            except (TypeError, ValueError):
+                ok = False
+            if not ok:
+                raise CalibrationError(f"{where}: size must be (width, height) in whole pixels > 0, got {self.size!r}")
+            object.__setattr__(self, "size", (w, h))
+        Rt = np.ascontiguousarray(self.R.T)
+        Rt.setflags(write=False)
+        object.__setattr__(self, "_Rt", Rt)
+
+    # --- geometry -------------------------------------------------------------------------
+    @property
+    def center(self) -> np.ndarray:
+        """Camera centre in world mm: ``C = -R^T T``, (3,)."""
+        return -self._Rt @ self.T
+
+    @property
+    def rvec(self) -> np.ndarray:
+        """The rotation as a Rodrigues vector (3,), as ``cv2.Rodrigues`` gives it."""
+        return cv2.Rodrigues(np.asarray(self.R))[0].ravel()
+
+    @property
+    def axis(self) -> np.ndarray:
+        """Optical axis (camera +z) in world coordinates, unit (3,)."""
+        return self.R[2].copy()
+
+    def to_camera(self, points_world) -> np.ndarray:
+        """``X_cam = R X_world + T`` for ``points_world (N, 3)`` mm; returns (N, 3)."""
+        p = np.asarray(points_world, dtype=np.float64).reshape(-1, 3)
+        return p @ self._Rt + self.T
+
+    def depth(self, points_world) -> np.ndarray:
+        """z in the camera frame (mm) of ``points_world (N, 3)``; negative = behind the camera."""
+        p = np.asarray(points_world, dtype=np.float64).reshape(-1, 3)
+        return p @ self.R[2] + self.T[2]
+
+    def distort(self, xy) -> np.ndarray:
+        """Apply the lens distortion to normalised undistorted coordinates ``xy (N, 2)``."""
+        xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        k1, k2, p1, p2, k3 = self.dist
+        x, y = xy[:, 0], xy[:, 1]
+        r2 = x * x + y * y
+        radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
+        xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
+        yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
+        return np.stack([xd, yd], axis=1)
+
+    def undistort(self, xy_distorted, iterations: int = 20) -> np.ndarray:
+        """Invert :meth:`distort` by Newton's method: normalised distorted ``(N, 2)`` -> undistorted.
+
+        Converges to machine precision in a few steps for the distortions of real lenses; it does
+        not depend on OpenCV's fixed five-step iteration, so round trips are exact to ~1e-12.
+        """
+        xd = np.asarray(xy_distorted, dtype=np.float64).reshape(-1, 2)
+        if not np.any(self.dist):
+            return xd.copy()
+        k1, k2, p1, p2, k3 = self.dist
+        x, y = xd[:, 0].copy(), xd[:, 1].copy()
+        for _ in range(iterations):
+            r2 = x * x + y * y
+            radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
+            dradial = k1 + r2 * (2.0 * k2 + 3.0 * k3 * r2)  # d radial / d r2
+            fx = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x) - xd[:, 0]
+            fy = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y - xd[:, 1]
+            a = radial + 2.0 * x * x * dradial + 2.0 * p1 * y + 6.0 * p2 * x
+            b = 2.0 * x * y * dradial + 2.0 * p1 * x + 2.0 * p2 * y
+            d = radial + 2.0 * y * y * dradial + 6.0 * p1 * y + 2.0 * p2 * x
+            det = a * d - b * b
+            det = np.where(np.abs(det) < 1e-12, 1e-12, det)
+            dx = (d * fx - b * fy) / det
+            dy = (a * fy - b * fx) / det
+            x -= dx
+            y -= dy
+            if float(np.max(np.abs(dx) + np.abs(dy), initial=0.0)) < 1e-14:
+                break
+        return np.stack([x, y], axis=1)
+
+    def pixels_to_normalized(self, pixels) -> np.ndarray:
+        """Pixels ``(N, 2)`` -> undistorted normalised image coordinates ``(N, 2)`` (z = 1 plane)."""
+        uv = np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
+        K = self.K
+        yd = (uv[:, 1] - K[1, 2]) / K[1, 1]
+        xd = (uv[:, 0] - K[0, 2] - K[0, 1] * yd) / K[0, 0]
+        return self.undistort(np.stack([xd, yd], axis=1))
+
+    def normalized_to_pixels(self, xy) -> np.ndarray:
+        """Undistorted normalised coordinates ``(N, 2)`` -> distorted pixels ``(N, 2)``."""
+        d = self.distort(xy)
+        K = self.K
+        u = K[0, 0] * d[:, 0] + K[0, 1] * d[:, 1] + K[0, 2]
+        v = K[1, 1] * d[:, 1] + K[1, 2]
+        return np.stack([u, v], axis=1)
+
+    def project(self, points_world) -> np.ndarray:
+        """Pixels ``(N, 2)`` of ``points_world (N, 3)`` mm, with distortion (as ``cv2.projectPoints``).
+
+        Points behind the camera are projected through the centre all the same (as OpenCV does);
+        use :meth:`depth` to tell them apart.
+        """
+        pc = self.to_camera(points_world)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xy = pc[:, :2] / pc[:, 2:3]
+        return self.normalized_to_pixels(xy)
+
+    def rays(self, pixels) -> np.ndarray:
+        """Unit world directions ``(N, 3)`` of the undistorted viewing rays through ``pixels (N, 2)``.
+
+        The ray of pixel ``p`` is ``center + t * ray`` for ``t > 0``.
+        """
+        xy = self.pixels_to_normalized(pixels)
+        d_cam = np.concatenate([xy, np.ones((len(xy), 1))], axis=1)
+        d = d_cam @ self.R  # R^T d_cam, row-wise
+        return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+    def with_size(self, size: tuple[int, int]) -> "Camera":
+        return replace(self, size=size)
+
+    def scaled(self, factor: float) -> "Camera":
+        """The same camera for images resized by ``factor`` (e.g. 0.5 for half resolution).
+
+        Pixel centres map as ``u' = factor * (u + 0.5) - 0.5`` (``cv2.resize``'s convention).
+        """
+        S = np.diag([factor, factor, 1.0])
+        K = S @ self.K
+        K[0, 2] += 0.5 * factor - 0.5
+        K[1, 2] += 0.5 * factor - 0.5
+        size = None if self.size is None else (int(round(self.size[0] * factor)), int(round(self.size[1] * factor)))
+        return replace(self, K=K, size=size)
+
+    @classmethod
+    def look_at(cls, name: str, center, target, K, size=None, dist=None, up=(0.0, 0.0, 1.0)) -> "Camera":
+        """A camera at ``center`` (world mm) whose optical axis points at ``target``, image x axis
+        horizontal (perpendicular to ``up``), image y axis pointing down."""
+        c = np.asarray(center, dtype=np.float64)
+        z = np.asarray(target, dtype=np.float64) - c
+        z /= np.linalg.norm(z)
+        x = np.cross(z, np.asarray(up, dtype=np.float64))
+        if np.linalg.norm(x) < 1e-9:
+            raise CalibrationError(f"camera {name!r}: the optical axis is parallel to 'up'; choose another up vector")
+        x /= np.linalg.norm(x)
+        y = np.cross(z, x)
+        R = np.stack([x, y, z])
+        return cls(name=name, K=np.asarray(K, dtype=np.float64), dist=np.zeros(5) if dist is None else dist,
+                   R=R, T=-R @ c, size=size)
+
+    def __repr__(self) -> str:
+        c = np.round(self.center).astype(int).tolist()
+        return f"Camera({self.name!r}, f=({self.K[0, 0]:.1f}, {self.K[1, 1]:.1f}), size={self.size}, center_mm={c})"
+
+
+# --- file formats ------------------------------------------------------------------------------
+
+def _read_names(fs: cv2.FileStorage, path: Path) -> list[str]:
+    node = fs.getNode("names")
+    if node.empty() or not node.isSeq():
+        raise CalibrationError(f"{path}: no 'names' list of camera names")
+    names = []
+    for i in range(node.size()):
+        item = node.at(i)
+        if item.isString():
+            names.append(item.string())
+        elif item.isInt() or item.isReal():
+            v = item.real()
+            names.append(str(int(v)) if float(v).is_integer() else str(v))
+        else:
+            raise CalibrationError(f"{path}: entry {i} of 'names' is not a string")
+    if len(set(names)) != len(names):
+        raise CalibrationError(f"{path}: duplicate camera names in 'names': {names}")
+    return names
+
+
+def _open_fs(path: Path) -> cv2.FileStorage:
+    if not path.is_file():
+        raise CalibrationError(f"{path}: calibration file not found")
+    try:
+        fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
+    except cv2.error as exc:
+        raise CalibrationError(f"{path}: cannot parse as OpenCV FileStorage YAML ({str(exc).strip()})") from None
+    if not fs.isOpened():
+        raise CalibrationError(f"{path}: cannot open as OpenCV FileStorage YAML")
+    return fs
+
+
+def _node_mat(fs: cv2.FileStorage, key: str, path: Path) -> np.ndarray | None:
+    node = fs.getNode(key)
+    if node.empty():
+        return None
+    m = node.mat()
+    if m is None:
+        if node.isSeq():
+            return np.array([node.at(i).real() for i in range(node.size())], dtype=np.float64)
+        raise CalibrationError(f"{path}: {key} is not a matrix")
+    return np.asarray(m, dtype=np.float64)
+
+
+def _node_int(fs: cv2.FileStorage, key: str) -> int | None:
+    node = fs.getNode(key)
+    if node.empty():
+        return None
+    return int(round(node.real()))
+
+
+def _rotation_from(rvec: np.ndarray | None, rot: np.ndarray | None, where: str) -> np.ndarray:
+    if rot is not None:
+        R = check_rotation(rot, where)
+        if rvec is not None:
+            Rr = cv2.Rodrigues(_matrix(rvec, "R (Rodrigues)", (3, 1), where))[0]
+            if np.abs(Rr - R).max() > 1e-5:
+                raise CalibrationError(f"{where}: Rot and the Rodrigues vector R disagree (max difference {np.abs(Rr - R).max():.3g})")
+        return R
+    if rvec is None:
+        raise CalibrationError(f"{where}: no rotation (neither R nor Rot)")
+    r = _matrix(rvec, "R (Rodrigues)", (3, 1), where)
+    return check_rotation(cv2.Rodrigues(r)[0], where)
+
+
+def load_easymocap(folder, names: list[str] | None = None) -> "Rig":
+    """Read ``folder/intri.yml`` + ``folder/extri.yml`` (EasyMocap / ZJU-MoCap layout, metres)."""
+    folder = Path(folder)
+    ipath, epath = folder / "intri.yml", folder / "extri.yml"
+    fi, fe = _open_fs(ipath), _open_fs(epath)
+    try:
+        all_names = _read_names(fi, ipath)
+        enode = fe.getNode("names")
+        if not enode.empty():
+            missing = [n for n in all_names if n not in _read_names(fe, epath)]
+            if missing:
+                raise CalibrationError(f"{epath}: cameras {missing} listed in {ipath.name} are missing from {epath.name}")
+        if names is not None:
+            unknown = [n for n in names if n not in all_names]
+            if unknown:
+                raise CalibrationError(f"{ipath}: cameras {unknown} are not calibrated (calibrated: {all_names})")
+            all_names = list(names)
+        cams = []
+        for n in all_names:
+            where = f"camera {n!r} ({folder})"
+            K = _node_mat(fi, f"K_{n}", ipath)
+            if K is None:
+                raise CalibrationError(f"{ipath}: camera {n!r} is named but K_{n} is missing")
+            dist = _node_mat(fi, f"dist_{n}", ipath)
+            if dist is None:
+                dist = _node_mat(fi, f"D_{n}", ipath)
+            if dist is None:
+                raise CalibrationError(f"{ipath}: camera {n!r} is named but dist_{n} is missing")
+            rvec, rot = _node_mat(fe, f"R_{n}", epath), _node_mat(fe, f"Rot_{n}", epath)
+            T = _node_mat(fe, f"T_{n}", epath)
+            if T is None or (rvec is None and rot is None):
+                raise CalibrationError(f"{epath}: camera {n!r} is named but {'T' if T is None else 'R/Rot'}_{n} is missing")
+            R = _rotation_from(rvec, rot, where)
+            w, h = _node_int(fi, f"W_{n}"), _node_int(fi, f"H_{n}")
+            size = (w, h) if w is not None and h is not None else None
+            T_mm = _matrix(T, "T", (3,), where) * MM_PER_M
+            cams.append(Camera(n, K=_matrix(K, "K", (3, 3), where), dist=_distortion(dist, where), R=R, T=T_mm, size=size))
+    finally:
+        fi.release()
+        fe.release()
+    return Rig(tuple(cams))
+
+
+def _toml_loads(text: str, path: Path) -> dict:
+    try:
+        import tomllib  # Python >= 3.11
+    except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+        try:
+            import tomli as tomllib  # type: ignore[no-redef]
+        except ModuleNotFoundError:
+            raise CalibrationError(f"{path}: reading TOML on Python 3.10 needs the 'tomli' package (pip install tomli)") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise CalibrationError(f"{path}: invalid TOML ({exc})") from None
+
+
+def load_toml(path, names: list[str] | None = None) -> "Rig":
+    """Read a Pose2Sim / anipose ``Calib.toml``: one table per camera with ``name``, ``size``
+    ``[w, h]``, ``matrix`` 3x3, ``distortions`` (4 or 5), ``rotation`` (Rodrigues) and
+    ``translation`` (metres). Tables without a ``matrix`` (e.g. ``[metadata]``) are ignored."""
+    path = Path(path)
+    if not path.is_file():
+        raise CalibrationError(f"{path}: calibration file not found")
+    data = _toml_loads(path.read_text(encoding="utf-8"), path)
+    cams = []
+    for key, table in data.items():
+        if not isinstance(table, dict) or "matrix" not in table:
+            continue
+        name = str(table.get("name", key))
+        where = f"camera {name!r} ([{key}] in {path})"
+        for req in ("matrix", "distortions", "rotation", "translation"):
+            if req not in table:
+                raise CalibrationError(f"{where}: missing '{req}'")
+        if table.get("fisheye", False):
+            raise CalibrationError(f"{where}: fisheye cameras are not supported")
+        size = table.get("size")
+        if size is not None:
+            size = tuple(_matrix(size, "size", (2,), where).tolist())
+        R = check_rotation(cv2.Rodrigues(_matrix(table["rotation"], "rotation", (3, 1), where))[0], where)
+        cams.append(Camera(name, K=_matrix(table["matrix"], "matrix", (3, 3), where),
+                           dist=_distortion(table["distortions"], where), R=R,
+                           T=_matrix(table["translation"], "translation", (3,), where) * MM_PER_M, size=size))
+    if not cams:
+        raise CalibrationError(f"{path}: no camera tables (with 'matrix') found")
+    rig = Rig(tuple(cams))
+    if names is not None:
+        rig = rig.subset(names)
+    return rig
+
+
+def _fmt(x: float) -> str:
+    return repr(float(x))
+
+
+# --- the rig -----------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Rig:
+    """An ordered set of cameras with unique names."""
+
+    cameras: tuple[Camera, ...]
+
+    def __post_init__(self) -> None:
+        cams = tuple(self.cameras)
+        if not cams:
+            raise CalibrationError("a rig needs at least one camera")
+        names = [c.name for c in cams]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise CalibrationError(f"duplicate camera names in the rig: {dup}")
+        object.__setattr__(self, "cameras", cams)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(c.name for c in self.cameras)
+
+    def __getitem__(self, key: str | int) -> Camera:
+        if isinstance(key, (int, np.integer)):
+            return self.cameras[key]
+        for c in self.cameras:
+            if c.name == key:
+                return c
+        raise KeyError(f"no camera named {key!r} in the rig (cameras: {list(self.names)})")
+
+    def index(self, name: str) -> int:
+        return self.names.index(name)
+
+    def __len__(self) -> int:
+        return len(self.cameras)
+
+    def __iter__(self) -> Iterator[Camera]:
+        return iter(self.cameras)
+
+    def __contains__(self, name: object) -> bool:
+        return name in self.names
+
+    def subset(self, names) -> "Rig":
+        """The rig restricted to ``names``, in that order."""
+        unknown = [n for n in names if n not in self.names]
+        if unknown:
+            raise CalibrationError(f"cameras {unknown} are not calibrated (calibrated: {list(self.names)})")
+        return Rig(tuple(self[n] for n in names))
+
+    def scaled(self, factor: float) -> "Rig":
+        return Rig(tuple(c.scaled(factor) for c in self.cameras))
+
+    @classmethod
+    def default(cls, n_cameras: int = 7, size: tuple[int, int] = (640, 480)) -> "Rig":
+        """A HumanEva-like rig: ``n_cameras`` around a ~3 m capture volume centred at the origin.
+
+        Cameras stand 2.5-4 m from the vertical axis at heights 1.5-2.5 m, all aiming at
+        ``(0, 0, 900)`` mm (a standing person's middle); each focal length makes a 1.8 m person
+        at the centre fill 60% of the image height. No lens distortion. Deterministic.
+        """
+        if n_cameras < 1:
+            raise CalibrationError(f"n_cameras must be >= 1, got {n_cameras}")
+        w, h = int(size[0]), int(size[1])
+        target = np.array([0.0, 0.0, 900.0])
+        cams = []
+        for i in range(n_cameras):
+            # Azimuths evenly spread with a fixed irregularity (real rigs are not regular polygons).
+            az = 2.0 * math.pi * i / n_cameras + 0.15 * math.sin(3.1 * i + 0.5) + math.pi / 2 * 0.1
+            radius = 2500.0 + 1500.0 * (0.5 + 0.5 * math.sin(1.7 * i + 1.0))
+            height = 1500.0 + 1000.0 * (0.5 + 0.5 * math.cos(2.3 * i + 0.3))
+            c = np.array([radius * math.cos(az), radius * math.sin(az), height])
+            dist_to_target = float(np.linalg.norm(c - target))
+            f = 0.6 * h * dist_to_target / 1800.0
+            K = np.array([[f, 0.0, (w - 1) / 2.0], [0.0, f, (h - 1) / 2.0], [0.0, 0.0, 1.0]])
+            cams.append(Camera.look_at(f"C{i + 1}", c, target, K, size=(w, h)))
+        return cls(tuple(cams))
+
+    @classmethod
+    def load(cls, folder, names: list[str] | None = None) -> "Rig":
+        """Read a calibration: ``folder/intri.yml`` + ``extri.yml`` (EasyMocap), else a
+        ``Calib.toml`` / ``calibration.toml`` in ``folder`` (Pose2Sim / anipose). ``folder`` may
+        also be the path of a ``.toml`` file. ``names`` picks (and orders) a subset of cameras."""
+        p = Path(folder)
+        if p.is_file() and p.suffix.lower() == ".toml":
+            return load_toml(p, names)
+        if not p.is_dir():
+            raise CalibrationError(f"{p}: calibration folder not found")
+        if (p / "intri.yml").exists() or (p / "extri.yml").exists():
+            return load_easymocap(p, names)
+        tomls = sorted(q for q in p.glob("*.toml") if q.stem.lower().startswith("calib"))
+        if tomls:
+            return load_toml(tomls[0], names)
+        raise CalibrationError(f"{p}: no calibration found (expected intri.yml + extri.yml, or Calib.toml)")
+
+    def save(self, folder) -> None:
+        """Write ``folder/intri.yml`` and ``folder/extri.yml`` (EasyMocap layout, T in metres;
+        ``H_<name>``/``W_<name>`` when the size is known)."""
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        fi = cv2.FileStorage(str(folder / "intri.yml"), cv2.FILE_STORAGE_WRITE)
+        fe = cv2.FileStorage(str(folder / "extri.yml"), cv2.FILE_STORAGE_WRITE)
+        try:
+            for fs in (fi, fe):
+                fs.startWriteStruct("names", cv2.FileNode_SEQ)
+                for n in self.names:
+                    fs.write("", n)
+                fs.endWriteStruct()
+            for c in self.cameras:
+                fi.write(f"K_{c.name}", np.asarray(c.K, dtype=np.float64))
+                fi.write(f"dist_{c.name}", np.asarray(c.dist, dtype=np.float64).reshape(1, 5))
+                if c.size is not None:
+                    fi.write(f"W_{c.name}", int(c.size[0]))
+                    fi.write(f"H_{c.name}", int(c.size[1]))
+                fe.write(f"R_{c.name}", c.rvec.reshape(3, 1))
+                fe.write(f"Rot_{c.name}", np.asarray(c.R, dtype=np.float64))
+                fe.write(f"T_{c.name}", (np.asarray(c.T) / MM_PER_M).reshape(3, 1))
+        finally:
+            fi.release()
+            fe.release()
+
+    def save_toml(self, path) -> None:
+        """Write a Pose2Sim-style ``Calib.toml`` (translation in metres, rotation as Rodrigues)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        lines = []
+        for c in self.cameras:
+            if '"' in c.name or "\\" in c.name:
+                raise CalibrationError(f"camera name {c.name!r} cannot be written to TOML (quote or backslash)")
+            lines.append(f'["{c.name}"]')
+            lines.append(f'name = "{c.name}"')
+            if c.size is not None:
+                lines.append(f"size = [ {_fmt(c.size[0])}, {_fmt(c.size[1])},]")
+            rows = ", ".join("[ " + ", ".join(_fmt(v) for v in row) + ",]" for row in c.K)
+            lines.append(f"matrix = [ {rows},]")
+            lines.append("distortions = [ " + ", ".join(_fmt(v) for v in c.dist) + ",]")
+            lines.append("rotation = [ " + ", ".join(_fmt(v) for v in c.rvec) + ",]")
+            lines.append("translation = [ " + ", ".join(_fmt(v / MM_PER_M) for v in c.T) + ",]")
+            lines.append("fisheye = false")
+            lines.append("")
+        lines += ["[metadata]", "adjusted = false", "error = 0.0", ""]
+        path.write_text("\n".join(lines), encoding="utf-8")
+
+
+__all__ = ["Camera", "Rig", "MM_PER_M", "check_rotation", "load_easymocap", "load_toml"]
