@@ -1,0 +1,255 @@
+"""Cameras and rigs: projection parity with OpenCV, rays, calibration round trips, validation."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from hybridtrack.cameras import Camera, Rig
+from hybridtrack.errors import CalibrationError, InputDataError
+
+SEED = 20261213
+
+
+def _distorted_rig(rng) -> Rig:
+    cams = []
+    for c in Rig.default():
+        dist = np.array([-0.25, 0.08, 1e-3, -2e-3, -0.01]) * rng.uniform(0.5, 1.5)
+        K = c.K.copy()
+        K[0, 0] *= 1.02  # fx != fy
+        cams.append(Camera(c.name, K, dist, c.R, c.T, c.size))
+    return Rig(tuple(cams))
+
+
+def _points(rng, n=500):
+    return rng.normal(size=(n, 3)) * [400.0, 400.0, 500.0] + [0.0, 0.0, 900.0]
+
+
+def test_project_matches_cv2_projectPoints():
+    rng = np.random.default_rng(SEED)
+    P = _points(rng)
+    for cam in _distorted_rig(rng):
+        ours = cam.project(P)
+        ref = cv2.projectPoints(P, cam.rvec, cam.T, cam.K, cam.dist)[0].reshape(-1, 2)
+        assert np.abs(ours - ref).max() < 1e-8, cam.name
+
+
+def test_depth_and_center():
+    rng = np.random.default_rng(SEED)
+    P = _points(rng)
+    for cam in Rig.default():
+        np.testing.assert_allclose(cam.depth(P), cam.to_camera(P)[:, 2])
+        np.testing.assert_allclose(cam.to_camera(cam.center[None]), 0.0, atol=1e-9)
+        assert np.all(cam.depth(P) > 0)
+
+
+def test_rays_invert_projection_with_distortion():
+    rng = np.random.default_rng(SEED)
+    P = _points(rng)
+    for cam in _distorted_rig(rng):
+        uv = cam.project(P)
+        rays = cam.rays(uv)
+        np.testing.assert_allclose(np.linalg.norm(rays, axis=1), 1.0, atol=1e-12)
+        want = (P - cam.center) / np.linalg.norm(P - cam.center, axis=1, keepdims=True)
+        assert np.abs(rays - want).max() < 1e-9, cam.name
+        # and back: a point on the ray projects onto the pixel
+        assert np.abs(cam.project(cam.center + 2000.0 * rays) - uv).max() < 1e-7
+
+
+def test_default_rig_is_humaneva_like():
+    rig = Rig.default()
+    assert len(rig) == 7 and rig.names == tuple(f"C{i}" for i in range(1, 8))
+    target = np.array([0.0, 0.0, 900.0])
+    for cam in rig:
+        assert cam.size == (640, 480)
+        horizontal = np.linalg.norm(cam.center[:2])
+        assert 2500.0 - 1e-6 <= horizontal <= 4000.0 + 1e-6
+        assert 1500.0 - 1e-6 <= cam.center[2] <= 2500.0 + 1e-6
+        np.testing.assert_allclose(cam.project(target[None])[0], [319.5, 239.5], atol=1e-9)
+        # a 1.8 m person standing at the centre fills about 60% of the image height
+        feet, top = cam.project(np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 1800.0]]))
+        assert 0.5 * 480 < feet[1] - top[1] < 0.7 * 480
+        # image x axis is horizontal: the camera is not rolled
+        assert abs(cam.R[0, 2]) < 1e-12
+    azimuths = np.sort(np.arctan2([c.center[1] for c in rig], [c.center[0] for c in rig]))
+    gaps = np.diff(np.concatenate([azimuths, azimuths[:1] + 2 * np.pi]))
+    assert gaps.max() < np.deg2rad(80)  # all around the volume
+
+
+def _assert_same_rig(a: Rig, b: Rig, sizes=True):
+    assert a.names == b.names
+    for x, y in zip(a, b):
+        np.testing.assert_allclose(x.K, y.K, atol=1e-12)
+        np.testing.assert_allclose(x.dist, y.dist, atol=1e-15)
+        np.testing.assert_allclose(x.R, y.R, atol=1e-12)
+        np.testing.assert_allclose(x.T, y.T, atol=1e-9)
+        if sizes:
+            assert x.size == y.size
+
+
+def test_yml_round_trip(tmp_path):
+    rig = _distorted_rig(np.random.default_rng(SEED))
+    rig.save(tmp_path)
+    assert (tmp_path / "intri.yml").is_file() and (tmp_path / "extri.yml").is_file()
+    _assert_same_rig(rig, Rig.load(tmp_path))
+    # metres in the file
+    fs = cv2.FileStorage(str(tmp_path / "extri.yml"), cv2.FILE_STORAGE_READ)
+    np.testing.assert_allclose(fs.getNode("T_C1").mat().ravel() * 1000.0, rig["C1"].T)
+    fs.release()
+
+
+def test_toml_round_trip(tmp_path):
+    rig = _distorted_rig(np.random.default_rng(SEED))
+    rig.save_toml(tmp_path / "Calib.toml")
+    _assert_same_rig(rig, Rig.load(tmp_path / "Calib.toml"))
+    _assert_same_rig(rig, Rig.load(tmp_path))  # found in the folder
+
+
+EASYMOCAP_INTRI = """%YAML:1.0
+---
+names:
+  - "01"
+  - "02"
+K_01: !!opencv-matrix
+  rows: 3
+  cols: 3
+  dt: d
+  data: [1000.0, 0.0, 512.0, 0.0, 1000.0, 384.0, 0.0, 0.0, 1.0]
+dist_01: !!opencv-matrix
+  rows: 1
+  cols: 5
+  dt: d
+  data: [-0.1, 0.01, 0.0, 0.0, 0.0]
+K_02: !!opencv-matrix
+  rows: 3
+  cols: 3
+  dt: d
+  data: [900.0, 0.0, 500.0, 0.0, 900.0, 380.0, 0.0, 0.0, 1.0]
+dist_02: !!opencv-matrix
+  rows: 1
+  cols: 5
+  dt: d
+  data: [0.0, 0.0, 0.0, 0.0, 0.0]
+"""
+
+EASYMOCAP_EXTRI = """%YAML:1.0
+---
+names:
+  - "01"
+  - "02"
+R_01: !!opencv-matrix
+  rows: 3
+  cols: 1
+  dt: d
+  data: [1.2, 0.1, -0.2]
+T_01: !!opencv-matrix
+  rows: 3
+  cols: 1
+  dt: d
+  data: [0.1, 1.2, 3.5]
+R_02: !!opencv-matrix
+  rows: 3
+  cols: 1
+  dt: d
+  data: [1.3, -0.4, 0.3]
+T_02: !!opencv-matrix
+  rows: 3
+  cols: 1
+  dt: d
+  data: [-0.2, 1.0, 4.0]
+"""
+
+
+def test_reads_easymocap_files_written_elsewhere(tmp_path):
+    (tmp_path / "intri.yml").write_text(EASYMOCAP_INTRI)
+    (tmp_path / "extri.yml").write_text(EASYMOCAP_EXTRI)
+    rig = Rig.load(tmp_path)
+    assert rig.names == ("01", "02")
+    cam = rig["01"]
+    assert cam.size is None  # EasyMocap does not always store the size
+    np.testing.assert_allclose(cam.T, [100.0, 1200.0, 3500.0])
+    np.testing.assert_allclose(cam.R, cv2.Rodrigues(np.array([1.2, 0.1, -0.2]))[0])
+    np.testing.assert_allclose(cam.dist, [-0.1, 0.01, 0, 0, 0])
+    assert Rig.load(tmp_path, names=["02"]).names == ("02",)
+
+
+POSE2SIM_TOML = """[cam_01]
+name = "cam_01"
+size = [ 1920.0, 1080.0,]
+matrix = [ [ 1500.0, 0.0, 960.0,], [ 0.0, 1500.0, 540.0,], [ 0.0, 0.0, 1.0,],]
+distortions = [ -0.05, 0.01, 0.0, 0.0,]
+rotation = [ 1.5, 0.2, -0.1,]
+translation = [ 0.3, 1.1, 4.2,]
+fisheye = false
+
+[metadata]
+adjusted = false
+error = 0.0
+"""
+
+
+def test_reads_pose2sim_toml(tmp_path):
+    (tmp_path / "Calib_board.toml").write_text(POSE2SIM_TOML)
+    rig = Rig.load(tmp_path)
+    cam = rig["cam_01"]
+    assert cam.size == (1920, 1080)
+    np.testing.assert_allclose(cam.dist, [-0.05, 0.01, 0.0, 0.0, 0.0])
+    np.testing.assert_allclose(cam.T, [300.0, 1100.0, 4200.0])
+
+
+def test_named_camera_missing_is_an_error(tmp_path):
+    (tmp_path / "intri.yml").write_text(EASYMOCAP_INTRI.replace('  - "02"\n', '  - "02"\n  - "03"\n', 1))
+    (tmp_path / "extri.yml").write_text(EASYMOCAP_EXTRI)
+    with pytest.raises(CalibrationError, match="'03'.*missing|missing.*'03'|\\['03'\\]"):
+        Rig.load(tmp_path)
+    with pytest.raises(CalibrationError, match="not calibrated"):
+        Rig.default().subset(["C1", "C9"])
+
+
+def test_rotation_that_is_no_rotation_is_an_error(tmp_path):
+    rig = Rig.default(n_cameras=2)
+    rig.save(tmp_path)
+    fs = cv2.FileStorage(str(tmp_path / "extri.yml"), cv2.FILE_STORAGE_WRITE)
+    fs.startWriteStruct("names", cv2.FileNode_SEQ)
+    for n in rig.names:
+        fs.write("", n)
+    fs.endWriteStruct()
+    for c in rig:
+        fs.write(f"Rot_{c.name}", np.asarray(c.R) * (1.1 if c.name == "C2" else 1.0))
+        fs.write(f"T_{c.name}", c.T.reshape(3, 1) / 1000.0)
+    fs.release()
+    with pytest.raises(CalibrationError, match="'C2'.*no rotation"):
+        Rig.load(tmp_path)
+    reflection = np.diag([1.0, 1.0, -1.0])
+    with pytest.raises(CalibrationError, match="no rotation"):
+        Camera("x", np.eye(3), np.zeros(5), reflection, np.zeros(3))
+
+
+def test_bad_values_are_errors(tmp_path):
+    K = Rig.default()[0].K
+    with pytest.raises(CalibrationError, match="non-finite"):
+        Camera("x", K, np.zeros(5), np.eye(3), [0.0, np.nan, 0.0])
+    with pytest.raises(CalibrationError, match="coefficients"):
+        Camera("x", K, np.zeros(3), np.eye(3), np.zeros(3))
+    with pytest.raises(CalibrationError, match="fx, fy > 0"):
+        Camera("x", np.diag([-1.0, 1.0, 1.0]), np.zeros(5), np.eye(3), np.zeros(3))
+    with pytest.raises(CalibrationError, match="size"):
+        Camera("x", K, np.zeros(5), np.eye(3), np.zeros(3), size=(640.5, 480))
+    with pytest.raises(CalibrationError, match="not found"):
+        Rig.load(tmp_path / "nope")
+    with pytest.raises(CalibrationError, match="no calibration"):
+        Rig.load(tmp_path)
+    (tmp_path / "Calib.toml").write_text("[cam]\nmatrix = [1, 2\n")
+    with pytest.raises(CalibrationError, match="invalid TOML"):
+        Rig.load(tmp_path)
+    assert issubclass(CalibrationError, InputDataError)
+
+
+def test_scaled_camera_matches_resized_image():
+    cam = Rig.default()[0]
+    half = cam.scaled(0.5)
+    assert half.size == (320, 240)
+    P = _points(np.random.default_rng(SEED))
+    # cv2.resize convention: u_half = 0.5 * (u + 0.5) - 0.5
+    np.testing.assert_allclose(half.project(P), 0.5 * (cam.project(P) + 0.5) - 0.5, atol=1e-9)
