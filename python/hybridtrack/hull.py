@@ -1,0 +1,382 @@
+"""Visual-hull surface points with normals, from silhouettes seen by a calibrated rig.
+
+Method (paper Section III, refs [29] Franco & Boyer, [30] Niskanen et al.): the visual hull is
+the intersection of the silhouettes' viewing cones. Its surface contains the *contour
+generators*: for each pixel on the contour of view ``i``'s silhouette, the viewing ray touches the
+object somewhere, and the touching point lies on the part of the ray that is inside every other
+view's cone. So, for each sampled contour pixel of each view:
+
+1. cast its undistorted viewing ray ``X(t) = C_i + t d`` (``t`` in mm from the camera centre);
+2. in every other view ``j``, find the exact intervals of ``t`` inside cone ``j``: the ray
+   projects onto an epipolar line of view ``j`` (straight in undistorted normalised coordinates),
+   whose crossings with the edges of view ``j``'s silhouette polygons are the cone's boundary
+   crossings. For the edge ``(a, b)`` the crossing is where the ray meets the plane through
+   camera ``j`` and the edge: ``t = -(n . o) / (n . v)`` with ``n = a x b``, ``o, v`` the ray's
+   origin and direction in camera ``j``'s frame. Inside/outside alternates at the crossings
+   (even-odd rule, so holes are handled), starting from whether camera ``i``'s centre, the
+   epipole, is inside view ``j``'s silhouette;
+3. intersect the intervals of all views (a sweep over the sorted crossings counting in how many
+   cones the ray is) and keep the first surviving interval, the one nearest the camera; the point
+   is its middle. The true contact point lies somewhere in the interval; for a sphere seen by the
+   default rig the middle is within a few mm of the surface (tests/test_hull.py states the
+   figures), and the intervals of a well-covered body are short.
+
+The normal is perpendicular both to the viewing ray and to the back-projected contour tangent,
+i.e. the normal of the plane through the camera centre that contains the contour's rays (that
+plane is tangent to the surface at the contour generator), oriented away from the silhouette's
+interior in that view.
+
+Outliers: a surviving interval longer than ``max_interval_mm`` (a ray grazing a phantom volume
+or seen by few cameras) is dropped, as are points with fewer than ``min_neighbours`` other points
+within ``isolation_radius_mm``. An empty silhouette in a required view gives an empty result
+(``S = 0``), never an exception.
+
+Everything is vectorised with NumPy; ``bench/bench_hull.py`` gives the time per frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .cameras import Camera, Rig
+from .errors import InputDataError
+
+
+@dataclass(frozen=True)
+class HullConfig:
+    """Parameters of :func:`visual_hull`.
+
+    ``points_per_view``: contour pixels sampled per view (evenly along the contours), so at most
+    ``points_per_view * n_views`` points. ``min_views``: in how many views (the ray's own view
+    included) a point must be inside the silhouette; ``None`` = all views. ``polygon_tolerance_px``:
+    the other views' silhouettes are polygons simplified to this many pixels
+    (``cv2.approxPolyDP``; 0 = every contour pixel). ``tangent_step_px``: the contour tangent at a
+    pixel is the chord between the contour pixels this many steps before and after.
+    ``boundary_offset_px``: a mask's contour runs through the centres of its boundary pixels, about
+    half a pixel inside the edge of the silhouette it samples; the sampled contour points and the
+    polygons are moved outwards by this much to compensate. ``min_contour_area_px``: contours (and holes) smaller than this are ignored, in pixels.
+    ``max_interval_mm``: longest surviving ray interval accepted. ``depth_range_mm``: the point
+    must be this far from its camera (near, far). ``isolation_radius_mm`` / ``min_neighbours``:
+    a point needs this many other hull points within this radius (``min_neighbours = 0`` turns the
+    rule off).
+    """
+
+    points_per_view: int = 300
+    min_views: int | None = None
+    polygon_tolerance_px: float = 0.5
+    boundary_offset_px: float = 0.5
+    tangent_step_px: int = 3
+    min_contour_area_px: float = 30.0
+    max_interval_mm: float = 300.0
+    depth_range_mm: tuple[float, float] = (300.0, 20000.0)
+    isolation_radius_mm: float = 60.0
+    min_neighbours: int = 2
+
+    def __post_init__(self) -> None:
+        def bad(msg):
+            raise InputDataError(f"HullConfig: {msg}")
+
+        if not (isinstance(self.points_per_view, (int, np.integer)) and self.points_per_view >= 1):
+            bad(f"points_per_view must be a whole number >= 1, got {self.points_per_view!r}")
+        if self.min_views is not None and not (isinstance(self.min_views, (int, np.integer)) and self.min_views >= 1):
+            bad(f"min_views must be None (all views) or >= 1, got {self.min_views!r}")
+        if not (self.polygon_tolerance_px >= 0):
+            bad(f"polygon_tolerance_px must be >= 0, got {self.polygon_tolerance_px}")
+        if not (isinstance(self.tangent_step_px, (int, np.integer)) and self.tangent_step_px >= 1):
+            bad(f"tangent_step_px must be a whole number >= 1, got {self.tangent_step_px!r}")
+        if not (0 <= self.boundary_offset_px <= 2):
+            bad(f"boundary_offset_px must lie in [0, 2], got {self.boundary_offset_px}")
+        if not (self.min_contour_area_px >= 0):
+            bad(f"min_contour_area_px must be >= 0, got {self.min_contour_area_px}")
+        if not (self.max_interval_mm > 0):
+            bad(f"max_interval_mm must be > 0, got {self.max_interval_mm}")
+        near, far = self.depth_range_mm
+        if not (0 <= near < far):
+            bad(f"depth_range_mm must be (near, far) with 0 <= near < far, got {self.depth_range_mm}")
+        if not (self.isolation_radius_mm > 0) or not (isinstance(self.min_neighbours, (int, np.integer)) and self.min_neighbours >= 0):
+            bad("isolation_radius_mm must be > 0 and min_neighbours a whole number >= 0")
+
+
+@dataclass(frozen=True, eq=False)
+class HullPoints:
+    """Visual-hull surface points: ``points (S, 3)`` float64 world mm; ``normals (S, 3)`` unit,
+    outward; ``view (S,)`` int, the index in the rig of the camera whose contour produced the
+    point; ``interval_mm (S,)`` the length of the surviving ray interval (a confidence: short is
+    well constrained). ``S`` may be 0."""
+
+    points: np.ndarray
+    normals: np.ndarray
+    view: np.ndarray
+    interval_mm: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.points.shape[0])
+
+    @classmethod
+    def empty(cls) -> "HullPoints":
+        return cls(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, dtype=np.int64), np.zeros(0))
+
+
+@dataclass
+class _View:
+    """One view's silhouette, prepared: sampled contour pixels and the polygon for crossings."""
+
+    cam: Camera
+    index: int
+    samples: np.ndarray  # (P, 2) pixels
+    outward: np.ndarray  # (P, 2) unit image directions away from the silhouette
+    before: np.ndarray  # (P, 2) contour pixels tangent_step before ...
+    after: np.ndarray  # ... and after each sample
+    W: np.ndarray  # (M, 3) polygon vertices, undistorted normalised homogeneous (x, y, 1)
+    nxt: np.ndarray  # (M,) index of each vertex's successor in its polygon
+    edge_normals: np.ndarray  # (M, 3) a x b of each edge (a = W[k], b = W[nxt[k]])
+
+
+def _check_mask(mask, name: str, cam: Camera) -> np.ndarray:
+    m = np.asarray(mask)
+    if m.ndim != 2:
+        raise InputDataError(f"mask of camera {name!r}: expected a 2-D (height, width) array, got shape {m.shape}")
+    if cam.size is not None and (m.shape[1], m.shape[0]) != cam.size:
+        raise InputDataError(
+            f"mask of camera {name!r}: shape {m.shape} (h, w) does not match the calibrated image size {cam.size} (w, h); "
+            "for masks at another resolution pass rig.scaled(factor)"
+        )
+    if m.dtype != np.uint8:
+        m = (m != 0).astype(np.uint8)
+    return m
+
+
+def _contours(mask: np.ndarray, min_area: float):
+    """Contours of the silhouette as (points (L, 2) float, outward sign) per kept contour."""
+    found, hierarchy = cv2.findContours(mask, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_NONE)
+    out = []
+    if hierarchy is None:
+        return out
+    for c, h in zip(found, hierarchy[0]):
+        pts = c.reshape(-1, 2).astype(np.float64)
+        if len(pts) < 3:
+            continue
+        x, y = pts[:, 0], pts[:, 1]
+        # Shoelace: A > 0 means the region is to the left of travel, i.e. at (-dy, dx).
+        area = 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+        if abs(area) < min_area:
+            continue
+        is_hole = h[3] >= 0
+        # The silhouette's interior is the polygon's interior for an outer contour, its exterior for a hole.
+        interior_left = (area > 0) != is_hole
+        out.append((pts, 1.0 if interior_left else -1.0, c))
+    return out
+
+
+def _outward(tangent: np.ndarray, sign: float) -> np.ndarray:
+    """Unit image normals (N, 2) of travel directions ``tangent (N, 2)``: the travel direction
+    (dx, dy) has its left at (-dy, dx); with the interior on the left (sign = +1) outward is (dy, -dx)."""
+    nrm = sign * np.stack([tangent[:, 1], -tangent[:, 0]], axis=1)
+    norm = np.linalg.norm(nrm, axis=1, keepdims=True)
+    return nrm / np.where(norm > 0, norm, 1.0)
+
+
+def _prepare(cam: Camera, index: int, mask: np.ndarray, config: HullConfig) -> _View | None:
+    contours = _contours(mask, config.min_contour_area_px)
+    if not contours:
+        return None
+    lengths = np.array([len(p) for p, _, _ in contours])
+    total = int(lengths.sum())
+    n = min(config.points_per_view, total)
+    # Even sampling over the concatenated contours (unit steps along CHAIN_APPROX_NONE chains).
+    flat = np.floor((np.arange(n) + 0.5) * total / n).astype(np.int64)
+    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+    which = np.searchsorted(starts, flat, side="right") - 1
+    local = flat - starts[which]
+    k = config.tangent_step_px
+    samples = np.empty((n, 2))
+    before = np.empty((n, 2))
+    after = np.empty((n, 2))
+    outward = np.empty((n, 2))
+    verts, nxt = [], []
+    offset = 0
+    for ci, (pts, sign, raw) in enumerate(contours):
+        sel = which == ci
+        L = len(pts)
+        idx = local[sel]
+        b, a = pts[(idx - k) % L], pts[(idx + k) % L]
+        out_dir = _outward(a - b, sign)
+        shift = config.boundary_offset_px * out_dir
+        samples[sel] = pts[idx] + shift
+        before[sel], after[sel] = b + shift, a + shift
+        outward[sel] = out_dir
+        poly = cv2.approxPolyDP(raw, config.polygon_tolerance_px, True).reshape(-1, 2) if config.polygon_tolerance_px > 0 else raw.reshape(-1, 2)
+        if len(poly) < 3:
+            poly = raw.reshape(-1, 2)
+        poly = poly.astype(np.float64)
+        if config.boundary_offset_px > 0:
+            # Vertex normal: the mean of the two adjacent edges' outward normals.
+            e_out = _outward(np.roll(poly, -1, axis=0) - poly, sign)
+            v_out = e_out + np.roll(e_out, 1, axis=0)
+            nv = np.linalg.norm(v_out, axis=1, keepdims=True)
+            poly = poly + config.boundary_offset_px * v_out / np.where(nv > 1e-9, nv, 1.0)
+        verts.append(poly)
+        nxt.append(offset + (np.arange(len(poly)) + 1) % len(poly))
+        offset += len(poly)
+    V = cam.pixels_to_normalized(np.concatenate(verts))
+    W = np.concatenate([V, np.ones((len(V), 1))], axis=1)
+    nxt_a = np.concatenate(nxt)
+    return _View(cam, index, samples, outward, before, after, W, nxt_a, np.cross(W, W[nxt_a]))
+
+
+def _inside_even_odd(point: np.ndarray, view: _View) -> bool:
+    """Whether the normalised image point (2,) is inside view's polygons (even-odd rule)."""
+    a, b = view.W[:, :2], view.W[view.nxt, :2]
+    straddle = (a[:, 1] > point[1]) != (b[:, 1] > point[1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x_cross = a[:, 0] + (point[1] - a[:, 1]) * (b[:, 0] - a[:, 0]) / (b[:, 1] - a[:, 1])
+    return bool(np.count_nonzero(straddle & (x_cross > point[0])) % 2)
+
+
+def _crossings(origin_w: np.ndarray, dirs_w: np.ndarray, view: _View):
+    """Ray parameters where the rays ``origin_w + t dirs_w`` cross the boundary of view's cone.
+
+    Returns (ray index (E,), t (E,), initial state (bool): the rays start inside the cone)."""
+    cam = view.cam
+    o = cam.R @ origin_w + cam.T  # ray origin in camera j's frame
+    v = dirs_w @ cam.R.T  # (P, 3) directions in camera j's frame
+    # The epipolar line of each ray, in undistorted normalised homogeneous coordinates.
+    lines = np.cross(o[None, :], v)  # (P, 3)
+    side = (lines @ view.W.T) >= 0.0  # (P, M)
+    cross = side != side[:, view.nxt]
+    ray, edge = np.nonzero(cross)
+    n = view.edge_normals[edge]
+    denom = np.einsum("ij,ij->i", n, v[ray])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = -(n @ o) / denom
+    z = o[2] + t * v[ray, 2]
+    ok = np.isfinite(t) & (t > 0.0) & (z > 0.0)
+    start_inside = bool(o[2] > 0.0 and _inside_even_odd(o[:2] / o[2], view))
+    return ray[ok], t[ok], start_inside
+
+
+def _first_intervals(n_rays: int, events, need: int):
+    """Sweep: for each ray, the first interval of t in at least ``need`` cones.
+
+    ``events``: list over views of (ray, t, start_inside). Returns (t0, t1) (n_rays,), NaN where
+    no closed interval survives."""
+    rays, ts, views, inits = [], [], [], []
+    base = 0
+    for j, (ray, t, init) in enumerate(events):
+        rays.append(ray)
+        ts.append(t)
+        views.append(np.full(len(ray), j))
+        inits.append(np.full(len(ray), int(init)))
+        base += int(init)
+    t0 = np.full(n_rays, np.nan)
+    t1 = np.full(n_rays, np.nan)
+    if not rays:
+        return t0, t1
+    ray, t, view, init = map(np.concatenate, (rays, ts, views, inits))
+    # Within each (ray, view): crossings alternate enter/leave, starting from the initial state.
+    order = np.lexsort((t, view, ray))
+    ray, t, view, init = ray[order], t[order], view[order], init[order]
+    key = ray * len(events) + view
+    group_start = np.r_[0, np.flatnonzero(np.diff(key)) + 1]
+    rank = np.arange(len(key)) - np.repeat(group_start, np.diff(np.r_[group_start, len(key)]))
+    delta = np.where((init + rank) % 2 == 0, 1, -1)
+    # Across views: count the cones the ray is in, in order of t.
+    order = np.lexsort((t, ray))
+    ray, t, delta = ray[order], t[order], delta[order]
+    ray_start = np.r_[0, np.flatnonzero(np.diff(ray)) + 1]
+    csum = np.cumsum(delta)
+    before_group = np.repeat(np.r_[0, csum[ray_start[1:] - 1]], np.diff(np.r_[ray_start, len(ray)]))
+    count_after = base + csum - before_group
+    count_before = count_after - delta
+    enters = (count_before < need) & (count_after >= need)
+    leaves = (count_before >= need) & (count_after < need)
+    # First enter of each ray (rays that start inside all cones start at t = 0).
+    er, ei = np.unique(ray[enters], return_index=True)
+    t0[er] = t[enters][ei]
+    if base >= need:
+        t0[:] = 0.0
+    # First leave after that enter: leaves of a ray come after its first enter unless the ray
+    # started inside, in which case the first leave closes the interval starting at 0.
+    lr, li = np.unique(ray[leaves], return_index=True)
+    t1[lr] = t[leaves][li]
+    bad = ~(t1 >= t0)
+    t0[bad] = np.nan
+    t1[bad] = np.nan
+    return t0, t1
+
+
+def _normals(view: _View, rays_p: np.ndarray) -> np.ndarray:
+    cam = view.cam
+    rb, ra = cam.rays(view.before), cam.rays(view.after)
+    n = np.cross(rays_p, ra - rb)
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    # Orient away from the silhouette's interior: moving the pixel outwards moves the ray along n.
+    r_out = cam.rays(view.samples + view.outward)
+    flip = np.einsum("ij,ij->i", n, r_out - rays_p) < 0
+    n[flip] *= -1.0
+    return n
+
+
+def visual_hull(masks: dict, rig: Rig, config: HullConfig | None = None) -> HullPoints:
+    """Surface points and outward normals of the visual hull of ``masks``.
+
+    ``masks``: camera name -> (height, width) array, non-zero = person, for some or all of the
+    rig's cameras (views without a mask are left out). ``rig``: the cameras, at the masks'
+    resolution. Returns :class:`HullPoints`; empty (``S = 0``) when a required view's silhouette
+    is empty.
+    """
+    config = config or HullConfig()
+    unknown = [n for n in masks if n not in rig]
+    if unknown:
+        raise InputDataError(f"masks given for cameras {unknown} that are not in the rig {list(rig.names)}")
+    names = [n for n in rig.names if n in masks]
+    n_views = len(names)
+    need_total = n_views if config.min_views is None else config.min_views
+    if n_views < 2 or need_total > n_views:
+        if n_views < 2:
+            raise InputDataError(f"the visual hull needs masks from at least 2 cameras, got {n_views}")
+        raise InputDataError(f"HullConfig.min_views = {config.min_views} but only {n_views} views have masks")
+    views: list[_View | None] = []
+    for name in names:
+        cam = rig[name]
+        views.append(_prepare(cam, rig.index(name), _check_mask(masks[name], name, cam), config))
+    present = [v for v in views if v is not None]
+    if len(present) < need_total:
+        return HullPoints.empty()
+    near, far = config.depth_range_mm
+    pts_all, nrm_all, view_all, len_all = [], [], [], []
+    for vi in present:
+        C = vi.cam.center
+        d = vi.cam.rays(vi.samples)
+        events = [_crossings(C, d, vj) for vj in present if vj is not vi]
+        # The ray's own view counts as one of the views it is inside.
+        t0, t1 = _first_intervals(len(d), events, need_total - 1)
+        length = t1 - t0
+        t_mid = 0.5 * (t0 + t1)
+        keep = np.isfinite(t_mid) & (length <= config.max_interval_mm) & (t_mid >= near) & (t_mid <= far)
+        if not np.any(keep):
+            continue
+        pts_all.append(C + t_mid[keep, None] * d[keep])
+        sub = _View(vi.cam, vi.index, vi.samples[keep], vi.outward[keep], vi.before[keep], vi.after[keep], vi.W, vi.nxt, vi.edge_normals)
+        nrm_all.append(_normals(sub, d[keep]))
+        view_all.append(np.full(int(keep.sum()), vi.index, dtype=np.int64))
+        len_all.append(length[keep])
+    if not pts_all:
+        return HullPoints.empty()
+    points = np.concatenate(pts_all)
+    normals = np.concatenate(nrm_all)
+    view = np.concatenate(view_all)
+    interval = np.concatenate(len_all)
+    if config.min_neighbours > 0 and len(points) > 0:
+        tree = cKDTree(points)
+        counts = tree.query_ball_point(points, config.isolation_radius_mm, return_length=True) - 1
+        keep = counts >= config.min_neighbours
+        points, normals, view, interval = points[keep], normals[keep], view[keep], interval[keep]
+    return HullPoints(np.ascontiguousarray(points), np.ascontiguousarray(normals), view, interval)
+
+
+__all__ = ["HullConfig", "HullPoints", "visual_hull"]

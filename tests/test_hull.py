@@ -1,0 +1,182 @@
+"""Visual hull: points on a rendered sphere and cylinder, outward normals, bad and empty inputs.
+
+The masks are exact: a pixel is the person's when its (distorted) viewing ray hits the shape.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hybridtrack.cameras import Camera, Rig
+from hybridtrack.errors import InputDataError
+from hybridtrack.hull import HullConfig, HullPoints, _prepare, visual_hull
+
+SPHERE_C = np.array([100.0, -50.0, 1000.0])
+SPHERE_R = 250.0
+CYL_C = np.array([0.0, 0.0, 900.0])
+CYL_R, CYL_H = 150.0, 1000.0
+
+
+def _pixel_rays(cam: Camera) -> np.ndarray:
+    w, h = cam.size
+    u, v = np.meshgrid(np.arange(w, dtype=float), np.arange(h, dtype=float))
+    return cam.rays(np.stack([u.ravel(), v.ravel()], axis=1))
+
+
+def sphere_masks(rig: Rig, c=SPHERE_C, r=SPHERE_R) -> dict:
+    out = {}
+    for cam in rig:
+        d = _pixel_rays(cam)
+        o = cam.center - c
+        b = d @ o
+        hit = (b * b - (o @ o - r * r) >= 0) & (b < 0)
+        out[cam.name] = hit.reshape(cam.size[1], cam.size[0]).astype(np.uint8) * 255
+    return out
+
+
+def cylinder_masks(rig: Rig, c=CYL_C, r=CYL_R, h=CYL_H) -> dict:
+    """A vertical capped cylinder: ray hits the side (|z| <= h/2) or one of the two caps."""
+    out = {}
+    for cam in rig:
+        d = _pixel_rays(cam)
+        o = cam.center - c
+        a = d[:, 0] ** 2 + d[:, 1] ** 2
+        b = 2.0 * (o[0] * d[:, 0] + o[1] * d[:, 1])
+        disc = b * b - 4.0 * a * (o[0] ** 2 + o[1] ** 2 - r * r)
+        sq = np.sqrt(np.maximum(disc, 0.0))
+        hit = np.zeros(len(d), bool)
+        for t in ((-b - sq) / (2 * a), (-b + sq) / (2 * a)):
+            hit |= (disc >= 0) & (t > 0) & (np.abs(o[2] + t * d[:, 2]) <= h / 2)
+        for zc in (-h / 2, h / 2):
+            t = (zc - o[2]) / d[:, 2]
+            hit |= (t > 0) & ((o[0] + t * d[:, 0]) ** 2 + (o[1] + t * d[:, 1]) ** 2 <= r * r)
+        out[cam.name] = hit.reshape(cam.size[1], cam.size[0]).astype(np.uint8) * 255
+    return out
+
+
+def _distorted_rig() -> Rig:
+    return Rig(tuple(Camera(c.name, c.K, [-0.2, 0.05, 5e-4, -5e-4, 0.0], c.R, c.T, c.size) for c in Rig.default()))
+
+
+@pytest.fixture(scope="module")
+def rig():
+    return Rig.default()
+
+
+@pytest.fixture(scope="module")
+def sphere(rig):
+    return sphere_masks(rig)
+
+
+@pytest.fixture(scope="module")
+def cylinder(rig):
+    return cylinder_masks(rig)
+
+
+def _angle_deg(a, b):
+    return np.degrees(np.arccos(np.clip(np.sum(a * b, axis=1), -1.0, 1.0)))
+
+
+@pytest.mark.parametrize("distorted", [False, True], ids=["pinhole", "distorted"])
+def test_sphere_points_on_surface_normals_outward(distorted, rig, sphere):
+    rig = _distorted_rig() if distorted else rig
+    masks = sphere_masks(rig) if distorted else sphere
+    n_contour = sum(len(_prepare(c, i, masks[c.name], HullConfig()).samples) for i, c in enumerate(rig))
+    hp = visual_hull(masks, rig)
+    assert hp.points.shape == hp.normals.shape == (len(hp), 3) and hp.view.shape == (len(hp),)
+    assert len(hp) >= 0.85 * n_contour  # nearly every contour ray gives a point
+    assert set(hp.view.tolist()) == set(range(7))
+    radial = hp.points - SPHERE_C
+    dist = np.linalg.norm(radial, axis=1) - SPHERE_R
+    # Stated accuracy: median 3 mm, 90% within 6 mm, all within 30 mm (worst at frontier points,
+    # where two views' contour generators cross); a pixel is ~5 mm here.
+    assert np.median(np.abs(dist)) < 3.0
+    assert np.percentile(np.abs(dist), 90) < 6.0
+    assert np.abs(dist).max() < 30.0
+    np.testing.assert_allclose(np.linalg.norm(hp.normals, axis=1), 1.0, atol=1e-12)
+    ang = _angle_deg(hp.normals, radial / np.linalg.norm(radial, axis=1, keepdims=True))
+    # Normals: median within 8 degrees of the true outward normal, 90% within 15, none past 35.
+    assert np.median(ang) < 8.0
+    assert np.percentile(ang, 90) < 15.0
+    assert ang.max() < 35.0
+
+
+def test_cylinder_points_on_surface_normals_outward(rig, cylinder):
+    hp = visual_hull(cylinder, rig)
+    assert len(hp) > 1000
+    p = hp.points - CYL_C
+    rad = np.linalg.norm(p[:, :2], axis=1)
+    z = np.abs(p[:, 2])
+    inside = (rad <= CYL_R) & (z <= CYL_H / 2)
+    dist = np.where(inside, np.minimum(CYL_R - rad, CYL_H / 2 - z),
+                    np.hypot(np.maximum(rad - CYL_R, 0), np.maximum(z - CYL_H / 2, 0)))
+    # Stated: median 3 mm, 90% within 6 mm, 99% within 30 mm (the rims of the caps, where the
+    # visual hull of 7 views is wider than the cylinder).
+    assert np.median(dist) < 3.0
+    assert np.percentile(dist, 90) < 6.0
+    assert np.percentile(dist, 99) < 30.0
+    # On the side, away from the rims, the normal is horizontal and radial.
+    side = z < CYL_H / 2 - 60.0
+    assert side.sum() > 500
+    radial = np.c_[p[side, :2] / rad[side, None], np.zeros(side.sum())]
+    ang = _angle_deg(hp.normals[side], radial)
+    assert np.median(ang) < 6.0
+    assert np.percentile(ang, 90) < 12.0
+    # Near the caps, points above the middle have normals pointing up more than down.
+    top = p[:, 2] > CYL_H / 2 - 20.0
+    assert top.sum() > 20 and np.mean(hp.normals[top, 2] > -0.1) > 0.95
+
+
+def test_points_per_view_controls_density(rig, cylinder):
+    masks = cylinder
+    few = visual_hull(masks, rig, HullConfig(points_per_view=50))
+    many = visual_hull(masks, rig, HullConfig(points_per_view=300))
+    assert np.bincount(few.view).max() <= 50
+    assert np.bincount(many.view).max() <= 300
+    assert len(many) > 4 * len(few)
+
+
+def test_empty_silhouette_gives_empty_points(rig, sphere):
+    masks = dict(sphere)
+    masks["C3"] = np.zeros_like(masks["C3"])
+    hp = visual_hull(masks, rig)
+    assert isinstance(hp, HullPoints) and len(hp) == 0
+    assert hp.points.shape == (0, 3) and hp.normals.shape == (0, 3) and hp.view.shape == (0,)
+    # With min_views = 6 the empty view is tolerated.
+    assert len(visual_hull(masks, rig, HullConfig(min_views=6))) > 500
+
+
+def test_views_without_masks_are_left_out(rig, sphere):
+    masks = dict(sphere)
+    del masks["C5"]
+    hp = visual_hull(masks, rig)
+    assert len(hp) > 500 and 4 not in set(hp.view.tolist())
+
+
+def test_bad_masks_are_errors(rig, sphere):
+    masks = dict(sphere)
+    with pytest.raises(InputDataError, match="'C9'"):
+        visual_hull({**masks, "C9": masks["C1"]}, rig)
+    with pytest.raises(InputDataError, match="'C2'.*does not match"):
+        visual_hull({**masks, "C2": masks["C2"][:, :-1]}, rig)
+    with pytest.raises(InputDataError, match="at least 2"):
+        visual_hull({"C1": masks["C1"]}, rig)
+    with pytest.raises(InputDataError, match="min_views"):
+        HullConfig(min_views=0)
+    with pytest.raises(InputDataError, match="min_views"):
+        visual_hull(masks, rig, HullConfig(min_views=8))
+
+
+def test_hole_contours_face_into_the_hole(rig):
+    cam = rig[0]
+    mask = np.zeros((480, 640), np.uint8)
+    yy, xx = np.mgrid[:480, :640]
+    rr = np.hypot(xx - 320, yy - 240)
+    mask[(rr < 120) & (rr > 50)] = 255
+    view = _prepare(cam, 0, mask, HullConfig(boundary_offset_px=0.0))
+    r = np.hypot(*(view.samples - [320, 240]).T)
+    radial = (view.samples - [320, 240]) / r[:, None]
+    dot = np.sum(view.outward * radial, axis=1)
+    assert np.all(dot[r > 100] > 0.9)  # outer rim: outwards
+    assert np.all(dot[r < 70] < -0.9)  # hole rim: towards the hole's centre
