@@ -1,0 +1,158 @@
+"""``hybridtrack synth``: render a motion (a mocap file or a procedural walk/jog/box) into a
+synthetic multi-view sequence folder with ground truth."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from ..errors import InputDataError
+
+PROCEDURAL = ("walk", "jog", "box")
+#: Frames of a procedural motion when ``--frames`` is not given.
+DEFAULT_PROCEDURAL_FRAMES = 300
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """``640x480`` -> (640, 480)."""
+    parts = text.lower().split("x")
+    if len(parts) != 2 or not all(p.strip().isdigit() for p in parts):
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT in pixels, e.g. 640x480, got {text!r}")
+    w, h = int(parts[0]), int(parts[1])
+    if w < 16 or h < 16:
+        raise argparse.ArgumentTypeError(f"the image size must be at least 16x16 pixels, got {text!r}")
+    return w, h
+
+
+def parse_frames(text: str) -> tuple[int, int | None]:
+    """``A:B`` (B excluded), ``A:`` (to the end) or ``:B`` -> (A, B or None)."""
+    parts = text.split(":")
+    if len(parts) != 2:
+        raise argparse.ArgumentTypeError(f"expected A:B (frame A up to, not including, B), got {text!r}")
+    try:
+        a = int(parts[0]) if parts[0].strip() else 0
+        b = int(parts[1]) if parts[1].strip() else None
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected whole frame numbers in A:B, got {text!r}") from None
+    if a < 0 or (b is not None and b < 0):
+        raise argparse.ArgumentTypeError(f"frame numbers must be >= 0, got {text!r}")
+    if b is not None and b <= a:
+        raise argparse.ArgumentTypeError(f"the range {text!r} is empty: B must be greater than A")
+    return a, b
+
+
+def _positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (v > 0 and v < float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return v
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
+    return v
+
+
+def _seed(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}")
+    return v
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    from ..synth import NOISE_LEVELS
+
+    p = subparsers.add_parser(
+        "synth",
+        help="render a motion into a synthetic multi-view sequence with ground truth",
+        description=(
+            "Render MOTION (a BVH or AMC file, or one of the procedural motions walk, jog, box) as "
+            "seen by a HumanEva-like camera rig, into the sequence folder SEQ: calibration, images, "
+            "background frames, ground_truth.npz and synth.json."
+        ),
+    )
+    p.add_argument("motion", metavar="MOTION", help="a .bvh or .amc file, or walk | jog | box")
+    p.add_argument("--skeleton", metavar="FILE.asf", help="the ASF skeleton of an AMC motion")
+    p.add_argument("--out", metavar="SEQ", required=True, help="the sequence folder to write (must be new or empty)")
+    p.add_argument("--cameras", type=_positive_int, default=7, help="cameras in the default rig (default: 7)")
+    p.add_argument("--size", type=parse_size, default=(640, 480), metavar="WxH", help="image size (default: 640x480)")
+    p.add_argument("--fps", type=_positive_float, default=60.0,
+                   help="frame rate of the sequence; the motion is resampled to it (default: 60)")
+    p.add_argument("--frames", type=parse_frames, default=None, metavar="A:B",
+                   help="frames A..B-1 of the motion at the sequence's rate (default: all; "
+                        f"{DEFAULT_PROCEDURAL_FRAMES} for a procedural motion)")
+    p.add_argument("--noise", choices=tuple(NOISE_LEVELS), default="default",
+                   help="sensor noise and segmentation trouble (default: default)")
+    p.add_argument("--seed", type=_seed, default=0, help="seed of the scene, clothing patches and noise (default: 0)")
+    p.add_argument("--background-frames", type=int, default=20, metavar="N",
+                   help="frames of the empty scene per camera (default: 20)")
+    p.add_argument("--masks", action="store_true", help="also write the renderer's true silhouettes to SEQ/masks")
+    p.add_argument("--overwrite", action="store_true", help="allow writing into a non-empty SEQ")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    return p
+
+
+def load_clip(motion: str, skeleton: str | None, fps: float, frames: tuple[int, int | None] | None, seed: int):
+    """The clip ``synth`` renders: loaded or generated, resampled to ``fps``, sliced to ``frames``."""
+    from ..synth import resample_clip
+
+    path = Path(motion)
+    if motion in PROCEDURAL and not path.exists():
+        if skeleton is not None:
+            raise InputDataError(f"--skeleton applies to AMC files, not to the procedural motion {motion!r}")
+        from ..mocap.procedural import generate
+
+        stop = DEFAULT_PROCEDURAL_FRAMES if frames is None or frames[1] is None else frames[1]
+        clip = generate(motion, stop, fps=fps, seed=seed)
+    else:
+        if not path.is_file():
+            raise InputDataError(f"{motion}: no such motion file (or use one of {', '.join(PROCEDURAL)})")
+        if skeleton is not None and not Path(skeleton).is_file():
+            raise InputDataError(f"{skeleton}: no such skeleton file")
+        from ..mocap import load_motion
+
+        clip = resample_clip(load_motion(path, skeleton=skeleton), fps)
+    if frames is not None:
+        a, b = frames
+        n = clip.n_frames
+        b = n if b is None else b
+        if b > n:
+            raise InputDataError(f"--frames {a}:{b}: {motion} has only {n} frames at {fps:g} fps")
+        clip = clip.slice(a, b)
+    return clip
+
+
+def run(args) -> int:
+    from ..synth import SynthConfig, render_sequence
+
+    if args.background_frames < 0:
+        raise InputDataError(f"--background-frames must be >= 0, got {args.background_frames}")
+    config = SynthConfig(size=args.size, n_cameras=args.cameras, noise=args.noise, seed=args.seed,
+                         n_background=args.background_frames, write_masks=args.masks)
+    clip = load_clip(args.motion, args.skeleton, args.fps, args.frames, args.seed)
+    start = time.perf_counter()
+
+    def progress(done: int, total: int) -> None:
+        if not args.quiet and (done == total or done % 25 == 0):
+            print(f"\rsynth: frame {done}/{total}", end="\n" if done == total else "", file=sys.stderr, flush=True)
+
+    out = render_sequence(clip, args.out, config=config, overwrite=args.overwrite, progress=progress)
+    secs = time.perf_counter() - start
+    if not args.quiet:
+        print(f"wrote {clip.n_frames} frames x {args.cameras} cameras of {clip.name!r} to {out} "
+              f"in {secs:.1f} s ({secs / max(clip.n_frames, 1):.2f} s per frame)")
+    return 0
