@@ -1,0 +1,265 @@
+"""Silhouettes by background subtraction (paper Section III).
+
+Per camera, a per-pixel Gaussian mixture of the empty scene (Stauffer-Grimson, OpenCV's MOG2;
+or OpenCV's KNN subtractor) is learned from background frames. A frame is then segmented with
+``learningRate = 0`` so that the person is never absorbed into the background; pixels the
+subtractor marks as shadows (value 127: darker, same chromaticity) count as background; the mask
+is cleaned by a morphological opening (specks) and closing (gaps), holes smaller than
+``max_hole_area_px`` are filled (real holes, e.g. between an arm and the torso, are kept), and
+only the person's connected components are kept.
+
+For speed the whole chain can run at a reduced resolution (``SilhouetteConfig.scale``), the
+clean mask being upsampled by bilinear interpolation of its 0/255 values and thresholded at the
+middle, which puts the full-resolution boundary between the coarse pixels instead of on a
+staircase. ``bench/bench_hull.py`` gives the time per frame at both resolutions.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Iterable, Mapping, Sequence
+
+import cv2
+import numpy as np
+
+from .cameras import Rig
+from .errors import InputDataError, SequenceError
+
+_METHODS = ("mog2", "knn")
+_KEEP = ("person", "largest", "all")
+
+
+@dataclass(frozen=True)
+class SilhouetteConfig:
+    """Parameters of :class:`BackgroundModel`.
+
+    ``method``: ``"mog2"`` (Gaussian mixture) or ``"knn"``. ``history``: frames of background
+    memory. ``n_mixtures``: Gaussians per pixel (MOG2; 3 suffices for a static scene and runs
+    twice as fast as OpenCV's default 5). ``var_threshold``: MOG2's squared Mahalanobis distance for "foreground" (OpenCV's
+    ``varThreshold``); ``knn_dist2_threshold``: KNN's squared distance (``dist2Threshold``).
+    ``shadows``: shadow suppression on/off; ``shadow_threshold``: how much darker a shadow may be
+    (OpenCV's ``tau``, 0.5 = down to half the brightness). ``scale``: processing resolution (1 =
+    full, 0.5 = half). ``open_px`` / ``close_px``: diameters of the elliptical opening and closing
+    kernels, in full-resolution pixels (0 = skip). ``max_hole_area_px``: holes up to this area are
+    filled (full-resolution pixels). ``min_component_area_px``: smaller components are dropped.
+    ``keep``: ``"person"`` keeps the largest component and every component at least
+    ``min_component_fraction`` of its area (a limb cut off by a segmentation gap), ``"largest"``
+    only the largest, ``"all"`` every component above ``min_component_area_px``.
+    """
+
+    method: str = "mog2"
+    history: int = 200
+    n_mixtures: int = 3
+    var_threshold: float = 16.0
+    knn_dist2_threshold: float = 400.0
+    shadows: bool = True
+    shadow_threshold: float = 0.5
+    scale: float = 1.0
+    open_px: int = 3
+    close_px: int = 7
+    max_hole_area_px: int = 300
+    min_component_area_px: int = 200
+    min_component_fraction: float = 0.05
+    keep: str = "person"
+
+    def __post_init__(self) -> None:
+        def bad(msg):
+            raise InputDataError(f"SilhouetteConfig: {msg}")
+
+        if self.method not in _METHODS:
+            bad(f"method must be one of {_METHODS}, got {self.method!r}")
+        if self.keep not in _KEEP:
+            bad(f"keep must be one of {_KEEP}, got {self.keep!r}")
+        if not (isinstance(self.history, (int, np.integer)) and self.history >= 1):
+            bad(f"history must be a whole number >= 1, got {self.history!r}")
+        if not (isinstance(self.n_mixtures, (int, np.integer)) and 1 <= self.n_mixtures <= 8):
+            bad(f"n_mixtures must be a whole number in [1, 8], got {self.n_mixtures!r}")
+        if not (self.var_threshold > 0 and self.knn_dist2_threshold > 0):
+            bad("var_threshold and knn_dist2_threshold must be > 0")
+        if not (0.0 < self.shadow_threshold < 1.0):
+            bad(f"shadow_threshold must lie in (0, 1), got {self.shadow_threshold}")
+        if not (0.1 <= self.scale <= 1.0):
+            bad(f"scale must lie in [0.1, 1], got {self.scale}")
+        for name in ("open_px", "close_px", "max_hole_area_px", "min_component_area_px"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, np.integer)) and v >= 0):
+                bad(f"{name} must be a whole number >= 0, got {v!r}")
+        if not (0.0 <= self.min_component_fraction <= 1.0):
+            bad(f"min_component_fraction must lie in [0, 1], got {self.min_component_fraction}")
+
+
+def _kernel(diameter_px: int, scale: float) -> np.ndarray | None:
+    # Odd diameters only: an even kernel's anchor is off-centre and would shift the mask.
+    d = 2 * int(round((diameter_px * scale - 1.0) / 2.0)) + 1
+    if d < 3:
+        return None
+    return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (d, d))
+
+
+def clean_mask(mask: np.ndarray, config: SilhouetteConfig, scale: float = 1.0) -> np.ndarray:
+    """Morphological clean-up of a binary mask (0/255 uint8), at resolution ``scale`` of the
+    full image (so that the config's sizes in full-resolution pixels keep their meaning)."""
+    m = mask
+    k = _kernel(config.open_px, scale)
+    if k is not None:
+        m = cv2.morphologyEx(m, cv2.MORPH_OPEN, k)
+    k = _kernel(config.close_px, scale)
+    if k is not None:
+        m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, k)
+    area_scale = scale * scale
+    if config.max_hole_area_px > 0:
+        # Holes: background components not touching the border, up to the area limit.
+        inv = cv2.bitwise_not(m)
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(inv, connectivity=4)
+        h, w = m.shape
+        x, y, bw, bh, area = stats[:, 0], stats[:, 1], stats[:, 2], stats[:, 3], stats[:, 4]
+        border = (x == 0) | (y == 0) | (x + bw == w) | (y + bh == h)
+        small = (~border) & (area <= config.max_hole_area_px * area_scale)
+        if np.any(small):
+            fill = small[labels] & (inv > 0)
+            m = m.copy()
+            m[fill] = 255
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
+    if n <= 1:
+        return m
+    area = stats[1:, cv2.CC_STAT_AREA].astype(np.float64)
+    keep = area >= config.min_component_area_px * area_scale
+    if config.keep == "largest":
+        keep &= np.arange(len(area)) == int(np.argmax(area))
+    elif config.keep == "person":
+        keep &= area >= config.min_component_fraction * area.max()
+    lut = np.zeros(n, np.uint8)
+    lut[1:][keep] = 255
+    return lut[labels]
+
+
+def _as_image(img, name: str) -> np.ndarray:
+    a = np.asarray(img)
+    if a.dtype != np.uint8 or a.ndim not in (2, 3) or (a.ndim == 3 and a.shape[2] not in (1, 3)):
+        raise InputDataError(f"image of camera {name!r}: expected a uint8 (h, w) or (h, w, 3) BGR image, got {a.dtype} {a.shape}")
+    return a
+
+
+class _instance_or_class:
+    """``fit`` callable on an instance (scikit-learn style) or on the class (creates the instance)."""
+
+    def __init__(self, func):
+        self.func = func
+        self.__doc__ = func.__doc__
+
+    def __get__(self, obj, cls):
+        if obj is None:
+            return lambda *args, **kwargs: self.func(cls(), *args, **kwargs)
+        return self.func.__get__(obj, cls)
+
+
+class BackgroundModel:
+    """Per-camera background statistics and segmentation.
+
+    ``BackgroundModel(config).fit(names_or_rig, backgrounds)`` learns from the background frames
+    (``dict[name, list of BGR uint8 images]``); ``segment(images)`` returns ``dict[name, mask]``,
+    masks uint8 0/255 at the images' resolution. Learned attributes end in ``_``.
+    """
+
+    def __init__(self, config: SilhouetteConfig | None = None) -> None:
+        self.config = config or SilhouetteConfig()
+
+    def _make(self):
+        c = self.config
+        if c.method == "mog2":
+            s = cv2.createBackgroundSubtractorMOG2(history=c.history, varThreshold=c.var_threshold, detectShadows=c.shadows)
+            s.setNMixtures(c.n_mixtures)
+        else:
+            s = cv2.createBackgroundSubtractorKNN(history=c.history, dist2Threshold=c.knn_dist2_threshold, detectShadows=c.shadows)
+        if c.shadows:
+            s.setShadowThreshold(c.shadow_threshold)
+            s.setShadowValue(127)
+        return s
+
+    def _resize(self, img: np.ndarray) -> np.ndarray:
+        s = self.config.scale
+        if s == 1.0:
+            return img
+        h, w = img.shape[:2]
+        return cv2.resize(img, (max(1, int(round(w * s))), max(1, int(round(h * s)))), interpolation=cv2.INTER_AREA)
+
+    @_instance_or_class
+    def fit(self, names: Rig | Iterable[str], backgrounds: Mapping[str, Sequence[np.ndarray]],
+            config: SilhouetteConfig | None = None) -> "BackgroundModel":
+        """Learn each camera's background from its frames of the empty scene; returns ``self``.
+
+        Either ``BackgroundModel(config).fit(names, backgrounds)`` (scikit-learn style) or
+        ``BackgroundModel.fit(names, backgrounds, config)`` on the class, which builds the model.
+        """
+        if config is not None:
+            self.config = config
+        names = list(names.names) if isinstance(names, Rig) else list(names)
+        missing = [n for n in names if n not in backgrounds or len(backgrounds[n]) == 0]
+        if missing:
+            raise SequenceError(f"no background frames for cameras {missing}; record the empty scene or give masks")
+        self.subtractors_ = {}
+        self.shapes_ = {}
+        for n in names:
+            frames = [_as_image(f, n) for f in backgrounds[n]]
+            shapes = {f.shape for f in frames}
+            if len(shapes) != 1:
+                raise SequenceError(f"background frames of camera {n!r} have different sizes: {sorted(shapes)}")
+            sub = self._make()
+            # Repeat short background clips so the mixture sees enough samples to settle.
+            reps = max(1, int(np.ceil(min(self.config.history, 30) / len(frames))))
+            for _ in range(reps):
+                for f in frames:
+                    sub.apply(self._resize(f), learningRate=-1)
+            self.subtractors_[n] = sub
+            self.shapes_[n] = frames[0].shape
+        return self
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(self.subtractors_)
+
+    def segment_one(self, name: str, image: np.ndarray) -> np.ndarray:
+        """The silhouette (uint8 0/255, full resolution) of one camera's image."""
+        if not hasattr(self, "subtractors_"):
+            raise InputDataError("BackgroundModel.segment called before fit")
+        if name not in self.subtractors_:
+            raise InputDataError(f"no background model for camera {name!r} (fitted: {list(self.subtractors_)})")
+        img = _as_image(image, name)
+        if img.shape != self.shapes_[name]:
+            raise SequenceError(f"image of camera {name!r} has shape {img.shape}, its background frames {self.shapes_[name]}")
+        fg = self.subtractors_[name].apply(self._resize(img), learningRate=0)
+        # Shadows (127) are background.
+        m = np.where(fg > 200, np.uint8(255), np.uint8(0))
+        m = clean_mask(m, self.config, self.config.scale)
+        if self.config.scale != 1.0:
+            h, w = img.shape[:2]
+            up = cv2.resize(m, (w, h), interpolation=cv2.INTER_LINEAR)
+            m = np.where(up >= 128, np.uint8(255), np.uint8(0))
+        return m
+
+    def segment(self, images: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Silhouettes ``dict[name, uint8 (h, w) 0/255]`` of ``images: dict[name, BGR uint8]``."""
+        return {n: self.segment_one(n, img) for n, img in images.items()}
+
+
+def masks_from_images(masks: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Precomputed masks (non-zero = person, any integer or bool image) as uint8 0/255."""
+    out = {}
+    for n, m in masks.items():
+        a = np.asarray(m)
+        if a.ndim == 3:
+            a = a.max(axis=2)
+        if a.ndim != 2:
+            raise InputDataError(f"mask of camera {n!r}: expected a 2-D image, got shape {a.shape}")
+        out[n] = np.where(a != 0, np.uint8(255), np.uint8(0))
+    return out
+
+
+def iou(a: np.ndarray, b: np.ndarray) -> float:
+    """Intersection over union of two masks (non-zero = set)."""
+    a, b = np.asarray(a) != 0, np.asarray(b) != 0
+    union = np.count_nonzero(a | b)
+    return 1.0 if union == 0 else np.count_nonzero(a & b) / union
+
+
+__all__ = ["SilhouetteConfig", "BackgroundModel", "clean_mask", "masks_from_images", "iou"]
