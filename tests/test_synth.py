@@ -25,6 +25,7 @@ from hybridtrack.synth import (
     SynthConfig,
     body_primitives,
     body_scale,
+    center_clip,
     intersect_ellipsoid,
     intersect_round_cone,
     render_sequence,
@@ -293,6 +294,19 @@ def test_body_primitives_reject_bad_joints():
 
 # ---- clips and configuration ----------------------------------------------------------------
 
+def test_center_clip_moves_the_path_to_the_middle():
+    clip = walk_clip(5)
+    clip = MocapClip.from_poses(clip.poses + np.r_[1500.0, -700.0, np.zeros(N_DOF - 2)], clip.body, clip.fps)
+    moved, offset = center_clip(clip)
+    pelvis = moved.joints[:, 0, :2]
+    np.testing.assert_allclose(pelvis.min(axis=0) + pelvis.max(axis=0), 0.0, atol=1e-9)
+    assert offset[2] == 0.0
+    np.testing.assert_allclose(moved.joints - clip.joints, np.broadcast_to(offset, clip.joints.shape), atol=1e-9)
+    np.testing.assert_allclose(moved.extras["l_toe"], clip.extras["l_toe"] + offset, atol=1e-9)
+    # The moved poses still describe the moved joints.
+    np.testing.assert_allclose(MocapClip.from_poses(moved.poses, clip.body).joints, moved.joints, atol=1e-6)
+
+
 def test_resample_clip_interpolates_joints():
     clip = walk_clip(9, fps=120.0)
     half = resample_clip(clip, 60.0)
@@ -349,13 +363,16 @@ def test_cli_renders_a_motion_file(tmp_path, monkeypatch):
                "--frames", "1:3", "--noise", "low", "--seed", "5", "--background-frames", "2", "--masks", "--quiet"])
     assert rc == 0 and calls == [(str(motion), None)]
     gt = np.load(out / "ground_truth.npz")
-    np.testing.assert_allclose(gt["joints"], walk_clip(9, fps=120.0).joints[2:6:2], atol=1e-9)
-    assert float(gt["fps"]) == 60.0
+    meta = json.loads((out / "synth.json").read_text())
+    offset = np.array(meta["motion"]["offset_mm"])
+    np.testing.assert_allclose(gt["joints"], walk_clip(9, fps=120.0).joints[2:6:2] + offset, atol=1e-3)
+    pelvis = gt["joints"][:, 0, :2]
+    np.testing.assert_allclose(pelvis.min(axis=0) + pelvis.max(axis=0), 0.0, atol=1e-2)  # centred path
+    assert offset[2] == 0.0 and float(gt["fps"]) == 60.0
     assert Rig.load(out).names == ("C1", "C2", "C3")
     assert sorted(p.name for p in (out / "images" / "C3").iterdir()) == ["000000.jpg", "000001.jpg"]
     assert len(list((out / "background" / "C1").iterdir())) == 2
     assert len(list((out / "masks" / "C2").iterdir())) == 2
-    meta = json.loads((out / "synth.json").read_text())
     assert meta["config"]["noise"] == "low" and meta["seed"] == 5 and meta["config"]["size"] == [96, 72]
 
 
@@ -372,6 +389,17 @@ def test_cli_bad_arguments_get_clear_errors(argv, message, tmp_path, capsys):
         main(["synth", "walk", "--out", str(tmp_path / "SEQ")] + argv)
     assert exc.value.code == 2
     assert message in capsys.readouterr().err
+
+
+def test_cli_no_center_keeps_the_motion_in_place(tmp_path, monkeypatch):
+    motion = tmp_path / "walk.bvh"
+    motion.write_text("stand-in\n")
+    monkeypatch.setattr(hybridtrack.mocap, "load_motion", lambda path, skeleton=None, fps=None: walk_clip(2),
+                        raising=False)
+    out = tmp_path / "SEQ"
+    assert main(["synth", str(motion), "--out", str(out), "--cameras", "1", "--size", "32x24", "--no-center",
+                 "--background-frames", "0", "--quiet"]) == 0
+    np.testing.assert_array_equal(np.load(out / "ground_truth.npz")["joints"], walk_clip(2).joints)
 
 
 def test_cli_frames_beyond_the_motion_and_missing_files(tmp_path, monkeypatch, capsys):

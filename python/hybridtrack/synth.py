@@ -25,7 +25,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Callable, NamedTuple
 
@@ -191,7 +191,11 @@ def body_primitives(joints, extras: dict | None = None, scale: float = 1.0) -> l
     J = {name: j[i] for i, name in enumerate(JOINT_NAMES)}
     pelvis, thorax, head = J["pelvis"], J["thorax"], J["head"]
     spine = thorax - pelvis
-    L = max(float(np.linalg.norm(spine)), 1.0)
+    # Sources disagree on where "thorax" is (the cylinder model: the neck's base, CMU: mid-chest
+    # below the shoulders), so the torso reaches at least 50 mm above the shoulders' midpoint.
+    up = _unit(spine, (0.0, 0.0, 1.0))
+    shoulder_mid = 0.5 * (J["r_shoulder"] + J["l_shoulder"])
+    L = max(float(np.linalg.norm(spine)), float((shoulder_mid - pelvis) @ up) + 50.0 * s, 1.0)
     hips_frame = _frame(spine, J["r_hip"] - J["l_hip"])
     chest_frame = _frame(spine, J["r_shoulder"] - J["l_shoulder"])
     waist_frame = _frame(spine, (J["r_shoulder"] - J["l_shoulder"]) + (J["r_hip"] - J["l_hip"]))
@@ -212,7 +216,8 @@ def body_primitives(joints, extras: dict | None = None, scale: float = 1.0) -> l
     # Shoulder caps: from beside the neck out to each shoulder joint (the deltoid's sphere).
     for side in "rl":
         sh = J[f"{side}_shoulder"]
-        inner = thorax - 0.06 * L * u + 0.3 * (sh - thorax)
+        top = pelvis + 0.94 * L * u
+        inner = top + 0.3 * (sh - top)
         prims.append(RoundCone(f"{side}_shoulder", inner, sh, 60 * s, 52 * s, SHIRT))
     # Neck and head: the head's top sits 10 mm above the head joint (hair).
     head_dir = _unit(head - thorax, u)
@@ -220,7 +225,7 @@ def body_primitives(joints, extras: dict | None = None, scale: float = 1.0) -> l
     sv = min(115 * s, 0.46 * head_len)
     head_frame = _frame(head_dir, np.cross(forward, head_dir))
     head_centre = head - (sv - 10 * s) * head_dir + 12 * s * head_frame[:, 1]
-    prims.append(RoundCone("neck", thorax - 0.08 * L * u, head_centre - 0.3 * sv * head_dir, 52 * s, 47 * s, SKIN))
+    prims.append(RoundCone("neck", pelvis + 0.9 * L * u, head_centre - 0.3 * sv * head_dir, 52 * s, 47 * s, SKIN))
     prims.append(Ellipsoid("head", head_centre, head_frame, np.array([76 * s, 96 * s, sv]), SKIN))
     # Arms and hands.
     for side in "rl":
@@ -774,9 +779,25 @@ def resample_clip(clip: MocapClip, fps: float) -> MocapClip:
         p = np.array(clip.poses, dtype=np.float64)
         p[:, 3:] = np.unwrap(p[:, 3:], axis=0)
         poses = interp(p)
-    return MocapClip(name=clip.name, fps=float(fps), joints=interp(np.asarray(clip.joints, dtype=np.float64)),
-                     extras={k: interp(np.asarray(v, dtype=np.float64)) for k, v in clip.extras.items()},
-                     poses=poses, body=clip.body, source=clip.source)
+    return replace(clip, fps=float(fps), joints=interp(np.asarray(clip.joints, dtype=np.float64)),
+                   extras={k: interp(np.asarray(v, dtype=np.float64)) for k, v in clip.extras.items()}, poses=poses)
+
+
+def center_clip(clip: MocapClip) -> tuple[MocapClip, np.ndarray]:
+    """``clip`` moved horizontally so that its pelvis path's bounding box is centred on the
+    vertical axis (the middle of the default rig's capture volume). Returns the moved clip and
+    the offset ``(3,)`` mm that was added to every position (its z is 0)."""
+    j = _check_clip(clip)
+    pelvis = j[:, JOINT_INDEX["pelvis"], :2]
+    offset = np.zeros(3)
+    offset[:2] = -0.5 * (pelvis.min(axis=0) + pelvis.max(axis=0))
+    poses = None
+    if clip.poses is not None:
+        poses = np.array(clip.poses, dtype=np.float64)
+        poses[:, :2] += offset[:2]  # torso_tx, torso_ty: the pelvis in the world
+    moved = replace(clip, joints=j + offset, extras={k: np.asarray(v, dtype=np.float64) + offset for k, v in clip.extras.items()},
+                    poses=poses)
+    return moved, offset
 
 
 def _check_clip(clip: MocapClip) -> np.ndarray:
@@ -804,13 +825,15 @@ def _write_jpeg(path: Path, bgr: np.ndarray, quality: int) -> None:
 
 
 def render_sequence(clip: MocapClip, out_dir, rig=None, config: SynthConfig | None = None, *,
-                    overwrite: bool = False, progress: Callable[[int, int], None] | None = None) -> Path:
+                    overwrite: bool = False, progress: Callable[[int, int], None] | None = None,
+                    info: dict | None = None) -> Path:
     """Render ``clip`` into the sequence folder ``out_dir`` (layout in the module docstring).
 
     ``rig``: a :class:`hybridtrack.cameras.Rig`; by default ``Rig.default(config.n_cameras,
     config.size)``. Every frame of the clip is rendered (slice and resample it first:
     :meth:`MocapClip.slice`, :func:`resample_clip`). An existing non-empty ``out_dir`` is
-    refused unless ``overwrite``. ``progress(done, total)`` is called after each frame.
+    refused unless ``overwrite``. ``progress(done, total)`` is called after each frame; ``info``
+    (JSON-serialisable) is stored in ``synth.json`` under ``"motion"`` (how the clip was made).
     Returns ``out_dir`` as a :class:`Path`.
     """
     config = config or SynthConfig()
@@ -852,6 +875,7 @@ def render_sequence(clip: MocapClip, out_dir, rig=None, config: SynthConfig | No
         "noise_profile": asdict(config.profile),
         "clip": {"name": clip.name, "source": clip.source, "fps": float(clip.fps), "n_frames": T,
                  "extras": sorted(extras)},
+        "motion": info or {},
         "seed": config.seed,
         "body_scale": scale,
         "cameras": renderer.names,
@@ -865,5 +889,5 @@ def render_sequence(clip: MocapClip, out_dir, rig=None, config: SynthConfig | No
 __all__ = [
     "NoiseProfile", "NOISE_LEVELS", "SynthConfig", "RoundCone", "Ellipsoid", "RayHits", "RenderedFrame",
     "Renderer", "body_primitives", "body_scale", "intersect", "intersect_ellipsoid", "intersect_round_cone",
-    "intersect_sphere", "render_sequence", "resample_clip",
+    "intersect_sphere", "center_clip", "render_sequence", "resample_clip",
 ]

@@ -101,6 +101,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--background-frames", type=int, default=20, metavar="N",
                    help="frames of the empty scene per camera (default: 20)")
     p.add_argument("--masks", action="store_true", help="also write the renderer's true silhouettes to SEQ/masks")
+    p.add_argument("--no-center", action="store_true",
+                   help="keep the motion where it is (default: centre its path in the capture volume)")
     p.add_argument("--overwrite", action="store_true", help="allow writing into a non-empty SEQ")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     return p
@@ -137,20 +139,27 @@ def load_clip(motion: str, skeleton: str | None, fps: float, frames: tuple[int, 
 
 
 def run(args) -> int:
-    from ..synth import SynthConfig, render_sequence
+    from ..synth import SynthConfig, center_clip, render_sequence
 
     if args.background_frames < 0:
         raise InputDataError(f"--background-frames must be >= 0, got {args.background_frames}")
     config = SynthConfig(size=args.size, n_cameras=args.cameras, noise=args.noise, seed=args.seed,
                          n_background=args.background_frames, write_masks=args.masks)
     clip = load_clip(args.motion, args.skeleton, args.fps, args.frames, args.seed)
+    offset = [0.0, 0.0, 0.0]
+    if not args.no_center:
+        clip, off = center_clip(clip)
+        offset = [round(float(v), 3) for v in off]
+    info = {"motion": args.motion, "skeleton": args.skeleton, "fps": args.fps,
+            "frames": None if args.frames is None else list(args.frames), "offset_mm": offset}
     start = time.perf_counter()
 
     def progress(done: int, total: int) -> None:
         if not args.quiet and (done == total or done % 25 == 0):
             print(f"\rsynth: frame {done}/{total}", end="\n" if done == total else "", file=sys.stderr, flush=True)
 
-    out = render_sequence(clip, args.out, config=config, overwrite=args.overwrite, progress=progress)
+    out = render_sequence(clip, args.out, config=config, overwrite=args.overwrite, progress=progress,
+                          info=info)
     secs = time.perf_counter() - start
     if not args.quiet:
         print(f"wrote {clip.n_frames} frames x {args.cameras} cameras of {clip.name!r} to {out} "
