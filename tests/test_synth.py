@@ -188,6 +188,14 @@ def test_noise_levels_order_the_sensor_noise(renderer_320):
         spread[level] = np.std(a - b)
     assert spread["none"] == 0.0
     assert spread["none"] < spread["low"] < spread["default"] < spread["high"]
+    # The default level's sensor noise: N(0, 4^2) per pixel, independent between frames.
+    r = Renderer(rig.subset(["C1"]), SynthConfig(noise="default", seed=0))
+    clean = r.backgrounds[0][..., ::-1].astype(float)
+    noise = [r.background_frame(i)["C1"].astype(float) - clean for i in range(3)]
+    for a in noise:
+        assert abs(a.std() - 4.0) < 0.3
+    assert abs(np.corrcoef(noise[0].ravel(), noise[1].ravel())[0, 1]) < 0.02
+    assert abs(np.corrcoef(noise[1].ravel(), noise[2].ravel())[0, 1]) < 0.02
 
 
 def test_no_shadow_without_noise_and_a_shadow_by_default(renderer_320):

@@ -546,6 +546,7 @@ class Renderer:
                        float(prng.uniform(0, 2 * np.pi))) for _ in range(self.profile.n_holes)]
         self.backgrounds = []
         self.floor_xy = []
+        self._banks: list[np.ndarray | None] = [None] * len(self.views)
         for k, v in enumerate(self.views):
             rgb, fxy = self.room.shade(v.center, v.rays.reshape(-1, 3))
             rgb = rgb.reshape(v.h, v.w, 3)
@@ -562,13 +563,40 @@ class Renderer:
 
     # -- per frame ---------------------------------------------------------------------------
 
+    #: Margin of the per-camera noise bank: a frame's noise is the bank shifted by up to this.
+    NOISE_MARGIN = 64
+
     def _noise(self, img: np.ndarray, stream: int, index: int, k: int) -> np.ndarray:
+        """Sensor noise and flicker on ``img (h, w, 3) float32 RGB`` -> uint8 BGR.
+
+        Gaussian noise of ``sensor_sigma``; drawing 0.9 M normals per image would cost more than
+        rendering the person, so each camera keeps a bank of normals a little larger than its
+        image, and each (frame, camera) takes it at its own random shift and sign: every pixel
+        still gets N(0, sigma^2) noise, independent between frames unless two shifts coincide
+        (1 in 8192).
+        """
         rng = np.random.default_rng([self.config.seed, stream, index, k])
         if self.profile.flicker > 0:
             img = img * np.float32(1.0 + self.profile.flicker * rng.standard_normal())
         if self.profile.sensor_sigma > 0:
-            img = img + rng.standard_normal(img.shape, dtype=np.float32) * np.float32(self.profile.sensor_sigma)
-        return np.clip(img + 0.5, 0, 255).astype(np.uint8)[..., ::-1]
+            v = self.views[k]
+            bank = self._noise_bank(k)
+            dy, dx = (int(a) for a in rng.integers(0, self.NOISE_MARGIN, 2))
+            sign = np.float32(1.0 if rng.random() < 0.5 else -1.0)
+            img = img + sign * bank[dy:dy + v.h, dx:dx + v.w]
+        else:
+            img = img.copy()
+        img += np.float32(0.5)
+        np.clip(img, 0, 255, out=img)
+        return cv2.cvtColor(img.astype(np.uint8), cv2.COLOR_RGB2BGR)
+
+    def _noise_bank(self, k: int) -> np.ndarray:
+        if self._banks[k] is None:
+            v = self.views[k]
+            rng = np.random.default_rng([self.config.seed, 4, k])
+            m = self.NOISE_MARGIN
+            self._banks[k] = rng.standard_normal((v.h + m, v.w + m, 3), dtype=np.float32) * np.float32(self.profile.sensor_sigma)
+        return self._banks[k]
 
     def background_frame(self, index: int) -> dict:
         """Frame ``index`` of the empty scene: name -> (h, w, 3) uint8 BGR."""
