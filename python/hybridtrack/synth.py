@@ -66,8 +66,8 @@ class NoiseProfile:
 NOISE_LEVELS: dict[str, NoiseProfile] = {
     "none": NoiseProfile(),
     "low": NoiseProfile(sensor_sigma=2.0, shadow=0.2, camouflage=0.2),
-    "default": NoiseProfile(sensor_sigma=4.0, shadow=0.4, camouflage=0.5, n_holes=3, hole_radius=25.0),
-    "high": NoiseProfile(sensor_sigma=8.0, shadow=0.6, camouflage=0.75, n_holes=6, hole_radius=35.0, flicker=0.02),
+    "default": NoiseProfile(sensor_sigma=4.0, shadow=0.4, camouflage=0.3, n_holes=3, hole_radius=25.0),
+    "high": NoiseProfile(sensor_sigma=8.0, shadow=0.5, camouflage=0.45, n_holes=6, hole_radius=35.0, flicker=0.02),
 }
 
 
@@ -367,7 +367,7 @@ def intersect(o: np.ndarray, D: np.ndarray, p: Primitive) -> RayHits:
 PALETTE = np.array([
     (222, 176, 146),  # skin
     (58, 92, 168),    # shirt
-    (42, 42, 54),     # trousers
+    (44, 58, 100),    # trousers (dark denim)
     (36, 30, 30),     # shoes
     (52, 36, 26),     # hair
 ], dtype=np.float32)
@@ -535,8 +535,9 @@ class Renderer:
         rng = np.random.default_rng([seed, 1])
         self.gains = rng.uniform(0.95, 1.05, (len(self.views), 3)).astype(np.float32)
         self.palette = PALETTE.copy()
-        # Camouflage: the trousers' albedo moves towards the floor's colour (seen lit).
-        target = FLOOR_RGB / (AMBIENT + 0.5 * DIFFUSE)
+        # Camouflage: the trousers' albedo moves towards the floor's colour as a leg (a vertical
+        # surface, lit at about AMBIENT + 0.25 DIFFUSE) shows it.
+        target = FLOOR_RGB / (AMBIENT + 0.25 * DIFFUSE)
         self.palette[TROUSERS] = (1 - self.profile.camouflage) * PALETTE[TROUSERS] + self.profile.camouflage * target
         # Patches coloured like the background: (primitive name, axial fraction, angle).
         names = ["chest", "waist", "hips", "r_upper_leg", "l_upper_leg", "r_lower_leg", "l_lower_leg",
