@@ -180,3 +180,21 @@ def test_hole_contours_face_into_the_hole(rig):
     dot = np.sum(view.outward * radial, axis=1)
     assert np.all(dot[r > 100] > 0.9)  # outer rim: outwards
     assert np.all(dot[r < 70] < -0.9)  # hole rim: towards the hole's centre
+
+
+def test_batched_crossings_match_per_view_crossings(rig, cylinder):
+    from hybridtrack.hull import _crossings, _crossings_all
+
+    cfg = HullConfig()
+    views = [_prepare(c, i, cylinder[c.name], cfg) for i, c in enumerate(rig)]
+    src, targets = views[2], [v for v in views if v is not views[2]]
+    d = src.cam.rays(src.samples)
+    ray, t, slot, start_inside = _crossings_all(src.cam.center, d, targets)
+    for k, v in enumerate(targets):
+        r1, t1, s1 = _crossings(src.cam.center, d, v)
+        assert s1 == start_inside[k]
+        mine = slot == k
+        o1, o2 = np.lexsort((t1, r1)), np.lexsort((t[mine], ray[mine]))
+        np.testing.assert_array_equal(r1[o1], ray[mine][o2])
+        np.testing.assert_allclose(t1[o1], t[mine][o2], rtol=1e-9)
+        assert len(r1) > len(d)  # most rays cross each cone twice

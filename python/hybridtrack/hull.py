@@ -134,6 +134,8 @@ class _View:
     W: np.ndarray  # (M, 3) polygon vertices, undistorted normalised homogeneous (x, y, 1)
     nxt: np.ndarray  # (M,) index of each vertex's successor in its polygon
     edge_normals: np.ndarray  # (M, 3) a x b of each edge (a = W[k], b = W[nxt[k]])
+    U_world: np.ndarray  # (M, 3) the vertices' viewing directions in world axes, R^T W
+    N_world: np.ndarray  # (M, 3) the edges' plane normals in world axes, R^T (a x b)
 
 
 def _check_mask(mask, name: str, cam: Camera) -> np.ndarray:
@@ -225,7 +227,9 @@ def _prepare(cam: Camera, index: int, mask: np.ndarray, config: HullConfig) -> _
     V = cam.pixels_to_normalized(np.concatenate(verts))
     W = np.concatenate([V, np.ones((len(V), 1))], axis=1)
     nxt_a = np.concatenate(nxt)
-    return _View(cam, index, samples, outward, before, after, W, nxt_a, np.cross(W, W[nxt_a]))
+    edge_normals = np.cross(W, W[nxt_a])
+    R = np.asarray(cam.R)
+    return _View(cam, index, samples, outward, before, after, W, nxt_a, edge_normals, W @ R, edge_normals @ R)
 
 
 def _inside_even_odd(point: np.ndarray, view: _View) -> bool:
@@ -238,7 +242,8 @@ def _inside_even_odd(point: np.ndarray, view: _View) -> bool:
 
 
 def _crossings(origin_w: np.ndarray, dirs_w: np.ndarray, view: _View):
-    """Ray parameters where the rays ``origin_w + t dirs_w`` cross the boundary of view's cone.
+    """Ray parameters where the rays ``origin_w + t dirs_w`` cross the boundary of view's cone,
+    computed in camera ``j``'s frame (the readable form; :func:`_crossings_all` is the fast one).
 
     Returns (ray index (E,), t (E,), initial state (bool): the rays start inside the cone)."""
     cam = view.cam
@@ -246,7 +251,7 @@ def _crossings(origin_w: np.ndarray, dirs_w: np.ndarray, view: _View):
     v = dirs_w @ cam.R.T  # (P, 3) directions in camera j's frame
     # The epipolar line of each ray, in undistorted normalised homogeneous coordinates.
     lines = np.cross(o[None, :], v)  # (P, 3)
-    side = (lines @ view.W.T) >= 0.0  # (P, M)
+    side = (lines @ np.ascontiguousarray(view.W.T)) >= 0.0  # (P, M)
     cross = side != side[:, view.nxt]
     ray, edge = np.nonzero(cross)
     n = view.edge_normals[edge]
@@ -254,38 +259,113 @@ def _crossings(origin_w: np.ndarray, dirs_w: np.ndarray, view: _View):
     with np.errstate(divide="ignore", invalid="ignore"):
         t = -(n @ o) / denom
     z = o[2] + t * v[ray, 2]
-    ok = np.isfinite(t) & (t > 0.0) & (z > 0.0)
+    ok = np.isfinite(t) & (t > 0.0) & (t < 1e7) & (z > 0.0)
     start_inside = bool(o[2] > 0.0 and _inside_even_odd(o[:2] / o[2], view))
     return ray[ok], t[ok], start_inside
 
 
-def _first_intervals(n_rays: int, events, need: int):
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of (N, 3) and (N, 3) or (3,) arrays (np.cross costs ~20 us of
+    overhead per call, which adds up over the ~50 calls per frame)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def _wrap_pi(a: np.ndarray) -> np.ndarray:
+    """Angles to (-pi, pi]."""
+    return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
+
+
+def _crossings_all(origin_w: np.ndarray, dirs_w: np.ndarray, targets: list[_View]):
+    """:func:`_crossings` for several target views, by an angular sweep instead of testing every
+    (ray, edge) pair.
+
+    In world axes, with ``dC = C_i - C_j``, ``d`` a ray's direction and ``u`` a vertex's viewing
+    direction from camera ``j``, the side of the vertex with respect to the ray's epipolar line is
+    ``(o x v) . w = det[dC, d, u] = d . g`` with ``g = u x dC``. Both ``g`` and the part of ``d``
+    that matters lie in the plane orthogonal to ``dC``; with angles ``theta`` (of ``d``) and
+    ``phi`` (of ``g``) in that plane the side is the sign of ``cos(theta - phi)``. An edge with end
+    angles ``a, b`` therefore separates exactly the rays whose ``theta mod pi`` lies in an arc of
+    length ``|b - a|`` starting at ``a + pi/2`` (mod pi): the rays, sorted by angle, give each
+    edge's crossing rays by two binary searches. The crossing parameter is
+    ``t = -(N . dC) / (N . d)``, ``N`` the edge's plane normal. Returns (ray (E,), t (E,),
+    target slot (E,), start_inside (V,)); the same crossings as :func:`_crossings`, up to ties.
+    """
+    rays_out, t_out, slot_out = [], [], []
+    start_inside = np.zeros(len(targets), dtype=bool)
+    for k, v in enumerate(targets):
+        dC = origin_w - v.cam.center
+        o = v.cam.R @ origin_w + v.cam.T
+        start_inside[k] = bool(o[2] > 0.0 and _inside_even_odd(o[:2] / o[2], v))
+        c = dC / np.linalg.norm(dC)
+        e1 = _cross(c, np.array((1.0, 0.0, 0.0) if abs(c[0]) < 0.9 else (0.0, 1.0, 0.0)))
+        e1 /= np.linalg.norm(e1)
+        e2 = _cross(c, e1)
+        g = _cross(v.U_world, dC)
+        phi = np.arctan2(g @ e2, g @ e1)  # (M,)
+        psi = np.mod(np.arctan2(dirs_w @ e2, dirs_w @ e1), np.pi)  # (P,) ray line angles mod pi
+        order = np.argsort(psi)
+        psi_s = psi[order]
+        delta = _wrap_pi(phi[v.nxt] - phi)
+        width = np.abs(delta)
+        lo = np.mod(phi + 0.5 * np.pi + np.minimum(delta, 0.0), np.pi)
+        hi = lo + width
+        # Arc [lo, min(hi, pi)) and, when it wraps, [0, hi - pi).
+        i0 = np.searchsorted(psi_s, lo)
+        i1 = np.searchsorted(psi_s, np.minimum(hi, np.pi))
+        j1 = np.searchsorted(psi_s, np.maximum(hi - np.pi, 0.0))
+        edges = np.arange(len(phi))
+        starts = np.concatenate([i0, np.zeros_like(j1)])
+        counts = np.concatenate([i1 - i0, j1])
+        edge_of = np.concatenate([edges, edges])
+        total = int(counts.sum())
+        if total == 0:
+            continue
+        first = np.cumsum(counts) - counts
+        pos = np.repeat(starts - first, counts) + np.arange(total)
+        ray = order[pos]
+        edge = np.repeat(edge_of, counts)
+        d = dirs_w[ray]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = -(v.N_world[edge] @ dC) / np.einsum("ij,ij->i", v.N_world[edge], d)
+        axis = np.asarray(v.cam.R[2])
+        z = dC @ axis + t * (d @ axis)  # depth in camera j
+        ok = np.isfinite(t) & (t > 0.0) & (t < 1e7) & (z > 0.0)
+        rays_out.append(ray[ok])
+        t_out.append(t[ok])
+        slot_out.append(np.full(int(ok.sum()), k))
+    if not rays_out:
+        empty = np.zeros(0, dtype=np.int64)
+        return empty, np.zeros(0), empty, start_inside
+    return np.concatenate(rays_out), np.concatenate(t_out), np.concatenate(slot_out), start_inside
+
+
+def _first_intervals(n_rays: int, ray: np.ndarray, t: np.ndarray, view: np.ndarray, start_inside: np.ndarray, need: int):
     """Sweep: for each ray, the first interval of t in at least ``need`` cones.
 
-    ``events``: list over views of (ray, t, start_inside). Returns (t0, t1) (n_rays,), NaN where
-    no closed interval survives."""
-    rays, ts, views, inits = [], [], [], []
-    base = 0
-    for j, (ray, t, init) in enumerate(events):
-        rays.append(ray)
-        ts.append(t)
-        views.append(np.full(len(ray), j))
-        inits.append(np.full(len(ray), int(init)))
-        base += int(init)
+    Crossings ``ray, t, view (E,)`` with ``view`` in ``range(V)``; ``start_inside (V,)``: whether
+    the rays start (t = 0+) inside each view's cone. Returns (t0, t1) (n_rays,), NaN where no
+    closed interval survives."""
+    n_groups = len(start_inside)
+    base = int(np.count_nonzero(start_inside))
     t0 = np.full(n_rays, np.nan)
     t1 = np.full(n_rays, np.nan)
-    if not rays:
+    if len(ray) == 0:
         return t0, t1
-    ray, t, view, init = map(np.concatenate, (rays, ts, views, inits))
+    init = start_inside[view].astype(np.int64)
+    # One float sort key per order (faster than lexsort): t < 1e7 mm, so ray * 1e8 + t keeps the
+    # rays apart and t's order within a ray to ~1e-8 mm.
+    span = 1e8
     # Within each (ray, view): crossings alternate enter/leave, starting from the initial state.
-    order = np.lexsort((t, view, ray))
+    order = np.argsort((ray * n_groups + view) * span + t, kind="stable")
     ray, t, view, init = ray[order], t[order], view[order], init[order]
-    key = ray * len(events) + view
+    key = ray * n_groups + view
     group_start = np.r_[0, np.flatnonzero(np.diff(key)) + 1]
     rank = np.arange(len(key)) - np.repeat(group_start, np.diff(np.r_[group_start, len(key)]))
     delta = np.where((init + rank) % 2 == 0, 1, -1)
     # Across views: count the cones the ray is in, in order of t.
-    order = np.lexsort((t, ray))
+    order = np.argsort(ray * span + t, kind="stable")
     ray, t, delta = ray[order], t[order], delta[order]
     ray_start = np.r_[0, np.flatnonzero(np.diff(ray)) + 1]
     csum = np.cumsum(delta)
@@ -309,13 +389,14 @@ def _first_intervals(n_rays: int, events, need: int):
     return t0, t1
 
 
-def _normals(view: _View, rays_p: np.ndarray) -> np.ndarray:
+def _normals(view: _View, rays_p: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    """Unit outward normals of the kept samples (``rays_p`` their viewing rays)."""
     cam = view.cam
-    rb, ra = cam.rays(view.before), cam.rays(view.after)
-    n = np.cross(rays_p, ra - rb)
+    rb, ra = cam.rays(view.before[keep]), cam.rays(view.after[keep])
+    n = _cross(rays_p, ra - rb)
     n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
     # Orient away from the silhouette's interior: moving the pixel outwards moves the ray along n.
-    r_out = cam.rays(view.samples + view.outward)
+    r_out = cam.rays(view.samples[keep] + view.outward[keep])
     flip = np.einsum("ij,ij->i", n, r_out - rays_p) < 0
     n[flip] *= -1.0
     return n
@@ -352,17 +433,16 @@ def visual_hull(masks: dict, rig: Rig, config: HullConfig | None = None) -> Hull
     for vi in present:
         C = vi.cam.center
         d = vi.cam.rays(vi.samples)
-        events = [_crossings(C, d, vj) for vj in present if vj is not vi]
+        ray, t, slot, start_inside = _crossings_all(C, d, [vj for vj in present if vj is not vi])
         # The ray's own view counts as one of the views it is inside.
-        t0, t1 = _first_intervals(len(d), events, need_total - 1)
+        t0, t1 = _first_intervals(len(d), ray, t, slot, start_inside, need_total - 1)
         length = t1 - t0
         t_mid = 0.5 * (t0 + t1)
         keep = np.isfinite(t_mid) & (length <= config.max_interval_mm) & (t_mid >= near) & (t_mid <= far)
         if not np.any(keep):
             continue
         pts_all.append(C + t_mid[keep, None] * d[keep])
-        sub = _View(vi.cam, vi.index, vi.samples[keep], vi.outward[keep], vi.before[keep], vi.after[keep], vi.W, vi.nxt, vi.edge_normals)
-        nrm_all.append(_normals(sub, d[keep]))
+        nrm_all.append(_normals(vi, d[keep], keep))
         view_all.append(np.full(int(keep.sum()), vi.index, dtype=np.int64))
         len_all.append(length[keep])
     if not pts_all:
