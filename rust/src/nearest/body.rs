@@ -16,37 +16,46 @@ pub struct PosedBody {
     pub frames: BodyFrames,
     pub dims: BodyDims,
     /// Each part's bounding capsule in world coordinates, computed once per pose.
-    capsules: [Capsule; N_PARTS],
+    capsules: Capsules,
 }
 
-/// The capsule around a part: its axis segment `base + s axis`, `0 <= s <= length`, and its
-/// largest radius. The part lies inside it, so `|p - segment| - radius` bounds the distance
-/// from `p` to the part's surface from below.
+/// The capsules around the parts, one lane per part (laid out so the ten bounds of a query
+/// point are computed together, in SIMD where the compiler can): part k's axis segment is
+/// `base_k + s axis_k`, `0 <= s <= length_k`, and `radius_k` its largest radius. The part lies
+/// inside its capsule, so `|p - segment_k| - radius_k` bounds the distance from `p` to the
+/// part's surface from below.
 #[derive(Clone, Copy, Debug)]
-struct Capsule {
-    base: Vector,
-    axis: Vector,
-    length: f64,
-    radius: f64,
+struct Capsules {
+    base: [[f64; N_PARTS]; 3],
+    axis: [[f64; N_PARTS]; 3],
+    length: [f64; N_PARTS],
+    radius: [f64; N_PARTS],
 }
 
-impl Capsule {
-    /// Squared distance from `p` to the axis segment.
+impl Capsules {
+    /// Squared distance from `p` to each part's axis segment.
     #[inline(always)]
-    fn segment_distance_squared(&self, p: &Vector) -> f64 {
-        let d = p - self.base;
-        let s = d.dot(&self.axis);
-        let sc = s.clamp(0.0, self.length);
-        // |d - sc axis|^2 = |d|^2 - 2 sc s + sc^2
-        (d.norm_squared() - 2.0 * sc * s + sc * sc).max(0.0)
+    fn segment_distances_squared(&self, p: &Vector) -> [f64; N_PARTS] {
+        let mut out = [0.0; N_PARTS];
+        for k in 0..N_PARTS {
+            let dx = p.x - self.base[0][k];
+            let dy = p.y - self.base[1][k];
+            let dz = p.z - self.base[2][k];
+            let s = dx * self.axis[0][k] + dy * self.axis[1][k] + dz * self.axis[2][k];
+            let sc = s.max(0.0).min(self.length[k]);
+            // |d - sc axis|^2 = |d|^2 - 2 sc s + sc^2
+            out[k] = (dx * dx + dy * dy + dz * dz - 2.0 * sc * s + sc * sc).max(0.0);
+        }
+        out
     }
 
-    /// Can the part's surface be at a distance `<= best` from `p`? (False means certainly not.)
+    /// Can part k's surface be at a distance `<= best` from a point whose squared segment
+    /// distance is `d2`? (False means certainly not; a little slack so that rounding never
+    /// prunes a part that ties.)
     #[inline(always)]
-    fn may_be_within(&self, p: &Vector, best: f64) -> bool {
-        let reach = best + self.radius;
-        // A little slack so that rounding never prunes a part that ties.
-        self.segment_distance_squared(p) <= reach * reach * (1.0 + 1e-12) + 1e-12
+    fn may_be_within(&self, k: usize, d2: f64, best: f64) -> bool {
+        let reach = best + self.radius[k];
+        d2 <= reach * reach * (1.0 + 1e-12) + 1e-12
     }
 }
 
@@ -59,13 +68,16 @@ pub struct BodyProjection {
 
 impl PosedBody {
     pub fn new(frames: BodyFrames, dims: BodyDims) -> Self {
-        let capsules = std::array::from_fn(|k| {
+        let mut capsules = Capsules { base: [[0.0; N_PARTS]; 3], axis: [[0.0; N_PARTS]; 3], length: dims.length, radius: dims.radius };
+        capsules.radius[TORSO] = dims.radius[TORSO].max(dims.torso_radius_y);
+        for k in 0..N_PARTS {
             let f = &frames.part[k];
-            let down = points_down(k);
-            let z = if down { -1.0 } else { 1.0 };
-            let radius = if k == TORSO { dims.radius[TORSO].max(dims.torso_radius_y) } else { dims.radius[k] };
-            Capsule { base: f.translation, axis: f.rotation * Vector::new(0.0, 0.0, z), length: dims.length[k], radius }
-        });
+            let axis = f.rotation * Vector::new(0.0, 0.0, if points_down(k) { -1.0 } else { 1.0 });
+            for c in 0..3 {
+                capsules.base[c][k] = f.translation[c];
+                capsules.axis[c][k] = axis[c];
+            }
+        }
         Self { frames, dims, capsules }
     }
 
@@ -96,53 +108,14 @@ impl PosedBody {
         }
     }
 
-    /// A lower bound on the distance from `p_world` to `part`'s surface: the distance to the
-    /// part's axis segment less its largest radius (the part lies inside that capsule).
-    #[inline]
-    fn distance_lower_bound(&self, part: usize, p_world: &Vector) -> f64 {
-        let c = &self.capsules[part];
-        (c.segment_distance_squared(p_world).sqrt() - c.radius).max(0.0)
-    }
 }
 
-/// Nearest point on the body's surface to `p_world`.
-pub fn project_point_body(body: &PosedBody, p_world: &Vector) -> BodyProjection {
-    // Visit the parts nearest first by a cheap lower bound, and skip a part whose bound is
-    // already beyond the best distance found: the result is the same as trying all ten.
-    let mut order: [(f64, usize); N_PARTS] = std::array::from_fn(|k| (body.distance_lower_bound(k, p_world), k));
-    order.sort_unstable_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
-    let mut best: Option<BodyProjection> = None;
-    for &(bound, part) in &order {
-        if let Some(b) = &best {
-            if bound > b.projection.distance {
-                break;
-            }
-        }
-        let proj = body.project_point_part(part, p_world);
-        let better = match &best {
-            None => true,
-            Some(b) => proj.distance < b.projection.distance || (proj.distance == b.projection.distance && part < b.part),
-        };
-        if better {
-            best = Some(BodyProjection { part, projection: proj });
-        }
-    }
-    best.expect("the body has parts")
-}
-
-/// As [`project_point_body`], trying `hint` (e.g. the part this point was assigned to in the
-/// previous refinement iteration) first. The other parts are then visited in index order and
-/// skipped when their lower bound exceeds the best distance, which with a good hint skips
-/// nearly all of them; the result is the same as [`project_point_body`]'s for any hint
-/// (exact minimum, ties to the lower part index).
-pub fn project_point_body_hinted(body: &PosedBody, p_world: &Vector, hint: usize) -> BodyProjection {
-    let hint = if hint < N_PARTS { hint } else { 0 };
-    let mut best = BodyProjection { part: hint, projection: body.project_point_part(hint, p_world) };
+/// The nearest part starting from `first`, pruning the others by their capsules' `d2`.
+#[inline(always)]
+fn nearest_from(body: &PosedBody, p_world: &Vector, d2: &[f64; N_PARTS], first: usize) -> BodyProjection {
+    let mut best = BodyProjection { part: first, projection: body.project_point_part(first, p_world) };
     for part in 0..N_PARTS {
-        if part == hint {
-            continue;
-        }
-        if !body.capsules[part].may_be_within(p_world, best.projection.distance) {
+        if part == first || !body.capsules.may_be_within(part, d2[part], best.projection.distance) {
             continue;
         }
         let proj = body.project_point_part(part, p_world);
@@ -151,6 +124,34 @@ pub fn project_point_body_hinted(body: &PosedBody, p_world: &Vector, hint: usize
         }
     }
     best
+}
+
+/// Nearest point on the body's surface to `p_world`.
+pub fn project_point_body(body: &PosedBody, p_world: &Vector) -> BodyProjection {
+    // Start from the part with the lowest bound, then skip every part whose bound is beyond the
+    // best distance found: the result is the same as trying all ten (exact minimum, ties to the
+    // lower part index).
+    let d2 = body.capsules.segment_distances_squared(p_world);
+    let mut first = 0;
+    let mut lowest = f64::INFINITY;
+    for k in 0..N_PARTS {
+        let bound = d2[k].sqrt() - body.capsules.radius[k];
+        if bound < lowest {
+            lowest = bound;
+            first = k;
+        }
+    }
+    nearest_from(body, p_world, &d2, first)
+}
+
+/// As [`project_point_body`], trying `hint` (e.g. the part this point was assigned to in the
+/// previous refinement iteration) first. The other parts are then visited in index order and
+/// skipped when their lower bound exceeds the best distance, which with a good hint skips
+/// nearly all of them; the result is the same as [`project_point_body`]'s for any hint
+/// (exact minimum, ties to the lower part index).
+pub fn project_point_body_hinted(body: &PosedBody, p_world: &Vector, hint: usize) -> BodyProjection {
+    let d2 = body.capsules.segment_distances_squared(p_world);
+    nearest_from(body, p_world, &d2, if hint < N_PARTS { hint } else { 0 })
 }
 
 #[cfg(test)]

@@ -1,8 +1,10 @@
-//! Point to limb cylinder (flat caps), through parry's `Cylinder`.
+//! Point to limb cylinder (flat caps).
 //!
 //! A limb's cylinder has its base at the local origin and runs along local -z (arms, legs) or
-//! +z (head) for `length`. parry's cylinder is centred at the origin along +y, so the local point
-//! is first mapped into parry's frame by a fixed proper rotation and shift.
+//! +z (head) for `length`. [`project_local_point_cylinder`] is the closed form used in the hot
+//! loop; [`project_local_point_cylinder_parry`] goes through parry's `Cylinder` (centred at the
+//! origin along +y, so the local point is first mapped into parry's frame by a fixed proper
+//! rotation and shift) and is kept as the independent check the tests compare against.
 
 use parry3d_f64::query::PointQuery;
 use parry3d_f64::shape::Cylinder;
@@ -12,7 +14,50 @@ use crate::math::{Point, Vector};
 
 /// Project `p_local` onto the surface of a cylinder of `radius` whose axis runs from the origin
 /// to `(0, 0, -length)` (`down = true`) or `(0, 0, +length)`.
+#[inline]
 pub fn project_local_point_cylinder(p_local: &Vector, length: f64, radius: f64, down: bool) -> SurfaceProjection {
+    let sign = if down { -1.0 } else { 1.0 };
+    // Axial coordinate from the base and distance from the axis.
+    let h = sign * p_local.z;
+    let r_p = (p_local.x * p_local.x + p_local.y * p_local.y).sqrt();
+    let radial = if r_p > 0.0 { Vector::new(p_local.x / r_p, p_local.y / r_p, 0.0) } else { Vector::new(1.0, 0.0, 0.0) };
+    let within_height = (0.0..=length).contains(&h);
+    if within_height && r_p <= radius {
+        // Case: inside (or on) the solid; the nearest of the lateral face and the two caps.
+        let to_lateral = radius - r_p;
+        let to_base = h;
+        let to_far = length - h;
+        let (point, normal, distance) = if to_lateral <= to_base.min(to_far) {
+            (Vector::new(radial.x * radius, radial.y * radius, p_local.z), radial, to_lateral)
+        } else if to_far < to_base {
+            (Vector::new(p_local.x, p_local.y, sign * length), Vector::new(0.0, 0.0, sign), to_far)
+        } else {
+            (Vector::new(p_local.x, p_local.y, 0.0), Vector::new(0.0, 0.0, -sign), to_base)
+        };
+        return SurfaceProjection { point, normal, distance, is_inside: true };
+    }
+    // Case: outside; clamp the height to the cylinder and the radius to the lateral face.
+    let hc = h.clamp(0.0, length);
+    let point = if r_p <= radius {
+        Vector::new(p_local.x, p_local.y, sign * hc)
+    } else {
+        Vector::new(radial.x * radius, radial.y * radius, sign * hc)
+    };
+    let diff = p_local - point;
+    let distance = diff.norm();
+    let normal = if distance > 1e-9 * (1.0 + radius) {
+        // The gradient of the distance field, which on a face is the face normal.
+        diff / distance
+    } else if !within_height {
+        Vector::new(0.0, 0.0, if h > length { sign } else { -sign })
+    } else {
+        radial
+    };
+    SurfaceProjection { point, normal, distance, is_inside: false }
+}
+
+/// As [`project_local_point_cylinder`], through parry's `Cylinder` (the reference in tests).
+pub fn project_local_point_cylinder_parry(p_local: &Vector, length: f64, radius: f64, down: bool) -> SurfaceProjection {
     let half = 0.5 * length;
     // Axial coordinate h in [0, length] from the base, and the map to parry's frame:
     // down: (x, y, z) -> (x, -z - L/2, y); up: (x, y, z) -> (x, z - L/2, -y). Both have det +1.
@@ -56,6 +101,33 @@ pub fn project_local_point_cylinder(p_local: &Vector, length: f64, radius: f64, 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(512))]
+        #[test]
+        fn closed_form_equals_parry(x in -150.0..150.0f64, y in -150.0..150.0f64, z in -400.0..400.0f64,
+                                    length in 50.0..300.0f64, radius in 10.0..80.0f64, down: bool) {
+            let p = Vector::new(x, y, z);
+            let a = project_local_point_cylinder(&p, length, radius, down);
+            let b = project_local_point_cylinder_parry(&p, length, radius, down);
+            prop_assert!((a.distance - b.distance).abs() < 1e-9);
+            prop_assert_eq!(a.is_inside, b.is_inside);
+            // Away from ties between two faces, the same point and normal.
+            let h = if down { -z } else { z };
+            let r = (x * x + y * y).sqrt();
+            let gaps = [(radius - r).abs(), h.abs(), (length - h).abs()];
+            let tie = a.is_inside && {
+                let mut g = gaps;
+                g.sort_by(f64::total_cmp);
+                g[1] - g[0] < 1e-6
+            };
+            if !tie {
+                prop_assert!((a.point - b.point).norm() < 1e-9, "{:?} vs {:?}", a, b);
+                prop_assert!((a.normal - b.normal).norm() < 1e-9, "{:?} vs {:?}", a, b);
+            }
+        }
+    }
 
     #[test]
     fn lateral_cap_and_inside_cases() {
