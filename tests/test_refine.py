@@ -114,30 +114,27 @@ def test_one_iteration_matches_the_numpy_reference(solver):
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
 
 
-def test_an_arm_90_degrees_off_is_not_recovered():
-    """Recorded failure: refinement alone cannot swing a limb back from 90 degrees away.
+def test_a_body_facing_the_wrong_way_is_not_recovered():
+    """Recorded failure: refinement alone cannot turn the body round.
 
-    The right arm hangs at the side in the truth; the start raises it sideways to the horizontal
-    (shoulder ry - pi/2). The arm's scene points lie beyond the truncation of the model arm, or
-    are taken by the torso beside them, so they pull on nothing, and the few points near the
-    shoulder cannot turn the arm down: refinement stops (D no longer improves) with the wrist
-    far from the truth while the rest of the body converges. (In 5 of 6 scenes tried; from 90
-    degrees off in other directions it usually does recover.) Sampling must propose the arm
-    near its true place."""
+    With hands on the forearms the refinement now swings a limb back from 90 degrees away in
+    every direction we tried (earlier, without the hand, an arm raised sideways stayed up). A
+    start facing backwards (heading + 180 degrees) is another matter: the torso fits the hull as
+    well either way round, the limbs settle into the mirrored places their joint limits allow,
+    and the forces balance in a local minimum far worse than the truth. Sampling (the tracker's
+    global search over headings and the particles) must propose the right way round."""
     x = truth_pose()
-    x[6:10] = 0.0
     pts, nrm = scene(x, SEED + 6)
     start = x.copy()
-    start[7] -= np.pi / 2
+    start[5] += np.pi
     result = refine(start, pts, nrm, BODY, LIMITS, RefineConfig(max_iter=30))
-    wrist = joint_positions(result.poses, BODY)[5]
-    miss = np.linalg.norm(wrist - joint_positions(x, BODY)[5])
-    print(f"right wrist {miss:.0f} mm from the truth after {result.iterations} iterations, D {result.distance:.1f}")
-    assert miss > 200.0
-    assert result.iterations < 30  # it stopped on its own, not for lack of iterations
+    err = np.linalg.norm(joint_positions(result.poses, BODY) - joint_positions(x, BODY), axis=1)
+    print(f"joint errors after {result.iterations} iterations: max {err.max():.0f} mm, D {result.distance:.1f}")
+    assert err.max() > 200.0
     assert result.distance > distance_term(x, pts, nrm, BODY) + 10.0  # a local minimum, worse than the truth
-    others = np.delete(np.arange(15), [4, 5])
-    assert np.abs(joint_positions(result.poses, BODY)[others] - joint_positions(x, BODY)[others]).max() < 30.0
+    # From the right heading the same refinement converges.
+    good = refine(x + np.r_[20.0, -20.0, 10.0, [0.1] * 22], pts, nrm, BODY, LIMITS, RefineConfig(max_iter=30))
+    assert np.linalg.norm(joint_positions(good.poses, BODY) - joint_positions(x, BODY), axis=1).max() < 30.0
     # The same scene from a start 15 degrees off is recovered.
     near = x.copy()
     near[7] -= np.radians(15)

@@ -139,12 +139,13 @@ def test_joint_projections_fall_inside_the_true_masks(renderer_320):
 
 def test_hands_and_feet_are_there_and_outside_the_cylinder_model(renderer_320):
     """The rendered body is not the tracker's cylinder model: hand ends and toe tips lie inside
-    every silhouette, yet well outside all ten cylinders."""
+    every silhouette, yet the toe tips lie well outside all ten cylinders (the model's forearms
+    run on over the hand, so the hand ends are near them; its feet are only a heel)."""
     renderer, clip, rig = renderer_320
     t = 1
     frame = renderer.render_frame(clip.joints[t], frame_extras(clip, t), t)
     ends = np.array([clip.extras[k][t] for k in ("r_hand", "l_hand", "r_toe", "l_toe")])
-    near = nearest_points(clip.poses[t], ends, clip.body)
+    near = nearest_points(clip.poses[t], ends[2:], clip.body)
     assert not near.inside.any() and np.all(near.distance > 20.0)
     for name in rig.names:
         px = np.rint(rig[name].project(ends)).astype(int)

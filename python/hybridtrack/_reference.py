@@ -151,7 +151,7 @@ def project_parts(x, points, body: BodyDimensions):
         if k == 0:
             q, n, d, inside = _project_torso(local, body.lengths[0], body.radii[0], body.torso_radius_y)
         else:
-            q, n, d, inside = _project_cylinder(local, body.lengths[k], body.radii[k], _DOWN[k])
+            q, n, d, inside = _project_cylinder(local, body.surface_length(k), body.radii[k], _DOWN[k])
         Q[k], N[k], D[k], I[k] = q @ R[k].T + t[k], n @ R[k].T, d, inside
     return Q, N, D, I
 
@@ -266,7 +266,7 @@ def sample_surface(x, body: BodyDimensions, count: int, rng: np.random.Generator
     fraction ``outliers`` replaced by uniform points in ``box`` with random normals."""
     R, t, _ = forward_kinematics(x, body)
     semi = [(body.radii[0], body.torso_radius_y)] + [(body.radii[k], body.radii[k]) for k in range(1, N_PARTS)]
-    lateral = np.array([np.pi * (a + b) * body.lengths[k] for k, (a, b) in enumerate(semi)])  # approximate for the ellipse
+    lateral = np.array([np.pi * (a + b) * body.surface_length(k) for k, (a, b) in enumerate(semi)])  # approximate for the ellipse
     caps = np.array([2 * np.pi * a * b for a, b in semi])
     prob = (lateral + caps) / np.sum(lateral + caps)
     parts = rng.choice(N_PARTS, size=count, p=prob)
@@ -278,7 +278,7 @@ def sample_surface(x, body: BodyDimensions, count: int, rng: np.random.Generator
         if m == 0:
             continue
         a, b = semi[k]
-        L = body.lengths[k]
+        L = body.surface_length(k)
         sign = -1.0 if _DOWN[k] else 1.0
         th = rng.uniform(0, 2 * np.pi, m)
         on_lat = rng.uniform(0, lateral[k] + caps[k], m) < lateral[k]

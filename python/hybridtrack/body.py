@@ -81,6 +81,12 @@ class BodyDimensions:
     r_hip: tuple[float, float, float] = (95.0, 0.0, -20.0)
     l_hip: tuple[float, float, float] = (-95.0, 0.0, -20.0)
     neck: tuple[float, float, float] = (0.0, 0.0, 520.0)
+    #: The lower arms' surfaces run on this far past the wrists (the hand, in line with the
+    #: forearm) and the lower legs' past the ankles (the heel, to the sole); the joints stay at
+    #: the bones' ends. Departure from the paper's model: without them the points of hands and
+    #: feet drag the limbs' end caps onto themselves (the body sank 30 mm onto its feet).
+    hand_length: float = 80.0
+    foot_height: float = 70.0
 
     def __post_init__(self) -> None:
         for name in ("lengths", "radii"):
@@ -91,6 +97,11 @@ class BodyDimensions:
         if not (math.isfinite(self.torso_radius_y) and self.torso_radius_y > 0):
             raise ModelFileError(f"body dimensions: torso_radius_y must be positive, got {self.torso_radius_y}")
         object.__setattr__(self, "torso_radius_y", float(self.torso_radius_y))
+        for name in ("hand_length", "foot_height"):
+            v = float(getattr(self, name))
+            if not (math.isfinite(v) and v >= 0):
+                raise ModelFileError(f"body dimensions: {name} must be a finite length >= 0, got {v}")
+            object.__setattr__(self, name, v)
         for name in _ATTACH:
             object.__setattr__(self, name, _vec3(getattr(self, name), name))
 
@@ -100,11 +111,17 @@ class BodyDimensions:
     def radius(self, part: str) -> float:
         return self.radii[PART_NAMES.index(part)]
 
+    def surface_length(self, index: int) -> float:
+        """Length of part ``index``'s cylinder surface: the bone, plus the hand or heel."""
+        extra = {2: self.hand_length, 4: self.hand_length, 6: self.foot_height, 8: self.foot_height}
+        return self.lengths[index] + extra.get(index, 0.0)
+
     def to_array(self) -> np.ndarray:
-        """The flat ``(36,)`` layout the Rust core takes."""
+        """The flat ``(38,)`` layout the Rust core takes."""
         out = list(self.lengths) + list(self.radii) + [self.torso_radius_y]
         for name in _ATTACH:
             out.extend(getattr(self, name))
+        out += [self.hand_length, self.foot_height]
         return np.asarray(out, dtype=np.float64)
 
     @classmethod
@@ -113,7 +130,8 @@ class BodyDimensions:
         if a.shape != (_core.N_BODY_PARAMS,):
             raise ModelFileError(f"body dimensions: expected {_core.N_BODY_PARAMS} numbers, got {a.shape[0]}")
         attach = {name: tuple(a[21 + 3 * k: 24 + 3 * k]) for k, name in enumerate(_ATTACH)}
-        return cls(lengths=tuple(a[:10]), radii=tuple(a[10:20]), torso_radius_y=float(a[20]), **attach)
+        return cls(lengths=tuple(a[:10]), radii=tuple(a[10:20]), torso_radius_y=float(a[20]), **attach,
+                   hand_length=float(a[36]), foot_height=float(a[37]))
 
     def to_dict(self) -> dict:
         d = {
@@ -122,6 +140,7 @@ class BodyDimensions:
             "torso_radius_y": self.torso_radius_y,
         }
         d.update({name: list(getattr(self, name)) for name in _ATTACH})
+        d.update(hand_length=self.hand_length, foot_height=self.foot_height)
         return d
 
     @classmethod
@@ -133,6 +152,9 @@ class BodyDimensions:
                 "torso_radius_y": float(d["torso_radius_y"]),
             }
             kwargs.update({name: tuple(d[name]) for name in _ATTACH})
+            for name in ("hand_length", "foot_height"):
+                if name in d:
+                    kwargs[name] = float(d[name])
         except (KeyError, TypeError, ValueError) as exc:
             raise ModelFileError(f"{source}: missing or malformed entry {exc}") from None
         return cls(**kwargs)
@@ -158,6 +180,8 @@ class BodyDimensions:
             lengths=tuple(v * factor for v in self.lengths),
             radii=tuple(v * factor for v in self.radii),
             torso_radius_y=self.torso_radius_y * factor,
+            hand_length=self.hand_length * factor,
+            foot_height=self.foot_height * factor,
             **{name: tuple(v * factor for v in getattr(self, name)) for name in _ATTACH},
         )
 

@@ -116,7 +116,7 @@ class SurfaceSample(NamedTuple):
 
 def _part_inside(p_local: np.ndarray, part: int, body: BodyDimensions, margin: float) -> np.ndarray:
     """Whether local points lie strictly inside ``part`` (shrunk by ``margin`` mm)."""
-    length = body.lengths[part]
+    length = body.surface_length(part)
     h = -p_local[:, 2] if part not in (0, 9) else p_local[:, 2]
     within = (h > margin) & (h < length - margin)
     if part == 0:
@@ -140,7 +140,7 @@ def sample_surface(pose, n_points: int, body: BodyDimensions | None = None, rng=
     tf = forward_kinematics(_pose(pose), body).transforms
     areas, pieces = [], []
     for k in range(N_PARTS):
-        length, r = body.lengths[k], body.radii[k]
+        length, r = body.surface_length(k), body.radii[k]
         ry = body.torso_radius_y if k == 0 else r
         # Ramanujan's perimeter of the ellipse (exact for a circle).
         h = ((r - ry) / (r + ry)) ** 2
@@ -150,7 +150,7 @@ def sample_surface(pose, n_points: int, body: BodyDimensions | None = None, rng=
     for k, count in enumerate(counts):
         if count == 0:
             continue
-        length, r = body.lengths[k], body.radii[k]
+        length, r = body.surface_length(k), body.radii[k]
         ry = body.torso_radius_y if k == 0 else r
         lateral_area = areas[k] - 2 * np.pi * r * ry
         on_lateral = rng.random(count) < lateral_area / areas[k]

@@ -42,6 +42,9 @@ class RefineConfig:
     the normal matrix. ``plane_weight``: blend of the point-to-plane (1) and point-to-point (0)
     Gauss-Newton matrices. ``solver``: ``"gauss_newton"`` (all joints coupled) or ``"jacobi"``
     (each joint normalised by its own block only, the paper's independent per-part update).
+    ``stiffness``: a Tikhonov pull of every joint (not the torso) back to the start pose, as
+    scene points per thousand at a 100 mm lever arm (0 = off, the paper's refinement; the
+    tracker uses 5 so that a limb few points see keeps the sampled pose).
     """
 
     max_iter: int = 10
@@ -52,6 +55,7 @@ class RefineConfig:
     damping: float = 0.01
     plane_weight: float = 0.99
     solver: str = "gauss_newton"
+    stiffness: float = 0.0
 
     def __post_init__(self) -> None:
         def whole(name: str, lo: int, hi: int) -> None:
@@ -71,12 +75,14 @@ class RefineConfig:
         real("step", lambda v: 0 < v <= 4, "in (0, 4]")
         real("damping", lambda v: v >= 0, ">= 0")
         real("plane_weight", lambda v: 0 <= v <= 1, "in [0, 1]")
+        real("stiffness", lambda v: v >= 0, ">= 0")
         if self.solver not in _SOLVERS:
             raise InputDataError(f"RefineConfig.solver must be one of {_SOLVERS}, got {self.solver!r}")
 
     def _as_core(self) -> tuple:
         return (int(self.max_iter), float(self.tol), float(self.min_improvement), float(self.step),
-                int(self.max_halvings), float(self.damping), float(self.plane_weight), self.solver)
+                int(self.max_halvings), float(self.damping), float(self.plane_weight), self.solver,
+                float(self.stiffness))
 
 
 class RefineResult(NamedTuple):

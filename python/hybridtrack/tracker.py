@@ -94,7 +94,9 @@ class FilterConfig:
 def _default_refine():
     from .refine import RefineConfig
 
-    return RefineConfig()
+    # The tracker's refinement pulls each joint back to its sampled pose (see RefineConfig):
+    # the prior's sample is kept where the hull says little (forearms beside the torso).
+    return RefineConfig(stiffness=5.0)
 
 
 @dataclass(frozen=True)

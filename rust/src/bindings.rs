@@ -193,9 +193,9 @@ fn clamp_poses<'py>(
 }
 
 /// The refinement settings as they cross from Python, in one tuple:
-/// `(max_iter, tol, min_improvement, step, max_halvings, damping, plane_weight, solver)` with
+/// `(max_iter, tol, min_improvement, step, max_halvings, damping, plane_weight, solver, stiffness)` with
 /// `solver` either `"gauss_newton"` or `"jacobi"`.
-type RefineArgs = (usize, f64, f64, f64, usize, f64, f64, String);
+type RefineArgs = (usize, f64, f64, f64, usize, f64, f64, String, f64);
 
 fn refine_config(py: Python<'_>, a: &RefineArgs) -> PyResult<RefineConfig> {
     let solver = match a.7.as_str() {
@@ -205,7 +205,7 @@ fn refine_config(py: Python<'_>, a: &RefineArgs) -> PyResult<RefineConfig> {
             return Err(to_py(py, CoreError::Invalid { what: "refine config", reason: format!("unknown solver {other:?}; use \"gauss_newton\" or \"jacobi\"") }))
         }
     };
-    let cfg = RefineConfig { max_iter: a.0, tol: a.1, min_improvement: a.2, step: a.3, max_halvings: a.4, damping: a.5, plane_weight: a.6, solver };
+    let cfg = RefineConfig { max_iter: a.0, tol: a.1, min_improvement: a.2, step: a.3, max_halvings: a.4, damping: a.5, plane_weight: a.6, solver, stiffness: a.8 };
     cfg.validate().map_err(|e| to_py(py, e))?;
     Ok(cfg)
 }

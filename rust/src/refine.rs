@@ -93,11 +93,14 @@ pub struct RefineConfig {
     /// slide along a surface), 1 = point to plane (fast, blind along a cylinder's axis).
     pub plane_weight: f64,
     pub solver: Solver,
+    /// Tikhonov stiffness pulling every joint (not the torso) back towards the start pose, as
+    /// scene points per thousand at a 100 mm lever arm (0 = off). See `prior_pull`.
+    pub stiffness: f64,
 }
 
 impl Default for RefineConfig {
     fn default() -> Self {
-        Self { max_iter: 10, tol: 0.1, min_improvement: 1e-4, step: 1.0, max_halvings: 4, damping: 0.01, plane_weight: 0.99, solver: Solver::GaussNewton }
+        Self { max_iter: 10, tol: 0.1, min_improvement: 1e-4, step: 1.0, max_halvings: 4, damping: 0.01, plane_weight: 0.99, solver: Solver::GaussNewton, stiffness: 0.0 }
     }
 }
 
@@ -121,6 +124,9 @@ impl RefineConfig {
         }
         if !(self.plane_weight.is_finite() && (0.0..=1.0).contains(&self.plane_weight)) {
             return bad(format!("plane_weight must lie in [0, 1], got {}", self.plane_weight));
+        }
+        if !(self.stiffness.is_finite() && self.stiffness >= 0.0) {
+            return bad(format!("stiffness must be >= 0, got {}", self.stiffness));
         }
         if !(self.damping.is_finite() && self.damping >= 0.0) {
             return bad(format!("damping must be >= 0, got {}", self.damping));
@@ -319,12 +325,15 @@ fn block_of(col: usize) -> usize {
 
 /// The normalised step `delta` (Eqs 34-37 with `rho`, `lambda` as described in the module
 /// docs) and the RMS displacement of the correspondences it predicts, in mm.
-fn solve(frames: &BodyFrames, stats: &[PartStats; N_PARTS], cfg: &RefineConfig) -> Option<(GVector, f64)> {
-    let (h, g, w_total) = accumulate(frames, stats, cfg.plane_weight);
+fn solve(frames: &BodyFrames, stats: &[PartStats; N_PARTS], cfg: &RefineConfig, pull: Option<Pull<'_>>) -> Option<(GVector, f64)> {
+    let (h, mut g, w_total) = accumulate(frames, stats, cfg.plane_weight);
     if !(w_total > 0.0) {
         return None;
     }
     let mut a = h;
+    if let Some(pull) = pull {
+        prior_pull(frames, &pull, &mut a, &mut g);
+    }
     if cfg.solver == Solver::Jacobi {
         for r in 0..N_DOF {
             for c in 0..N_DOF {
@@ -344,6 +353,65 @@ fn solve(frames: &BodyFrames, stats: &[PartStats; N_PARTS], cfg: &RefineConfig) 
     }
     let rms = (delta.dot(&(h * delta)).max(0.0) / w_total).sqrt();
     Some((delta, rms))
+}
+
+/// The start of a refinement and the stiffness that pulls the joints back to it.
+#[derive(Clone, Copy)]
+struct Pull<'a> {
+    current: &'a [f64; N_DOF],
+    start: &'a [f64; N_DOF],
+    /// kappa in the units of the summed Gauss-Newton system (mm^2 per rad^2).
+    kappa: f64,
+}
+
+/// Each joint's rotation from its current angles back to its start, as a rotation vector in
+/// the parent's frame (a 1-DoF joint: the angle difference about its axis).
+fn joint_errors(current: &[f64; N_DOF], start: &[f64; N_DOF]) -> [Vector; N_PARTS] {
+    let mut out = [Vector::zeros(); N_PARTS];
+    for (j, e) in out.iter_mut().enumerate().skip(1) {
+        let (s, count) = DOF_SLICE[j];
+        if count == 1 {
+            *e = Vector::new(start[s] - current[s], 0.0, 0.0);
+        } else {
+            let r_cur = euler_xyz(current[s], current[s + 1], current[s + 2]);
+            let r0 = euler_xyz(start[s], start[s + 1], start[s + 2]);
+            *e = na::Rotation3::from_matrix_unchecked(r0 * r_cur.transpose()).scaled_axis();
+        }
+    }
+    out
+}
+
+/// The Tikhonov pull (departure from the paper, whose refinement has none): the energy
+/// `1/2 kappa sum_j |log(R0_j R_j^T)|^2` over the joints (geodesic distance to the start pose,
+/// the torso excluded) adds `kappa I` to each joint's block and `kappa e_j` to its force. A limb
+/// that few scene points see (a forearm beside the torso has ten of two thousand) otherwise
+/// swings wherever those few pull it; with the pull it keeps the sampled pose (the motion
+/// prior's guess) unless the data say otherwise.
+fn prior_pull(frames: &BodyFrames, pull: &Pull<'_>, a: &mut HMatrix, g: &mut GVector) {
+    let errors = joint_errors(pull.current, pull.start);
+    for (j, e) in errors.iter().enumerate().skip(1) {
+        let (s, count) = DOF_SLICE[j];
+        if count == 1 {
+            a[(s, s)] += pull.kappa;
+            g[s] += pull.kappa * e.x;
+        } else {
+            // The solver's unknowns for a 3-DoF joint are a world-frame rotation vector.
+            let parent = PARENT[j].map(|p| frames.part[p].rotation).unwrap_or_else(Matrix3::identity);
+            let w = parent * e;
+            for c in 0..3 {
+                a[(s + c, s + c)] += pull.kappa;
+                g[s + c] += pull.kappa * w[c];
+            }
+        }
+    }
+}
+
+/// The pull's energy in the units of D: `10 stiffness sum_j |e_j|^2` (mm^2).
+fn prior_cost(cfg: &RefineConfig, current: &[f64; N_DOF], start: &[f64; N_DOF]) -> f64 {
+    if cfg.stiffness <= 0.0 {
+        return 0.0;
+    }
+    10.0 * cfg.stiffness * joint_errors(current, start).iter().map(|e| e.norm_squared()).sum::<f64>()
 }
 
 /// `x + alpha delta` in pose coordinates, clamped (Eq 41).
@@ -414,7 +482,7 @@ impl RefineProblem<'_> {
         let mut hints = vec![0u8; self.scene.len()];
         let mut stats = [PartStats::ZERO; N_PARTS];
         evaluate(&body, self.scene, self.likelihood, &mut hints, &mut stats);
-        Ok(match solve(&body.frames, &stats, self.config) {
+        Ok(match solve(&body.frames, &stats, self.config, None) {
             Some((delta, _)) => apply_step(&x, &body.frames, &delta, self.config.step, self.limits),
             None => x,
         })
@@ -428,19 +496,26 @@ impl RefineProblem<'_> {
 
     fn refine_unchecked(&self, mut x: [f64; N_DOF]) -> RefineOutcome {
         let cfg = self.config;
+        let start = x;
+        // kappa in summed units: stiffness points per thousand at a 100 mm lever arm.
+        let kappa = cfg.stiffness * 1e4 * self.scene.len() as f64 / 1000.0;
         let mut hints = vec![0u8; self.scene.len()];
         let mut stats = [PartStats::ZERO; N_PARTS];
         let mut trial_stats = [PartStats::ZERO; N_PARTS];
         let mut body = self.posed(&x);
         let mut d = evaluate(&body, self.scene, self.likelihood, &mut hints, &mut stats);
+        // The objective the line search minimises: D plus the pull's energy (zero at the start,
+        // so D of the result is never above D of the start).
+        let mut objective = d;
         let mut alpha = cfg.step;
         let mut iterations = 0;
         let stop = 'outer: loop {
             if iterations >= cfg.max_iter {
                 break StopReason::MaxIter;
             }
-            let Some((delta, rms)) = solve(&body.frames, &stats, cfg) else { break StopReason::Balanced };
-            if rms < cfg.tol || d <= 0.0 {
+            let pull = (kappa > 0.0).then_some(Pull { current: &x, start: &start, kappa });
+            let Some((delta, rms)) = solve(&body.frames, &stats, cfg, pull) else { break StopReason::Balanced };
+            if rms < cfg.tol || objective <= 0.0 {
                 break StopReason::Balanced;
             }
             let mut halvings = 0;
@@ -449,20 +524,22 @@ impl RefineProblem<'_> {
                 iterations += 1;
                 let trial_body = self.posed(&trial);
                 let d_trial = evaluate(&trial_body, self.scene, self.likelihood, &mut hints, &mut trial_stats);
-                if d_trial < d {
-                    let improvement = d - d_trial;
+                let objective_trial = d_trial + prior_cost(cfg, &trial, &start);
+                if objective_trial < objective {
+                    let improvement = objective - objective_trial;
                     x = trial;
                     body = trial_body;
                     std::mem::swap(&mut stats, &mut trial_stats);
-                    let d_old = d;
+                    let old = objective;
                     d = d_trial;
+                    objective = objective_trial;
                     alpha = (2.0 * alpha).min(cfg.step);
-                    if improvement < cfg.min_improvement * d_old {
+                    if improvement < cfg.min_improvement * old {
                         break 'outer StopReason::NotImproving;
                     }
                     break;
                 }
-                // D rose (or stayed): shrink the step and try again from the same pose.
+                // The objective rose (or stayed): shrink the step and try again from the same pose.
                 alpha *= 0.5;
                 halvings += 1;
                 if halvings > cfg.max_halvings || rms * alpha < 0.01 * cfg.tol {
@@ -538,7 +615,7 @@ mod tests {
         let area: Vec<f64> = (0..N_PARTS)
             .map(|k| {
                 let (a, b) = semi(k);
-                std::f64::consts::PI * ((a + b) * dims.length[k] + 2.0 * a * b)
+                std::f64::consts::PI * ((a + b) * dims.surface_length(k) + 2.0 * a * b)
             })
             .collect();
         let total: f64 = area.iter().sum();
@@ -561,15 +638,15 @@ mod tests {
             let (a, b) = semi(k);
             let sign = if crate::body::points_down(k) { -1.0 } else { 1.0 };
             let t = rng.next() * std::f64::consts::TAU;
-            let lateral = (a + b) * dims.length[k];
+            let lateral = (a + b) * dims.surface_length(k);
             let (local, n_local) = if rng.next() * (lateral + 2.0 * a * b) < lateral {
-                let h = rng.next() * dims.length[k];
+                let h = rng.next() * dims.surface_length(k);
                 (Vector::new(a * t.cos(), b * t.sin(), sign * h), Vector::new(t.cos() / a, t.sin() / b, 0.0).normalize())
             } else {
                 // A cap: uniform over the disc (or ellipse).
                 let rho = rng.next().sqrt();
                 let far = rng.next() < 0.5;
-                let z = if far { sign * dims.length[k] } else { 0.0 };
+                let z = if far { sign * dims.surface_length(k) } else { 0.0 };
                 let nz = if far { sign } else { -sign };
                 (Vector::new(a * rho * t.cos(), b * rho * t.sin(), z), Vector::new(0.0, 0.0, nz))
             };

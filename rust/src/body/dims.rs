@@ -14,8 +14,8 @@ pub const ATTACH_L_HIP: usize = 3;
 pub const ATTACH_NECK: usize = 4;
 
 /// Length of the flat parameter array: lengths (10), radii (10), torso semi-axis along y (1),
-/// attachment points (5 x 3).
-pub const N_BODY_PARAMS: usize = N_PARTS + N_PARTS + 1 + 3 * N_ATTACH;
+/// attachment points (5 x 3), hand length and foot height (2).
+pub const N_BODY_PARAMS: usize = N_PARTS + N_PARTS + 1 + 3 * N_ATTACH + 2;
 
 /// Body dimensions in millimetres.
 ///
@@ -27,6 +27,11 @@ pub struct BodyDims {
     pub radius: [f64; N_PARTS],
     pub torso_radius_y: f64,
     pub attach: [Vector; N_ATTACH],
+    /// How far the lower arms' surfaces run on past the wrists (the hand, in line with the
+    /// forearm), mm. The wrist joint stays at the end of `length`.
+    pub hand_length: f64,
+    /// How far the lower legs' surfaces run on past the ankles (the heel, down to the sole), mm.
+    pub foot_height: f64,
 }
 
 impl BodyDims {
@@ -50,7 +55,14 @@ impl BodyDims {
         }
         let base = 2 * N_PARTS + 1;
         let attach = std::array::from_fn(|k| Vector::new(p[base + 3 * k], p[base + 3 * k + 1], p[base + 3 * k + 2]));
-        Ok(Self { length, radius, torso_radius_y, attach })
+        let (hand_length, foot_height) = (p[base + 3 * N_ATTACH], p[base + 3 * N_ATTACH + 1]);
+        if hand_length < 0.0 || foot_height < 0.0 {
+            return Err(CoreError::Invalid {
+                what: "body parameters",
+                reason: format!("hand length and foot height must be >= 0, got {hand_length} and {foot_height}"),
+            });
+        }
+        Ok(Self { length, radius, torso_radius_y, attach, hand_length, foot_height })
     }
 
     pub fn to_vec(&self) -> Vec<f64> {
@@ -61,7 +73,22 @@ impl BodyDims {
         for a in &self.attach {
             v.extend_from_slice(a.as_slice());
         }
+        v.push(self.hand_length);
+        v.push(self.foot_height);
         v
+    }
+
+    /// Length of a part's cylinder surface: its bone, plus the hand or the heel for the
+    /// distal parts. Departure from the paper's model, whose limbs stop at wrist and ankle: there
+    /// the real body goes on, and its points would otherwise drag the limb's end cap onto them
+    /// (the whole body sank 30 mm onto the feet in our tests).
+    #[inline]
+    pub fn surface_length(&self, part: usize) -> f64 {
+        match part {
+            R_LOWER_ARM | L_LOWER_ARM => self.length[part] + self.hand_length,
+            R_LOWER_LEG | L_LOWER_LEG => self.length[part] + self.foot_height,
+            _ => self.length[part],
+        }
     }
 
     /// Where `part` is attached, in its parent's frame.
@@ -105,6 +132,8 @@ impl Default for BodyDims {
                 Vector::new(-95.0, 0.0, -20.0),
                 Vector::new(0.0, 0.0, 520.0),
             ],
+            hand_length: 80.0,
+            foot_height: 70.0,
         }
     }
 }

@@ -68,7 +68,8 @@ pub struct BodyProjection {
 
 impl PosedBody {
     pub fn new(frames: BodyFrames, dims: BodyDims) -> Self {
-        let mut capsules = Capsules { base: [[0.0; N_PARTS]; 3], axis: [[0.0; N_PARTS]; 3], length: dims.length, radius: dims.radius };
+        let length = std::array::from_fn(|k| dims.surface_length(k));
+        let mut capsules = Capsules { base: [[0.0; N_PARTS]; 3], axis: [[0.0; N_PARTS]; 3], length, radius: dims.radius };
         capsules.radius[TORSO] = dims.radius[TORSO].max(dims.torso_radius_y);
         for k in 0..N_PARTS {
             let f = &frames.part[k];
@@ -93,7 +94,7 @@ impl PosedBody {
         if part == TORSO {
             project_local_point_elliptic_cylinder(p_local, d.length[TORSO], d.radius[TORSO], d.torso_radius_y)
         } else {
-            project_local_point_cylinder(p_local, d.length[part], d.radius[part], points_down(part))
+            project_local_point_cylinder(p_local, d.surface_length(part), d.radius[part], points_down(part))
         }
     }
 
