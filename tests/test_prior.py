@@ -250,3 +250,13 @@ def test_bad_inputs(walk):
         prior.reconstruct(np.zeros((2, 3)), [0, 9])
     with pytest.raises(InputDataError, match="z"):
         prior.reconstruct(np.zeros((2, 4)), [0, 1])
+
+
+def test_sklearn_style_parameters():
+    prior = VQPCAPrior(n_regions=7, random_state=3)
+    params = prior.get_params()
+    assert params["n_regions"] == 7 and params["random_state"] == 3 and set(params) >= {"n_dims", "tol", "reg"}
+    assert prior.set_params(n_dims=2) is prior and prior.n_dims == 2
+    with pytest.raises(InputDataError, match="no parameter"):
+        prior.set_params(bogus=1)
+    assert not hasattr(prior, "centers_")  # __init__ stores hyperparameters only

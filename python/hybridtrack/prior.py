@@ -170,6 +170,22 @@ class VQPCAPrior:
         self.body: BodyDimensions | None = None
         self.clip_names: list[str] = []
 
+    _PARAMS = ("n_regions", "n_dims", "max_iter", "tol", "reg", "random_state", "dofs", "transition_pseudocount")
+
+    def get_params(self, deep: bool = True) -> dict:
+        """The hyperparameters (scikit-learn convention)."""
+        return {k: getattr(self, k) for k in self._PARAMS}
+
+    def set_params(self, **params) -> "VQPCAPrior":
+        for k, v in params.items():
+            if k not in self._PARAMS:
+                raise InputDataError(f"VQPCAPrior has no parameter {k!r} (parameters: {', '.join(self._PARAMS)})")
+            setattr(self, k, v)
+        return self
+
+    def __repr__(self) -> str:
+        return f"VQPCAPrior(n_regions={self.n_regions}, n_dims={self.n_dims}, random_state={self.random_state!r})"
+
     # -- parameter checks ---------------------------------------------------------------------
     def _validate(self, T: int) -> tuple[int, ...]:
         dofs = DEFAULT_DOFS if self.dofs is None else tuple(int(d) for d in self.dofs)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from hybridtrack.body import JOINT_INDEX, forward_kinematics
 from hybridtrack.errors import MocapFormatError
@@ -154,3 +156,20 @@ def test_unknown_skeleton_naming_is_a_clear_error(tmp_path, small_bvh):
     p = _write(tmp_path, small_bvh.replace("r_shoulder", "right_arm"))
     with pytest.raises(MocapFormatError, match="unknown BVH skeleton"):
         load_motion(p)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_round_trip_of_random_poses_in_limits(tmp_path_factory, seed):
+    from hybridtrack.body import JointLimits
+
+    rng = np.random.default_rng(seed)
+    lim = JointLimits()
+    lo = np.where(np.isfinite(lim.lower_array), lim.lower_array, -np.pi)
+    hi = np.where(np.isfinite(lim.upper_array), lim.upper_array, np.pi)
+    poses = rng.uniform(lo, hi, (3, 25))
+    poses[:, 0:3] = rng.uniform(-3000, 3000, (3, 3))
+    path = tmp_path_factory.mktemp("rt") / "r.bvh"
+    write_bvh(path, poses, fps=30.0)
+    joints, _, _ = bvh_joints_world(read_bvh(path))
+    np.testing.assert_allclose(joints, forward_kinematics(poses).joints, atol=0.01)

@@ -10,6 +10,7 @@ from .asf_amc import AmcMotion, AsfSkeleton, amc_joints_world, read_amc, read_as
 from .bvh import BvhMotion, bvh_joints_world, read_bvh, write_bvh
 from .clip import EXTRA_NAMES, MocapClip
 from .retarget import RetargetError, estimate_body, retarget
+from . import procedural  # noqa: E402  (hybridtrack.mocap.procedural.generate)
 
 #: Frame rate of AMC files, which do not store it (CMU and HDM05 both record at 120 Hz).
 AMC_DEFAULT_FPS = 120.0
@@ -69,4 +70,5 @@ def load_motion(path, skeleton=None, fps: float | None = None, *, retarget_itera
 __all__ = [
     "EXTRA_NAMES", "MocapClip", "load_motion", "find_skeleton", "read_bvh", "write_bvh", "read_asf", "read_amc",
     "BvhMotion", "AsfSkeleton", "AmcMotion", "retarget", "estimate_body", "RetargetError", "AMC_DEFAULT_FPS",
+    "procedural",
 ]

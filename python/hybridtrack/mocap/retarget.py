@@ -5,7 +5,8 @@ the toe tips, when known), so the same code serves BVH, ASF/AMC and any other so
 
 1. :func:`estimate_body`: part lengths are the medians of the joint-to-joint distances (exact
    bone lengths for rigid chains); the shoulder and hip attachment points are the medians of
-   those joints in the torso frame; radii from the default model's proportions.
+   those joints in the torso frame; radii from the default model's proportions (limbs by
+   their lengths, the torso by the stature).
 2. Analytic poses: the torso frame from the pelvis -> thorax axis and the hip and shoulder lines;
    each limb's frame from its bone direction (local -z) and its bend plane (the elbow bends
    towards local +y, the knee towards -y); for a straight leg the foot (toe) direction fixes the
@@ -88,14 +89,16 @@ def estimate_body(joints: np.ndarray) -> BodyDimensions:
         return tuple(np.median(local, axis=0))
 
     rs, ls = attach("r_shoulder"), attach("l_shoulder")
-    # Radii from the default model's proportions: each part's radius scales with its length,
-    # the torso's half width with the shoulder span, its depth with the torso length.
+    # Radii from the default model's proportions: each limb's radius scales with its length; the
+    # torso's semi-axes with the stature (torso + head + leg), not with the shoulder span, since
+    # skeletons place the shoulder joints anywhere from 10 to 23 cm from the midline.
     ratio = [lengths[k] / _DEFAULT.lengths[k] for k in range(10)]
     radii = [_DEFAULT.radii[k] * ratio[k] for k in range(10)]
-    half_span = 0.5 * (rs[0] - ls[0])
-    radii[0] = _DEFAULT.radii[0] * half_span / _DEFAULT.r_shoulder[0]
+    stature = (lengths[0] + lengths[9] + 0.5 * (lengths[5] + lengths[6] + lengths[7] + lengths[8])) / (
+        _DEFAULT.lengths[0] + _DEFAULT.lengths[9] + _DEFAULT.lengths[5] + _DEFAULT.lengths[6])
+    radii[0] = _DEFAULT.radii[0] * stature
     return BodyDimensions(
-        lengths=lengths, radii=tuple(radii), torso_radius_y=_DEFAULT.torso_radius_y * ratio[0],
+        lengths=lengths, radii=tuple(radii), torso_radius_y=_DEFAULT.torso_radius_y * stature,
         r_shoulder=rs, l_shoulder=ls, r_hip=attach("r_hip"), l_hip=attach("l_hip"), neck=(0.0, 0.0, L0),
     )
 
