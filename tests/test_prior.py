@@ -54,6 +54,7 @@ def test_learned_attributes_and_shapes(walk):
     np.testing.assert_allclose(prior.transmat_.sum(axis=1), 1.0, atol=1e-12)
     assert np.all(prior.transmat_ > 0)
     np.testing.assert_allclose(prior.startprob_.sum(), 1.0)
+    np.testing.assert_allclose(prior.region_weights_, np.bincount(prior.assign(walk), minlength=6) / len(walk))
     for i in range(6):
         P = prior.bases_[i]
         np.testing.assert_allclose(P.T @ P, np.eye(2), atol=1e-10)
@@ -199,7 +200,7 @@ def test_save_and_load(tmp_path, walk):
     path = tmp_path / "prior.npz"
     prior.save(path)
     loaded = VQPCAPrior.load(path)
-    for name in ("dofs_", "centers_", "covariances_", "bases_", "subspace_cov_", "transmat_", "startprob_"):
+    for name in ("dofs_", "centers_", "covariances_", "bases_", "subspace_cov_", "transmat_", "startprob_", "region_weights_"):
         np.testing.assert_array_equal(getattr(loaded, name), getattr(prior, name))
     assert loaded.body == body and loaded.clip_names == ["walk-a"]
     assert loaded.monitor_.history == prior.monitor_.history

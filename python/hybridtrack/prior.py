@@ -6,7 +6,8 @@ Notation (the paper's, shapes with ``M`` regions, ``n`` modelled entries, ``m`` 
 * ``r_i`` :attr:`VQPCAPrior.centers_` ``(M, n)``, ``Sigma_i`` :attr:`covariances_` ``(M, n, n)``,
   ``P_i`` :attr:`bases_` ``(M, n, m)`` (columns ``e_1..e_m``), ``Lambda_i = P_i^T Sigma_i P_i``
   :attr:`subspace_cov_` ``(M, m, m)``, ``a_ij`` :attr:`transmat_` ``(M, M)``, ``pi_j``
-  :attr:`startprob_` ``(M,)``.
+  :attr:`startprob_` ``(M,)``; :attr:`region_weights_` ``(M,)`` the share of training frames
+  assigned to each region.
 
 **Which entries are modelled.** By default the 21 articulation entries plus the torso's tilt
 (``torso_rx``, ``torso_ry``), that is, everything but :data:`hybridtrack.body.GLOBAL_DOFS`
@@ -299,6 +300,10 @@ class VQPCAPrior:
         self.subspace_cov_ = np.einsum("mni,mnk,mkj->mij", bases, covs, bases)
         self.transmat_ = transmat
         self.startprob_ = startprob
+        # The share of training frames each region reconstructs best (Eq 8), e.g. to rank the
+        # regions' centres as starting poses.
+        labels = np.argmin(self._distances(Y, centers, bases), axis=1)
+        self.region_weights_ = np.bincount(labels, minlength=M) / T
         self.monitor_ = monitor
         self.n_features_in_ = N_DOF
         if body is not None:
@@ -406,7 +411,7 @@ class VQPCAPrior:
         with open(path, "wb") as fh:
             np.savez(fh, meta=np.array(json.dumps(meta)), dofs=self.dofs_, centers=self.centers_,
                      covariances=self.covariances_, bases=self.bases_, subspace_cov=self.subspace_cov_,
-                     transmat=self.transmat_, startprob=self.startprob_)
+                     transmat=self.transmat_, startprob=self.startprob_, region_weights=self.region_weights_)
 
     @classmethod
     def load(cls, path) -> "VQPCAPrior":
@@ -438,6 +443,7 @@ class VQPCAPrior:
             obj.subspace_cov_ = arrays["subspace_cov"]
             obj.transmat_ = arrays["transmat"]
             obj.startprob_ = arrays["startprob"]
+            obj.region_weights_ = arrays["region_weights"]
             mon = meta["monitor"]
             obj.monitor_ = ConvergenceMonitor(tol=mon["tol"], max_iter=mon["max_iter"], history=list(mon["history"]),
                                               log_likelihood=list(mon["log_likelihood"]), converged=bool(mon["converged"]))
@@ -447,7 +453,7 @@ class VQPCAPrior:
             raise ModelFileError(f"{path}: missing entry {exc}") from None
         M, n, m = obj.centers_.shape[0], len(obj.dofs_), obj.bases_.shape[-1]
         shapes = {"centers": (M, n), "covariances": (M, n, n), "bases": (M, n, m), "subspace_cov": (M, m, m),
-                  "transmat": (M, M), "startprob": (M,)}
+                  "transmat": (M, M), "startprob": (M,), "region_weights": (M,)}
         for k, shp in shapes.items():
             if arrays[k].shape != shp or not np.all(np.isfinite(arrays[k])):
                 raise ModelFileError(f"{path}: array {k} has shape {arrays[k].shape}, expected {shp} (finite)")

@@ -151,3 +151,14 @@ def test_crlf_and_latin1_are_read(mocap_dir):
     assert any(b > 127 for b in amc_raw[:300])
     motion = read_amc(mocap_dir / "jogging/HDM_bd_jogLeftCircle4StepsRstart_001_120.amc", mocap_dir / "jogging/HDM_bd.asf")
     assert motion.n_frames == 244
+
+
+def test_skeleton_without_the_needed_bones_is_a_clear_error(tmp_path, asf_text, mocap_dir):
+    # Rename lowerneck (the thorax joint's bone) everywhere: the file is valid but not usable.
+    text = asf_text.replace("lowerneck", "neckbase")
+    asf = _write(tmp_path, "odd.asf", text)
+    amc_text = (mocap_dir / "jogging/HDM_bd_jogLeftCircle4StepsRstart_001_120.amc").read_bytes().decode("latin-1")
+    amc = _write(tmp_path, "odd_01.amc", amc_text.replace("lowerneck", "neckbase"))
+    motion = read_amc(amc, asf)
+    with pytest.raises(MocapFormatError, match=r"lacks bones \['lowerneck'\]"):
+        amc_joints_world(motion)

@@ -1,5 +1,16 @@
 """Motion capture in and out: BVH and ASF/AMC readers, retargeting to the body model, a BVH
-writer and procedural motion."""
+writer and procedural motion.
+
+* :func:`load_motion` ``(path, skeleton=None, fps=None) -> MocapClip``: read and retarget a
+  ``.bvh`` or ``.amc`` (+ ``.asf``); ground-truth joints from the mocap skeleton, poses and body
+  from :func:`retarget`.
+* :func:`read_bvh`, :func:`read_asf`, :func:`read_amc`: the files as read (their own units and
+  axes); :func:`write_bvh` ``(path, poses, body, fps)``: the model's motion as BVH (Y up, metres).
+* :func:`retarget` ``(joints, extras) -> (poses, body, RetargetError)``.
+* :func:`procedural.generate` ``(kind, n_frames, fps=60.0, seed=0, body=None) -> MocapClip``.
+
+Every malformed file raises :class:`hybridtrack.errors.MocapFormatError` naming the file and line.
+"""
 
 from __future__ import annotations
 
