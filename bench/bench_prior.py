@@ -11,6 +11,7 @@ CMU 135_06 (from frame 240, where the kata starts moving).
 
 The error is Eq 9 averaged over frames, reported as the RMS per modelled entry in degrees,
 sqrt(E / n) with n = 21 entries, and as E itself (rad^2). Each point is the mean over 3 seeds.
+Also: the choice of m at M = 20, and (boxing) the held-out error against the training size.
 Writes bench/results/prior_fig4.png and bench/results/prior_fig4.txt.
 """
 
@@ -102,6 +103,19 @@ def main() -> int:
             cells.append(f"m={m}: {rms_deg(np.mean([p.reconstruction_error(train) for p in ps])):.2f}/"
                          f"{rms_deg(np.mean([p.reconstruction_error(test) for p in ps])):.2f}")
         lines.append(f"  {cls:<8} " + "  ".join(cells))
+    # Generalisation against the training size: CMU 135_06 at 60 Hz from frame 240, test on its
+    # last ~700 frames, M = 20 and 40, m = 3.
+    box = load_motion(DATA / "boxing/135_06.amc").poses[240::2]
+    test = box[800:]
+    lines.append("")
+    lines.append(f"boxing, training size (first N frames of 135_06 at 60 Hz) vs error on its last {len(test)} frames, m = 3:")
+    for N in (100, 200, 400, 800):
+        cells = []
+        for M in (20, 40):
+            ps = [VQPCAPrior(n_regions=M, n_dims=3, random_state=s).fit(box[:N]) for s in SEEDS]
+            cells.append(f"M={M}: train {rms_deg(np.mean([p.reconstruction_error(box[:N]) for p in ps])):.2f}, "
+                         f"test {rms_deg(np.mean([p.reconstruction_error(test) for p in ps])):.2f}")
+        lines.append(f"  N={N:<4} " + "   ".join(cells))
     lines.append("")
     lines.append(f"total time {time.perf_counter() - t0:.1f} s")
 
