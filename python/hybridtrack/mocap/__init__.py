@@ -1,5 +1,16 @@
 """Motion capture in and out: BVH and ASF/AMC readers, retargeting to the body model, a BVH
-writer and procedural motion."""
+writer and procedural motion.
+
+* :func:`load_motion` ``(path, skeleton=None, fps=None) -> MocapClip``: read and retarget a
+  ``.bvh`` or ``.amc`` (+ ``.asf``); ground-truth joints from the mocap skeleton, poses and body
+  from :func:`retarget`.
+* :func:`read_bvh`, :func:`read_asf`, :func:`read_amc`: the files as read (their own units and
+  axes); :func:`write_bvh` ``(path, poses, body, fps)``: the model's motion as BVH (Y up, metres).
+* :func:`retarget` ``(joints, extras) -> (poses, body, RetargetError)``.
+* :func:`procedural.generate` ``(kind, n_frames, fps=60.0, seed=0, body=None) -> MocapClip``.
+
+Every malformed file raises :class:`hybridtrack.errors.MocapFormatError` naming the file and line.
+"""
 
 from __future__ import annotations
 
@@ -10,6 +21,7 @@ from .asf_amc import AmcMotion, AsfSkeleton, amc_joints_world, read_amc, read_as
 from .bvh import BvhMotion, bvh_joints_world, read_bvh, write_bvh
 from .clip import EXTRA_NAMES, MocapClip
 from .retarget import RetargetError, estimate_body, retarget
+from . import procedural  # noqa: E402  (hybridtrack.mocap.procedural.generate)
 
 #: Frame rate of AMC files, which do not store it (CMU and HDM05 both record at 120 Hz).
 AMC_DEFAULT_FPS = 120.0
@@ -69,4 +81,5 @@ def load_motion(path, skeleton=None, fps: float | None = None, *, retarget_itera
 __all__ = [
     "EXTRA_NAMES", "MocapClip", "load_motion", "find_skeleton", "read_bvh", "write_bvh", "read_asf", "read_amc",
     "BvhMotion", "AsfSkeleton", "AmcMotion", "retarget", "estimate_body", "RetargetError", "AMC_DEFAULT_FPS",
+    "procedural",
 ]
