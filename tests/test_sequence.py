@@ -90,10 +90,16 @@ def test_sizes_come_from_images_when_calibration_lacks_them(tmp_path):
     assert all(c.size == (W, H) for c in Sequence.open(tmp_path).rig)
 
 
-def test_frames_common_to_all_cameras(tmp_path):
+def test_a_camera_missing_one_instant_loses_only_that_camera_there(tmp_path):
     make_sequence(tmp_path)
     (tmp_path / "images" / "C2" / "000003.png").unlink()
-    assert Sequence.open(tmp_path).frame_names == ("000000", "000001", "000002")
+    seq = Sequence.open(tmp_path)
+    assert seq.frame_names == ("000000", "000001", "000002", "000003")
+    with pytest.raises(SequenceError, match="C2.*000003"):
+        seq.read_frame(3)
+    frame = seq.read_frame(3, on_error="skip")
+    assert "C2" not in frame.images and len(frame.images) == len(seq.camera_names) - 1
+    assert any("C2" in p for p in frame.problems)
 
 
 def test_videos_instead_of_images(tmp_path):

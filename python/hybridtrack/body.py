@@ -196,16 +196,18 @@ _INF = math.inf
 _DEFAULT_LIMITS = {
     "torso_tx": (-_INF, _INF), "torso_ty": (-_INF, _INF), "torso_tz": (-_INF, _INF),
     "torso_rx": (-90 * _DEG, 90 * _DEG), "torso_ry": (-90 * _DEG, 90 * _DEG), "torso_rz": (-_INF, _INF),
-    # Shoulder: flexion forward up to 180, extension back 60; abduction 180, adduction 40;
-    # rotation about the vertical +-100.
-    "r_shoulder_rx": (-60 * _DEG, 180 * _DEG), "r_shoulder_ry": (-180 * _DEG, 40 * _DEG), "r_shoulder_rz": (-100 * _DEG, 100 * _DEG),
+    # Shoulder: flexion forward up to 180, extension back 60; abduction 180; rotation about the
+    # vertical +-100. Adduction alone is about 40, but in this Euler order an arm raised forward
+    # and swung across the chest (a karate block, CMU 135) reads as ry near 95: allow 100.
+    "r_shoulder_rx": (-60 * _DEG, 180 * _DEG), "r_shoulder_ry": (-180 * _DEG, 100 * _DEG), "r_shoulder_rz": (-100 * _DEG, 100 * _DEG),
     "r_elbow_rx": (0.0, 150 * _DEG),
-    "l_shoulder_rx": (-60 * _DEG, 180 * _DEG), "l_shoulder_ry": (-40 * _DEG, 180 * _DEG), "l_shoulder_rz": (-100 * _DEG, 100 * _DEG),
+    "l_shoulder_rx": (-60 * _DEG, 180 * _DEG), "l_shoulder_ry": (-100 * _DEG, 180 * _DEG), "l_shoulder_rz": (-100 * _DEG, 100 * _DEG),
     "l_elbow_rx": (0.0, 150 * _DEG),
-    # Hip: flexion 125, extension 30; abduction 45, adduction 30; rotation +-50.
-    "r_hip_rx": (-30 * _DEG, 125 * _DEG), "r_hip_ry": (-45 * _DEG, 30 * _DEG), "r_hip_rz": (-50 * _DEG, 50 * _DEG),
+    # Hip: flexion 125, extension 30 (40 allowed: CMU 07's walk reaches it); abduction 45,
+    # adduction 30; rotation +-50.
+    "r_hip_rx": (-40 * _DEG, 125 * _DEG), "r_hip_ry": (-45 * _DEG, 30 * _DEG), "r_hip_rz": (-50 * _DEG, 50 * _DEG),
     "r_knee_rx": (-150 * _DEG, 0.0),
-    "l_hip_rx": (-30 * _DEG, 125 * _DEG), "l_hip_ry": (-30 * _DEG, 45 * _DEG), "l_hip_rz": (-50 * _DEG, 50 * _DEG),
+    "l_hip_rx": (-40 * _DEG, 125 * _DEG), "l_hip_ry": (-30 * _DEG, 45 * _DEG), "l_hip_rz": (-50 * _DEG, 50 * _DEG),
     "l_knee_rx": (-150 * _DEG, 0.0),
     # Neck: flexion/extension 50/60, lateral bend 45, rotation 80.
     "neck_rx": (-60 * _DEG, 50 * _DEG), "neck_ry": (-45 * _DEG, 45 * _DEG), "neck_rz": (-80 * _DEG, 80 * _DEG),

@@ -137,7 +137,7 @@ class TrackWriter:
             **_jsonable(self.extra),
         }
         if sequence is not None:
-            summary["sequence"] = str(getattr(sequence, "path", ""))
+            summary["sequence"] = str(Path(getattr(sequence, "folder", "")).resolve())
             summary["frames_total"] = int(sequence.n_frames)
         if len(results):
             arrays = tr.to_arrays()

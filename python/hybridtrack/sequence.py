@@ -186,13 +186,15 @@ class Sequence:
         common = set.intersection(*stems.values())
         if not common:
             raise SequenceError(f"{folder}: the cameras have no frame in common (file names must match across cameras)")
-        frame_names = tuple(sorted(common))
+        # Every instant any camera has is a frame; a camera missing one instant is dropped from
+        # that frame only (read_frame reports it), so one lost image does not lose the frame.
+        frame_names = tuple(sorted(set.union(*stems.values())))
 
         # Sizes: the first frame of each camera against the calibration.
         cams = []
         for cam in rig:
             if cam.name in images:
-                p = images[cam.name][frame_names[0]]
+                p = images[cam.name][min(images[cam.name])]
                 h, w = read_image(p).shape[:2]
                 where = str(p)
             else:
@@ -279,7 +281,9 @@ class Sequence:
     def _read_camera(self, name: str, i: int, stem: str) -> tuple[np.ndarray, np.ndarray | None]:
         cam = self.rig[name]
         if name in self._images:
-            p = self._images[name][stem]
+            p = self._images[name].get(stem)
+            if p is None:
+                raise SequenceError(f"{self.folder / 'images' / name}: no image {stem} (the other cameras have one)")
             img = read_image(p)
             where = str(p)
         else:
