@@ -6,6 +6,11 @@ renderer split into rasterising + shading + noise and JPEG encoding + writing, a
 calibration). Run from the repository root:
 
     PYTHONPATH=python python bench/bench_synth.py [--frames 60] [--noise default] [--out bench/results/synth.txt]
+    PYTHONPATH=python python bench/bench_synth.py --iou [--out bench/results/synth_iou.txt]
+
+``--iou`` instead measures how hard each noise level is to segment: the IoU of the default
+``hybridtrack.silhouettes.BackgroundModel`` silhouettes (fitted on 20 JPEG background frames)
+against the renderer's true masks, on every 12th frame, per camera.
 
 The motion is the procedural walk when ``hybridtrack.mocap.procedural`` is available, else a
 sine walk made with ``MocapClip.from_poses``.
@@ -58,16 +63,56 @@ def motion(n: int) -> MocapClip:
     return generate("walk", n, fps=60.0, seed=0)
 
 
+def _jpeg(im: np.ndarray, quality: int) -> np.ndarray:
+    return cv2.imdecode(cv2.imencode(".jpg", im, [cv2.IMWRITE_JPEG_QUALITY, quality])[1], cv2.IMREAD_COLOR)
+
+
+def segmentation_iou(clip: MocapClip, rig: Rig) -> list[str]:
+    """IoU of the default silhouettes against the true masks, per noise level and camera."""
+    from hybridtrack.silhouettes import BackgroundModel, iou
+    from hybridtrack.synth import NOISE_LEVELS
+
+    lines = []
+    for level in NOISE_LEVELS:
+        config = SynthConfig(noise=level, seed=0)
+        r = Renderer(rig, config, scale=body_scale(clip.joints))
+        backgrounds = {n: [] for n in rig.names}
+        for b in range(20):
+            for n, im in r.background_frame(b).items():
+                backgrounds[n].append(_jpeg(im, config.jpeg_quality))
+        model = BackgroundModel().fit(rig, backgrounds)
+        per_cam = {n: [] for n in rig.names}
+        for t in range(0, clip.n_frames, 12):
+            f = r.render_frame(clip.joints[t], {k: v[t] for k, v in clip.extras.items()}, t)
+            seg = model.segment({n: _jpeg(im, config.jpeg_quality) for n, im in f.images.items()})
+            for n in rig.names:
+                per_cam[n].append(iou(seg[n], f.masks[n]))
+        allv = np.concatenate([np.array(v) for v in per_cam.values()])
+        lines.append(f"noise={level:8s} IoU mean {allv.mean():.3f}, min {allv.min():.3f}; per camera "
+                     + " ".join(f"{n} {np.mean(v):.3f}" for n, v in per_cam.items()))
+    return lines
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=60)
     ap.add_argument("--noise", default="default")
+    ap.add_argument("--iou", action="store_true", help="measure segmentation IoU per noise level instead of time")
     ap.add_argument("--out", type=Path, default=None, help="also write the figures to this file")
     args = ap.parse_args()
 
     clip, _ = center_clip(motion(args.frames))
     config = SynthConfig(noise=args.noise, seed=0, n_background=20)
     rig = Rig.default(n_cameras=7, size=(640, 480))
+    if args.iou:
+        lines = [f"bench_synth --iou: {clip.name}, frames 0..{clip.n_frames - 1} step 12, 7 x 640 x 480, "
+                 "default SilhouetteConfig (MOG2), JPEG round trip"] + segmentation_iou(clip, rig)
+        text = "\n".join(lines)
+        print(text)
+        if args.out is not None:
+            args.out.parent.mkdir(parents=True, exist_ok=True)
+            args.out.write_text(text + "\n")
+        return
     lines = [f"bench_synth: {clip.name}, {clip.n_frames} frames, 7 x 640 x 480, noise={args.noise}, "
              f"python {platform.python_version()}, numpy {np.__version__}, opencv {cv2.__version__}, "
              f"cpu {platform.processor() or platform.machine()}, threads=1"]
