@@ -47,14 +47,14 @@ def _shadow_mask(person: np.ndarray) -> np.ndarray:
     return (sh > 0) & (person == 0)
 
 
-def _frame(rng, bg, person, shadow=True) -> np.ndarray:
+def _frame(rng, bg, person, shadow=True, colour=(60, 90, 170)) -> np.ndarray:
     img = bg.copy()
     if shadow:
         img[_shadow_mask(person)] *= 0.6
     xx = np.arange(W, dtype=np.float32)[None, :]
     xc = np.nonzero(person)[1].mean()
     shade = 0.55 + 0.45 * np.cos(np.clip((xx - xc) / 70.0, -1.5, 1.5))  # lit from the front
-    cloth = np.array([60, 90, 170], np.float32) * np.repeat(shade, H, axis=0)[..., None]
+    cloth = np.array(colour, np.float32) * np.repeat(shade, H, axis=0)[..., None]
     cloth += rng.normal(0, 8, size=cloth.shape).astype(np.float32)  # fabric texture
     img[person > 0] = cloth[person > 0]
     img += rng.normal(0, NOISE, size=img.shape).astype(np.float32)
@@ -71,8 +71,9 @@ def scene():
     return backgrounds, frames, truths
 
 
-@pytest.mark.parametrize("config", [SilhouetteConfig(), SilhouetteConfig(method="knn"), SilhouetteConfig(scale=0.5)],
-                         ids=["mog2", "knn", "mog2-half-resolution"])
+@pytest.mark.parametrize("config", [SilhouetteConfig(), SilhouetteConfig(method="knn"), SilhouetteConfig(scale=0.5),
+                                    SilhouetteConfig(scale=0.5, refine_boundary=False)],
+                         ids=["mog2", "knn", "mog2-half-resolution", "mog2-half-resolution-unrefined"])
 def test_silhouettes_match_true_masks(config, scene):
     backgrounds, frames, truths = scene
     model = BackgroundModel(config).fit(["cam"], {"cam": backgrounds})
@@ -83,6 +84,16 @@ def test_silhouettes_match_true_masks(config, scene):
         # the cast shadow is background
         shadow = _shadow_mask(truth)
         assert np.count_nonzero(mask[shadow]) < 0.05 * shadow.sum()
+
+
+def test_boundary_refinement_recovers_full_resolution(scene):
+    backgrounds, frames, truths = scene
+    coarse = BackgroundModel(SilhouetteConfig(scale=0.5, refine_boundary=False)).fit(["cam"], {"cam": backgrounds})
+    refined = BackgroundModel(SilhouetteConfig(scale=0.5)).fit(["cam"], {"cam": backgrounds})
+    for img, truth in zip(frames, truths):
+        a = iou(coarse.segment({"cam": img})["cam"], truth)
+        b = iou(refined.segment({"cam": img})["cam"], truth)
+        assert b > a + 0.01 and b > 0.98, (a, b)
 
 
 def test_shadow_suppression_matters(scene):
@@ -145,3 +156,16 @@ def test_bad_inputs_are_errors(scene):
         BackgroundModel().segment({"a": frames[0]})
     with pytest.raises(InputDataError, match="method"):
         SilhouetteConfig(method="median")
+
+
+def test_grey_images():
+    """Single-channel cameras (HumanEva has four): a dim scene, a light-grey person."""
+    rng = np.random.default_rng(SEED + 1)
+    bg = 0.6 * _background(rng)
+    grey = lambda img: cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)  # noqa: E731
+    backgrounds = [grey(np.clip(bg + rng.normal(0, NOISE, bg.shape), 0, 255).astype(np.uint8)) for _ in range(20)]
+    truth = _person_mask(300, 240)
+    frame = grey(_frame(rng, bg, truth, colour=(200, 200, 200)))
+    for cfg in (SilhouetteConfig(), SilhouetteConfig(scale=0.5)):
+        mask = BackgroundModel(cfg).fit(["cam"], {"cam": backgrounds}).segment({"cam": frame})["cam"]
+        assert iou(mask, truth) >= 0.95, (cfg.scale, iou(mask, truth))

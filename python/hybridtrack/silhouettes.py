@@ -45,6 +45,9 @@ class SilhouetteConfig:
     ``keep``: ``"person"`` keeps the largest component and every component at least
     ``min_component_fraction`` of its area (a limb cut off by a segmentation gap), ``"largest"``
     only the largest, ``"all"`` every component above ``min_component_area_px``.
+    ``refine_boundary`` (with ``scale < 1``): the pixels within ``band_px`` of the upsampled
+    boundary are decided again at full resolution by a per-pixel Gaussian of the background
+    frames, with the same foreground and shadow tests as MOG2's (see :meth:`BackgroundModel.segment_one`).
     """
 
     method: str = "mog2"
@@ -61,6 +64,8 @@ class SilhouetteConfig:
     min_component_area_px: int = 200
     min_component_fraction: float = 0.05
     keep: str = "person"
+    refine_boundary: bool = True
+    band_px: int = 2
 
     def __post_init__(self) -> None:
         def bad(msg):
@@ -84,6 +89,8 @@ class SilhouetteConfig:
             v = getattr(self, name)
             if not (isinstance(v, (int, np.integer)) and v >= 0):
                 bad(f"{name} must be a whole number >= 0, got {v!r}")
+        if not (isinstance(self.band_px, (int, np.integer)) and 1 <= self.band_px <= 8):
+            bad(f"band_px must be a whole number in [1, 8], got {self.band_px!r}")
         if not (0.0 <= self.min_component_fraction <= 1.0):
             bad(f"min_component_fraction must lie in [0, 1], got {self.min_component_fraction}")
 
@@ -131,6 +138,18 @@ def clean_mask(mask: np.ndarray, config: SilhouetteConfig, scale: float = 1.0) -
     lut = np.zeros(n, np.uint8)
     lut[1:][keep] = 255
     return lut[labels]
+
+
+# MOG2's variance bounds (OpenCV's fVarMin, fVarMax), per channel, grey levels squared.
+_VAR_MIN, _VAR_MAX = 4.0, 75.0
+
+
+def _gaussian_background(frames: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Per-pixel mean (h, w, c) float32 and isotropic variance (h, w), clamped like MOG2's."""
+    stack = np.stack([f.reshape(f.shape[0], f.shape[1], -1) for f in frames]).astype(np.float32)
+    mean = stack.mean(axis=0)
+    var = stack.var(axis=0).mean(axis=2) if len(frames) > 1 else np.full(stack.shape[1:3], 15.0, np.float32)
+    return mean, np.clip(var, _VAR_MIN, _VAR_MAX).astype(np.float32)
 
 
 def _as_image(img, name: str) -> np.ndarray:
@@ -199,6 +218,7 @@ class BackgroundModel:
             raise SequenceError(f"no background frames for cameras {missing}; record the empty scene or give masks")
         self.subtractors_ = {}
         self.shapes_ = {}
+        self.full_res_ = {}
         for n in names:
             frames = [_as_image(f, n) for f in backgrounds[n]]
             shapes = {f.shape for f in frames}
@@ -212,6 +232,8 @@ class BackgroundModel:
                     sub.apply(self._resize(f), learningRate=-1)
             self.subtractors_[n] = sub
             self.shapes_[n] = frames[0].shape
+            if self.config.scale < 1.0 and self.config.refine_boundary:
+                self.full_res_[n] = _gaussian_background(frames)
         return self
 
     @property
@@ -235,7 +257,34 @@ class BackgroundModel:
             h, w = img.shape[:2]
             up = cv2.resize(m, (w, h), interpolation=cv2.INTER_LINEAR)
             m = np.where(up >= 128, np.uint8(255), np.uint8(0))
+            if name in self.full_res_:
+                m = self._refine(m, img, *self.full_res_[name])
         return m
+
+    def _refine(self, mask: np.ndarray, img: np.ndarray, mean: np.ndarray, var: np.ndarray) -> np.ndarray:
+        """Re-decide the pixels near the boundary of ``mask`` at full resolution.
+
+        Foreground when ``|x - mu|^2 > var_threshold * var`` (MOG2's test against its one
+        Gaussian), unless it is a shadow: brightness ratio ``a = x.mu / mu.mu`` in
+        ``[shadow_threshold, 1]`` and ``|x - a mu|^2 < var_threshold * var * a^2`` (MOG2's test).
+        """
+        c = self.config
+        k = cv2.getStructuringElement(cv2.MORPH_RECT, (2 * c.band_px + 1, 2 * c.band_px + 1))
+        band = cv2.dilate(mask, k) != cv2.erode(mask, k)
+        ys, xs = np.nonzero(band)
+        x = img[ys, xs].reshape(len(ys), -1).astype(np.float32)
+        mu = mean[ys, xs].reshape(len(ys), -1)
+        v = var[ys, xs]
+        d2 = np.sum((x - mu) ** 2, axis=1)
+        fg = d2 > c.var_threshold * v
+        if c.shadows:
+            a = np.sum(x * mu, axis=1) / np.maximum(np.sum(mu * mu, axis=1), 1e-6)
+            d2a = np.sum((x - a[:, None] * mu) ** 2, axis=1)
+            shadow = (a >= c.shadow_threshold) & (a <= 1.0) & (d2a < c.var_threshold * v * a * a)
+            fg &= ~shadow
+        out = mask.copy()
+        out[ys, xs] = np.where(fg, np.uint8(255), np.uint8(0))
+        return out
 
     def segment(self, images: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         """Silhouettes ``dict[name, uint8 (h, w) 0/255]`` of ``images: dict[name, BGR uint8]``."""
@@ -259,7 +308,7 @@ def iou(a: np.ndarray, b: np.ndarray) -> float:
     """Intersection over union of two masks (non-zero = set)."""
     a, b = np.asarray(a) != 0, np.asarray(b) != 0
     union = np.count_nonzero(a | b)
-    return 1.0 if union == 0 else np.count_nonzero(a & b) / union
+    return 1.0 if union == 0 else float(np.count_nonzero(a & b) / union)
 
 
 __all__ = ["SilhouetteConfig", "BackgroundModel", "clean_mask", "masks_from_images", "iou"]
