@@ -109,6 +109,19 @@ def test_layout_is_complete_and_ground_truth_matches_the_clip(sequence):
     assert meta["noise_profile"]["sensor_sigma"] > 0
 
 
+def test_the_sequence_reader_opens_the_folder(sequence):
+    from hybridtrack.sequence import Sequence
+
+    out, clip, rig, config = sequence
+    with Sequence.open(out) as seq:
+        assert seq.camera_names == rig.names and seq.n_frames == clip.n_frames and seq.has_masks
+        np.testing.assert_array_equal(seq.ground_truth.joints, clip.joints)
+        assert seq.ground_truth.fps == clip.fps
+        assert len(seq.background("C4")) == config.n_background
+        frame = seq.read_frame(1)
+        assert frame.images["C2"].shape == (120, 160, 3) and frame.masks["C2"].max() == 255
+
+
 def test_written_masks_match_the_renderer(sequence):
     out, clip, rig, config = sequence
     frame = Renderer(rig, config, scale=body_scale(clip.joints)).render_frame(clip.joints[2], frame_extras(clip, 2), 2)
