@@ -114,30 +114,35 @@ def clean_mask(mask: np.ndarray, config: SilhouetteConfig, scale: float = 1.0) -
     if k is not None:
         m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, k)
     area_scale = scale * scale
-    if config.max_hole_area_px > 0:
-        # Holes: background components not touching the border, up to the area limit.
-        inv = cv2.bitwise_not(m)
-        n, labels, stats, _ = cv2.connectedComponentsWithStats(inv, connectivity=4)
-        h, w = m.shape
-        x, y, bw, bh, area = stats[:, 0], stats[:, 1], stats[:, 2], stats[:, 3], stats[:, 4]
-        border = (x == 0) | (y == 0) | (x + bw == w) | (y + bh == h)
-        small = (~border) & (area <= config.max_hole_area_px * area_scale)
-        if np.any(small):
-            fill = small[labels] & (inv > 0)
-            m = m.copy()
-            m[fill] = 255
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
-    if n <= 1:
+    # Components and holes from one contour pass (RETR_CCOMP: outer boundaries and their holes),
+    # several times faster than labelling the mask and its complement at 640 x 480.
+    contours, hierarchy = cv2.findContours(m, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_SIMPLE)
+    if hierarchy is None:
         return m
-    area = stats[1:, cv2.CC_STAT_AREA].astype(np.float64)
-    keep = area >= config.min_component_area_px * area_scale
+    parent = hierarchy[0][:, 3]
+    # Area enclosed by the contour through the boundary pixels' centres, plus the half pixel
+    # around it (perimeter / 2 + 1): a pixel-count estimate, also for thin or tiny regions.
+    area = np.array([cv2.contourArea(c) + 0.5 * cv2.arcLength(c, True) + 1.0 for c in contours])
+    outer = np.flatnonzero(parent < 0)
+    holes = np.flatnonzero(parent >= 0)
+    a_out = area[outer]
+    keep = a_out >= config.min_component_area_px * area_scale
     if config.keep == "largest":
-        keep &= np.arange(len(area)) == int(np.argmax(area))
+        keep &= np.arange(len(a_out)) == int(np.argmax(a_out))
     elif config.keep == "person":
-        keep &= area >= config.min_component_fraction * area.max()
-    lut = np.zeros(n, np.uint8)
-    lut[1:][keep] = 255
-    return lut[labels]
+        keep &= a_out >= config.min_component_fraction * a_out.max()
+    region = np.zeros_like(m)
+    cv2.drawContours(region, [contours[i] for i in outer[keep]], -1, 255, thickness=cv2.FILLED)
+    out = cv2.bitwise_and(m, region)
+    if config.max_hole_area_px > 0 and len(holes):
+        # Hole contours trace the person's pixels around the hole: the hole's own area is about
+        # the enclosed area minus the half pixel of boundary inside it.
+        hole_area = np.array([cv2.contourArea(contours[i]) - 0.5 * cv2.arcLength(contours[i], True) for i in holes])
+        small = [contours[i] for i, a, p in zip(holes, hole_area, parent[holes])
+                 if a <= config.max_hole_area_px * area_scale and p in set(outer[keep].tolist())]
+        if small:
+            cv2.drawContours(out, small, -1, 255, thickness=cv2.FILLED)
+    return out
 
 
 # MOG2's variance bounds (OpenCV's fVarMin, fVarMax), per channel, grey levels squared.
@@ -270,8 +275,12 @@ class BackgroundModel:
         """
         c = self.config
         k = cv2.getStructuringElement(cv2.MORPH_RECT, (2 * c.band_px + 1, 2 * c.band_px + 1))
-        band = cv2.dilate(mask, k) != cv2.erode(mask, k)
-        ys, xs = np.nonzero(band)
+        band = cv2.absdiff(cv2.dilate(mask, k), cv2.erode(mask, k))
+        where = cv2.findNonZero(band)  # x, y per row; several times faster than np.nonzero here
+        if where is None:
+            return mask
+        where = where.reshape(-1, 2)
+        xs, ys = where[:, 0], where[:, 1]
         x = img[ys, xs].reshape(len(ys), -1).astype(np.float32)
         mu = mean[ys, xs].reshape(len(ys), -1)
         v = var[ys, xs]
