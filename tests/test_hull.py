@@ -198,3 +198,47 @@ def test_batched_crossings_match_per_view_crossings(rig, cylinder):
         np.testing.assert_array_equal(r1[o1], ray[mine][o2])
         np.testing.assert_allclose(t1[o1], t[mine][o2], rtol=1e-9)
         assert len(r1) > len(d)  # most rays cross each cone twice
+
+
+def _body_masks(rig: Rig, pose, body):
+    """Exact silhouettes of the cylinder body model: each part's projection is convex, so the
+    filled convex hull of its densely sampled surface is its silhouette."""
+    import cv2
+
+    from hybridtrack.body import PART_NAMES, forward_kinematics
+
+    tf = forward_kinematics(pose, body).transforms
+    a = np.linspace(0, 2 * np.pi, 48, endpoint=False)
+    masks = {c.name: np.zeros((c.size[1], c.size[0]), np.uint8) for c in rig}
+    for part, name in enumerate(PART_NAMES):
+        rx = body.radii[part]
+        ry = body.torso_radius_y if part == 0 else rx
+        sign = 1.0 if name in ("torso", "head") else -1.0
+        ring = np.c_[rx * np.cos(a), ry * np.sin(a)]
+        local = np.concatenate([np.c_[ring, np.full(len(a), z)] for z in np.linspace(0, body.lengths[part], 12) * sign])
+        world = local @ tf[part, :3, :3].T + tf[part, :3, 3]
+        for c in rig:
+            uv = np.round(c.project(world) * 16).astype(np.int32)
+            cv2.fillConvexPoly(masks[c.name], cv2.convexHull(uv), 255, lineType=cv2.LINE_8, shift=4)
+    return masks
+
+
+def test_body_model_hull_lies_on_the_body(rig):
+    from hybridtrack.body import BodyDimensions, rest_pose, standing_height
+    from hybridtrack.geometry import nearest_points
+
+    body = BodyDimensions()
+    pose = rest_pose(standing_height(body))
+    pose[[5, 6, 9, 10, 13, 14, 17, 18]] = [-1.2, 0.5, 0.6, -0.4, 0.3, -0.4, -0.5, 0.3]  # mid-stride
+    hp = visual_hull(_body_masks(rig, pose, body), rig)
+    assert len(hp) > 1500
+    near = nearest_points(pose, hp.points, body)
+    d = np.abs(near.distance)
+    # Stated: median within 7 mm of the body, 90% within 25 mm (the rest: phantom volumes of the
+    # 7-view hull between the limbs, which the tracker's truncated distance treats as outliers).
+    assert np.median(d) < 7.0
+    assert np.percentile(d, 90) < 25.0
+    close = d < 5.0
+    ang = _angle_deg(hp.normals[close], near.normals[close])
+    assert np.median(ang) < 10.0 and np.percentile(ang, 90) < 30.0
+    assert np.mean(near.inside) < 0.02  # the hull contains the body: its points are not inside it
