@@ -169,3 +169,27 @@ def test_grey_images():
     for cfg in (SilhouetteConfig(), SilhouetteConfig(scale=0.5)):
         mask = BackgroundModel(cfg).fit(["cam"], {"cam": backgrounds}).segment({"cam": frame})["cam"]
         assert iou(mask, truth) >= 0.95, (cfg.scale, iou(mask, truth))
+
+
+def test_sequence_masks_bypass_subtraction_else_model(tmp_path, scene):
+    from hybridtrack.sequence import Sequence
+    from hybridtrack.silhouettes import frame_silhouettes
+
+    backgrounds, frames, truths = scene
+    rig = Rig.default(n_cameras=2, size=(W, H))
+    rig.save(tmp_path)
+    for name in rig.names:
+        for sub, items in (("images", frames[:2]), ("background", backgrounds[:5]), ("masks", truths[:2])):
+            d = tmp_path / sub / name
+            d.mkdir(parents=True)
+            for k, img in enumerate(items):
+                cv2.imwrite(str(d / f"{k:06d}.png"), img)
+    seq = Sequence.open(tmp_path)
+    model = BackgroundModel.from_sequence(seq)
+    frame = seq.read_frame(1)
+    given = frame_silhouettes(frame, model)
+    np.testing.assert_array_equal(given["C2"], truths[1])
+    frame.masks = None
+    assert iou(frame_silhouettes(frame, model)["C2"], truths[1]) >= 0.95
+    with pytest.raises(InputDataError, match="no precomputed masks"):
+        frame_silhouettes(frame)

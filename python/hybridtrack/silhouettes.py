@@ -241,6 +241,11 @@ class BackgroundModel:
                 self.full_res_[n] = _gaussian_background(frames)
         return self
 
+    @classmethod
+    def from_sequence(cls, sequence, config: SilhouetteConfig | None = None) -> "BackgroundModel":
+        """Fit on a :class:`~hybridtrack.sequence.Sequence`'s background frames."""
+        return cls(config).fit(sequence.camera_names, sequence.backgrounds())
+
     @property
     def names(self) -> tuple[str, ...]:
         return tuple(self.subtractors_)
@@ -300,6 +305,16 @@ class BackgroundModel:
         return {n: self.segment_one(n, img) for n, img in images.items()}
 
 
+def frame_silhouettes(frame, model: BackgroundModel | None = None) -> dict[str, np.ndarray]:
+    """A :class:`~hybridtrack.sequence.Frame`'s silhouettes: its precomputed masks (SEQ/masks)
+    when it has them, which bypass background subtraction, else ``model.segment(frame.images)``."""
+    if frame.masks is not None:
+        return dict(frame.masks)
+    if model is None:
+        raise InputDataError(f"frame {frame.name!r} has no precomputed masks: fit a BackgroundModel on the background frames")
+    return model.segment(frame.images)
+
+
 def masks_from_images(masks: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
     """Precomputed masks (non-zero = person, any integer or bool image) as uint8 0/255."""
     out = {}
@@ -320,4 +335,4 @@ def iou(a: np.ndarray, b: np.ndarray) -> float:
     return 1.0 if union == 0 else float(np.count_nonzero(a & b) / union)
 
 
-__all__ = ["SilhouetteConfig", "BackgroundModel", "clean_mask", "masks_from_images", "iou"]
+__all__ = ["SilhouetteConfig", "BackgroundModel", "clean_mask", "frame_silhouettes", "masks_from_images", "iou"]
