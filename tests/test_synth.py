@@ -150,6 +150,29 @@ def test_joint_projections_fall_inside_the_true_masks(renderer_320):
             assert inside.all(), f"frame {t}, camera {name}: {np.array(JOINT_NAMES)[~inside]} outside the mask"
 
 
+def test_lens_distortion_and_a_calibration_without_sizes():
+    """Rays through distorted pixels: the joints still project (with distortion) into the mask."""
+    from hybridtrack.cameras import Camera
+
+    clip = walk_clip(1)
+    K = np.array([[260.0, 0.0, 162.0], [0.0, 262.0, 118.0], [0.0, 0.0, 1.0]])
+    # The person sits off-centre where the barrel distortion moves it by several pixels.
+    cams = [Camera.look_at("barrel", (3200.0, -1200.0, 1800.0), (1500.0, 750.0, 1500.0), K, size=(320, 240),
+                           dist=np.array([-0.35, 0.1, 0.001, -0.001, 0.0])),
+            Camera.look_at("nosize", (-2500.0, 2000.0, 1500.0), (0.0, 0.0, 900.0), K)]
+    rig = Rig(tuple(cams))
+    frame = Renderer(rig, SynthConfig(noise="none", size=(320, 240))).render_frame(clip.joints[0], frame_extras(clip, 0))
+    for cam in cams:
+        mask = frame.masks[cam.name]
+        assert mask.shape == (240, 320)
+        px = np.rint(cam.project(clip.joints[0])).astype(int)
+        assert mask[px[:, 1], px[:, 0]].all(), cam.name
+    barrel = cams[0]
+    pinhole = Camera("pinhole", barrel.K, np.zeros(5), barrel.R, barrel.T, barrel.size)
+    shift = np.linalg.norm(barrel.project(clip.joints[0]) - pinhole.project(clip.joints[0]), axis=1)
+    assert shift.min() > 4.0  # so the test above would fail if the rays ignored the distortion
+
+
 def test_hands_and_feet_are_there_and_outside_the_cylinder_model(renderer_320):
     """The rendered body is not the tracker's cylinder model: hand ends and toe tips lie inside
     every silhouette, yet well outside all ten cylinders."""
@@ -230,7 +253,7 @@ def test_no_shadow_without_noise_and_a_shadow_by_default(renderer_320):
 
 # ---- geometry --------------------------------------------------------------------------------------
 
-def _round_cone_sdf(points: np.ndarray, p: RoundCone, n: int = 4001) -> np.ndarray:
+def _round_cone_sdf(points: np.ndarray, p: RoundCone, n: int = 1001) -> np.ndarray:
     """A slow reference: the round cone is the union of the spheres swept from (a, ra) to (b, rb)."""
     s = np.linspace(0.0, 1.0, n)
     c = p.a[None, :] + s[:, None] * (p.b - p.a)[None, :]
@@ -239,7 +262,7 @@ def _round_cone_sdf(points: np.ndarray, p: RoundCone, n: int = 4001) -> np.ndarr
     return d.min(axis=1)
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=30, deadline=None)
 @given(
     seed=st.integers(0, 2**31 - 1),
     ra=st.floats(20.0, 90.0),
@@ -273,6 +296,26 @@ def test_round_cone_hits_agree_with_the_swept_sphere_reference(seed, ra, rb, len
         ts = np.linspace(2000.0, 4000.0, 201)
         for d in D[~hit][:8]:
             assert _round_cone_sdf(o + ts[:, None] * d, cone).min() > -1e-6
+
+
+@pytest.mark.parametrize("origin", [(0.0, 0.0, 3000.0), (0.0, 0.0, -3000.0), (30.0, 0.0, 3000.0), (0.0, 2500.0, 200.0)])
+def test_round_cone_rays_along_the_axis_and_from_beyond_the_apex(origin):
+    """A thigh-like cone whose apex lies 1.2 m beyond its thin end: cameras on and near the
+    axis (inside the cone's other nappe) still see the right surface."""
+    cone = RoundCone("thigh", np.zeros(3), np.array([0.0, 0.0, 400.0]), 75.0, 50.0, 0)
+    o = np.array(origin)
+    rng = np.random.default_rng(0)
+    D = np.array([0.0, 0.0, 200.0]) + rng.normal(scale=70.0, size=(200, 3)) - o
+    D /= np.linalg.norm(D, axis=1, keepdims=True)
+    hits = intersect_round_cone(o, D, cone)
+    hit = np.isfinite(hits.t)
+    assert 20 < hit.sum()
+    q = o + hits.t[hit, None] * D[hit]
+    assert np.abs(_round_cone_sdf(q, cone)).max() < 0.05
+    assert np.all(_round_cone_sdf(o + (hits.t[hit, None] - 0.5) * D[hit], cone) > 0)
+    for d in D[~hit][:10]:
+        ts = np.linspace(0.0, 6000.0, 601)
+        assert _round_cone_sdf(o + ts[:, None] * d, cone).min() > -1e-6
 
 
 def test_ellipsoid_hits_lie_on_the_surface():

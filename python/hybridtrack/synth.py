@@ -381,14 +381,15 @@ AMBIENT, DIFFUSE = 0.45, 0.65
 class _View:
     """Per-camera data the renderer precomputes: the rays of all pixels, the empty scene."""
 
-    def __init__(self, camera, index: int):
+    def __init__(self, camera, index: int, fallback_size: tuple[int, int]):
         self.name = str(camera.name)
         self.index = index
         self.K = np.asarray(camera.K, dtype=np.float64)
         self.dist = np.asarray(camera.dist, dtype=np.float64).reshape(-1)
         self.R = np.asarray(camera.R, dtype=np.float64)
         self.T = np.asarray(camera.T, dtype=np.float64).reshape(3)
-        self.w, self.h = (int(v) for v in camera.size)
+        # A calibration without image sizes renders at the configured size.
+        self.w, self.h = (int(v) for v in (camera.size or fallback_size))
         self.center = -self.R.T @ self.T
         self.rvec = cv2.Rodrigues(self.R)[0]
         u, v = np.meshgrid(np.arange(self.w, dtype=np.float64), np.arange(self.h, dtype=np.float64))
@@ -529,7 +530,7 @@ class Renderer:
         cams = [rig[name] for name in rig.names]
         if not cams:
             raise InputDataError("synth: the rig has no cameras")
-        self.views = [_View(c, i) for i, c in enumerate(cams)]
+        self.views = [_View(c, i, self.config.size) for i, c in enumerate(cams)]
         seed = self.config.seed
         self.room = _Room(np.array([v.center for v in self.views]), seed)
         rng = np.random.default_rng([seed, 1])
