@@ -8,7 +8,7 @@ import sys
 import time
 from pathlib import Path
 
-from ..errors import InputDataError
+from ..errors import HybridTrackError, InputDataError
 
 PROCEDURAL = ("walk", "jog", "box")
 #: Frames of a procedural motion when ``--frames`` is not given.
@@ -116,8 +116,13 @@ def load_clip(motion: str, skeleton: str | None, fps: float, frames: tuple[int, 
     if motion in PROCEDURAL and not path.exists():
         if skeleton is not None:
             raise InputDataError(f"--skeleton applies to AMC files, not to the procedural motion {motion!r}")
-        from ..mocap.procedural import generate
-
+        try:
+            from ..mocap.procedural import generate
+        except ModuleNotFoundError as exc:
+            if exc.name != "hybridtrack.mocap.procedural":
+                raise
+            raise HybridTrackError(f"the procedural motion {motion!r} needs hybridtrack.mocap.procedural, "
+                                   "which this installation lacks") from None
         stop = DEFAULT_PROCEDURAL_FRAMES if frames is None or frames[1] is None else frames[1]
         clip = generate(motion, stop, fps=fps, seed=seed)
     else:
@@ -125,8 +130,11 @@ def load_clip(motion: str, skeleton: str | None, fps: float, frames: tuple[int, 
             raise InputDataError(f"{motion}: no such motion file (or use one of {', '.join(PROCEDURAL)})")
         if skeleton is not None and not Path(skeleton).is_file():
             raise InputDataError(f"{skeleton}: no such skeleton file")
-        from ..mocap import load_motion
-
+        try:
+            from ..mocap import load_motion
+        except ImportError:
+            raise HybridTrackError(f"{motion}: reading motion files needs hybridtrack.mocap.load_motion, "
+                                   "which this installation lacks") from None
         clip = resample_clip(load_motion(path, skeleton=skeleton), fps)
     if frames is not None:
         a, b = frames
@@ -149,7 +157,7 @@ def run(args) -> int:
     offset = [0.0, 0.0, 0.0]
     if not args.no_center:
         clip, off = center_clip(clip)
-        offset = [round(float(v), 3) for v in off]
+        offset = [round(float(v), 3) + 0.0 for v in off]  # + 0.0: no "-0.0" in synth.json
     info = {"motion": args.motion, "skeleton": args.skeleton, "fps": args.fps,
             "frames": None if args.frames is None else list(args.frames), "offset_mm": offset}
     start = time.perf_counter()
