@@ -71,9 +71,10 @@ def scene():
     return backgrounds, frames, truths
 
 
-@pytest.mark.parametrize("config", [SilhouetteConfig(), SilhouetteConfig(method="knn"), SilhouetteConfig(scale=0.5),
-                                    SilhouetteConfig(scale=0.5, refine_boundary=False)],
-                         ids=["mog2", "knn", "mog2-half-resolution", "mog2-half-resolution-unrefined"])
+@pytest.mark.parametrize("config", [SilhouetteConfig(), SilhouetteConfig(method="knn"), SilhouetteConfig(scale=1.0),
+                                    SilhouetteConfig(scale=1.0, close_px=7), SilhouetteConfig(refine_boundary=False)],
+                         ids=["mog2-half-resolution", "knn", "mog2-full-resolution", "mog2-full-resolution-closing",
+                              "mog2-half-resolution-unrefined"])
 def test_silhouettes_match_true_masks(config, scene):
     backgrounds, frames, truths = scene
     model = BackgroundModel(config).fit(["cam"], {"cam": backgrounds})
@@ -88,8 +89,8 @@ def test_silhouettes_match_true_masks(config, scene):
 
 def test_boundary_refinement_recovers_full_resolution(scene):
     backgrounds, frames, truths = scene
-    coarse = BackgroundModel(SilhouetteConfig(scale=0.5, refine_boundary=False)).fit(["cam"], {"cam": backgrounds})
-    refined = BackgroundModel(SilhouetteConfig(scale=0.5)).fit(["cam"], {"cam": backgrounds})
+    coarse = BackgroundModel(SilhouetteConfig(refine_boundary=False)).fit(["cam"], {"cam": backgrounds})
+    refined = BackgroundModel(SilhouetteConfig()).fit(["cam"], {"cam": backgrounds})
     for img, truth in zip(frames, truths):
         a = iou(coarse.segment({"cam": img})["cam"], truth)
         b = iou(refined.segment({"cam": img})["cam"], truth)
@@ -166,7 +167,7 @@ def test_grey_images():
     backgrounds = [grey(np.clip(bg + rng.normal(0, NOISE, bg.shape), 0, 255).astype(np.uint8)) for _ in range(20)]
     truth = _person_mask(300, 240)
     frame = grey(_frame(rng, bg, truth, colour=(200, 200, 200)))
-    for cfg in (SilhouetteConfig(), SilhouetteConfig(scale=0.5)):
+    for cfg in (SilhouetteConfig(scale=1.0), SilhouetteConfig()):
         mask = BackgroundModel(cfg).fit(["cam"], {"cam": backgrounds}).segment({"cam": frame})["cam"]
         assert iou(mask, truth) >= 0.95, (cfg.scale, iou(mask, truth))
 

@@ -39,15 +39,22 @@ class SilhouetteConfig:
     ``varThreshold``); ``knn_dist2_threshold``: KNN's squared distance (``dist2Threshold``).
     ``shadows``: shadow suppression on/off; ``shadow_threshold``: how much darker a shadow may be
     (OpenCV's ``tau``, 0.5 = down to half the brightness). ``scale``: processing resolution (1 =
-    full, 0.5 = half). ``open_px`` / ``close_px``: diameters of the elliptical opening and closing
-    kernels, in full-resolution pixels (0 = skip). ``max_hole_area_px``: holes up to this area are
+    full, 0.5 = half; the default, see below). ``open_px`` / ``close_px``: diameters of the
+    elliptical opening and closing kernels, in full-resolution pixels (0 = skip; a kernel under 3
+    pixels at the processing resolution is skipped, so at ``scale = 0.5`` the defaults only act at
+    full resolution: on the bench's walking body a 3 x 3 closing at half resolution fills the gaps
+    between the legs and lowers the worst IoU from 0.987 to 0.934). ``max_hole_area_px``: holes up to this area are
     filled (full-resolution pixels). ``min_component_area_px``: smaller components are dropped.
     ``keep``: ``"person"`` keeps the largest component and every component at least
     ``min_component_fraction`` of its area (a limb cut off by a segmentation gap), ``"largest"``
     only the largest, ``"all"`` every component above ``min_component_area_px``.
     ``refine_boundary`` (with ``scale < 1``): the pixels within ``band_px`` of the upsampled
     boundary are decided again at full resolution by a per-pixel Gaussian of the background
-    frames, with the same foreground and shadow tests as MOG2's (see :meth:`BackgroundModel.segment_one`).
+    frames, with the same foreground and shadow tests as MOG2's (``BackgroundModel._refine``).
+
+    Why half resolution by default: on bench/bench_hull.py's scene it is ~3x faster than full
+    resolution and, with the boundary refinement, as accurate or more (mean IoU 0.994 against
+    0.990 at full resolution without morphology; tests/test_silhouettes.py: 0.996 against 0.990).
     """
 
     method: str = "mog2"
@@ -57,9 +64,9 @@ class SilhouetteConfig:
     knn_dist2_threshold: float = 400.0
     shadows: bool = True
     shadow_threshold: float = 0.5
-    scale: float = 1.0
+    scale: float = 0.5
     open_px: int = 3
-    close_px: int = 7
+    close_px: int = 3
     max_hole_area_px: int = 300
     min_component_area_px: int = 200
     min_component_fraction: float = 0.05
