@@ -14,7 +14,10 @@ view's cone. So, for each sampled contour pixel of each view:
    camera ``j`` and the edge: ``t = -(n . o) / (n . v)`` with ``n = a x b``, ``o, v`` the ray's
    origin and direction in camera ``j``'s frame. Inside/outside alternates at the crossings
    (even-odd rule, so holes are handled), starting from whether camera ``i``'s centre, the
-   epipole, is inside view ``j``'s silhouette;
+   epipole, is inside view ``j``'s silhouette. Which edges a ray's line crosses is found by an
+   angular sweep around the epipole (all of view ``i``'s rays' lines pass through it), not by
+   testing every (ray, edge) pair (:func:`_crossings_all`; :func:`_crossings` is the direct
+   form, kept as the reference the tests compare against);
 3. intersect the intervals of all views (a sweep over the sorted crossings counting in how many
    cones the ray is) and keep the first surviving interval, the one nearest the camera; the point
    is its middle. The true contact point lies somewhere in the interval; for a sphere seen by the
