@@ -207,9 +207,9 @@ def body_primitives(joints, extras: dict | None = None, scale: float = 1.0) -> l
     prims: list[Primitive] = [
         # Torso: hips, waist and chest ellipsoids (right, forward, up semi-axes).
         Ellipsoid("hips", pelvis + 0.02 * L * u, hips_frame,
-                  np.array([hip_half + 72 * s, 105 * s, 0.21 * L]), TROUSERS),
+                  np.array([max(hip_half + 55 * s, 140 * s), 102 * s, 0.21 * L]), TROUSERS),
         Ellipsoid("waist", pelvis + 0.38 * L * u, waist_frame,
-                  np.array([max(0.65 * shoulder_half, 105 * s), 95 * s, 0.23 * L]), SHIRT),
+                  np.array([max(0.72 * shoulder_half, 118 * s), 95 * s, 0.23 * L]), SHIRT),
         Ellipsoid("chest", pelvis + 0.70 * L * u, chest_frame,
                   np.array([max(shoulder_half - 25 * s, 110 * s), 108 * s, 0.27 * L]), SHIRT),
     ]
@@ -548,6 +548,7 @@ class Renderer:
                        float(prng.uniform(0, 2 * np.pi))) for _ in range(self.profile.n_holes)]
         self.backgrounds = []
         self.floor_xy = []
+        self.vignette = []
         self._banks: list[np.ndarray | None] = [None] * len(self.views)
         for k, v in enumerate(self.views):
             rgb, fxy = self.room.shade(v.center, v.rays.reshape(-1, 3))
@@ -555,7 +556,8 @@ class Renderer:
             # Lens vignetting and the camera's white balance.
             yy, xx = np.mgrid[0:v.h, 0:v.w]
             r2 = ((xx - v.K[0, 2]) ** 2 + (yy - v.K[1, 2]) ** 2) / (0.25 * (v.w**2 + v.h**2))
-            rgb = rgb * (1.0 - 0.18 * r2)[..., None] * self.gains[k][None, None, :]
+            self.vignette.append((1.0 - 0.18 * r2).astype(np.float32))
+            rgb = rgb * self.vignette[k][..., None] * self.gains[k][None, None, :]
             self.backgrounds.append(np.clip(rgb, 0, 255).astype(np.float32))
             self.floor_xy.append(fxy.reshape(v.h, v.w, 2).astype(np.float32))
 
@@ -761,7 +763,7 @@ class Renderer:
             albedo[shirt] *= (0.93 + 0.07 * np.sign(np.sin(hit[shirt] @ spine_u * (2 * np.pi / 40.0))))[:, None]
         # Lambert + ambient.
         shade = AMBIENT + DIFFUSE * np.maximum(n @ LIGHT_DIR, 0.0)
-        rgb = albedo * shade[:, None] * self.gains[k][None, :]
+        rgb = albedo * shade[:, None] * self.gains[k][None, :] * self.vignette[k][cy0:cy1, cx0:cx1][person][:, None]
         crop_bg = img[cy0:cy1, cx0:cx1]
         behind = crop_bg[person].astype(np.float64)
         for c in holes:
