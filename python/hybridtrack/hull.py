@@ -295,53 +295,61 @@ def _crossings_all(origin_w: np.ndarray, dirs_w: np.ndarray, targets: list[_View
     ``t = -(N . dC) / (N . d)``, ``N`` the edge's plane normal. Returns (ray (E,), t (E,),
     target slot (E,), start_inside (V,)); the same crossings as :func:`_crossings`, up to ties.
     """
-    rays_out, t_out, slot_out = [], [], []
-    start_inside = np.zeros(len(targets), dtype=bool)
+    V, P = len(targets), len(dirs_w)
+    start_inside = np.zeros(V, dtype=bool)
+    centers = np.array([v.cam.center for v in targets])
+    dC = origin_w - centers  # (V, 3)
+    axes = np.array([v.cam.R[2] for v in targets])  # (V, 3) optical axes
     for k, v in enumerate(targets):
-        dC = origin_w - v.cam.center
         o = v.cam.R @ origin_w + v.cam.T
         start_inside[k] = bool(o[2] > 0.0 and _inside_even_odd(o[:2] / o[2], v))
-        c = dC / np.linalg.norm(dC)
-        e1 = _cross(c, np.array((1.0, 0.0, 0.0) if abs(c[0]) < 0.9 else (0.0, 1.0, 0.0)))
-        e1 /= np.linalg.norm(e1)
-        e2 = _cross(c, e1)
-        g = _cross(v.U_world, dC)
-        phi = np.arctan2(g @ e2, g @ e1)  # (M,)
-        psi = np.mod(np.arctan2(dirs_w @ e2, dirs_w @ e1), np.pi)  # (P,) ray line angles mod pi
-        order = np.argsort(psi)
-        psi_s = psi[order]
-        delta = _wrap_pi(phi[v.nxt] - phi)
-        width = np.abs(delta)
-        lo = np.mod(phi + 0.5 * np.pi + np.minimum(delta, 0.0), np.pi)
-        hi = lo + width
-        # Arc [lo, min(hi, pi)) and, when it wraps, [0, hi - pi).
-        i0 = np.searchsorted(psi_s, lo)
-        i1 = np.searchsorted(psi_s, np.minimum(hi, np.pi))
-        j1 = np.searchsorted(psi_s, np.maximum(hi - np.pi, 0.0))
-        edges = np.arange(len(phi))
-        starts = np.concatenate([i0, np.zeros_like(j1)])
-        counts = np.concatenate([i1 - i0, j1])
-        edge_of = np.concatenate([edges, edges])
-        total = int(counts.sum())
-        if total == 0:
-            continue
-        first = np.cumsum(counts) - counts
-        pos = np.repeat(starts - first, counts) + np.arange(total)
-        ray = order[pos]
-        edge = np.repeat(edge_of, counts)
-        d = dirs_w[ray]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = -(v.N_world[edge] @ dC) / np.einsum("ij,ij->i", v.N_world[edge], d)
-        axis = np.asarray(v.cam.R[2])
-        z = dC @ axis + t * (d @ axis)  # depth in camera j
-        ok = np.isfinite(t) & (t > 0.0) & (t < 1e7) & (z > 0.0)
-        rays_out.append(ray[ok])
-        t_out.append(t[ok])
-        slot_out.append(np.full(int(ok.sum()), k))
-    if not rays_out:
+    # A basis (e1, e2) of the plane orthogonal to each dC.
+    c = dC / np.linalg.norm(dC, axis=1, keepdims=True)
+    helper = np.where(np.abs(c[:, :1]) < 0.9, np.array([[1.0, 0.0, 0.0]]), np.array([[0.0, 1.0, 0.0]]))
+    e1 = _cross(c, helper)
+    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+    e2 = _cross(c, e1)
+    # All target views' vertices and edges stacked; `slot` says whose they are.
+    sizes = [len(v.W) for v in targets]
+    offsets = np.cumsum([0] + sizes[:-1])
+    slot = np.repeat(np.arange(V), sizes)
+    U = np.concatenate([v.U_world for v in targets])
+    Nw = np.concatenate([v.N_world for v in targets])
+    nxt = np.concatenate([v.nxt + o for v, o in zip(targets, offsets)])
+    g = _cross(U, dC[slot])
+    phi = np.arctan2(np.sum(g * e2[slot], axis=1), np.sum(g * e1[slot], axis=1))  # (M,)
+    # Ray line angles mod pi per target, sorted within each target by the key slot * 4 + psi.
+    psi = np.mod(np.arctan2(dirs_w @ e2.T, dirs_w @ e1.T), np.pi)  # (P, V)
+    keys = (np.arange(V)[None, :] * 4.0 + psi).T.ravel()  # index k * P + p
+    order = np.argsort(keys)
+    keys_s = keys[order]
+    delta = _wrap_pi(phi[nxt] - phi)
+    lo = np.mod(phi + 0.5 * np.pi + np.minimum(delta, 0.0), np.pi)
+    hi = lo + np.abs(delta)
+    base = slot * 4.0
+    # Arc [lo, min(hi, pi)) and, when it wraps, [0, hi - pi), within the edge's own target.
+    i0 = np.searchsorted(keys_s, base + lo)
+    i1 = np.searchsorted(keys_s, base + np.minimum(hi, np.pi))
+    j0 = np.searchsorted(keys_s, base)
+    j1 = np.searchsorted(keys_s, base + np.maximum(hi - np.pi, 0.0))
+    starts = np.concatenate([i0, j0])
+    counts = np.concatenate([i1 - i0, j1 - j0])
+    total = int(counts.sum())
+    if total == 0:
         empty = np.zeros(0, dtype=np.int64)
         return empty, np.zeros(0), empty, start_inside
-    return np.concatenate(rays_out), np.concatenate(t_out), np.concatenate(slot_out), start_inside
+    edges = np.arange(len(phi))
+    first = np.cumsum(counts) - counts
+    pos = np.repeat(starts - first, counts) + np.arange(total)
+    ray = order[pos] % P
+    edge = np.repeat(np.concatenate([edges, edges]), counts)
+    sl = slot[edge]
+    d = dirs_w[ray]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = -np.sum(Nw[edge] * dC[sl], axis=1) / np.sum(Nw[edge] * d, axis=1)
+    z = np.sum(dC[sl] * axes[sl], axis=1) + t * np.sum(d * axes[sl], axis=1)  # depth in camera j
+    ok = np.isfinite(t) & (t > 0.0) & (t < 1e7) & (z > 0.0)
+    return ray[ok], t[ok], sl[ok], start_inside
 
 
 def _first_intervals(n_rays: int, ray: np.ndarray, t: np.ndarray, view: np.ndarray, start_inside: np.ndarray, need: int):

@@ -1,0 +1,200 @@
+"""Silhouettes + visual hull: time per frame at 7 x 640 x 480, and the number of points.
+
+The scene: the tracker's own cylinder body model (so the true surface is known exactly) walking
+across the default rig's volume, its silhouette per camera rasterised exactly (each part's
+projection is convex: the filled convex hull of densely sampled surface points), composited onto
+a textured background per camera with shading, a cast shadow and sensor noise. Backgrounds are
+learned from 20 empty frames. One run over the frames, no warm-up beyond the first frame.
+
+    PYTHONPATH=python python bench/bench_hull.py [--frames 30] [--out bench/results/hull.txt]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from hybridtrack.body import PART_NAMES, BodyDimensions, forward_kinematics, rest_pose, standing_height
+from hybridtrack.cameras import Rig
+from hybridtrack.geometry import nearest_points
+from hybridtrack.hull import HullConfig, _prepare, visual_hull
+from hybridtrack.silhouettes import BackgroundModel, SilhouetteConfig, iou
+
+SEED = 7
+NOISE = 3.0
+
+
+def walking_poses(n: int, body: BodyDimensions) -> np.ndarray:
+    """A simple walk along +x with swinging arms and legs (radians, mm)."""
+    t = np.arange(n) / 60.0
+    phase = 2 * np.pi * 1.0 * t
+    x = np.tile(rest_pose(standing_height(body)), (n, 1))
+    x[:, 0] = -600.0 + 1200.0 * t * 60.0 / max(n - 1, 1)  # 1.2 m across the volume
+    x[:, 5] = -np.pi / 2  # face +x
+    x[:, 6] = 0.5 * np.sin(phase)  # r_shoulder_rx
+    x[:, 9] = 0.4 + 0.2 * np.sin(phase)  # r_elbow_rx
+    x[:, 10] = -0.5 * np.sin(phase)  # l_shoulder_rx
+    x[:, 13] = 0.4 - 0.2 * np.sin(phase)  # l_elbow_rx
+    x[:, 14] = -0.45 * np.sin(phase)  # r_hip_rx
+    x[:, 17] = -0.3 * (1 + np.cos(phase))  # r_knee_rx (negative bends)
+    x[:, 18] = 0.45 * np.sin(phase)  # l_hip_rx
+    x[:, 21] = -0.3 * (1 - np.cos(phase))  # l_knee_rx
+    return x
+
+
+def part_surface_local(body: BodyDimensions, part: int, n_ring=48, n_len=12) -> np.ndarray:
+    """Sampled surface points of one cylinder in its local frame (torso elliptic)."""
+    L = body.lengths[part]
+    rx = body.radii[part]
+    ry = body.torso_radius_y if part == 0 else rx
+    sign = 1.0 if PART_NAMES[part] in ("torso", "head") else -1.0
+    a = np.linspace(0, 2 * np.pi, n_ring, endpoint=False)
+    z = np.linspace(0, L, n_len) * sign
+    ring = np.stack([rx * np.cos(a), ry * np.sin(a)], axis=1)
+    pts = np.concatenate([np.c_[ring, np.full(n_ring, zz)] for zz in z])
+    return pts
+
+
+def true_masks(rig: Rig, transforms: np.ndarray, local_parts) -> dict:
+    out = {}
+    for cam in rig:
+        m = np.zeros((cam.size[1], cam.size[0]), np.uint8)
+        for part, loc in enumerate(local_parts):
+            T = transforms[part]
+            pw = loc @ T[:3, :3].T + T[:3, 3]
+            uv = cam.project(pw)
+            hull = cv2.convexHull(np.round(uv * 16).astype(np.int32))
+            cv2.fillConvexPoly(m, hull, 255, lineType=cv2.LINE_8, shift=4)
+        out[cam.name] = m
+    return out
+
+
+def textured_background(rng, w, h) -> np.ndarray:
+    base = rng.uniform(40, 200, size=(h // 16 + 1, w // 16 + 1, 3)).astype(np.float32)
+    img = cv2.resize(base, (w, h), interpolation=cv2.INTER_CUBIC)
+    xx = np.arange(w, dtype=np.float32)[None, :]
+    yy = np.arange(h, dtype=np.float32)[:, None]
+    img += (20 * np.sin(xx / 9.0) * (np.sin(yy / 31.0) > 0))[..., None]
+    img += rng.normal(0, 5, size=img.shape).astype(np.float32)
+    return np.clip(img, 0, 255)
+
+
+def compose(rng, bg: np.ndarray, person: np.ndarray) -> np.ndarray:
+    img = bg.copy()
+    ys, xs = np.nonzero(person)
+    if len(xs):
+        sh = np.zeros(person.shape, np.uint8)
+        cv2.ellipse(sh, (int(xs.mean()) + 40, int(ys.max())), (max(20, int(np.ptp(xs))), 18), 0, 0, 360, 255, -1)
+        img[(sh > 0) & (person == 0)] *= 0.65
+        xc = xs.mean()
+        shade = 0.55 + 0.45 * np.cos(np.clip((np.arange(person.shape[1]) - xc) / 60.0, -1.5, 1.5)).astype(np.float32)
+        cloth = np.array([70, 100, 160], np.float32)[None, None, :] * shade[None, :, None]
+        cloth = cloth + rng.normal(0, 8, size=img.shape).astype(np.float32)
+        img[person > 0] = cloth[person > 0]
+    img += rng.normal(0, NOISE, size=img.shape).astype(np.float32)
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--frames", type=int, default=30)
+    ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "results" / "hull.txt")
+    args = ap.parse_args(argv)
+
+    rng = np.random.default_rng(SEED)
+    rig = Rig.default()
+    body = BodyDimensions()
+    poses = walking_poses(args.frames, body)
+    tf = forward_kinematics(poses, body).transforms
+    local = [part_surface_local(body, p) for p in range(len(PART_NAMES))]
+    bgs = {c.name: textured_background(rng, *c.size) for c in rig}
+    backgrounds = {n: [np.clip(b + rng.normal(0, NOISE, b.shape), 0, 255).astype(np.uint8) for _ in range(20)] for n, b in bgs.items()}
+    truths = [true_masks(rig, tf[f], local) for f in range(args.frames)]
+    frames = [{n: compose(rng, bgs[n], truths[f][n]) for n in rig.names} for f in range(args.frames)]
+
+    # JPEG decode, for the per-frame budget (not part of silhouettes + hull)
+    enc = [cv2.imencode(".jpg", frames[0][n], [cv2.IMWRITE_JPEG_QUALITY, 92])[1] for n in rig.names]
+    t0 = time.perf_counter()
+    for _ in range(5):
+        for e in enc:
+            cv2.imdecode(e, cv2.IMREAD_COLOR)
+    t_decode = (time.perf_counter() - t0) / 5
+
+    lines = [
+        "bench_hull: silhouettes + visual hull per frame, 7 cameras x 640x480 (Rig.default)",
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, OpenCV {cv2.__version__} "
+        f"(threads {cv2.getNumThreads()}), numpy {np.__version__}; {args.frames} frames of a walking cylinder body, seed {SEED}",
+        f"load average before the run: {os.getloadavg()[0]:.2f} (the machine is shared: other jobs inflate the times)",
+        f"(for reference: decoding 7 JPEGs (q92) takes {t_decode * 1000:.1f} ms per frame)",
+        "",
+    ]
+    hull_cfg = HullConfig()
+    for scfg in (SilhouetteConfig(scale=1.0), SilhouetteConfig()):
+        model = BackgroundModel(scfg).fit(rig, backgrounds)
+        t_sil, t_hull, c_sil, c_hull, n_pts, ious, dists = [], [], [], [], [], [], []
+        for f in range(args.frames):
+            t0, c0 = time.perf_counter(), time.process_time()
+            masks = model.segment(frames[f])
+            t1, c1 = time.perf_counter(), time.process_time()
+            hp = visual_hull(masks, rig, hull_cfg)
+            t2, c2 = time.perf_counter(), time.process_time()
+            t_sil.append(t1 - t0)
+            t_hull.append(t2 - t1)
+            c_sil.append(c1 - c0)
+            c_hull.append(c2 - c1)
+            n_pts.append(len(hp))
+            ious.extend(iou(masks[n], truths[f][n]) for n in rig.names)
+            if len(hp):
+                dists.append(np.abs(nearest_points(poses[f], hp.points, body).distance))
+        d = np.concatenate(dists) if dists else np.zeros(1)
+        ts, th = np.array(t_sil) * 1000, np.array(t_hull) * 1000
+        tot = ts + th
+        lines += [
+            f"silhouettes {scfg.method} scale={scfg.scale} (refine_boundary={scfg.refine_boundary and scfg.scale < 1}), "
+            f"hull points_per_view={hull_cfg.points_per_view}:",
+            f"  silhouettes  {ts.mean():6.1f} ms/frame wall (median {np.median(ts):.1f}, max {ts.max():.1f}); CPU {np.mean(c_sil) * 1000:.1f} ms (all threads)",
+            f"  hull         {th.mean():6.1f} ms/frame wall (median {np.median(th):.1f}, max {th.max():.1f}); CPU {np.mean(c_hull) * 1000:.1f} ms",
+            f"  total        {tot.mean():6.1f} ms/frame wall = {1000 / tot.mean():.1f} frames/s",
+            f"  points       {np.mean(n_pts):.0f} per frame (min {min(n_pts)}, max {max(n_pts)}) of {hull_cfg.points_per_view * len(rig)} sampled",
+            f"  silhouette IoU vs true masks: mean {np.mean(ious):.4f}, min {np.min(ious):.4f}",
+            f"  hull point distance to the true body surface: median {np.median(d):.1f} mm, 90% {np.percentile(d, 90):.1f} mm, 99% {np.percentile(d, 99):.1f} mm",
+            "",
+        ]
+
+    # Profile of the hull on true masks: preparing the views (contours, polygons) vs the rest.
+    masks = truths[args.frames // 2]
+    t0 = time.process_time()
+    for _ in range(5):
+        for i, c in enumerate(rig):
+            _prepare(c, i, masks[c.name], hull_cfg)
+    t_prep = (time.process_time() - t0) / 5 * 1000
+    t0 = time.process_time()
+    for _ in range(5):
+        hp = visual_hull(masks, rig, hull_cfg)
+    t_all = (time.process_time() - t0) / 5 * 1000
+    lines += [
+        f"hull profile on true masks, CPU time ({len(hp)} points): {t_all:.1f} ms in all, of which contours + polygons "
+        f"{t_prep:.1f} ms, rays + intervals + normals + outliers {t_all - t_prep:.1f} ms",
+    ]
+    for ppv in (100, 200, 500):
+        cfg = HullConfig(points_per_view=ppv)
+        t0 = time.process_time()
+        for _ in range(3):
+            hp = visual_hull(masks, rig, cfg)
+        lines.append(f"  points_per_view={ppv}: {(time.process_time() - t0) / 3 * 1000:.1f} ms CPU, {len(hp)} points")
+    lines.append(f"load average after the run: {os.getloadavg()[0]:.2f}")
+    text = "\n".join(lines) + "\n"
+    print(text, end="")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
