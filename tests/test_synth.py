@@ -398,6 +398,22 @@ def test_synth_config_rejects_bad_values(kwargs, message):
         SynthConfig(**kwargs)
 
 
+def test_render_sequence_reports_progress_and_keeps_info(tmp_path):
+    calls = []
+    out = render_sequence(walk_clip(3), tmp_path / "S", rig=Rig.default(2, (48, 36)), config=SynthConfig(n_background=1),
+                          progress=lambda done, total: calls.append((done, total)), info={"motion": "test"})
+    assert calls == [(1, 3), (2, 3), (3, 3)]
+    assert json.loads((out / "synth.json").read_text())["motion"] == {"motion": "test"}
+
+
+def test_body_scale_follows_the_leg_length():
+    clip = walk_clip(2)
+    assert body_scale(clip.joints) == pytest.approx(1.0, abs=0.01)  # 430 + 420 mm legs
+    small = MocapClip.from_poses(clip.poses, BodyDimensions().scaled(0.85), clip.fps)
+    assert body_scale(small.joints) == pytest.approx(0.85, abs=0.01)
+    assert body_scale(clip.joints * 3.0) == 1.3  # clamped
+
+
 def test_render_sequence_rejects_a_bad_clip(tmp_path):
     clip = walk_clip(2)
     bad = MocapClip(name="bad", fps=60.0, joints=clip.joints[:, :14])
