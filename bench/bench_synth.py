@@ -115,13 +115,15 @@ def main() -> None:
         return
     lines = [f"bench_synth: {clip.name}, {clip.n_frames} frames, 7 x 640 x 480, noise={args.noise}, "
              f"python {platform.python_version()}, numpy {np.__version__}, opencv {cv2.__version__}, "
-             f"cpu {platform.processor() or platform.machine()}, threads=1"]
+             f"cpu {platform.processor() or platform.machine()}, threads=1, "
+             f"load average at start {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores"]
 
     t0 = time.perf_counter()
     renderer = Renderer(rig, config, scale=body_scale(clip.joints))
     setup = time.perf_counter() - t0
 
     render_s, encode_s, pixels = [], [], []
+    cpu0 = time.process_time()
     for t in range(clip.n_frames):
         t1 = time.perf_counter()
         frame = renderer.render_frame(clip.joints[t], {k: v[t] for k, v in clip.extras.items()}, t)
@@ -132,6 +134,7 @@ def main() -> None:
         render_s.append(t2 - t1)
         encode_s.append(t3 - t2)
         pixels.append(sum(int(m.sum()) for m in frame.masks.values()) / len(frame.masks))
+    cpu_per_frame = (time.process_time() - cpu0) / clip.n_frames
     render_s, encode_s = np.array(render_s), np.array(encode_s)
 
     tmp = Path(tempfile.mkdtemp(prefix="bench_synth_"))
@@ -147,6 +150,7 @@ def main() -> None:
         f"renderer set-up (rays + room, 7 cameras): {setup:.2f} s",
         f"render per frame (7 views: ray casting, shading, shadow, noise): median {np.median(render_s):.3f} s, "
         f"p90 {np.percentile(render_s, 90):.3f} s, max {render_s.max():.3f} s",
+        f"CPU time per frame (render + encode, this process): {cpu_per_frame:.3f} s",
         f"JPEG encoding per frame (7 images, quality {config.jpeg_quality}): median {np.median(encode_s):.3f} s",
         f"person pixels per view: mean {np.mean(pixels):.0f} ({100 * np.mean(pixels) / (640 * 480):.1f}% of the image)",
         f"render_sequence end to end: {total:.1f} s for {clip.n_frames} frames + {config.n_background} background "
