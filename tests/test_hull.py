@@ -242,3 +242,25 @@ def test_body_model_hull_lies_on_the_body(rig):
     ang = _angle_deg(hp.normals[close], near.normals[close])
     assert np.median(ang) < 10.0 and np.percentile(ang, 90) < 30.0
     assert np.mean(near.inside) < 0.02  # the hull contains the body: its points are not inside it
+
+
+def test_view_clipped_by_its_image_border_does_not_carve(rig, sphere):
+    # C1 keeps only the left half of its image: the sphere runs off its right edge.
+    full = rig["C1"]
+    half_w = 320
+    clipped = Camera("C1", full.K, full.dist, full.R, full.T, (half_w, 480))
+    rig_c = Rig((clipped,) + tuple(rig.cameras[1:]))
+    masks = dict(sphere)
+    masks["C1"] = np.ascontiguousarray(sphere["C1"][:, :half_w])
+    assert masks["C1"][:, -1].any()
+    unseen = lambda hp: full.project(hp.points)[:, 0] > half_w + 5  # noqa: E731  (beyond C1's image)
+    hp = visual_hull(masks, rig_c)
+    dist = np.abs(np.linalg.norm(hp.points - SPHERE_C, axis=1) - SPHERE_R)
+    assert np.percentile(dist, 90) < 6.0 and dist.max() < 30.0
+    reference = visual_hull(sphere, rig)
+    assert unseen(reference).mean() > 0.15
+    assert unseen(hp).mean() > 0.8 * unseen(reference).mean()  # the part C1 cannot see is still there
+    c1 = hp.view == 0
+    assert c1.sum() > 50 and np.all(full.project(hp.points[c1])[:, 0] < half_w - 1.5)  # no rays from the border
+    carved = visual_hull(masks, rig_c, HullConfig(beyond_image="carve"))
+    assert unseen(carved).sum() < 0.02 * len(carved)

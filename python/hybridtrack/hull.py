@@ -65,7 +65,11 @@ class HullConfig:
     ``max_interval_mm``: longest surviving ray interval accepted. ``depth_range_mm``: the point
     must be this far from its camera (near, far). ``isolation_radius_mm`` / ``min_neighbours``:
     a point needs this many other hull points within this radius (``min_neighbours = 0`` turns the
-    rule off).
+    rule off). ``beyond_image``: what a view says about space it does not see, outside its image,
+    when its silhouette touches the image border (the person is partly out of frame):
+    ``"unknown"`` (default) counts it as inside that view's cone, so a clipped view does not carve
+    the parts of the body it cannot see; ``"carve"`` treats it as background (the plain cone
+    intersection). Contour pixels on the image border are never used as contour generators.
     """
 
     points_per_view: int = 300
@@ -78,6 +82,7 @@ class HullConfig:
     depth_range_mm: tuple[float, float] = (300.0, 20000.0)
     isolation_radius_mm: float = 60.0
     min_neighbours: int = 2
+    beyond_image: str = "unknown"
 
     def __post_init__(self) -> None:
         def bad(msg):
@@ -100,6 +105,8 @@ class HullConfig:
         near, far = self.depth_range_mm
         if not (0 <= near < far):
             bad(f"depth_range_mm must be (near, far) with 0 <= near < far, got {self.depth_range_mm}")
+        if self.beyond_image not in ("unknown", "carve"):
+            bad(f"beyond_image must be 'unknown' or 'carve', got {self.beyond_image!r}")
         if not (self.isolation_radius_mm > 0) or not (isinstance(self.min_neighbours, (int, np.integer)) and self.min_neighbours >= 0):
             bad("isolation_radius_mm must be > 0 and min_neighbours a whole number >= 0")
 
@@ -139,6 +146,32 @@ class _View:
     edge_normals: np.ndarray  # (M, 3) a x b of each edge (a = W[k], b = W[nxt[k]])
     U_world: np.ndarray  # (M, 3) the vertices' viewing directions in world axes, R^T W
     N_world: np.ndarray  # (M, 3) the edges' plane normals in world axes, R^T (a x b)
+    complement: bool = False  # the polygon bounds the region that counts as outside
+    frame: "_View | None" = None  # the image border, when the silhouette touches it
+
+
+def _polygon_view(cam: Camera, index: int, pixels: np.ndarray, nxt: np.ndarray, complement: bool = False) -> _View:
+    """A :class:`_View` holding only a polygon (vertices in pixels) for the crossing tests."""
+    V = cam.pixels_to_normalized(pixels)
+    W = np.concatenate([V, np.ones((len(V), 1))], axis=1)
+    edge_normals = np.cross(W, W[nxt])
+    R = np.asarray(cam.R)
+    none = np.zeros((0, 2))
+    return _View(cam, index, none, none, none, none, W, nxt, edge_normals, W @ R, edge_normals @ R, complement)
+
+
+def _image_frame(cam: Camera, w: int, h: int, per_side: int = 16) -> _View:
+    """The image's outer edge (pixel centres -0.5 .. size - 0.5) as a polygon, each side cut into
+    ``per_side`` edges so that, undistorted, it follows the lens's curved image of the border."""
+    s = np.linspace(0.0, 1.0, per_side, endpoint=False)
+    x0, y0, x1, y1 = -0.5, -0.5, w - 0.5, h - 0.5
+    pts = np.concatenate([
+        np.c_[x0 + s * (x1 - x0), np.full(per_side, y0)],
+        np.c_[np.full(per_side, x1), y0 + s * (y1 - y0)],
+        np.c_[x1 - s * (x1 - x0), np.full(per_side, y1)],
+        np.c_[np.full(per_side, x0), y1 - s * (y1 - y0)],
+    ])
+    return _polygon_view(cam, -1, pts, (np.arange(len(pts)) + 1) % len(pts), complement=True)
 
 
 def _check_mask(mask, name: str, cam: Camera) -> np.ndarray:
@@ -227,12 +260,17 @@ def _prepare(cam: Camera, index: int, mask: np.ndarray, config: HullConfig) -> _
         verts.append(poly)
         nxt.append(offset + (np.arange(len(poly)) + 1) % len(poly))
         offset += len(poly)
-    V = cam.pixels_to_normalized(np.concatenate(verts))
-    W = np.concatenate([V, np.ones((len(V), 1))], axis=1)
-    nxt_a = np.concatenate(nxt)
-    edge_normals = np.cross(W, W[nxt_a])
-    R = np.asarray(cam.R)
-    return _View(cam, index, samples, outward, before, after, W, nxt_a, edge_normals, W @ R, edge_normals @ R)
+    view = _polygon_view(cam, index, np.concatenate(verts), np.concatenate(nxt))
+    # Contour pixels on the image border are where the image ends, not where the person does.
+    h, w = mask.shape
+    raw_samples = samples - config.boundary_offset_px * outward
+    on_border = (raw_samples[:, 0] < 0.5) | (raw_samples[:, 1] < 0.5) | (raw_samples[:, 0] > w - 1.5) | (raw_samples[:, 1] > h - 1.5)
+    keep = ~on_border
+    view.samples, view.outward, view.before, view.after = samples[keep], outward[keep], before[keep], after[keep]
+    touches = bool(mask[0].any() or mask[-1].any() or mask[:, 0].any() or mask[:, -1].any())
+    if touches and config.beyond_image == "unknown":
+        view.frame = _image_frame(cam, w, h)
+    return view
 
 
 def _inside_even_odd(point: np.ndarray, view: _View) -> bool:
@@ -302,7 +340,10 @@ def _crossings_all(origin_w: np.ndarray, dirs_w: np.ndarray, targets: list[_View
     axes = np.array([v.cam.R[2] for v in targets])  # (V, 3) optical axes
     for k, v in enumerate(targets):
         o = v.cam.R @ origin_w + v.cam.T
-        start_inside[k] = bool(o[2] > 0.0 and _inside_even_odd(o[:2] / o[2], v))
+        inside = bool(o[2] > 0.0 and _inside_even_odd(o[:2] / o[2], v))
+        # A complement polygon (the image frame): the state is "outside the image", which is
+        # also where the ray starts when it starts behind the camera (not seen either).
+        start_inside[k] = (not inside) if v.complement else inside
     # A basis (e1, e2) of the plane orthogonal to each dC.
     c = dC / np.linalg.norm(dC, axis=1, keepdims=True)
     helper = np.where(np.abs(c[:, :1]) < 0.9, np.array([[1.0, 0.0, 0.0]]), np.array([[0.0, 1.0, 0.0]]))
@@ -444,7 +485,11 @@ def visual_hull(masks: dict, rig: Rig, config: HullConfig | None = None) -> Hull
     for vi in present:
         C = vi.cam.center
         d = vi.cam.rays(vi.samples)
-        ray, t, slot, start_inside = _crossings_all(C, d, [vj for vj in present if vj is not vi])
+        others = [vj for vj in present if vj is not vi]
+        # A clipped view's "outside the image" region adds to its cone (the two are disjoint, so
+        # the sweep's count still says in how many views the point may be).
+        targets = others + [vj.frame for vj in others if vj.frame is not None]
+        ray, t, slot, start_inside = _crossings_all(C, d, targets)
         # The ray's own view counts as one of the views it is inside.
         t0, t1 = _first_intervals(len(d), ray, t, slot, start_inside, need_total - 1)
         length = t1 - t0
