@@ -289,7 +289,8 @@ def test_round_cone_hits_agree_with_the_swept_sphere_reference(seed, ra, rb, len
         assert np.all(_round_cone_sdf(before, cone) > 0)
         # The normal is the direction of steepest distance increase.
         eps = 0.5
-        grad = (_round_cone_sdf(q + eps * hits.normal[hit], cone) - _round_cone_sdf(q - eps * hits.normal[hit], cone)) / (2 * eps)
+        n = hits.normal[hit]
+        grad = (_round_cone_sdf(q + eps * n, cone) - _round_cone_sdf(q - eps * n, cone)) / (2 * eps)
         assert np.all(grad > 0.99)
     if (~hit).any():
         # A missed ray stays outside all along its closest approach to the cone.

@@ -599,7 +599,8 @@ class Renderer:
             v = self.views[k]
             rng = np.random.default_rng([self.config.seed, 4, k])
             m = self.NOISE_MARGIN
-            self._banks[k] = rng.standard_normal((v.h + m, v.w + m, 3), dtype=np.float32) * np.float32(self.profile.sensor_sigma)
+            bank = rng.standard_normal((v.h + m, v.w + m, 3), dtype=np.float32)
+            self._banks[k] = bank * np.float32(self.profile.sensor_sigma)
         return self._banks[k]
 
     def background_frame(self, index: int) -> dict:
@@ -827,8 +828,8 @@ def center_clip(clip: MocapClip) -> tuple[MocapClip, np.ndarray]:
     if clip.poses is not None:
         poses = np.array(clip.poses, dtype=np.float64)
         poses[:, :2] += offset[:2]  # torso_tx, torso_ty: the pelvis in the world
-    moved = replace(clip, joints=j + offset, extras={k: np.asarray(v, dtype=np.float64) + offset for k, v in clip.extras.items()},
-                    poses=poses)
+    extras = {k: np.asarray(v, dtype=np.float64) + offset for k, v in clip.extras.items()}
+    moved = replace(clip, joints=j + offset, extras=extras, poses=poses)
     return moved, offset
 
 
