@@ -194,3 +194,22 @@ def test_sequence_masks_bypass_subtraction_else_model(tmp_path, scene):
     assert iou(frame_silhouettes(frame, model)["C2"], truths[1]) >= 0.95
     with pytest.raises(InputDataError, match="no precomputed masks"):
         frame_silhouettes(frame)
+
+
+def test_mixed_boundary_pixels_go_to_the_side_that_covers_most(scene):
+    """An antialiased person (rendered at 4x and averaged down): boundary pixels mix colours."""
+    backgrounds, _, _ = scene
+    rng = np.random.default_rng(SEED + 2)
+    bg = backgrounds[0].astype(np.float32)
+    big = np.zeros((4 * H, 4 * W), np.uint8)
+    cv2.ellipse(big, (4 * 320, 4 * 220), (4 * 45, 4 * 150), 10, 0, 360, 255, -1)
+    cover = cv2.resize(big.astype(np.float32) / 255.0, (W, H), interpolation=cv2.INTER_AREA)
+    truth = cover >= 0.5
+    person = np.array([40, 60, 200], np.float32)
+    img = bg * (1 - cover[..., None]) + person * cover[..., None] + rng.normal(0, NOISE, bg.shape).astype(np.float32)
+    img = np.clip(img, 0, 255).astype(np.uint8)
+    ious = {}
+    for mixed in (False, True):
+        model = BackgroundModel(SilhouetteConfig(mixed_pixels=mixed)).fit(["cam"], {"cam": backgrounds})
+        ious[mixed] = iou(model.segment({"cam": img})["cam"], truth)
+    assert ious[True] >= 0.98 and ious[True] > ious[False] + 0.005, ious

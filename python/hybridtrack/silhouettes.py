@@ -51,6 +51,15 @@ class SilhouetteConfig:
     ``refine_boundary`` (with ``scale < 1``): the pixels within ``band_px`` of the upsampled
     boundary are decided again at full resolution by a per-pixel Gaussian of the background
     frames, with the same foreground and shadow tests as MOG2's (``BackgroundModel._refine``).
+    ``mixed_pixels``: there, a pixel that mixes the person's colour with the background's (lens
+    blur, antialiasing) is the person's only if the person covers at least half of it.
+
+    Defaults measured on the renderer's sequences (hybridtrack.synth, 7 views x 3 frames of a
+    walking body, against its true masks; mean / worst IoU): noise "low" 0.984 / 0.955,
+    "default" 0.970 / 0.946, "high" 0.854 / 0.802. The same chain at full resolution with
+    OpenCV's ``varThreshold`` of 16 gives 0.90 / 0.84 at "default": skin in front of a beige wall
+    passes MOG2's shadow test (darker, same chromaticity), which a lower ``var_threshold`` (9)
+    counters, and mixed boundary pixels add a one-pixel outline.
 
     Why half resolution by default: on bench/bench_hull.py's scene it is ~3x faster than full
     resolution and, with the boundary refinement, as accurate or more (mean IoU 0.994 against
@@ -60,7 +69,7 @@ class SilhouetteConfig:
     method: str = "mog2"
     history: int = 200
     n_mixtures: int = 3
-    var_threshold: float = 16.0
+    var_threshold: float = 9.0
     knn_dist2_threshold: float = 400.0
     shadows: bool = True
     shadow_threshold: float = 0.5
@@ -72,7 +81,8 @@ class SilhouetteConfig:
     min_component_fraction: float = 0.05
     keep: str = "person"
     refine_boundary: bool = True
-    band_px: int = 2
+    band_px: int = 1
+    mixed_pixels: bool = True
 
     def __post_init__(self) -> None:
         def bad(msg):
@@ -303,9 +313,41 @@ class BackgroundModel:
             d2a = np.sum((x - a[:, None] * mu) ** 2, axis=1)
             shadow = (a >= c.shadow_threshold) & (a <= 1.0) & (d2a < c.var_threshold * v * a * a)
             fg &= ~shadow
+        if c.mixed_pixels:
+            fg &= self._mostly_person(mask, img, xs, ys, x, mu, k)
         out = mask.copy()
         out[ys, xs] = np.where(fg, np.uint8(255), np.uint8(0))
         return out
+
+    def _mostly_person(self, mask, img, xs, ys, x, mu, k) -> np.ndarray:
+        """For band pixels, whether the person covers at least half of the pixel.
+
+        A boundary pixel mixes the person's colour ``F`` and the background's ``mu`` (lens blur,
+        antialiasing): ``x = alpha F + (1 - alpha) mu``. ``F`` is estimated as the mean colour of
+        the sure person pixels nearby (the mask eroded past the band; a normalised box filter,
+        on the band's bounding box only), and ``alpha = (x - mu) . (F - mu) / |F - mu|^2``. Pixels
+        without a sure person pixel nearby, or where ``F`` is too close to ``mu`` to tell, keep
+        the background test's decision.
+        """
+        c = self.config
+        x0, x1, y0, y1 = int(xs.min()), int(xs.max()) + 1, int(ys.min()), int(ys.max()) + 1
+        r = 2 * c.band_px + 3
+        X0, Y0 = max(x0 - r, 0), max(y0 - r, 0)
+        X1, Y1 = min(x1 + r, mask.shape[1]), min(y1 + r, mask.shape[0])
+        sure = (cv2.erode(mask[Y0:Y1, X0:X1], k) > 0).astype(np.float32)
+        crop = img[Y0:Y1, X0:X1].reshape(Y1 - Y0, X1 - X0, -1).astype(np.float32)
+        size = (2 * r + 1, 2 * r + 1)
+        den = cv2.boxFilter(sure, -1, size, normalize=False, borderType=cv2.BORDER_CONSTANT)
+        num = np.stack([cv2.boxFilter(crop[..., ch] * sure, -1, size, normalize=False, borderType=cv2.BORDER_CONSTANT)
+                        for ch in range(crop.shape[2])], axis=-1)
+        ly, lx = ys - Y0, xs - X0
+        n = den[ly, lx]
+        F = num[ly, lx] / np.maximum(n, 1.0)[:, None]
+        D = F - mu
+        DD = np.sum(D * D, axis=1)
+        alpha = np.sum((x - mu) * D, axis=1) / np.maximum(DD, 1e-6)
+        decided = (n >= 1.0) & (DD > c.var_threshold * 4.0 * _VAR_MIN)
+        return ~decided | (alpha >= 0.5)
 
     def segment(self, images: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         """Silhouettes ``dict[name, uint8 (h, w) 0/255]`` of ``images: dict[name, BGR uint8]``."""
