@@ -6,6 +6,11 @@ renderer split into rasterising + shading + noise and JPEG encoding + writing, a
 calibration). Run from the repository root:
 
     PYTHONPATH=python python bench/bench_synth.py [--frames 60] [--noise default] [--out bench/results/synth.txt]
+    PYTHONPATH=python python bench/bench_synth.py --iou [--out bench/results/synth_iou.txt]
+
+``--iou`` instead measures how hard each noise level is to segment: the IoU of the default
+``hybridtrack.silhouettes.BackgroundModel`` silhouettes (fitted on 20 JPEG background frames)
+against the renderer's true masks, on every 12th frame, per camera.
 
 The motion is the procedural walk when ``hybridtrack.mocap.procedural`` is available, else a
 sine walk made with ``MocapClip.from_poses``.
@@ -58,25 +63,67 @@ def motion(n: int) -> MocapClip:
     return generate("walk", n, fps=60.0, seed=0)
 
 
+def _jpeg(im: np.ndarray, quality: int) -> np.ndarray:
+    return cv2.imdecode(cv2.imencode(".jpg", im, [cv2.IMWRITE_JPEG_QUALITY, quality])[1], cv2.IMREAD_COLOR)
+
+
+def segmentation_iou(clip: MocapClip, rig: Rig) -> list[str]:
+    """IoU of the default silhouettes against the true masks, per noise level and camera."""
+    from hybridtrack.silhouettes import BackgroundModel, iou
+    from hybridtrack.synth import NOISE_LEVELS
+
+    lines = []
+    for level in NOISE_LEVELS:
+        config = SynthConfig(noise=level, seed=0)
+        r = Renderer(rig, config, scale=body_scale(clip.joints))
+        backgrounds = {n: [] for n in rig.names}
+        for b in range(20):
+            for n, im in r.background_frame(b).items():
+                backgrounds[n].append(_jpeg(im, config.jpeg_quality))
+        model = BackgroundModel().fit(rig, backgrounds)
+        per_cam = {n: [] for n in rig.names}
+        for t in range(0, clip.n_frames, 12):
+            f = r.render_frame(clip.joints[t], {k: v[t] for k, v in clip.extras.items()}, t)
+            seg = model.segment({n: _jpeg(im, config.jpeg_quality) for n, im in f.images.items()})
+            for n in rig.names:
+                per_cam[n].append(iou(seg[n], f.masks[n]))
+        allv = np.concatenate([np.array(v) for v in per_cam.values()])
+        lines.append(f"noise={level:8s} IoU mean {allv.mean():.3f}, min {allv.min():.3f}; per camera "
+                     + " ".join(f"{n} {np.mean(v):.3f}" for n, v in per_cam.items()))
+    return lines
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=60)
     ap.add_argument("--noise", default="default")
+    ap.add_argument("--iou", action="store_true", help="measure segmentation IoU per noise level instead of time")
     ap.add_argument("--out", type=Path, default=None, help="also write the figures to this file")
     args = ap.parse_args()
 
     clip, _ = center_clip(motion(args.frames))
     config = SynthConfig(noise=args.noise, seed=0, n_background=20)
     rig = Rig.default(n_cameras=7, size=(640, 480))
+    if args.iou:
+        lines = [f"bench_synth --iou: {clip.name}, frames 0..{clip.n_frames - 1} step 12, 7 x 640 x 480, "
+                 "default SilhouetteConfig (MOG2), JPEG round trip"] + segmentation_iou(clip, rig)
+        text = "\n".join(lines)
+        print(text)
+        if args.out is not None:
+            args.out.parent.mkdir(parents=True, exist_ok=True)
+            args.out.write_text(text + "\n")
+        return
     lines = [f"bench_synth: {clip.name}, {clip.n_frames} frames, 7 x 640 x 480, noise={args.noise}, "
              f"python {platform.python_version()}, numpy {np.__version__}, opencv {cv2.__version__}, "
-             f"cpu {platform.processor() or platform.machine()}, threads=1"]
+             f"cpu {platform.processor() or platform.machine()}, threads=1, "
+             f"load average at start {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores"]
 
     t0 = time.perf_counter()
     renderer = Renderer(rig, config, scale=body_scale(clip.joints))
     setup = time.perf_counter() - t0
 
     render_s, encode_s, pixels = [], [], []
+    cpu0 = time.process_time()
     for t in range(clip.n_frames):
         t1 = time.perf_counter()
         frame = renderer.render_frame(clip.joints[t], {k: v[t] for k, v in clip.extras.items()}, t)
@@ -87,6 +134,7 @@ def main() -> None:
         render_s.append(t2 - t1)
         encode_s.append(t3 - t2)
         pixels.append(sum(int(m.sum()) for m in frame.masks.values()) / len(frame.masks))
+    cpu_per_frame = (time.process_time() - cpu0) / clip.n_frames
     render_s, encode_s = np.array(render_s), np.array(encode_s)
 
     tmp = Path(tempfile.mkdtemp(prefix="bench_synth_"))
@@ -102,6 +150,7 @@ def main() -> None:
         f"renderer set-up (rays + room, 7 cameras): {setup:.2f} s",
         f"render per frame (7 views: ray casting, shading, shadow, noise): median {np.median(render_s):.3f} s, "
         f"p90 {np.percentile(render_s, 90):.3f} s, max {render_s.max():.3f} s",
+        f"CPU time per frame (render + encode, this process): {cpu_per_frame:.3f} s",
         f"JPEG encoding per frame (7 images, quality {config.jpeg_quality}): median {np.median(encode_s):.3f} s",
         f"person pixels per view: mean {np.mean(pixels):.0f} ({100 * np.mean(pixels) / (640 * 480):.1f}% of the image)",
         f"render_sequence end to end: {total:.1f} s for {clip.n_frames} frames + {config.n_background} background "

@@ -47,14 +47,14 @@ def _shadow_mask(person: np.ndarray) -> np.ndarray:
     return (sh > 0) & (person == 0)
 
 
-def _frame(rng, bg, person, shadow=True) -> np.ndarray:
+def _frame(rng, bg, person, shadow=True, colour=(60, 90, 170)) -> np.ndarray:
     img = bg.copy()
     if shadow:
         img[_shadow_mask(person)] *= 0.6
     xx = np.arange(W, dtype=np.float32)[None, :]
     xc = np.nonzero(person)[1].mean()
     shade = 0.55 + 0.45 * np.cos(np.clip((xx - xc) / 70.0, -1.5, 1.5))  # lit from the front
-    cloth = np.array([60, 90, 170], np.float32) * np.repeat(shade, H, axis=0)[..., None]
+    cloth = np.array(colour, np.float32) * np.repeat(shade, H, axis=0)[..., None]
     cloth += rng.normal(0, 8, size=cloth.shape).astype(np.float32)  # fabric texture
     img[person > 0] = cloth[person > 0]
     img += rng.normal(0, NOISE, size=img.shape).astype(np.float32)
@@ -71,8 +71,10 @@ def scene():
     return backgrounds, frames, truths
 
 
-@pytest.mark.parametrize("config", [SilhouetteConfig(), SilhouetteConfig(method="knn"), SilhouetteConfig(scale=0.5)],
-                         ids=["mog2", "knn", "mog2-half-resolution"])
+@pytest.mark.parametrize("config", [SilhouetteConfig(), SilhouetteConfig(method="knn"), SilhouetteConfig(scale=1.0),
+                                    SilhouetteConfig(scale=1.0, close_px=7), SilhouetteConfig(refine_boundary=False)],
+                         ids=["mog2-half-resolution", "knn", "mog2-full-resolution", "mog2-full-resolution-closing",
+                              "mog2-half-resolution-unrefined"])
 def test_silhouettes_match_true_masks(config, scene):
     backgrounds, frames, truths = scene
     model = BackgroundModel(config).fit(["cam"], {"cam": backgrounds})
@@ -83,6 +85,16 @@ def test_silhouettes_match_true_masks(config, scene):
         # the cast shadow is background
         shadow = _shadow_mask(truth)
         assert np.count_nonzero(mask[shadow]) < 0.05 * shadow.sum()
+
+
+def test_boundary_refinement_recovers_full_resolution(scene):
+    backgrounds, frames, truths = scene
+    coarse = BackgroundModel(SilhouetteConfig(refine_boundary=False)).fit(["cam"], {"cam": backgrounds})
+    refined = BackgroundModel(SilhouetteConfig()).fit(["cam"], {"cam": backgrounds})
+    for img, truth in zip(frames, truths):
+        a = iou(coarse.segment({"cam": img})["cam"], truth)
+        b = iou(refined.segment({"cam": img})["cam"], truth)
+        assert b > a + 0.01 and b > 0.98, (a, b)
 
 
 def test_shadow_suppression_matters(scene):
@@ -145,3 +157,59 @@ def test_bad_inputs_are_errors(scene):
         BackgroundModel().segment({"a": frames[0]})
     with pytest.raises(InputDataError, match="method"):
         SilhouetteConfig(method="median")
+
+
+def test_grey_images():
+    """Single-channel cameras (HumanEva has four): a dim scene, a light-grey person."""
+    rng = np.random.default_rng(SEED + 1)
+    bg = 0.6 * _background(rng)
+    grey = lambda img: cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)  # noqa: E731
+    backgrounds = [grey(np.clip(bg + rng.normal(0, NOISE, bg.shape), 0, 255).astype(np.uint8)) for _ in range(20)]
+    truth = _person_mask(300, 240)
+    frame = grey(_frame(rng, bg, truth, colour=(200, 200, 200)))
+    for cfg in (SilhouetteConfig(scale=1.0), SilhouetteConfig()):
+        mask = BackgroundModel(cfg).fit(["cam"], {"cam": backgrounds}).segment({"cam": frame})["cam"]
+        assert iou(mask, truth) >= 0.95, (cfg.scale, iou(mask, truth))
+
+
+def test_sequence_masks_bypass_subtraction_else_model(tmp_path, scene):
+    from hybridtrack.sequence import Sequence
+    from hybridtrack.silhouettes import frame_silhouettes
+
+    backgrounds, frames, truths = scene
+    rig = Rig.default(n_cameras=2, size=(W, H))
+    rig.save(tmp_path)
+    for name in rig.names:
+        for sub, items in (("images", frames[:2]), ("background", backgrounds[:5]), ("masks", truths[:2])):
+            d = tmp_path / sub / name
+            d.mkdir(parents=True)
+            for k, img in enumerate(items):
+                cv2.imwrite(str(d / f"{k:06d}.png"), img)
+    seq = Sequence.open(tmp_path)
+    model = BackgroundModel.from_sequence(seq)
+    frame = seq.read_frame(1)
+    given = frame_silhouettes(frame, model)
+    np.testing.assert_array_equal(given["C2"], truths[1])
+    frame.masks = None
+    assert iou(frame_silhouettes(frame, model)["C2"], truths[1]) >= 0.95
+    with pytest.raises(InputDataError, match="no precomputed masks"):
+        frame_silhouettes(frame)
+
+
+def test_mixed_boundary_pixels_go_to_the_side_that_covers_most(scene):
+    """An antialiased person (rendered at 4x and averaged down): boundary pixels mix colours."""
+    backgrounds, _, _ = scene
+    rng = np.random.default_rng(SEED + 2)
+    bg = backgrounds[0].astype(np.float32)
+    big = np.zeros((4 * H, 4 * W), np.uint8)
+    cv2.ellipse(big, (4 * 320, 4 * 220), (4 * 45, 4 * 150), 10, 0, 360, 255, -1)
+    cover = cv2.resize(big.astype(np.float32) / 255.0, (W, H), interpolation=cv2.INTER_AREA)
+    truth = cover >= 0.5
+    person = np.array([40, 60, 200], np.float32)
+    img = bg * (1 - cover[..., None]) + person * cover[..., None] + rng.normal(0, NOISE, bg.shape).astype(np.float32)
+    img = np.clip(img, 0, 255).astype(np.uint8)
+    ious = {}
+    for mixed in (False, True):
+        model = BackgroundModel(SilhouetteConfig(mixed_pixels=mixed)).fit(["cam"], {"cam": backgrounds})
+        ious[mixed] = iou(model.segment({"cam": img})["cam"], truth)
+    assert ious[True] >= 0.98 and ious[True] > ious[False] + 0.005, ious

@@ -14,7 +14,10 @@ view's cone. So, for each sampled contour pixel of each view:
    camera ``j`` and the edge: ``t = -(n . o) / (n . v)`` with ``n = a x b``, ``o, v`` the ray's
    origin and direction in camera ``j``'s frame. Inside/outside alternates at the crossings
    (even-odd rule, so holes are handled), starting from whether camera ``i``'s centre, the
-   epipole, is inside view ``j``'s silhouette;
+   epipole, is inside view ``j``'s silhouette. Which edges a ray's line crosses is found by an
+   angular sweep around the epipole (all of view ``i``'s rays' lines pass through it), not by
+   testing every (ray, edge) pair (:func:`_crossings_all`; :func:`_crossings` is the direct
+   form, kept as the reference the tests compare against);
 3. intersect the intervals of all views (a sweep over the sorted crossings counting in how many
    cones the ray is) and keep the first surviving interval, the one nearest the camera; the point
    is its middle. The true contact point lies somewhere in the interval; for a sphere seen by the
@@ -62,7 +65,11 @@ class HullConfig:
     ``max_interval_mm``: longest surviving ray interval accepted. ``depth_range_mm``: the point
     must be this far from its camera (near, far). ``isolation_radius_mm`` / ``min_neighbours``:
     a point needs this many other hull points within this radius (``min_neighbours = 0`` turns the
-    rule off).
+    rule off). ``beyond_image``: what a view says about space it does not see, outside its image,
+    when its silhouette touches the image border (the person is partly out of frame):
+    ``"unknown"`` (default) counts it as inside that view's cone, so a clipped view does not carve
+    the parts of the body it cannot see; ``"carve"`` treats it as background (the plain cone
+    intersection). Contour pixels on the image border are never used as contour generators.
     """
 
     points_per_view: int = 300
@@ -75,6 +82,7 @@ class HullConfig:
     depth_range_mm: tuple[float, float] = (300.0, 20000.0)
     isolation_radius_mm: float = 60.0
     min_neighbours: int = 2
+    beyond_image: str = "unknown"
 
     def __post_init__(self) -> None:
         def bad(msg):
@@ -97,6 +105,8 @@ class HullConfig:
         near, far = self.depth_range_mm
         if not (0 <= near < far):
             bad(f"depth_range_mm must be (near, far) with 0 <= near < far, got {self.depth_range_mm}")
+        if self.beyond_image not in ("unknown", "carve"):
+            bad(f"beyond_image must be 'unknown' or 'carve', got {self.beyond_image!r}")
         if not (self.isolation_radius_mm > 0) or not (isinstance(self.min_neighbours, (int, np.integer)) and self.min_neighbours >= 0):
             bad("isolation_radius_mm must be > 0 and min_neighbours a whole number >= 0")
 
@@ -136,6 +146,32 @@ class _View:
     edge_normals: np.ndarray  # (M, 3) a x b of each edge (a = W[k], b = W[nxt[k]])
     U_world: np.ndarray  # (M, 3) the vertices' viewing directions in world axes, R^T W
     N_world: np.ndarray  # (M, 3) the edges' plane normals in world axes, R^T (a x b)
+    complement: bool = False  # the polygon bounds the region that counts as outside
+    frame: "_View | None" = None  # the image border, when the silhouette touches it
+
+
+def _polygon_view(cam: Camera, index: int, pixels: np.ndarray, nxt: np.ndarray, complement: bool = False) -> _View:
+    """A :class:`_View` holding only a polygon (vertices in pixels) for the crossing tests."""
+    V = cam.pixels_to_normalized(pixels)
+    W = np.concatenate([V, np.ones((len(V), 1))], axis=1)
+    edge_normals = np.cross(W, W[nxt])
+    R = np.asarray(cam.R)
+    none = np.zeros((0, 2))
+    return _View(cam, index, none, none, none, none, W, nxt, edge_normals, W @ R, edge_normals @ R, complement)
+
+
+def _image_frame(cam: Camera, w: int, h: int, per_side: int = 16) -> _View:
+    """The image's outer edge (pixel centres -0.5 .. size - 0.5) as a polygon, each side cut into
+    ``per_side`` edges so that, undistorted, it follows the lens's curved image of the border."""
+    s = np.linspace(0.0, 1.0, per_side, endpoint=False)
+    x0, y0, x1, y1 = -0.5, -0.5, w - 0.5, h - 0.5
+    pts = np.concatenate([
+        np.c_[x0 + s * (x1 - x0), np.full(per_side, y0)],
+        np.c_[np.full(per_side, x1), y0 + s * (y1 - y0)],
+        np.c_[x1 - s * (x1 - x0), np.full(per_side, y1)],
+        np.c_[np.full(per_side, x0), y1 - s * (y1 - y0)],
+    ])
+    return _polygon_view(cam, -1, pts, (np.arange(len(pts)) + 1) % len(pts), complement=True)
 
 
 def _check_mask(mask, name: str, cam: Camera) -> np.ndarray:
@@ -224,12 +260,17 @@ def _prepare(cam: Camera, index: int, mask: np.ndarray, config: HullConfig) -> _
         verts.append(poly)
         nxt.append(offset + (np.arange(len(poly)) + 1) % len(poly))
         offset += len(poly)
-    V = cam.pixels_to_normalized(np.concatenate(verts))
-    W = np.concatenate([V, np.ones((len(V), 1))], axis=1)
-    nxt_a = np.concatenate(nxt)
-    edge_normals = np.cross(W, W[nxt_a])
-    R = np.asarray(cam.R)
-    return _View(cam, index, samples, outward, before, after, W, nxt_a, edge_normals, W @ R, edge_normals @ R)
+    view = _polygon_view(cam, index, np.concatenate(verts), np.concatenate(nxt))
+    # Contour pixels on the image border are where the image ends, not where the person does.
+    h, w = mask.shape
+    raw_samples = samples - config.boundary_offset_px * outward
+    on_border = (raw_samples[:, 0] < 0.5) | (raw_samples[:, 1] < 0.5) | (raw_samples[:, 0] > w - 1.5) | (raw_samples[:, 1] > h - 1.5)
+    keep = ~on_border
+    view.samples, view.outward, view.before, view.after = samples[keep], outward[keep], before[keep], after[keep]
+    touches = bool(mask[0].any() or mask[-1].any() or mask[:, 0].any() or mask[:, -1].any())
+    if touches and config.beyond_image == "unknown":
+        view.frame = _image_frame(cam, w, h)
+    return view
 
 
 def _inside_even_odd(point: np.ndarray, view: _View) -> bool:
@@ -292,53 +333,64 @@ def _crossings_all(origin_w: np.ndarray, dirs_w: np.ndarray, targets: list[_View
     ``t = -(N . dC) / (N . d)``, ``N`` the edge's plane normal. Returns (ray (E,), t (E,),
     target slot (E,), start_inside (V,)); the same crossings as :func:`_crossings`, up to ties.
     """
-    rays_out, t_out, slot_out = [], [], []
-    start_inside = np.zeros(len(targets), dtype=bool)
+    V, P = len(targets), len(dirs_w)
+    start_inside = np.zeros(V, dtype=bool)
+    centers = np.array([v.cam.center for v in targets])
+    dC = origin_w - centers  # (V, 3)
+    axes = np.array([v.cam.R[2] for v in targets])  # (V, 3) optical axes
     for k, v in enumerate(targets):
-        dC = origin_w - v.cam.center
         o = v.cam.R @ origin_w + v.cam.T
-        start_inside[k] = bool(o[2] > 0.0 and _inside_even_odd(o[:2] / o[2], v))
-        c = dC / np.linalg.norm(dC)
-        e1 = _cross(c, np.array((1.0, 0.0, 0.0) if abs(c[0]) < 0.9 else (0.0, 1.0, 0.0)))
-        e1 /= np.linalg.norm(e1)
-        e2 = _cross(c, e1)
-        g = _cross(v.U_world, dC)
-        phi = np.arctan2(g @ e2, g @ e1)  # (M,)
-        psi = np.mod(np.arctan2(dirs_w @ e2, dirs_w @ e1), np.pi)  # (P,) ray line angles mod pi
-        order = np.argsort(psi)
-        psi_s = psi[order]
-        delta = _wrap_pi(phi[v.nxt] - phi)
-        width = np.abs(delta)
-        lo = np.mod(phi + 0.5 * np.pi + np.minimum(delta, 0.0), np.pi)
-        hi = lo + width
-        # Arc [lo, min(hi, pi)) and, when it wraps, [0, hi - pi).
-        i0 = np.searchsorted(psi_s, lo)
-        i1 = np.searchsorted(psi_s, np.minimum(hi, np.pi))
-        j1 = np.searchsorted(psi_s, np.maximum(hi - np.pi, 0.0))
-        edges = np.arange(len(phi))
-        starts = np.concatenate([i0, np.zeros_like(j1)])
-        counts = np.concatenate([i1 - i0, j1])
-        edge_of = np.concatenate([edges, edges])
-        total = int(counts.sum())
-        if total == 0:
-            continue
-        first = np.cumsum(counts) - counts
-        pos = np.repeat(starts - first, counts) + np.arange(total)
-        ray = order[pos]
-        edge = np.repeat(edge_of, counts)
-        d = dirs_w[ray]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = -(v.N_world[edge] @ dC) / np.einsum("ij,ij->i", v.N_world[edge], d)
-        axis = np.asarray(v.cam.R[2])
-        z = dC @ axis + t * (d @ axis)  # depth in camera j
-        ok = np.isfinite(t) & (t > 0.0) & (t < 1e7) & (z > 0.0)
-        rays_out.append(ray[ok])
-        t_out.append(t[ok])
-        slot_out.append(np.full(int(ok.sum()), k))
-    if not rays_out:
+        inside = bool(o[2] > 0.0 and _inside_even_odd(o[:2] / o[2], v))
+        # A complement polygon (the image frame): the state is "outside the image", which is
+        # also where the ray starts when it starts behind the camera (not seen either).
+        start_inside[k] = (not inside) if v.complement else inside
+    # A basis (e1, e2) of the plane orthogonal to each dC.
+    c = dC / np.linalg.norm(dC, axis=1, keepdims=True)
+    helper = np.where(np.abs(c[:, :1]) < 0.9, np.array([[1.0, 0.0, 0.0]]), np.array([[0.0, 1.0, 0.0]]))
+    e1 = _cross(c, helper)
+    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+    e2 = _cross(c, e1)
+    # All target views' vertices and edges stacked; `slot` says whose they are.
+    sizes = [len(v.W) for v in targets]
+    offsets = np.cumsum([0] + sizes[:-1])
+    slot = np.repeat(np.arange(V), sizes)
+    U = np.concatenate([v.U_world for v in targets])
+    Nw = np.concatenate([v.N_world for v in targets])
+    nxt = np.concatenate([v.nxt + o for v, o in zip(targets, offsets)])
+    g = _cross(U, dC[slot])
+    phi = np.arctan2(np.sum(g * e2[slot], axis=1), np.sum(g * e1[slot], axis=1))  # (M,)
+    # Ray line angles mod pi per target, sorted within each target by the key slot * 4 + psi.
+    psi = np.mod(np.arctan2(dirs_w @ e2.T, dirs_w @ e1.T), np.pi)  # (P, V)
+    keys = (np.arange(V)[None, :] * 4.0 + psi).T.ravel()  # index k * P + p
+    order = np.argsort(keys)
+    keys_s = keys[order]
+    delta = _wrap_pi(phi[nxt] - phi)
+    lo = np.mod(phi + 0.5 * np.pi + np.minimum(delta, 0.0), np.pi)
+    hi = lo + np.abs(delta)
+    base = slot * 4.0
+    # Arc [lo, min(hi, pi)) and, when it wraps, [0, hi - pi), within the edge's own target.
+    i0 = np.searchsorted(keys_s, base + lo)
+    i1 = np.searchsorted(keys_s, base + np.minimum(hi, np.pi))
+    j0 = np.searchsorted(keys_s, base)
+    j1 = np.searchsorted(keys_s, base + np.maximum(hi - np.pi, 0.0))
+    starts = np.concatenate([i0, j0])
+    counts = np.concatenate([i1 - i0, j1 - j0])
+    total = int(counts.sum())
+    if total == 0:
         empty = np.zeros(0, dtype=np.int64)
         return empty, np.zeros(0), empty, start_inside
-    return np.concatenate(rays_out), np.concatenate(t_out), np.concatenate(slot_out), start_inside
+    edges = np.arange(len(phi))
+    first = np.cumsum(counts) - counts
+    pos = np.repeat(starts - first, counts) + np.arange(total)
+    ray = order[pos] % P
+    edge = np.repeat(np.concatenate([edges, edges]), counts)
+    sl = slot[edge]
+    d = dirs_w[ray]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = -np.sum(Nw[edge] * dC[sl], axis=1) / np.sum(Nw[edge] * d, axis=1)
+    z = np.sum(dC[sl] * axes[sl], axis=1) + t * np.sum(d * axes[sl], axis=1)  # depth in camera j
+    ok = np.isfinite(t) & (t > 0.0) & (t < 1e7) & (z > 0.0)
+    return ray[ok], t[ok], sl[ok], start_inside
 
 
 def _first_intervals(n_rays: int, ray: np.ndarray, t: np.ndarray, view: np.ndarray, start_inside: np.ndarray, need: int):
@@ -433,7 +485,11 @@ def visual_hull(masks: dict, rig: Rig, config: HullConfig | None = None) -> Hull
     for vi in present:
         C = vi.cam.center
         d = vi.cam.rays(vi.samples)
-        ray, t, slot, start_inside = _crossings_all(C, d, [vj for vj in present if vj is not vi])
+        others = [vj for vj in present if vj is not vi]
+        # A clipped view's "outside the image" region adds to its cone (the two are disjoint, so
+        # the sweep's count still says in how many views the point may be).
+        targets = others + [vj.frame for vj in others if vj.frame is not None]
+        ray, t, slot, start_inside = _crossings_all(C, d, targets)
         # The ray's own view counts as one of the views it is inside.
         t0, t1 = _first_intervals(len(d), ray, t, slot, start_inside, need_total - 1)
         length = t1 - t0

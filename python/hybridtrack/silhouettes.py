@@ -39,28 +39,50 @@ class SilhouetteConfig:
     ``varThreshold``); ``knn_dist2_threshold``: KNN's squared distance (``dist2Threshold``).
     ``shadows``: shadow suppression on/off; ``shadow_threshold``: how much darker a shadow may be
     (OpenCV's ``tau``, 0.5 = down to half the brightness). ``scale``: processing resolution (1 =
-    full, 0.5 = half). ``open_px`` / ``close_px``: diameters of the elliptical opening and closing
-    kernels, in full-resolution pixels (0 = skip). ``max_hole_area_px``: holes up to this area are
+    full, 0.5 = half; the default, see below). ``open_px`` / ``close_px``: diameters of the
+    elliptical opening and closing kernels, in full-resolution pixels (0 = skip; a kernel under 3
+    pixels at the processing resolution is skipped, so at ``scale = 0.5`` the defaults only act at
+    full resolution: on the bench's walking body a 3 x 3 closing at half resolution fills the gaps
+    between the legs and lowers the worst IoU from 0.987 to 0.934). ``max_hole_area_px``: holes up to this area are
     filled (full-resolution pixels). ``min_component_area_px``: smaller components are dropped.
     ``keep``: ``"person"`` keeps the largest component and every component at least
     ``min_component_fraction`` of its area (a limb cut off by a segmentation gap), ``"largest"``
     only the largest, ``"all"`` every component above ``min_component_area_px``.
+    ``refine_boundary`` (with ``scale < 1``): the pixels within ``band_px`` of the upsampled
+    boundary are decided again at full resolution by a per-pixel Gaussian of the background
+    frames, with the same foreground and shadow tests as MOG2's (``BackgroundModel._refine``).
+    ``mixed_pixels``: there, a pixel that mixes the person's colour with the background's (lens
+    blur, antialiasing) is the person's only if the person covers at least half of it.
+
+    Defaults measured on the renderer's sequences (hybridtrack.synth, 7 views x 3 frames of a
+    walking body, against its true masks; mean / worst IoU): noise "low" 0.984 / 0.955,
+    "default" 0.970 / 0.946, "high" 0.854 / 0.802. The same chain at full resolution with
+    OpenCV's ``varThreshold`` of 16 gives 0.90 / 0.84 at "default": skin in front of a beige wall
+    passes MOG2's shadow test (darker, same chromaticity), which a lower ``var_threshold`` (9)
+    counters, and mixed boundary pixels add a one-pixel outline.
+
+    Why half resolution by default: on bench/bench_hull.py's scene it is ~3x faster than full
+    resolution and, with the boundary refinement, as accurate or more (mean IoU 0.994 against
+    0.990 at full resolution without morphology; tests/test_silhouettes.py: 0.996 against 0.990).
     """
 
     method: str = "mog2"
     history: int = 200
     n_mixtures: int = 3
-    var_threshold: float = 16.0
+    var_threshold: float = 9.0
     knn_dist2_threshold: float = 400.0
     shadows: bool = True
     shadow_threshold: float = 0.5
-    scale: float = 1.0
+    scale: float = 0.5
     open_px: int = 3
-    close_px: int = 7
+    close_px: int = 3
     max_hole_area_px: int = 300
     min_component_area_px: int = 200
     min_component_fraction: float = 0.05
     keep: str = "person"
+    refine_boundary: bool = True
+    band_px: int = 1
+    mixed_pixels: bool = True
 
     def __post_init__(self) -> None:
         def bad(msg):
@@ -84,6 +106,8 @@ class SilhouetteConfig:
             v = getattr(self, name)
             if not (isinstance(v, (int, np.integer)) and v >= 0):
                 bad(f"{name} must be a whole number >= 0, got {v!r}")
+        if not (isinstance(self.band_px, (int, np.integer)) and 1 <= self.band_px <= 8):
+            bad(f"band_px must be a whole number in [1, 8], got {self.band_px!r}")
         if not (0.0 <= self.min_component_fraction <= 1.0):
             bad(f"min_component_fraction must lie in [0, 1], got {self.min_component_fraction}")
 
@@ -107,30 +131,47 @@ def clean_mask(mask: np.ndarray, config: SilhouetteConfig, scale: float = 1.0) -
     if k is not None:
         m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, k)
     area_scale = scale * scale
-    if config.max_hole_area_px > 0:
-        # Holes: background components not touching the border, up to the area limit.
-        inv = cv2.bitwise_not(m)
-        n, labels, stats, _ = cv2.connectedComponentsWithStats(inv, connectivity=4)
-        h, w = m.shape
-        x, y, bw, bh, area = stats[:, 0], stats[:, 1], stats[:, 2], stats[:, 3], stats[:, 4]
-        border = (x == 0) | (y == 0) | (x + bw == w) | (y + bh == h)
-        small = (~border) & (area <= config.max_hole_area_px * area_scale)
-        if np.any(small):
-            fill = small[labels] & (inv > 0)
-            m = m.copy()
-            m[fill] = 255
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
-    if n <= 1:
+    # Components and holes from one contour pass (RETR_CCOMP: outer boundaries and their holes),
+    # several times faster than labelling the mask and its complement at 640 x 480.
+    contours, hierarchy = cv2.findContours(m, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_SIMPLE)
+    if hierarchy is None:
         return m
-    area = stats[1:, cv2.CC_STAT_AREA].astype(np.float64)
-    keep = area >= config.min_component_area_px * area_scale
+    parent = hierarchy[0][:, 3]
+    # Area enclosed by the contour through the boundary pixels' centres, plus the half pixel
+    # around it (perimeter / 2 + 1): a pixel-count estimate, also for thin or tiny regions.
+    area = np.array([cv2.contourArea(c) + 0.5 * cv2.arcLength(c, True) + 1.0 for c in contours])
+    outer = np.flatnonzero(parent < 0)
+    holes = np.flatnonzero(parent >= 0)
+    a_out = area[outer]
+    keep = a_out >= config.min_component_area_px * area_scale
     if config.keep == "largest":
-        keep &= np.arange(len(area)) == int(np.argmax(area))
+        keep &= np.arange(len(a_out)) == int(np.argmax(a_out))
     elif config.keep == "person":
-        keep &= area >= config.min_component_fraction * area.max()
-    lut = np.zeros(n, np.uint8)
-    lut[1:][keep] = 255
-    return lut[labels]
+        keep &= a_out >= config.min_component_fraction * a_out.max()
+    region = np.zeros_like(m)
+    cv2.drawContours(region, [contours[i] for i in outer[keep]], -1, 255, thickness=cv2.FILLED)
+    out = cv2.bitwise_and(m, region)
+    if config.max_hole_area_px > 0 and len(holes):
+        # Hole contours trace the person's pixels around the hole: the hole's own area is about
+        # the enclosed area minus the half pixel of boundary inside it.
+        hole_area = np.array([cv2.contourArea(contours[i]) - 0.5 * cv2.arcLength(contours[i], True) for i in holes])
+        small = [contours[i] for i, a, p in zip(holes, hole_area, parent[holes])
+                 if a <= config.max_hole_area_px * area_scale and p in set(outer[keep].tolist())]
+        if small:
+            cv2.drawContours(out, small, -1, 255, thickness=cv2.FILLED)
+    return out
+
+
+# MOG2's variance bounds (OpenCV's fVarMin, fVarMax), per channel, grey levels squared.
+_VAR_MIN, _VAR_MAX = 4.0, 75.0
+
+
+def _gaussian_background(frames: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Per-pixel mean (h, w, c) float32 and isotropic variance (h, w), clamped like MOG2's."""
+    stack = np.stack([f.reshape(f.shape[0], f.shape[1], -1) for f in frames]).astype(np.float32)
+    mean = stack.mean(axis=0)
+    var = stack.var(axis=0).mean(axis=2) if len(frames) > 1 else np.full(stack.shape[1:3], 15.0, np.float32)
+    return mean, np.clip(var, _VAR_MIN, _VAR_MAX).astype(np.float32)
 
 
 def _as_image(img, name: str) -> np.ndarray:
@@ -199,6 +240,7 @@ class BackgroundModel:
             raise SequenceError(f"no background frames for cameras {missing}; record the empty scene or give masks")
         self.subtractors_ = {}
         self.shapes_ = {}
+        self.full_res_ = {}
         for n in names:
             frames = [_as_image(f, n) for f in backgrounds[n]]
             shapes = {f.shape for f in frames}
@@ -212,7 +254,14 @@ class BackgroundModel:
                     sub.apply(self._resize(f), learningRate=-1)
             self.subtractors_[n] = sub
             self.shapes_[n] = frames[0].shape
+            if self.config.scale < 1.0 and self.config.refine_boundary:
+                self.full_res_[n] = _gaussian_background(frames)
         return self
+
+    @classmethod
+    def from_sequence(cls, sequence, config: SilhouetteConfig | None = None) -> "BackgroundModel":
+        """Fit on a :class:`~hybridtrack.sequence.Sequence`'s background frames."""
+        return cls(config).fit(sequence.camera_names, sequence.backgrounds())
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -235,11 +284,84 @@ class BackgroundModel:
             h, w = img.shape[:2]
             up = cv2.resize(m, (w, h), interpolation=cv2.INTER_LINEAR)
             m = np.where(up >= 128, np.uint8(255), np.uint8(0))
+            if name in self.full_res_:
+                m = self._refine(m, img, *self.full_res_[name])
         return m
+
+    def _refine(self, mask: np.ndarray, img: np.ndarray, mean: np.ndarray, var: np.ndarray) -> np.ndarray:
+        """Re-decide the pixels near the boundary of ``mask`` at full resolution.
+
+        Foreground when ``|x - mu|^2 > var_threshold * var`` (MOG2's test against its one
+        Gaussian), unless it is a shadow: brightness ratio ``a = x.mu / mu.mu`` in
+        ``[shadow_threshold, 1]`` and ``|x - a mu|^2 < var_threshold * var * a^2`` (MOG2's test).
+        """
+        c = self.config
+        k = cv2.getStructuringElement(cv2.MORPH_RECT, (2 * c.band_px + 1, 2 * c.band_px + 1))
+        band = cv2.absdiff(cv2.dilate(mask, k), cv2.erode(mask, k))
+        where = cv2.findNonZero(band)  # x, y per row; several times faster than np.nonzero here
+        if where is None:
+            return mask
+        where = where.reshape(-1, 2)
+        xs, ys = where[:, 0], where[:, 1]
+        x = img[ys, xs].reshape(len(ys), -1).astype(np.float32)
+        mu = mean[ys, xs].reshape(len(ys), -1)
+        v = var[ys, xs]
+        d2 = np.sum((x - mu) ** 2, axis=1)
+        fg = d2 > c.var_threshold * v
+        if c.shadows:
+            a = np.sum(x * mu, axis=1) / np.maximum(np.sum(mu * mu, axis=1), 1e-6)
+            d2a = np.sum((x - a[:, None] * mu) ** 2, axis=1)
+            shadow = (a >= c.shadow_threshold) & (a <= 1.0) & (d2a < c.var_threshold * v * a * a)
+            fg &= ~shadow
+        if c.mixed_pixels:
+            fg &= self._mostly_person(mask, img, xs, ys, x, mu, k)
+        out = mask.copy()
+        out[ys, xs] = np.where(fg, np.uint8(255), np.uint8(0))
+        return out
+
+    def _mostly_person(self, mask, img, xs, ys, x, mu, k) -> np.ndarray:
+        """For band pixels, whether the person covers at least half of the pixel.
+
+        A boundary pixel mixes the person's colour ``F`` and the background's ``mu`` (lens blur,
+        antialiasing): ``x = alpha F + (1 - alpha) mu``. ``F`` is estimated as the mean colour of
+        the sure person pixels nearby (the mask eroded past the band; a normalised box filter,
+        on the band's bounding box only), and ``alpha = (x - mu) . (F - mu) / |F - mu|^2``. Pixels
+        without a sure person pixel nearby, or where ``F`` is too close to ``mu`` to tell, keep
+        the background test's decision.
+        """
+        c = self.config
+        x0, x1, y0, y1 = int(xs.min()), int(xs.max()) + 1, int(ys.min()), int(ys.max()) + 1
+        r = 2 * c.band_px + 3
+        X0, Y0 = max(x0 - r, 0), max(y0 - r, 0)
+        X1, Y1 = min(x1 + r, mask.shape[1]), min(y1 + r, mask.shape[0])
+        sure = (cv2.erode(mask[Y0:Y1, X0:X1], k) > 0).astype(np.float32)
+        crop = img[Y0:Y1, X0:X1].reshape(Y1 - Y0, X1 - X0, -1).astype(np.float32)
+        size = (2 * r + 1, 2 * r + 1)
+        den = cv2.boxFilter(sure, -1, size, normalize=False, borderType=cv2.BORDER_CONSTANT)
+        num = np.stack([cv2.boxFilter(crop[..., ch] * sure, -1, size, normalize=False, borderType=cv2.BORDER_CONSTANT)
+                        for ch in range(crop.shape[2])], axis=-1)
+        ly, lx = ys - Y0, xs - X0
+        n = den[ly, lx]
+        F = num[ly, lx] / np.maximum(n, 1.0)[:, None]
+        D = F - mu
+        DD = np.sum(D * D, axis=1)
+        alpha = np.sum((x - mu) * D, axis=1) / np.maximum(DD, 1e-6)
+        decided = (n >= 1.0) & (DD > c.var_threshold * 4.0 * _VAR_MIN)
+        return ~decided | (alpha >= 0.5)
 
     def segment(self, images: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         """Silhouettes ``dict[name, uint8 (h, w) 0/255]`` of ``images: dict[name, BGR uint8]``."""
         return {n: self.segment_one(n, img) for n, img in images.items()}
+
+
+def frame_silhouettes(frame, model: BackgroundModel | None = None) -> dict[str, np.ndarray]:
+    """A :class:`~hybridtrack.sequence.Frame`'s silhouettes: its precomputed masks (SEQ/masks)
+    when it has them, which bypass background subtraction, else ``model.segment(frame.images)``."""
+    if frame.masks is not None:
+        return dict(frame.masks)
+    if model is None:
+        raise InputDataError(f"frame {frame.name!r} has no precomputed masks: fit a BackgroundModel on the background frames")
+    return model.segment(frame.images)
 
 
 def masks_from_images(masks: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -259,7 +381,7 @@ def iou(a: np.ndarray, b: np.ndarray) -> float:
     """Intersection over union of two masks (non-zero = set)."""
     a, b = np.asarray(a) != 0, np.asarray(b) != 0
     union = np.count_nonzero(a | b)
-    return 1.0 if union == 0 else np.count_nonzero(a & b) / union
+    return 1.0 if union == 0 else float(np.count_nonzero(a & b) / union)
 
 
-__all__ = ["SilhouetteConfig", "BackgroundModel", "clean_mask", "masks_from_images", "iou"]
+__all__ = ["SilhouetteConfig", "BackgroundModel", "clean_mask", "frame_silhouettes", "masks_from_images", "iou"]

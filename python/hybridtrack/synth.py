@@ -207,9 +207,9 @@ def body_primitives(joints, extras: dict | None = None, scale: float = 1.0) -> l
     prims: list[Primitive] = [
         # Torso: hips, waist and chest ellipsoids (right, forward, up semi-axes).
         Ellipsoid("hips", pelvis + 0.02 * L * u, hips_frame,
-                  np.array([hip_half + 72 * s, 105 * s, 0.21 * L]), TROUSERS),
+                  np.array([max(hip_half + 55 * s, 140 * s), 102 * s, 0.21 * L]), TROUSERS),
         Ellipsoid("waist", pelvis + 0.38 * L * u, waist_frame,
-                  np.array([max(0.65 * shoulder_half, 105 * s), 95 * s, 0.23 * L]), SHIRT),
+                  np.array([max(0.72 * shoulder_half, 118 * s), 95 * s, 0.23 * L]), SHIRT),
         Ellipsoid("chest", pelvis + 0.70 * L * u, chest_frame,
                   np.array([max(shoulder_half - 25 * s, 110 * s), 108 * s, 0.27 * L]), SHIRT),
     ]
@@ -381,14 +381,15 @@ AMBIENT, DIFFUSE = 0.45, 0.65
 class _View:
     """Per-camera data the renderer precomputes: the rays of all pixels, the empty scene."""
 
-    def __init__(self, camera, index: int):
+    def __init__(self, camera, index: int, fallback_size: tuple[int, int]):
         self.name = str(camera.name)
         self.index = index
         self.K = np.asarray(camera.K, dtype=np.float64)
         self.dist = np.asarray(camera.dist, dtype=np.float64).reshape(-1)
         self.R = np.asarray(camera.R, dtype=np.float64)
         self.T = np.asarray(camera.T, dtype=np.float64).reshape(3)
-        self.w, self.h = (int(v) for v in camera.size)
+        # A calibration without image sizes renders at the configured size.
+        self.w, self.h = (int(v) for v in (camera.size or fallback_size))
         self.center = -self.R.T @ self.T
         self.rvec = cv2.Rodrigues(self.R)[0]
         u, v = np.meshgrid(np.arange(self.w, dtype=np.float64), np.arange(self.h, dtype=np.float64))
@@ -529,7 +530,7 @@ class Renderer:
         cams = [rig[name] for name in rig.names]
         if not cams:
             raise InputDataError("synth: the rig has no cameras")
-        self.views = [_View(c, i) for i, c in enumerate(cams)]
+        self.views = [_View(c, i, self.config.size) for i, c in enumerate(cams)]
         seed = self.config.seed
         self.room = _Room(np.array([v.center for v in self.views]), seed)
         rng = np.random.default_rng([seed, 1])
@@ -547,6 +548,7 @@ class Renderer:
                        float(prng.uniform(0, 2 * np.pi))) for _ in range(self.profile.n_holes)]
         self.backgrounds = []
         self.floor_xy = []
+        self.vignette = []
         self._banks: list[np.ndarray | None] = [None] * len(self.views)
         for k, v in enumerate(self.views):
             rgb, fxy = self.room.shade(v.center, v.rays.reshape(-1, 3))
@@ -554,7 +556,8 @@ class Renderer:
             # Lens vignetting and the camera's white balance.
             yy, xx = np.mgrid[0:v.h, 0:v.w]
             r2 = ((xx - v.K[0, 2]) ** 2 + (yy - v.K[1, 2]) ** 2) / (0.25 * (v.w**2 + v.h**2))
-            rgb = rgb * (1.0 - 0.18 * r2)[..., None] * self.gains[k][None, None, :]
+            self.vignette.append((1.0 - 0.18 * r2).astype(np.float32))
+            rgb = rgb * self.vignette[k][..., None] * self.gains[k][None, None, :]
             self.backgrounds.append(np.clip(rgb, 0, 255).astype(np.float32))
             self.floor_xy.append(fxy.reshape(v.h, v.w, 2).astype(np.float32))
 
@@ -596,7 +599,8 @@ class Renderer:
             v = self.views[k]
             rng = np.random.default_rng([self.config.seed, 4, k])
             m = self.NOISE_MARGIN
-            self._banks[k] = rng.standard_normal((v.h + m, v.w + m, 3), dtype=np.float32) * np.float32(self.profile.sensor_sigma)
+            bank = rng.standard_normal((v.h + m, v.w + m, 3), dtype=np.float32)
+            self._banks[k] = bank * np.float32(self.profile.sensor_sigma)
         return self._banks[k]
 
     def background_frame(self, index: int) -> dict:
@@ -760,7 +764,7 @@ class Renderer:
             albedo[shirt] *= (0.93 + 0.07 * np.sign(np.sin(hit[shirt] @ spine_u * (2 * np.pi / 40.0))))[:, None]
         # Lambert + ambient.
         shade = AMBIENT + DIFFUSE * np.maximum(n @ LIGHT_DIR, 0.0)
-        rgb = albedo * shade[:, None] * self.gains[k][None, :]
+        rgb = albedo * shade[:, None] * self.gains[k][None, :] * self.vignette[k][cy0:cy1, cx0:cx1][person][:, None]
         crop_bg = img[cy0:cy1, cx0:cx1]
         behind = crop_bg[person].astype(np.float64)
         for c in holes:
@@ -824,8 +828,8 @@ def center_clip(clip: MocapClip) -> tuple[MocapClip, np.ndarray]:
     if clip.poses is not None:
         poses = np.array(clip.poses, dtype=np.float64)
         poses[:, :2] += offset[:2]  # torso_tx, torso_ty: the pelvis in the world
-    moved = replace(clip, joints=j + offset, extras={k: np.asarray(v, dtype=np.float64) + offset for k, v in clip.extras.items()},
-                    poses=poses)
+    extras = {k: np.asarray(v, dtype=np.float64) + offset for k, v in clip.extras.items()}
+    moved = replace(clip, joints=j + offset, extras=extras, poses=poses)
     return moved, offset
 
 
