@@ -215,7 +215,7 @@ def _body_masks(rig: Rig, pose, body):
         ry = body.torso_radius_y if part == 0 else rx
         sign = 1.0 if name in ("torso", "head") else -1.0
         ring = np.c_[rx * np.cos(a), ry * np.sin(a)]
-        local = np.concatenate([np.c_[ring, np.full(len(a), z)] for z in np.linspace(0, body.lengths[part], 12) * sign])
+        local = np.concatenate([np.c_[ring, np.full(len(a), z)] for z in np.linspace(0, body.surface_length(part), 12) * sign])
         world = local @ tf[part, :3, :3].T + tf[part, :3, 3]
         for c in rig:
             uv = np.round(c.project(world) * 16).astype(np.int32)

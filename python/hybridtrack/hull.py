@@ -507,6 +507,10 @@ def visual_hull(masks: dict, rig: Rig, config: HullConfig | None = None) -> Hull
     normals = np.concatenate(nrm_all)
     view = np.concatenate(view_all)
     interval = np.concatenate(len_all)
+    # A contour pixel whose tangent chord is degenerate (a one-pixel spur, before == after) has
+    # no normal: drop it rather than hand on a zero vector.
+    ok = np.linalg.norm(normals, axis=1) > 0.5
+    points, normals, view, interval = points[ok], normals[ok], view[ok], interval[ok]
     if config.min_neighbours > 0 and len(points) > 0:
         tree = cKDTree(points)
         counts = tree.query_ball_point(points, config.isolation_radius_mm, return_length=True) - 1
