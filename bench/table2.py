@@ -44,6 +44,10 @@ PAPER = {  # Table II of the paper: seconds per frame and RMSE (mm), MATLAB, 200
            "rmse": {"walking": 32.45, "jogging": 48.82, "boxing": 137.69}},
 }
 STEP = 2  # 120 Hz -> 60 Hz
+# The jog runs a circle ~1.4 m from the centre: a HumanEva-sized rig (cameras 2.5-4 m out) loses
+# it in several views, so every motion is filmed in a wider studio (cameras 5-6.5 m out, a
+# standing person 40% of the image height, ~190 px).
+STUDIO = {"radius": (5000.0, 6500.0), "fill": 0.4}
 
 
 def log(*a):
@@ -79,7 +83,7 @@ def prepare(motion, work, regions=20, dims=3, force=False):
     seq = work / motion
     if force or not (seq / "ground_truth.npz").exists():
         t0 = time.perf_counter()
-        render_sequence(test, seq, rig=Rig.default(7, (640, 480)), config=SynthConfig(seed=0))
+        render_sequence(test, seq, rig=Rig.default(7, (640, 480), **STUDIO), config=SynthConfig(seed=0))
         log(f"  rendered {motion}: {test.n_frames} frames in {time.perf_counter() - t0:.0f} s")
     text = (f"train {split['train'][0]} raw frames {split['train'][2][0]}:{split['train'][2][1]} "
             f"({train.n_frames} frames at 60 Hz); test {split['test'][0]} raw frames "

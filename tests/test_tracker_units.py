@@ -66,8 +66,8 @@ def test_pf_baseline_follows_a_walk_from_the_true_start_and_is_reproducible():
 def test_an_empty_frame_is_predicted_not_fatal():
     poses = _walk(3)
     tr = Tracker(TrackerConfig(filter=FilterConfig(method="pf", n_particles=50), refine=None))
-    with pytest.raises(InputDataError, match="no hull points"):
-        tr.step(Observation(np.zeros((0, 3)), np.zeros((0, 3))), 0)
+    before = tr.step(Observation(np.zeros((0, 3)), np.zeros((0, 3))), 0)
+    assert np.all(np.isnan(before.pose)) and before.lost
     s = sample_surface(poses[0], 500, rng=0)
     tr.step(Observation(s.points, s.normals), 0, truth=poses[0])
     r = tr.step(Observation(np.zeros((0, 3)), np.zeros((0, 3))), 1)

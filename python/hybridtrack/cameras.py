@@ -471,13 +471,18 @@ class Rig:
         return Rig(tuple(c.scaled(factor) for c in self.cameras))
 
     @classmethod
-    def default(cls, n_cameras: int = 7, size: tuple[int, int] = (640, 480)) -> "Rig":
+    def default(cls, n_cameras: int = 7, size: tuple[int, int] = (640, 480),
+                radius: tuple[float, float] = (2500.0, 4000.0), fill: float = 0.6) -> "Rig":
         """A HumanEva-like rig: ``n_cameras`` around a ~3 m capture volume centred at the origin.
 
-        Cameras stand 2.5-4 m from the vertical axis at heights 1.5-2.5 m, all aiming at
-        ``(0, 0, 900)`` mm (a standing person's middle); each focal length makes a 1.8 m person
-        at the centre fill 60% of the image height. No lens distortion. Deterministic.
+        Cameras stand ``radius`` (2.5-4 m) from the vertical axis at heights 1.5-2.5 m, all
+        aiming at ``(0, 0, 900)`` mm (a standing person's middle); each focal length makes a
+        1.8 m person at the centre fill ``fill`` (60%) of the image height. No lens distortion.
+        Deterministic. A motion that ranges wider (jogging in a 3 m circle) wants a wider studio,
+        e.g. ``radius=(4500, 6000), fill=0.45``.
         """
+        if not (0 < radius[0] <= radius[1]) or not (0 < fill <= 1):
+            raise CalibrationError(f"radius must be (near, far) with 0 < near <= far and fill in (0, 1], got {radius}, {fill}")
         if n_cameras < 1:
             raise CalibrationError(f"n_cameras must be >= 1, got {n_cameras}")
         w, h = int(size[0]), int(size[1])
@@ -486,11 +491,11 @@ class Rig:
         for i in range(n_cameras):
             # Azimuths evenly spread with a fixed irregularity (real rigs are not regular polygons).
             az = 2.0 * math.pi * i / n_cameras + 0.15 * math.sin(3.1 * i + 0.5) + math.pi / 2 * 0.1
-            radius = 2500.0 + 1500.0 * (0.5 + 0.5 * math.sin(1.7 * i + 1.0))
+            r = radius[0] + (radius[1] - radius[0]) * (0.5 + 0.5 * math.sin(1.7 * i + 1.0))
             height = 1500.0 + 1000.0 * (0.5 + 0.5 * math.cos(2.3 * i + 0.3))
-            c = np.array([radius * math.cos(az), radius * math.sin(az), height])
+            c = np.array([r * math.cos(az), r * math.sin(az), height])
             dist_to_target = float(np.linalg.norm(c - target))
-            f = 0.6 * h * dist_to_target / 1800.0
+            f = fill * h * dist_to_target / 1800.0
             K = np.array([[f, 0.0, (w - 1) / 2.0], [0.0, f, (h - 1) / 2.0], [0.0, 0.0, 1.0]])
             cams.append(Camera.look_at(f"C{i + 1}", c, target, K, size=(w, h)))
         return cls(tuple(cams))

@@ -459,8 +459,9 @@ def visual_hull(masks: dict, rig: Rig, config: HullConfig | None = None) -> Hull
 
     ``masks``: camera name -> (height, width) array, non-zero = person, for some or all of the
     rig's cameras (views without a mask are left out). ``rig``: the cameras, at the masks'
-    resolution. Returns :class:`HullPoints`; empty (``S = 0``) when a required view's silhouette
-    is empty.
+    resolution. Returns :class:`HullPoints`; empty (``S = 0``) when fewer than two views (or
+    fewer than ``min_views``) see anyone. With ``min_views=None`` a view whose silhouette is
+    empty is left out rather than carving everything away.
     """
     config = config or HullConfig()
     unknown = [n for n in masks if n not in rig]
@@ -478,6 +479,11 @@ def visual_hull(masks: dict, rig: Rig, config: HullConfig | None = None) -> Hull
         cam = rig[name]
         views.append(_prepare(cam, rig.index(name), _check_mask(masks[name], name, cam), config))
     present = [v for v in views if v is not None]
+    if config.min_views is None and len(present) >= 2:
+        # "All views" means all the views that see the person: an empty silhouette (the person
+        # outside that camera's field, or its segmentation failing outright) would carve the
+        # whole hull away, so such a view is left out; two views that see someone are the least.
+        need_total = len(present)
     if len(present) < need_total:
         return HullPoints.empty()
     near, far = config.depth_range_mm

@@ -161,7 +161,13 @@ class TrackWriter:
             try:
                 from .mocap import write_bvh
 
-                write_bvh(self.out / "track.bvh", tr.poses, self.tracker.body, fps)
+                poses = tr.poses
+                ok = np.all(np.isfinite(poses), axis=1)
+                if ok.any():
+                    # Frames before the person first appeared hold the first estimate.
+                    idx = np.maximum.accumulate(np.where(ok, np.arange(len(poses)), -1))
+                    idx[idx < 0] = int(np.argmax(ok))
+                    write_bvh(self.out / "track.bvh", poses[idx], self.tracker.body, fps)
             except ImportError:  # pragma: no cover - the BVH writer ships with the package
                 pass
             gt = getattr(sequence, "ground_truth", None) if sequence is not None else None

@@ -290,9 +290,14 @@ class Tracker:
         points, normals = obs
         reinit = False
         if len(points) == 0:
-            # Nothing seen (an empty silhouette): predict and carry on.
             if self.particles is None:
-                raise InputDataError(f"frame {frame}: no hull points, cannot start the track here")
+                # Nobody seen yet: no estimate for this frame (NaN); the track starts when the
+                # person appears.
+                nan = np.full(N_DOF, np.nan)
+                return FrameResult(frame=frame, pose=nan, joints=np.full((len(JOINT_NAMES), 3), np.nan),
+                                   distance=float("nan"), seconds=time.perf_counter() - t0, n_points=0,
+                                   ess=float("nan"), lost=True)
+            # Nothing seen (an empty silhouette): predict and carry on.
             est = self._predict_global(self.history[-1][None, :], rng, 0.0, 0.0)[0]
             self._push(est)
             return self._result(frame, est, float("nan"), t0, 0, float("nan"), False, True)
