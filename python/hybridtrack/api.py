@@ -21,18 +21,24 @@ def load_prior(path):
     return VQPCAPrior.load(path)
 
 
-def make_tracker(prior, method="hybrid", particles=None, threads=0, seed=0, body=None, **filter_overrides):
+def make_tracker(prior, method="hybrid", particles=None, threads=0, seed=0, body=None, config=None,
+                 **filter_overrides):
+    """A :class:`Tracker` for ``method``; ``config`` (a TrackerConfig) gives every other setting."""
+    import dataclasses
+
     from .tracker import FilterConfig, Tracker, TrackerConfig
 
     if isinstance(body, (str, Path)):
         body = BodyDimensions.load(body)
-    cfg = TrackerConfig(filter=FilterConfig(method=method, n_particles=particles, **filter_overrides),
-                        threads=threads, seed=seed)
+    base = config or TrackerConfig()
+    filt = dataclasses.replace(base.filter, method=method, n_particles=particles, **filter_overrides)
+    cfg = dataclasses.replace(base, filter=filt, threads=threads, seed=seed)
     return Tracker(cfg, prior=prior, body=body)
 
 
 def track_sequence(sequence, model, out, method="hybrid", particles=None, threads=0, seed=0, start=0, stop=None,
-                   body=None, init_from_ground_truth=False, overlays=None, plots=False, progress=False) -> dict:
+                   body=None, init_from_ground_truth=False, overlays=None, plots=False, progress=False,
+                   config=None) -> dict:
     """Track a sequence folder and write ``out``; returns the summary (also in summary.json)."""
     from .evaluate import load_track, plot_joint_angles
     from .pipeline import write_overlays
@@ -40,7 +46,7 @@ def track_sequence(sequence, model, out, method="hybrid", particles=None, thread
 
     seq = sequence if hasattr(sequence, "read_frame") else Sequence.open(sequence)
     prior = model if hasattr(model, "assign") else load_prior(model)
-    tracker = make_tracker(prior, method, particles, threads, seed, body)
+    tracker = make_tracker(prior, method, particles, threads, seed, body, config=config)
     tracker.run(seq, out_dir=out, start=start, stop=stop, init_from_ground_truth=init_from_ground_truth,
                 progress=progress)
     summary = json.loads((Path(out) / "summary.json").read_text())

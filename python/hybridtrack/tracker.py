@@ -99,14 +99,29 @@ def _default_refine():
     return RefineConfig(stiffness=5.0)
 
 
+def _default_silhouettes():
+    from .silhouettes import SilhouetteConfig
+
+    return SilhouetteConfig()
+
+
+def _default_hull():
+    from .hull import HullConfig
+
+    return HullConfig()
+
+
 @dataclass(frozen=True)
 class TrackerConfig:
-    """Everything that decides a run, saved with every result so it can be repeated."""
+    """Everything that decides a run, saved with every result so it can be repeated: one typed
+    config per subsystem (silhouettes, hull, likelihood, refinement, filter, initialisation)."""
 
     filter: FilterConfig = field(default_factory=FilterConfig)
     refine: object = field(default_factory=_default_refine)
     likelihood: LikelihoodConfig = field(default_factory=LikelihoodConfig)
     init: InitConfig = field(default_factory=InitConfig)
+    silhouettes: object = field(default_factory=_default_silhouettes)
+    hull: object = field(default_factory=_default_hull)
     threads: int = 0
     seed: int = 0
 
@@ -386,7 +401,7 @@ class Tracker:
         truth = None
         try:
             if hasattr(sequence, "read_frame"):
-                fe = front_end or FrontEnd(sequence)
+                fe = front_end or FrontEnd(sequence, self.config.silhouettes, self.config.hull)
                 gt = sequence.ground_truth
                 items = fe.observations(start, stop)
             else:
