@@ -101,9 +101,69 @@ def compose(rng, bg: np.ndarray, person: np.ndarray) -> np.ndarray:
     return np.clip(img, 0, 255).astype(np.uint8)
 
 
+def run_scene(label: str, rig: Rig, backgrounds, frames, truths, distance=None) -> list[str]:
+    """Silhouettes + hull over ``frames`` for the default and the full-resolution silhouettes.
+    ``distance(f, points)``: distance of hull points to the true surface at frame f (or None)."""
+    hull_cfg = HullConfig()
+    lines = [f"scene: {label}"]
+    for scfg in (SilhouetteConfig(scale=1.0), SilhouetteConfig()):
+        model = BackgroundModel(scfg).fit(rig, backgrounds)
+        t_sil, t_hull, c_sil, c_hull, n_pts, ious, dists = [], [], [], [], [], [], []
+        for f in range(len(frames)):
+            t0, c0 = time.perf_counter(), time.process_time()
+            masks = model.segment(frames[f])
+            t1, c1 = time.perf_counter(), time.process_time()
+            hp = visual_hull(masks, rig, hull_cfg)
+            t2, c2 = time.perf_counter(), time.process_time()
+            t_sil.append(t1 - t0)
+            t_hull.append(t2 - t1)
+            c_sil.append(c1 - c0)
+            c_hull.append(c2 - c1)
+            n_pts.append(len(hp))
+            ious.extend(iou(masks[n], truths[f][n]) for n in rig.names)
+            if distance is not None and len(hp):
+                dists.append(distance(f, hp.points))
+        ts, th = np.array(t_sil) * 1000, np.array(t_hull) * 1000
+        tot = ts + th
+        lines += [
+            f"  silhouettes {scfg.method} scale={scfg.scale} (refine_boundary={scfg.refine_boundary and scfg.scale < 1}), "
+            f"hull points_per_view={hull_cfg.points_per_view}:",
+            f"    silhouettes  {ts.mean():6.1f} ms/frame wall (median {np.median(ts):.1f}, max {ts.max():.1f}); CPU {np.mean(c_sil) * 1000:.1f} ms (all threads)",
+            f"    hull         {th.mean():6.1f} ms/frame wall (median {np.median(th):.1f}, max {th.max():.1f}); CPU {np.mean(c_hull) * 1000:.1f} ms",
+            f"    total        {tot.mean():6.1f} ms/frame wall = {1000 / tot.mean():.1f} frames/s",
+            f"    points       {np.mean(n_pts):.0f} per frame (min {min(n_pts)}, max {max(n_pts)}) of {hull_cfg.points_per_view * len(rig)} sampled",
+            f"    silhouette IoU vs true masks: mean {np.mean(ious):.4f}, min {np.min(ious):.4f}",
+        ]
+        if dists:
+            d = np.concatenate(dists)
+            lines.append(f"    hull point distance to the true body surface: median {np.median(d):.1f} mm, "
+                         f"90% {np.percentile(d, 90):.1f} mm, 99% {np.percentile(d, 99):.1f} mm")
+    return lines + [""]
+
+
+def synth_scene(rig: Rig, poses: np.ndarray, body: BodyDimensions, noise: str):
+    """The renderer's images of the same motion (hybridtrack.synth), or None if it is missing."""
+    try:
+        from hybridtrack.mocap.clip import MocapClip
+        from hybridtrack.synth import Renderer, SynthConfig, body_scale
+    except ImportError:
+        return None
+    clip = MocapClip.from_poses(poses, body, 60.0)
+    r = Renderer(rig, SynthConfig(noise=noise), scale=body_scale(clip.joints))
+    bgs = [r.background_frame(b) for b in range(20)]
+    backgrounds = {n: [b[n] for b in bgs] for n in rig.names}
+    frames, truths = [], []
+    for t in range(len(poses)):
+        fr = r.render_frame(clip.joints[t], {k: v[t] for k, v in clip.extras.items()}, t)
+        frames.append(fr.images)
+        truths.append({n: fr.masks[n].astype(np.uint8) * 255 for n in rig.names})
+    return backgrounds, frames, truths
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=30)
+    ap.add_argument("--synth-noise", nargs="*", default=["default"], help="noise levels of the renderer's scene (none to skip)")
     ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "results" / "hull.txt")
     args = ap.parse_args(argv)
 
@@ -134,39 +194,17 @@ def main(argv=None) -> int:
         f"(for reference: decoding 7 JPEGs (q92) takes {t_decode * 1000:.1f} ms per frame)",
         "",
     ]
+    lines += run_scene("own composite (textured background, shaded cylinder body, cast shadow, noise 3)", rig,
+                       backgrounds, frames, truths,
+                       lambda f, pts: np.abs(nearest_points(poses[f], pts, body).distance))
+    for noise in args.synth_noise:
+        scene = synth_scene(rig, poses, body, noise)
+        if scene is None:
+            lines += ["scene: hybridtrack.synth not available, skipped", ""]
+            break
+        lines += run_scene(f"hybridtrack.synth renderer, noise {noise!r} (same motion; its body is not the cylinder model)",
+                           rig, *scene)
     hull_cfg = HullConfig()
-    for scfg in (SilhouetteConfig(scale=1.0), SilhouetteConfig()):
-        model = BackgroundModel(scfg).fit(rig, backgrounds)
-        t_sil, t_hull, c_sil, c_hull, n_pts, ious, dists = [], [], [], [], [], [], []
-        for f in range(args.frames):
-            t0, c0 = time.perf_counter(), time.process_time()
-            masks = model.segment(frames[f])
-            t1, c1 = time.perf_counter(), time.process_time()
-            hp = visual_hull(masks, rig, hull_cfg)
-            t2, c2 = time.perf_counter(), time.process_time()
-            t_sil.append(t1 - t0)
-            t_hull.append(t2 - t1)
-            c_sil.append(c1 - c0)
-            c_hull.append(c2 - c1)
-            n_pts.append(len(hp))
-            ious.extend(iou(masks[n], truths[f][n]) for n in rig.names)
-            if len(hp):
-                dists.append(np.abs(nearest_points(poses[f], hp.points, body).distance))
-        d = np.concatenate(dists) if dists else np.zeros(1)
-        ts, th = np.array(t_sil) * 1000, np.array(t_hull) * 1000
-        tot = ts + th
-        lines += [
-            f"silhouettes {scfg.method} scale={scfg.scale} (refine_boundary={scfg.refine_boundary and scfg.scale < 1}), "
-            f"hull points_per_view={hull_cfg.points_per_view}:",
-            f"  silhouettes  {ts.mean():6.1f} ms/frame wall (median {np.median(ts):.1f}, max {ts.max():.1f}); CPU {np.mean(c_sil) * 1000:.1f} ms (all threads)",
-            f"  hull         {th.mean():6.1f} ms/frame wall (median {np.median(th):.1f}, max {th.max():.1f}); CPU {np.mean(c_hull) * 1000:.1f} ms",
-            f"  total        {tot.mean():6.1f} ms/frame wall = {1000 / tot.mean():.1f} frames/s",
-            f"  points       {np.mean(n_pts):.0f} per frame (min {min(n_pts)}, max {max(n_pts)}) of {hull_cfg.points_per_view * len(rig)} sampled",
-            f"  silhouette IoU vs true masks: mean {np.mean(ious):.4f}, min {np.min(ious):.4f}",
-            f"  hull point distance to the true body surface: median {np.median(d):.1f} mm, 90% {np.percentile(d, 90):.1f} mm, 99% {np.percentile(d, 99):.1f} mm",
-            "",
-        ]
-
     # Profile of the hull on true masks: preparing the views (contours, polygons) vs the rest.
     masks = truths[args.frames // 2]
     t0 = time.process_time()

@@ -385,10 +385,14 @@ def _crossings_all(origin_w: np.ndarray, dirs_w: np.ndarray, targets: list[_View
     ray = order[pos] % P
     edge = np.repeat(np.concatenate([edges, edges]), counts)
     sl = slot[edge]
+    # Per-edge and per-(ray, target) scalars first, so that only scalars are gathered per crossing.
+    h = np.sum(Nw * dC[slot], axis=1)  # (M,) N . dC
+    z0 = np.sum(dC * axes, axis=1)  # (V,) depth of camera i's centre in camera j
+    dz = dirs_w @ axes.T  # (P, V) depth rate along each ray
     d = dirs_w[ray]
     with np.errstate(divide="ignore", invalid="ignore"):
-        t = -np.sum(Nw[edge] * dC[sl], axis=1) / np.sum(Nw[edge] * d, axis=1)
-    z = np.sum(dC[sl] * axes[sl], axis=1) + t * np.sum(d * axes[sl], axis=1)  # depth in camera j
+        t = -h[edge] / np.sum(Nw[edge] * d, axis=1)
+    z = z0[sl] + t * dz[ray, sl]  # depth in camera j
     ok = np.isfinite(t) & (t > 0.0) & (t < 1e7) & (z > 0.0)
     return ray[ok], t[ok], sl[ok], start_inside
 
@@ -406,35 +410,39 @@ def _first_intervals(n_rays: int, ray: np.ndarray, t: np.ndarray, view: np.ndarr
     if len(ray) == 0:
         return t0, t1
     init = start_inside[view].astype(np.int64)
-    # One float sort key per order (faster than lexsort): t < 1e7 mm, so ray * 1e8 + t keeps the
-    # rays apart and t's order within a ray to ~1e-8 mm.
-    span = 1e8
-    # Within each (ray, view): crossings alternate enter/leave, starting from the initial state.
-    order = np.argsort((ray * n_groups + view) * span + t, kind="stable")
+    # One sort by (ray, t); t < 1e7 mm, so ray * 1e8 + t keeps the rays apart.
+    order = np.argsort(ray * 1e8 + t, kind="stable")
     ray, t, view, init = ray[order], t[order], view[order], init[order]
-    key = ray * n_groups + view
-    group_start = np.r_[0, np.flatnonzero(np.diff(key)) + 1]
-    rank = np.arange(len(key)) - np.repeat(group_start, np.diff(np.r_[group_start, len(key)]))
+    E = len(ray)
+    ray_start = np.r_[0, np.flatnonzero(np.diff(ray)) + 1]
+    group_len = np.diff(np.r_[ray_start, E])
+    # Within each (ray, view), crossings alternate enter/leave from the initial state: the rank
+    # of a crossing among its ray's crossings of the same view, from running counts per view.
+    seen = np.zeros((E + 1, n_groups), dtype=np.int32)
+    seen[np.arange(1, E + 1), view] = 1
+    seen = np.cumsum(seen, axis=0)  # seen[e + 1, g]: crossings of view g among events 0..e
+    first_of_ray = np.repeat(ray_start, group_len)
+    rank = seen[np.arange(1, E + 1), view] - seen[first_of_ray, view] - 1
     delta = np.where((init + rank) % 2 == 0, 1, -1)
     # Across views: count the cones the ray is in, in order of t.
-    order = np.argsort(ray * span + t, kind="stable")
-    ray, t, delta = ray[order], t[order], delta[order]
-    ray_start = np.r_[0, np.flatnonzero(np.diff(ray)) + 1]
     csum = np.cumsum(delta)
-    before_group = np.repeat(np.r_[0, csum[ray_start[1:] - 1]], np.diff(np.r_[ray_start, len(ray)]))
+    before_group = np.repeat(np.r_[0, csum[ray_start[1:] - 1]], group_len)
     count_after = base + csum - before_group
     count_before = count_after - delta
     enters = (count_before < need) & (count_after >= need)
     leaves = (count_before >= need) & (count_after < need)
     # First enter of each ray (rays that start inside all cones start at t = 0).
-    er, ei = np.unique(ray[enters], return_index=True)
-    t0[er] = t[enters][ei]
+    # (Events are sorted by ray, so a ray's first event of a kind is where the ray changes.)
+    ie = np.flatnonzero(enters)
+    ie = ie[np.r_[True, np.diff(ray[ie]) != 0]] if len(ie) else ie
+    t0[ray[ie]] = t[ie]
     if base >= need:
         t0[:] = 0.0
     # First leave after that enter: leaves of a ray come after its first enter unless the ray
     # started inside, in which case the first leave closes the interval starting at 0.
-    lr, li = np.unique(ray[leaves], return_index=True)
-    t1[lr] = t[leaves][li]
+    il = np.flatnonzero(leaves)
+    il = il[np.r_[True, np.diff(ray[il]) != 0]] if len(il) else il
+    t1[ray[il]] = t[il]
     bad = ~(t1 >= t0)
     t0[bad] = np.nan
     t1[bad] = np.nan
@@ -508,9 +516,12 @@ def visual_hull(masks: dict, rig: Rig, config: HullConfig | None = None) -> Hull
     view = np.concatenate(view_all)
     interval = np.concatenate(len_all)
     if config.min_neighbours > 0 and len(points) > 0:
-        tree = cKDTree(points)
-        counts = tree.query_ball_point(points, config.isolation_radius_mm, return_length=True) - 1
-        keep = counts >= config.min_neighbours
+        # The min_neighbours-th other point (k + 1 with the point itself) within the radius.
+        k = config.min_neighbours + 1
+        if len(points) < k:
+            return HullPoints.empty()
+        dist, _ = cKDTree(points).query(points, k=k, distance_upper_bound=config.isolation_radius_mm)
+        keep = np.isfinite(dist[:, -1])
         points, normals, view, interval = points[keep], normals[keep], view[keep], interval[keep]
     return HullPoints(np.ascontiguousarray(points), np.ascontiguousarray(normals), view, interval)
 
