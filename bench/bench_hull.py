@@ -4,9 +4,13 @@ The scene: the tracker's own cylinder body model (so the true surface is known e
 across the default rig's volume, its silhouette per camera rasterised exactly (each part's
 projection is convex: the filled convex hull of densely sampled surface points), composited onto
 a textured background per camera with shading, a cast shadow and sensor noise. Backgrounds are
-learned from 20 empty frames. One run over the frames, no warm-up beyond the first frame.
+learned from 20 empty frames. Then the same motion rendered by hybridtrack.synth (its own body
+surface, room, shadows, camouflage and clothing holes; ``--synth-noise`` levels) when that module
+is present. One run over the frames, no warm-up beyond the first frame. Wall times and CPU times
+(``time.process_time``, all threads) are both given: the machine is shared.
 
-    PYTHONPATH=python python bench/bench_hull.py [--frames 30] [--out bench/results/hull.txt]
+    PYTHONPATH=python python bench/bench_hull.py [--frames 30] [--synth-noise default high]
+        [--out bench/results/hull.txt]
 """
 
 from __future__ import annotations
