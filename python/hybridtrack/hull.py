@@ -29,6 +29,11 @@ i.e. the normal of the plane through the camera centre that contains the contour
 plane is tangent to the surface at the contour generator), oriented away from the silhouette's
 interior in that view.
 
+A view whose silhouette touches its image border sees only part of the person; by default
+(``HullConfig.beyond_image = "unknown"``) the space outside its image counts as inside its cone,
+so it does not carve away what it cannot see, and its contour pixels on the border (where the
+image ends, not the person) cast no rays.
+
 Outliers: a surviving interval longer than ``max_interval_mm`` (a ray grazing a phantom volume
 or seen by few cameras) is dropped, as are points with fewer than ``min_neighbours`` other points
 within ``isolation_radius_mm``. An empty silhouette in a required view gives an empty result
