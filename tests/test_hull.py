@@ -264,3 +264,51 @@ def test_view_clipped_by_its_image_border_does_not_carve(rig, sphere):
     assert c1.sum() > 50 and np.all(full.project(hp.points[c1])[:, 0] < half_w - 1.5)  # no rays from the border
     carved = visual_hull(masks, rig_c, HullConfig(beyond_image="carve"))
     assert unseen(carved).sum() < 0.02 * len(carved)
+
+
+def test_every_hull_point_projects_inside_every_silhouette(rig, cylinder):
+    import cv2
+
+    hp = visual_hull(cylinder, rig, HullConfig(min_neighbours=0, max_interval_mm=1e6))
+    assert len(hp) > 1000
+    for cam in rig:
+        # one pixel of slack: contours are moved half a pixel outwards (boundary_offset_px)
+        grown = cv2.dilate(cylinder[cam.name], np.ones((3, 3), np.uint8))
+        uv = np.round(cam.project(hp.points)).astype(int)
+        inside = grown[np.clip(uv[:, 1], 0, 479), np.clip(uv[:, 0], 0, 639)] > 0
+        assert inside.mean() > 0.995, (cam.name, inside.mean())
+
+
+def test_interval_sweep_agrees_with_dense_sampling_along_rays(rig, cylinder):
+    """For each ray, the exact first interval's ends are where dense samples of the ray change
+    from outside to inside all the other silhouettes (to the sampling step)."""
+    from hybridtrack.hull import _crossings_all, _first_intervals
+
+    cfg = HullConfig()
+    views = [_prepare(c, i, cylinder[c.name], cfg) for i, c in enumerate(rig)]
+    src = views[4]
+    d = src.cam.rays(src.samples)
+    ray, t, slot, start_inside = _crossings_all(src.cam.center, d, views[:4] + views[5:])
+    t0, t1 = _first_intervals(len(d), ray, t, slot, start_inside, 6)
+    step = 2.0
+    ts = np.arange(1500.0, 6000.0, step)
+    inside_all = np.ones((len(d), len(ts)), bool)
+    for v in views[:4] + views[5:]:
+        cam = v.cam
+        pts = src.cam.center + d[:, None, :] * ts[None, :, None]
+        uv = cam.project(pts.reshape(-1, 3)).reshape(len(d), len(ts), 2)
+        # the polygon test treats the silhouette as its contour moved out by half a pixel: test
+        # the mask with its pixel area (round to the nearest pixel centre)
+        u, w = np.round(uv[..., 0]).astype(int), np.round(uv[..., 1]).astype(int)
+        ok = (u >= 0) & (u < 640) & (w >= 0) & (w < 480)
+        m = np.zeros_like(ok)
+        m[ok] = cylinder[cam.name][w[ok], u[ok]] > 0
+        inside_all &= m
+    any_in = inside_all.any(axis=1)
+    first = np.where(any_in, ts[np.argmax(inside_all, axis=1)], np.nan)
+    both = any_in & np.isfinite(t0)
+    assert both.sum() > 0.8 * len(d)
+    # where sampling finds the ray inside, the exact sweep finds an interval starting there
+    assert np.mean(np.abs(first[both] - t0[both]) <= 2 * step + 6.0) > 0.97
+    # and the exact sweep finds (almost) no interval where sampling sees none
+    assert np.mean(np.isfinite(t0) & ~any_in) < 0.02
