@@ -253,3 +253,29 @@ def test_scaled_camera_matches_resized_image():
     P = _points(np.random.default_rng(SEED))
     # cv2.resize convention: u_half = 0.5 * (u + 0.5) - 0.5
     np.testing.assert_allclose(half.project(P), 0.5 * (cam.project(P) + 0.5) - 0.5, atol=1e-9)
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+_small = st.floats(-1.0, 1.0, allow_nan=False)
+
+
+@settings(max_examples=60, deadline=None)
+@given(rvec=st.tuples(_small, _small, _small), f=st.floats(300.0, 1500.0), aspect=st.floats(0.9, 1.1),
+       k1=st.floats(-0.3, 0.3), k2=st.floats(-0.1, 0.1), p=st.tuples(st.floats(-0.005, 0.005), st.floats(-0.005, 0.005)),
+       seed=st.integers(0, 2**31 - 1))
+def test_projection_and_rays_property(rvec, f, aspect, k1, k2, p, seed):
+    R = cv2.Rodrigues(np.array(rvec, dtype=np.float64) * 3.0)[0]
+    K = np.array([[f, 0.0, 320.0], [0.0, f * aspect, 240.0], [0.0, 0.0, 1.0]])
+    cam = Camera("x", K, [k1, k2, p[0], p[1], 0.0], R, [10.0, -20.0, 3000.0], (640, 480))
+    rng = np.random.default_rng(seed)
+    # points in front of the camera, within about 30 degrees of its axis (where the lens model holds)
+    xy = rng.uniform(-0.55, 0.55, size=(50, 2))
+    z = rng.uniform(500.0, 8000.0, size=50)
+    P = (np.c_[xy * z[:, None], z] - cam.T) @ cam.R  # camera frame -> world
+    uv = cam.project(P)
+    ref = cv2.projectPoints(P, cam.rvec, cam.T, cam.K, cam.dist)[0].reshape(-1, 2)
+    assert np.abs(uv - ref).max() < 1e-6
+    want = (P - cam.center) / np.linalg.norm(P - cam.center, axis=1, keepdims=True)
+    assert np.abs(cam.rays(uv) - want).max() < 1e-8
