@@ -24,6 +24,7 @@ from typing import Iterator
 
 import cv2
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from .errors import CalibrationError
 
@@ -125,8 +126,12 @@ class Camera:
 
     @property
     def rvec(self) -> np.ndarray:
-        """The rotation as a Rodrigues vector (3,), as ``cv2.Rodrigues`` gives it."""
-        return cv2.Rodrigues(np.asarray(self.R))[0].ravel()
+        """The rotation as a Rodrigues (axis-angle) vector (3,).
+
+        Computed with SciPy rather than ``cv2.Rodrigues``, which returns exactly zero for any
+        rotation under 1e-5 rad (found by the property test: 6e-5 px off at f = 300).
+        """
+        return Rotation.from_matrix(np.asarray(self.R)).as_rotvec()
 
     @property
     def axis(self) -> np.ndarray:
