@@ -8,10 +8,12 @@ is cleaned by a morphological opening (specks) and closing (gaps), holes smaller
 ``max_hole_area_px`` are filled (real holes, e.g. between an arm and the torso, are kept), and
 only the person's connected components are kept.
 
-For speed the whole chain can run at a reduced resolution (``SilhouetteConfig.scale``), the
-clean mask being upsampled by bilinear interpolation of its 0/255 values and thresholded at the
-middle, which puts the full-resolution boundary between the coarse pixels instead of on a
-staircase. ``bench/bench_hull.py`` gives the time per frame at both resolutions.
+For speed the chain runs at half resolution by default (``SilhouetteConfig.scale``): the clean
+mask is upsampled by bilinear interpolation of its 0/255 values, thresholded at the middle, and
+the pixels along its boundary are decided again at full resolution (a per-pixel Gaussian of the
+background frames with MOG2's foreground and shadow tests, then "does the person cover at least
+half of this pixel", from the local person colour). ``bench/bench_hull.py`` gives the time per
+frame and the IoU against true masks at both resolutions; :class:`SilhouetteConfig` quotes them.
 """
 
 from __future__ import annotations
