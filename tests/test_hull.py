@@ -137,14 +137,20 @@ def test_points_per_view_controls_density(rig, cylinder):
     assert len(many) > 4 * len(few)
 
 
-def test_empty_silhouette_gives_empty_points(rig, sphere):
+def test_empty_silhouettes_are_left_out_or_give_empty_points(rig, sphere):
     masks = dict(sphere)
     masks["C3"] = np.zeros_like(masks["C3"])
-    hp = visual_hull(masks, rig)
+    # One empty view (the person outside that camera, or its segmentation failing) does not
+    # carve the hull away: the other six give it, as with min_views = 6.
+    one_out = visual_hull(masks, rig)
+    assert len(one_out) > 500 and 2 not in set(one_out.view.tolist())
+    assert len(visual_hull(masks, rig, HullConfig(min_views=6))) > 500
+    # Asking for all seven explicitly, or nobody seen in all but one view: empty, not an error.
+    assert len(visual_hull(masks, rig, HullConfig(min_views=7))) == 0
+    lone = {n: (m if n == "C1" else np.zeros_like(m)) for n, m in sphere.items()}
+    hp = visual_hull(lone, rig)
     assert isinstance(hp, HullPoints) and len(hp) == 0
     assert hp.points.shape == (0, 3) and hp.normals.shape == (0, 3) and hp.view.shape == (0,)
-    # With min_views = 6 the empty view is tolerated.
-    assert len(visual_hull(masks, rig, HullConfig(min_views=6))) > 500
 
 
 def test_views_without_masks_are_left_out(rig, sphere):

@@ -53,6 +53,35 @@ class FrontEnd:
         hull = visual_hull(masks, self.sequence.rig, self.hull_config)
         return Observation(hull.points, hull.normals), time.perf_counter() - t0
 
+    def _camera(self, i: int, name: str):
+        """Read and segment one camera's frame ``i``: ``(name, mask or None, problem or None)``."""
+        from .errors import SequenceError
+
+        try:
+            image, mask = self.sequence.read_camera(i, name)
+        except SequenceError as exc:
+            return name, None, f"frame {i}: camera {name!r} dropped: {exc}"
+        if mask is None:
+            mask = self.background.segment_one(name, image)
+        return name, mask, None
+
+    def observe_index(self, i: int, pool=None):
+        """``(Observation, seconds, problems)`` for frame ``i``, the cameras read and segmented
+        on ``pool`` (OpenCV releases the GIL, so two cameras go at once on two cores)."""
+        from .hull import visual_hull
+        from .tracker import Observation
+
+        t0 = time.perf_counter()
+        names = self.sequence.camera_names
+        results = list(pool.map(lambda n: self._camera(i, n), names)) if pool else [self._camera(i, n) for n in names]
+        masks = {n: m for n, m, _ in results if m is not None}
+        problems = [p for _, _, p in results if p is not None]
+        if len(masks) < 2:
+            problems.append(f"frame {i}: fewer than two cameras usable; no hull points")
+            return Observation(np.zeros((0, 3)), np.zeros((0, 3))), time.perf_counter() - t0, problems
+        hull = visual_hull(masks, self.sequence.rig, self.hull_config)
+        return Observation(hull.points, hull.normals), time.perf_counter() - t0, problems
+
     def observations(self, start: int = 0, stop: int | None = None, prefetch: bool = True):
         """Yield ``(frame_index, Observation, seconds)``; a camera whose image is missing or
         unreadable in a frame is dropped from that frame with a warning, and tracking goes on.
@@ -66,31 +95,27 @@ class FrontEnd:
         if not 0 <= start < stop:
             raise InputDataError(f"frames {start}:{stop} are outside the sequence's 0:{n}")
 
-        def load(i):
-            frame = self.sequence.read_frame(i, on_error="skip")
-            obs, seconds = self.observe(frame)
-            return frame, obs, seconds
+        from concurrent.futures import ThreadPoolExecutor
 
         def emit(i, item):
-            frame, obs, seconds = item
-            for problem in getattr(frame, "problems", []) or []:
+            obs, seconds, problems = item
+            for problem in problems:
                 self.problems.append(problem)
                 warnings.warn(problem, RuntimeWarning, stacklevel=3)
             return i, obs, seconds
 
-        if not prefetch:
-            for i in range(start, stop):
-                yield emit(i, load(i))
-            return
-        from concurrent.futures import ThreadPoolExecutor
-
-        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="hybridtrack-frontend") as pool:
-            pending = pool.submit(load, start)
-            for i in range(start, stop):
-                item = pending.result()
-                if i + 1 < stop:
-                    pending = pool.submit(load, i + 1)
-                yield emit(i, item)
+        with ThreadPoolExecutor(max_workers=2, thread_name_prefix="hybridtrack-camera") as cameras:
+            if not prefetch:
+                for i in range(start, stop):
+                    yield emit(i, self.observe_index(i, cameras))
+                return
+            with ThreadPoolExecutor(max_workers=1, thread_name_prefix="hybridtrack-frontend") as ahead:
+                pending = ahead.submit(self.observe_index, start, cameras)
+                for i in range(start, stop):
+                    item = pending.result()
+                    if i + 1 < stop:
+                        pending = ahead.submit(self.observe_index, i + 1, cameras)
+                    yield emit(i, item)
 
 
 def _jsonable(v):

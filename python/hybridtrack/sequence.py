@@ -33,12 +33,15 @@ DEFAULT_FPS = 60.0
 @dataclass(frozen=True, eq=False)
 class GroundTruth:
     """``joints (T, 15, 3)`` world mm in :data:`~hybridtrack.body.JOINT_NAMES` order,
-    ``joint_names``, ``fps``, ``frames (T,)``: the sequence frame (name or index) of each row."""
+    ``joint_names``, ``fps``, ``frames (T,)``: the sequence frame (name or index) of each row;
+    ``poses (T, 25)`` when known (the motion retargeted to the body model)."""
 
     joints: np.ndarray
     joint_names: tuple[str, ...]
     fps: float
     frames: np.ndarray
+    #: ``(T, 25)`` the motion retargeted to the body model, when the file has it (joint angles).
+    poses: np.ndarray | None = None
 
     @classmethod
     def load(cls, path) -> "GroundTruth":
@@ -65,7 +68,12 @@ class GroundTruth:
         if frames.shape != (len(joints),):
             raise SequenceError(f"{path}: frames has shape {frames.shape}, expected ({len(joints)},)")
         joints.setflags(write=False)
-        return cls(joints, names, fps, frames)
+        poses = None
+        if "poses" in data:
+            poses = np.asarray(data["poses"], dtype=np.float64)
+            if poses.shape != (len(joints), 25) or not np.all(np.isfinite(poses)):
+                raise SequenceError(f"{path}: poses has shape {poses.shape} (or non-finite values), expected ({len(joints)}, 25)")
+        return cls(joints, names, fps, frames, poses)
 
 
 @dataclass
@@ -299,6 +307,13 @@ class Sequence:
                 raise SequenceError(f"{mp}: mask is {m.shape[1]}x{m.shape[0]}, camera {name!r} is {cam.size[0]}x{cam.size[1]}")
             mask = np.where(m != 0, np.uint8(255), np.uint8(0))
         return img, mask
+
+    def read_camera(self, i: int, name: str) -> tuple[np.ndarray, np.ndarray | None]:
+        """Frame ``i`` of one camera: ``(image BGR uint8, mask or None)``; raises
+        :class:`SequenceError` naming the file when it is missing, unreadable or mis-sized."""
+        if not (0 <= i < self.n_frames):
+            raise IndexError(f"frame {i} out of range: the sequence has {self.n_frames} frames")
+        return self._read_camera(name, i, self.frame_names[i])
 
     def read_frame(self, i: int, on_error: str = "raise") -> Frame:
         """Read frame ``i`` (0-based) of every camera.

@@ -7,7 +7,7 @@ into a sequence folder like the ones the tracker reads (EasyMocap / ZJU-MoCap la
     SEQ/images/<cam>/000000.jpg ...     one image per frame and camera
     SEQ/background/<cam>/000000.jpg ... frames of the empty scene, same sensor noise
     SEQ/masks/<cam>/000000.png ...      optional: the renderer's true silhouettes
-    SEQ/ground_truth.npz                joints (T, 15, 3) mm, joint_names, fps, frames
+    SEQ/ground_truth.npz                joints (T, 15, 3) mm, joint_names, fps, frames, poses (T, 25) when known
     SEQ/synth.json                      the SynthConfig, the noise profile, the clip, the seed
 
 The body surface is deliberately **not** the tracker's cylinder model: it is built around the
@@ -901,8 +901,13 @@ def render_sequence(clip: MocapClip, out_dir, rig=None, config: SynthConfig | No
                 cv2.imwrite(str(out / "masks" / name / f"{t:06d}.png"), frame.masks[name].astype(np.uint8) * 255)
         if progress is not None:
             progress(t + 1, T)
-    np.savez(out / "ground_truth.npz", joints=joints, joint_names=np.array(JOINT_NAMES), fps=np.float64(clip.fps),
-             frames=np.arange(T, dtype=np.int64))
+    gt = {"joints": joints, "joint_names": np.array(JOINT_NAMES), "fps": np.float64(clip.fps),
+          "frames": np.arange(T, dtype=np.int64)}
+    if clip.poses is not None and np.shape(clip.poses) == (T, 25):
+        # The motion retargeted to the cylinder model, for joint-angle errors (not the truth of
+        # the joints: those come from the source skeleton itself).
+        gt["poses"] = np.asarray(clip.poses, dtype=np.float64)
+    np.savez(out / "ground_truth.npz", **gt)
     meta = {
         "config": asdict(config),
         "noise_profile": asdict(config.profile),

@@ -108,7 +108,9 @@ def _default_silhouettes():
 def _default_hull():
     from .hull import HullConfig
 
-    return HullConfig()
+    # 150 contour points per view (~900 hull points): on real jogging the joint RMSE is the same
+    # as with 300 (20.4 against 20.5 mm) at 60% of the refinement time.
+    return HullConfig(points_per_view=150)
 
 
 @dataclass(frozen=True)
