@@ -9,68 +9,11 @@ import time
 from pathlib import Path
 
 from ..errors import HybridTrackError, InputDataError
+from .common import non_negative_int, parse_frames, parse_size, positive_float, positive_int
 
 PROCEDURAL = ("walk", "jog", "box")
 #: Frames of a procedural motion when ``--frames`` is not given.
 DEFAULT_PROCEDURAL_FRAMES = 300
-
-
-def parse_size(text: str) -> tuple[int, int]:
-    """``640x480`` -> (640, 480)."""
-    parts = text.lower().split("x")
-    if len(parts) != 2 or not all(p.strip().isdigit() for p in parts):
-        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT in pixels, e.g. 640x480, got {text!r}")
-    w, h = int(parts[0]), int(parts[1])
-    if w < 16 or h < 16:
-        raise argparse.ArgumentTypeError(f"the image size must be at least 16x16 pixels, got {text!r}")
-    return w, h
-
-
-def parse_frames(text: str) -> tuple[int, int | None]:
-    """``A:B`` (B excluded), ``A:`` (to the end) or ``:B`` -> (A, B or None)."""
-    parts = text.split(":")
-    if len(parts) != 2:
-        raise argparse.ArgumentTypeError(f"expected A:B (frame A up to, not including, B), got {text!r}")
-    try:
-        a = int(parts[0]) if parts[0].strip() else 0
-        b = int(parts[1]) if parts[1].strip() else None
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected whole frame numbers in A:B, got {text!r}") from None
-    if a < 0 or (b is not None and b < 0):
-        raise argparse.ArgumentTypeError(f"frame numbers must be >= 0, got {text!r}")
-    if b is not None and b <= a:
-        raise argparse.ArgumentTypeError(f"the range {text!r} is empty: B must be greater than A")
-    return a, b
-
-
-def _positive_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (v > 0 and v < float("inf")):
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
-    return v
-
-
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
-    return v
-
-
-def _seed(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}")
-    return v
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -88,16 +31,16 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("motion", metavar="MOTION", help="a .bvh or .amc file, or walk | jog | box")
     p.add_argument("--skeleton", metavar="FILE.asf", help="the ASF skeleton of an AMC motion")
     p.add_argument("--out", metavar="SEQ", required=True, help="the sequence folder to write (must be new or empty)")
-    p.add_argument("--cameras", type=_positive_int, default=7, help="cameras in the default rig (default: 7)")
+    p.add_argument("--cameras", type=positive_int, default=7, help="cameras in the default rig (default: 7)")
     p.add_argument("--size", type=parse_size, default=(640, 480), metavar="WxH", help="image size (default: 640x480)")
-    p.add_argument("--fps", type=_positive_float, default=60.0,
+    p.add_argument("--fps", type=positive_float, default=60.0,
                    help="frame rate of the sequence; the motion is resampled to it (default: 60)")
     p.add_argument("--frames", type=parse_frames, default=None, metavar="A:B",
                    help="frames A..B-1 of the motion at the sequence's rate (default: all; "
                         f"{DEFAULT_PROCEDURAL_FRAMES} for a procedural motion)")
     p.add_argument("--noise", choices=tuple(NOISE_LEVELS), default="default",
                    help="sensor noise and segmentation trouble (default: default)")
-    p.add_argument("--seed", type=_seed, default=0, help="seed of the scene, clothing patches and noise (default: 0)")
+    p.add_argument("--seed", type=non_negative_int, default=0, help="seed of the scene, clothing patches and noise (default: 0)")
     p.add_argument("--background-frames", type=int, default=20, metavar="N",
                    help="frames of the empty scene per camera (default: 20)")
     p.add_argument("--masks", action="store_true", help="also write the renderer's true silhouettes to SEQ/masks")

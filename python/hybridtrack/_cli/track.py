@@ -6,7 +6,7 @@ import dataclasses
 import json
 from pathlib import Path
 
-from .common import frame_range, non_negative_int, positive_int
+from .common import non_negative_int, parse_frames, positive_int
 
 
 def add_parser(sub):
@@ -20,7 +20,7 @@ def add_parser(sub):
     p.add_argument("--particles", type=positive_int, default=None, help="particles (default 40 hybrid, 1000 pf, 200 apf)")
     p.add_argument("--threads", type=non_negative_int, default=0, help="worker threads (0 = one per core)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--frames", type=frame_range, default=(0, None), metavar="A:B")
+    p.add_argument("--frames", type=parse_frames, default=(0, None), metavar="A:B")
     p.add_argument("--body", metavar="FILE", help="body dimensions JSON overriding the model's")
     p.add_argument("--init-from-ground-truth", action="store_true",
                    help="start from SEQ/ground_truth.npz's first pose (experiments only)")

@@ -9,14 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputDataError
-
-
-def _frames(text: str) -> tuple[int | None, int | None]:
-    try:
-        a, b = text.split(":")
-        return (int(a) if a else None, int(b) if b else None)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--frames expects A:B (either may be empty), got {text!r}") from None
+from .common import parse_frames
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -36,7 +29,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--source-fps", type=float, default=None,
                    help="frame rate of the motion files, for AMC files recorded at another rate than 120 Hz "
                         "(AMC does not store it; BVH does)")
-    p.add_argument("--frames", type=_frames, default=None, metavar="A:B",
+    p.add_argument("--frames", type=parse_frames, default=None, metavar="A:B",
                    help="use frames A..B-1 of each motion (after resampling)")
     p.add_argument("--seed", type=int, default=0, help="random seed for EM and procedural motion")
     p.add_argument("--procedural-frames", type=int, default=200, help="length of procedural motion (default 200)")
@@ -72,7 +65,7 @@ def run(args) -> int:
     clips = [load_training_clip(m, args.skeleton, args.fps, args.seed, args.procedural_frames, args.source_fps) for m in args.motion]
     if args.frames is not None:
         a, b = args.frames
-        clips = [c.slice(a or 0, c.n_frames if b is None else b) for c in clips]
+        clips = [c.slice(a, c.n_frames if b is None else b) for c in clips]
     empty = [c.name for c in clips if c.n_frames == 0]
     if empty:
         raise InputDataError(f"--frames leaves no frames of {', '.join(empty)}")
