@@ -15,9 +15,9 @@ from hybridtrack.evaluate import load_track
 
 N_FRAMES = 24
 # The bound this test holds the hybrid tracker to on a generated walk seen by 7 cameras at
-# 320 x 240: every frame's mean joint error under 60 mm (the renderer's body is not the cylinder
-# model, so a few centimetres of joint offset are the floor).
-FRAME_BOUND_MM = 60.0
+# 320 x 240, self-initialised: every frame's mean joint error under 35 mm (measured: at most
+# 21 mm; the renderer's body is not the cylinder model, so ~15 mm of joint offset is the floor).
+FRAME_BOUND_MM = 35.0
 
 
 @pytest.fixture(scope="session")
@@ -178,3 +178,38 @@ def test_the_demo_runs_with_no_files(tmp_path, capsys):
     assert all(np.isfinite(r["metrics"]["rmse_mm"]) for r in rows)
     text = capsys.readouterr().out
     assert "RMSE" in text and (tmp_path / "demo" / "comparison.txt").exists()
+
+
+def test_fast_punches_hybrid_against_icp(tmp_path):
+    """Procedural boxing at 20 frames/s: wrists move at up to ~5 m/s, 25 cm between frames.
+
+    Recorded honestly: with the stiffened refinement and hands on the forearms, refinement alone
+    (icp) no longer loses these punches; the hybrid filter tracks them as well (every frame's
+    mean joint error under 40 mm for both, RMSE within a few mm of each other). Sampling
+    *replacing* the articulation by its subspace reconstruction (the paper's Eq 28,
+    keep_residual=False) is what fails here: it throws away what the 3-D subspace does not hold."""
+    import dataclasses
+
+    from hybridtrack.cameras import Rig
+    from hybridtrack.mocap import procedural
+    from hybridtrack.prior import VQPCAPrior
+    from hybridtrack.synth import SynthConfig, render_sequence
+    from hybridtrack.tracker import TrackerConfig
+
+    body = BodyDimensions()
+    train = procedural.generate("box", 200, fps=20.0, seed=21, body=body)
+    test = procedural.generate("box", 24, fps=20.0, seed=22, body=body)
+    prior = VQPCAPrior(n_regions=12, n_dims=3, random_state=0).fit(train.poses)
+    prior.body = body
+    seq = render_sequence(test, tmp_path / "seq", rig=Rig.default(7, (320, 240)), config=SynthConfig(seed=5))
+    worst, rmse = {}, {}
+    paper = TrackerConfig()
+    paper = dataclasses.replace(paper, filter=dataclasses.replace(paper.filter, keep_residual=False, subspace_scale=1.0))
+    for name, method, cfg in (("hybrid", "hybrid", None), ("icp", "icp", None), ("hybrid-eq28", "hybrid", paper)):
+        s = track_sequence(seq, prior, tmp_path / name, method=method, seed=0, config=cfg)
+        worst[name] = float(_errors(tmp_path / name, test).max())
+        rmse[name] = s["metrics"]["rmse_mm"]
+    print("worst frame (mm):", worst, "RMSE (mm):", rmse)
+    assert worst["hybrid"] < 40.0 and worst["icp"] < 40.0
+    assert abs(rmse["hybrid"] - rmse["icp"]) < 8.0
+    assert rmse["hybrid-eq28"] > rmse["hybrid"] + 5.0

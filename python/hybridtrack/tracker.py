@@ -55,7 +55,10 @@ class FilterConfig:
 
     ``translation_sigma`` (mm) and ``heading_sigma`` (rad): per-frame noise of the global
     dynamics, added to a constant-velocity prediction (``velocity_damping`` in [0, 1] scales the
-    velocity). ``subspace_scale`` multiplies Lambda of step 3c. ``pf_sigma_*``: diffusion of the
+    velocity). ``subspace_scale`` multiplies Lambda of step 3c. ``keep_residual``: step 3d adds
+    the sampled change to the particle (``x_t = x_{t-1} + P (z_t - z_{t-1})``) instead of
+    replacing the articulation by its reconstruction from the subspace (Eq 28, ``False``), which
+    would throw away, every frame, everything the region's m directions do not hold. ``pf_sigma_*``: diffusion of the
     full-space baseline. ``lost_distance`` (mm^2): a best D above this for ``lost_frames``
     frames in a row, or an effective sample size below ``lost_ess`` of the particles, marks the
     track lost and re-initialises it.
@@ -64,7 +67,10 @@ class FilterConfig:
     method: str = "hybrid"
     n_particles: int | None = None
     estimate: str = "map"
-    subspace_scale: float = 1.0
+    # A quarter of each region's spread per frame: the region's whole Lambda is the spread of the
+    # region, not a frame's change (on 20 fps boxing: 18.1 mm RMSE against 18.3 with 1.0).
+    subspace_scale: float = 0.25
+    keep_residual: bool = True
     translation_sigma: float = 15.0
     heading_sigma: float = 0.04
     velocity_damping: float = 0.8
@@ -274,12 +280,18 @@ class Tracker:
         Lam = prior.subspace_cov_[s]          # (N, m, m)
         # Eq. 27: z_{t-1} = P^T (x_{t-1} - r)
         z = np.einsum("nij,ni->nj", P, X[:, dofs] - r)
+        z_prev = z
         # Step 3c: z_t ~ N(z_{t-1}, Lambda)
         L = np.linalg.cholesky(Lam * f.subspace_scale + 1e-12 * np.eye(Lam.shape[-1]))
         z = z + np.einsum("nij,nj->ni", L, rng.standard_normal(z.shape))
-        # Eq. 28: x_t = r + sum_j z_j e_j
         Xn = X.copy()
-        Xn[:, dofs] = r + np.einsum("nij,nj->ni", P, z)
+        if f.keep_residual:
+            # Departure from Eq 28: x_t = x_{t-1} + P (z_t - z_{t-1}), the particle keeps what
+            # lies outside the subspace (a 3-D subspace of 21 angles loses 4-14 degrees per angle).
+            Xn[:, dofs] = X[:, dofs] + np.einsum("nij,nj->ni", P, z - z_prev)
+        else:
+            # Eq. 28: x_t = r + sum_j z_j e_j
+            Xn[:, dofs] = r + np.einsum("nij,nj->ni", P, z)
         Xn = self._predict_global(Xn, rng, f.translation_sigma, f.heading_sigma)
         if f.keep_previous:
             # Departure from the paper: particle 0 continues the last estimate unperturbed.
