@@ -259,6 +259,9 @@ class Tracker:
         X = X.copy()
         if len(self.history) >= 2:
             v = self.history[-1][list(GLOBAL_DOFS)] - self.history[-2][list(GLOBAL_DOFS)]
+            # The heading's change wrapped to (-pi, pi]: 361 -> 3 degrees is a turn of 2, not -358
+            # (damped, the latter would turn the body 73 degrees).
+            v[3] = -((-v[3] + np.pi) % (2 * np.pi) - np.pi)
             X[:, list(GLOBAL_DOFS)] += f.velocity_damping * v
         X[:, :3] += rng.normal(0.0, sigma_t, (len(X), 3))
         X[:, 5] += rng.normal(0.0, sigma_h, len(X))
