@@ -184,10 +184,9 @@ def test_fast_punches_hybrid_against_icp(tmp_path):
     """Procedural boxing at 20 frames/s: wrists move at up to ~5 m/s, 25 cm between frames.
 
     Recorded honestly: with the stiffened refinement and hands on the forearms, refinement alone
-    (icp) no longer loses these punches; the hybrid filter tracks them as well (every frame's
-    mean joint error under 40 mm for both, RMSE within a few mm of each other). Sampling
-    *replacing* the articulation by its subspace reconstruction (the paper's Eq 28,
-    keep_residual=False) is what fails here: it throws away what the 3-D subspace does not hold."""
+    (icp) no longer loses these punches; the hybrid filter tracks them as well, with either form
+    of the sampling step (every frame's mean joint error under 40 mm, RMSE within a few mm of
+    each other). The paper's icp loses boxing; ours does not, here or on the real kata."""
     import dataclasses
 
     from hybridtrack.cameras import Rig
@@ -210,6 +209,5 @@ def test_fast_punches_hybrid_against_icp(tmp_path):
         worst[name] = float(_errors(tmp_path / name, test).max())
         rmse[name] = s["metrics"]["rmse_mm"]
     print("worst frame (mm):", worst, "RMSE (mm):", rmse)
-    assert worst["hybrid"] < 40.0 and worst["icp"] < 40.0
-    assert abs(rmse["hybrid"] - rmse["icp"]) < 8.0
-    assert rmse["hybrid-eq28"] > rmse["hybrid"] + 5.0
+    assert max(worst.values()) < 40.0
+    assert abs(rmse["hybrid"] - rmse["icp"]) < 8.0 and abs(rmse["hybrid-eq28"] - rmse["hybrid"]) < 8.0

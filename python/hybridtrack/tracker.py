@@ -68,7 +68,8 @@ class FilterConfig:
     n_particles: int | None = None
     estimate: str = "map"
     # A quarter of each region's spread per frame: the region's whole Lambda is the spread of the
-    # region, not a frame's change (on 20 fps boxing: 18.1 mm RMSE against 18.3 with 1.0).
+    # region, not a frame's change. With keep_residual, on real jogging / boxing: RMSE 18.9 / 18.7
+    # mm, against 19.9 / 19.0 for the paper's Eq 28 with the whole Lambda.
     subspace_scale: float = 0.25
     keep_residual: bool = True
     translation_sigma: float = 15.0
@@ -290,7 +291,8 @@ class Tracker:
         Xn = X.copy()
         if f.keep_residual:
             # Departure from Eq 28: x_t = x_{t-1} + P (z_t - z_{t-1}), the particle keeps what
-            # lies outside the subspace (a 3-D subspace of 21 angles loses 4-14 degrees per angle).
+            # lies outside the subspace (a 3-D subspace of 21 angles holds new poses only to 4-14
+            # degrees per angle), so the refinement starts from the last fit, not from its shadow.
             Xn[:, dofs] = X[:, dofs] + np.einsum("nij,nj->ni", P, z - z_prev)
         else:
             # Eq. 28: x_t = r + sum_j z_j e_j
