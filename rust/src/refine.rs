@@ -21,20 +21,28 @@
 //! left open there). With `F_i = w_i (p_i - p'_i)`, the summed forces and moments are exactly
 //! the gradient of `E = 1/2 sum_i w_i |p_i - p'_i|^2` with respect to the torso translation and
 //! to an infinitesimal world-frame rotation vector `omega_j` of every joint (a point on part k
-//! moves by `dt + sum_{j ancestor of k} omega_j x (p' - c_j)`). Rather than a fixed `lambda`
-//! (whose right value scales with S and with the lever arms squared, i.e. with mm^2), each
-//! joint's accumulated moment is multiplied by the inverse of its own Gauss-Newton block
-//! `H_j = sum_i w_i (|L|^2 I - L L^T)` (the 3x3 generalisation of dividing by the sum of
-//! squared perpendicular lever arms; for the torso the coupled 6x6 translation-rotation block,
-//! whose translation part is "divide by the summed weight", the point count for unit weights).
-//! This makes the step scale-free: the same in mm or m and for any S. That is
-//! [`Solver::Jacobi`], the paper's per-part scheme with normalised weights. [`Solver::GaussNewton`]
-//! (the default) also keeps the blocks coupling a joint with its ancestors, i.e. solves the
-//! full 25x25 Gauss-Newton system; it is the same accumulation (the right-hand side is still
-//! Eqs 38-40) but it does not overshoot when a parent and a child both try to remove the same
-//! displacement, so it needs far fewer iterations. Both add Levenberg-Marquardt damping
-//! `damping * diag(H)`. The step is then scaled by `alpha` (starting at `step`), halved when D
-//! rises (the pose is not accepted) and doubled back towards `step` after an accepted one.
+//! moves by `dt + sum_{j ancestor of k} omega_j x (p' - c_j)`, Jacobian `J_i`). A fixed
+//! `lambda` would have to scale with S and with the squared lever arms (mm^2), and no single
+//! value is right for a torso and a forearm. So the accumulated forces and moments `g` are
+//! multiplied by the inverse of the Gauss-Newton matrix of the same fit, `delta = (H + damping
+//! diag H)^-1 g`, which makes the step scale-free (the same for any S, in mm or in m):
+//! * `H = sum_i w_i [(1 - beta) J_i^T J_i + beta J_i^T n_i n_i^T J_i]`, a blend of the
+//!   point-to-point matrix (for one joint alone, the sum of squared perpendicular lever arms,
+//!   and for the translation the summed weight, i.e. the point count for unit weights) and the
+//!   point-to-plane one (`n_i` the model normal). Measured (40 starts up to 15 deg / 50 mm
+//!   off, S = 2000, 3 mm noise, 10 % outliers; median mean-joint error after 10 iterations):
+//!   point to point alone (`beta = 0`) crawls, 23 mm (3 mm after 30), because a cylinder slid
+//!   along its surface only feels the normal part of each displacement; `beta = 0.99`
+//!   (default) reaches 1.4 mm in 7 iterations; pure point to plane (`beta = 1`) did as well
+//!   here, but is blind along a cylinder's axis, so a little point to point is kept.
+//! * [`Solver::GaussNewton`] (default) solves the coupled 25x25 system; [`Solver::Jacobi`]
+//!   keeps only each joint's own block (the torso's translation and rotation as one 6x6 block),
+//!   i.e. the paper's independent per-part update with normalised weights. Jacobi overshoots
+//!   when a parent and a child both remove the same displacement, so the line search keeps
+//!   halving: on the same scenes it left 17 mm after 10 iterations and 10 mm after 30, so it is
+//!   kept as an option only.
+//! * The step is then scaled by `alpha` (starting at `step`), halved when D does not decrease
+//!   (the trial pose is not accepted) and doubled back towards `step` after an accepted one.
 //!
 //! The sums `H` and the gradient are collected per part from ten numbers per point (weight,
 //! first and second moments of `p'` about the part's origin, force and torque), so the cost per
@@ -321,7 +329,8 @@ fn block_of(col: usize) -> usize {
 /// docs) and the RMS displacement of the correspondences it predicts, in mm.
 fn solve(frames: &BodyFrames, stats: &[PartStats; N_PARTS], cfg: &RefineConfig) -> Option<(GVector, f64)> {
     let (h, g, w_total) = accumulate(frames, stats, cfg.plane_weight);
-    if !(w_total > 0.0) {
+    // No inlier exerts a force (w_total is 0, or NaN from a degenerate pose).
+    if w_total.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
         return None;
     }
     let mut a = h;
@@ -709,81 +718,6 @@ mod tests {
         assert!(prob.refine_batch(&[0.0; 26], 1).is_err());
         let bad = RefineConfig { step: -1.0, ..Default::default() };
         assert!(RefineProblem { config: &bad, ..prob.clone() }.refine(&truth()).is_err());
-    }
-
-    #[test]
-    #[ignore]
-    fn debug_timing() {
-        let (dims, lk, _limits) = problem_parts();
-        let mut rng = Lcg(7);
-        let x0 = truth();
-        let scene = sample_scene(&x0, 2000, 3.0, 0.1, &mut rng);
-        let body = PosedBody::new(forward_kinematics(&x0, &dims).unwrap(), dims.clone());
-        let mut hints = vec![0u8; scene.len()];
-        let mut stats = [PartStats::ZERO; N_PARTS];
-        evaluate(&body, &scene, &lk, &mut hints, &mut stats);
-        let reps = 50;
-        let mut acc = 0.0;
-        let mut time = |name: &str, f: &mut dyn FnMut() -> f64| {
-            let best = (0..7)
-                .map(|_| {
-                    let t = std::time::Instant::now();
-                    for _ in 0..reps {
-                        acc += f();
-                    }
-                    t.elapsed().as_secs_f64() / (reps * scene.len()) as f64
-                })
-                .fold(f64::INFINITY, f64::min);
-            println!("{name}: {:.1} ns/point", best * 1e9);
-        };
-        let h2 = hints.clone();
-        time("evaluate", &mut || evaluate(&body, &scene, &lk, &mut hints, &mut stats));
-        time("unhinted nearest", &mut || scene.points.iter().map(|p| crate::nearest::project_point_body(&body, p).projection.distance).sum());
-        time("hinted nearest", &mut || scene.points.iter().zip(&h2).map(|(p, h)| project_point_body_hinted(&body, p, *h as usize).projection.distance).sum());
-        time("one part", &mut || scene.points.iter().zip(&h2).map(|(p, h)| body.project_point_part(*h as usize, p).distance).sum());
-        time("torso only", &mut || scene.points.iter().map(|p| body.project_point_part(0, p).distance).sum());
-        time("r_upper_leg only", &mut || scene.points.iter().map(|p| body.project_point_part(5, p).distance).sum());
-        println!("{acc}");
-    }
-
-    #[test]
-    #[ignore]
-    fn debug_print() {
-        let (dims, lk, limits) = problem_parts();
-        let mut rng = Lcg(7);
-        let x0 = truth();
-        let scene = sample_scene(&x0, 2000, 3.0, 0.1, &mut rng);
-        for (idx, amount) in [(6usize, 1.5708), (6, -1.5708), (7, 1.5708), (7, -1.5708), (8, 1.5708), (8, -1.5708), (10, 1.5708), (10, -1.5708), (11, -1.5708), (14, 1.5708)] {
-            let cfg = RefineConfig { max_iter: 10, ..Default::default() };
-            let prob = RefineProblem { dims: &dims, scene: &scene, likelihood: &lk, limits: &limits, config: &cfg };
-            let mut start = x0;
-            start[idx] += amount;
-            let out = prob.refine(&start).unwrap();
-            let (j, jt) = (joints(&out.pose), joints(&x0));
-            println!("arm dof {idx} {amount}: wrist r {:.1} l {:.1} ankle r {:.1} it {} {:?}", (j[5]-jt[5]).norm(), (j[8]-jt[8]).norm(), (j[11]-jt[11]).norm(), out.iterations, out.stop);
-        }
-        for (idx, amount) in [(0usize, 40.0), (2, 40.0), (5, 0.2), (3, 0.15), (6, 0.25), (9, 0.25), (14, 0.25), (22, 0.2)] {
-            let cfg = RefineConfig { max_iter: 10, ..Default::default() };
-            let prob = RefineProblem { dims: &dims, scene: &scene, likelihood: &lk, limits: &limits, config: &cfg };
-            let mut start = x0;
-            start[idx] += amount;
-            let out = prob.refine(&start).unwrap();
-            println!("dof {idx} +{amount}: err {:.2} -> {:.2} it {} {:?} dx {:.4}", mean_joint_error(&start, &x0), mean_joint_error(&out.pose, &x0), out.iterations, out.stop, out.pose[idx] - x0[idx]);
-        }
-        for (solver, pw, damping) in [(Solver::GaussNewton, 0.9, 0.1), (Solver::GaussNewton, 0.99, 0.1), (Solver::GaussNewton, 0.99, 0.01), (Solver::GaussNewton, 0.99, 0.3), (Solver::GaussNewton, 1.0, 0.1), (Solver::GaussNewton, 1.0, 0.01), (Solver::Jacobi, 0.99, 0.1)] {
-            for max_iter in [10, 20] {
-                let cfg = RefineConfig { max_iter, solver, plane_weight: pw, damping, ..Default::default() };
-                let prob = RefineProblem { dims: &dims, scene: &scene, likelihood: &lk, limits: &limits, config: &cfg };
-                let mut rng = Lcg(99);
-                let mut errs = vec![];
-                for _ in 0..8 {
-                    let start = perturb(&x0, 15.0, 50.0, &mut rng);
-                    let out = prob.refine(&start).unwrap();
-                    errs.push(format!("{:.1}/{}/{:?}", mean_joint_error(&out.pose, &x0), out.iterations, out.stop));
-                }
-                println!("{solver:?} {pw} {damping} {max_iter}: {}", errs.join(" "));
-            }
-        }
     }
 
     proptest! {

@@ -4,6 +4,9 @@
 //! treated as separate surfaces, so a point buried where two parts overlap still finds the
 //! nearer one's surface. Ties go to the lower part index.
 
+// The per-part lanes are indexed in step with each other; index loops read best here.
+#![allow(clippy::needless_range_loop)]
+
 use super::cylinder::project_local_point_cylinder;
 use super::elliptic_cylinder::project_local_point_elliptic_cylinder;
 use super::SurfaceProjection;

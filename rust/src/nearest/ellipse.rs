@@ -99,32 +99,3 @@ mod tests {
         assert!(qx > 10.0 && qy > 0.0);
     }
 }
-#[cfg(test)]
-mod timing {
-    #[test]
-    #[ignore]
-    fn ellipse_timing() {
-        let mut pts = vec![];
-        let mut s = 1u64;
-        for _ in 0..4000 {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            let u = (s >> 11) as f64 / (1u64 << 53) as f64;
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            let v = (s >> 11) as f64 / (1u64 << 53) as f64;
-            pts.push((u * 1600.0 - 800.0, v * 1600.0 - 800.0));
-        }
-        let mut best = f64::INFINITY;
-        let mut acc = 0.0;
-        for _ in 0..7 {
-            let t = std::time::Instant::now();
-            for _ in 0..50 {
-                for &(x, y) in &pts {
-                    let (qx, qy) = super::closest_point_on_ellipse(150.0, 100.0, x, y);
-                    acc += qx + qy;
-                }
-            }
-            best = best.min(t.elapsed().as_secs_f64() / (50.0 * pts.len() as f64));
-        }
-        println!("ellipse: {:.1} ns ({acc})", best * 1e9);
-    }
-}
