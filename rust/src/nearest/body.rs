@@ -113,20 +113,28 @@ impl PosedBody {
 
 }
 
-/// The nearest part starting from `first`, pruning the others by their capsules' `d2`.
+/// The nearest part starting from `first`, pruning the others by their capsules' `d2`. The
+/// candidates are compared in their local frames; only the winner is mapped to the world.
 #[inline(always)]
 fn nearest_from(body: &PosedBody, p_world: &Vector, d2: &[f64; N_PARTS], first: usize) -> BodyProjection {
-    let mut best = BodyProjection { part: first, projection: body.project_point_part(first, p_world) };
+    let local = |k: usize| body.project_local_point_part(k, &body.frame(k).apply_inverse(p_world));
+    let mut best_part = first;
+    let mut best = local(first);
     for part in 0..N_PARTS {
-        if part == first || !body.capsules.may_be_within(part, d2[part], best.projection.distance) {
+        if part == first || !body.capsules.may_be_within(part, d2[part], best.distance) {
             continue;
         }
-        let proj = body.project_point_part(part, p_world);
-        if proj.distance < best.projection.distance || (proj.distance == best.projection.distance && part < best.part) {
-            best = BodyProjection { part, projection: proj };
+        let proj = local(part);
+        if proj.distance < best.distance || (proj.distance == best.distance && part < best_part) {
+            best = proj;
+            best_part = part;
         }
     }
-    best
+    let f = body.frame(best_part);
+    BodyProjection {
+        part: best_part,
+        projection: SurfaceProjection { point: f.apply(&best.point), normal: f.rotation * best.normal, ..best },
+    }
 }
 
 /// Nearest point on the body's surface to `p_world`.

@@ -27,10 +27,11 @@ fn closest_first_quadrant(a: f64, b: f64, x0: f64, y0: f64) -> (f64, f64) {
         if x0 > 0.0 {
             let mut t = (a * x0 - a2).max(b * y0 - b2);
             for _ in 0..64 {
-                let da = t + a2;
-                let db = t + b2;
-                let ra = a * x0 / da;
-                let rb = b * y0 / db;
+                // Two divisions per step instead of five: they dominate the cost.
+                let ia = 1.0 / (t + a2);
+                let ib = 1.0 / (t + b2);
+                let ra = a * x0 * ia;
+                let rb = b * y0 * ib;
                 let phi2 = ra * ra + rb * rb;
                 if phi2 <= 1.0 {
                     break;
@@ -40,7 +41,7 @@ fn closest_first_quadrant(a: f64, b: f64, x0: f64, y0: f64) -> (f64, f64) {
                 // and nearly linear (exactly so for a circle), so Newton from the left still
                 // climbs monotonically to the root but in a few steps instead of dozens.
                 let phi = phi2.sqrt();
-                let step = (phi - 1.0) * phi2 / (ra * ra / da + rb * rb / db);
+                let step = (phi - 1.0) * phi2 / (ra * ra * ia + rb * rb * ib);
                 t += step;
                 if step <= 1e-15 * (t.abs() + b2) {
                     break;
