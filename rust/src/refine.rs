@@ -68,7 +68,7 @@ use crate::body::{BodyDims, BodyFrames, JointLimits, DOF_SLICE, N_DOF, N_PARTS, 
 use crate::error::{check_finite, check_len, CoreError, Result};
 use crate::likelihood::{LikelihoodConfig, Scene};
 use crate::math::{euler_xyz, euler_xyz_from_matrix, na, rotation_from_vector, Matrix3, Vector};
-use crate::nearest::{project_point_body_hinted, PosedBody};
+use crate::nearest::{project_point_body, project_point_body_hinted, PosedBody};
 
 type HMatrix = na::SMatrix<f64, N_DOF, N_DOF>;
 type GVector = na::SVector<f64, N_DOF>;
@@ -194,13 +194,18 @@ impl PartStats {
     };
 }
 
+/// The hint of a point not yet assigned to any part.
+const NO_HINT: u8 = u8::MAX;
+
 /// Correspondences of every scene point at `body`, D (Eq 30) and the per-part force sums.
-/// `hints` holds each point's previous part (speed only: the result does not depend on it).
+/// `hints` holds each point's previous part, [`NO_HINT`] at first (speed only: the result does
+/// not depend on it).
 fn evaluate(body: &PosedBody, scene: &Scene, lk: &LikelihoodConfig, hints: &mut [u8], stats: &mut [PartStats; N_PARTS]) -> f64 {
     *stats = [PartStats::ZERO; N_PARTS];
     let mut sum = 0.0;
     for ((p, n), hint) in scene.points.iter().zip(&scene.normals).zip(hints.iter_mut()) {
-        let c = project_point_body_hinted(body, p, *hint as usize);
+        // No hint yet (the first pass): start from the part with the lowest bound instead.
+        let c = if (*hint as usize) < N_PARTS { project_point_body_hinted(body, p, *hint as usize) } else { project_point_body(body, p) };
         *hint = c.part as u8;
         let proj = &c.projection;
         // Eq. 31
@@ -420,7 +425,7 @@ impl RefineProblem<'_> {
         self.validate()?;
         let x = self.start(pose)?;
         let body = self.posed(&x);
-        let mut hints = vec![0u8; self.scene.len()];
+        let mut hints = vec![NO_HINT; self.scene.len()];
         let mut stats = [PartStats::ZERO; N_PARTS];
         evaluate(&body, self.scene, self.likelihood, &mut hints, &mut stats);
         Ok(match solve(&body.frames, &stats, self.config) {
@@ -437,7 +442,7 @@ impl RefineProblem<'_> {
 
     fn refine_unchecked(&self, mut x: [f64; N_DOF]) -> RefineOutcome {
         let cfg = self.config;
-        let mut hints = vec![0u8; self.scene.len()];
+        let mut hints = vec![NO_HINT; self.scene.len()];
         let mut stats = [PartStats::ZERO; N_PARTS];
         let mut trial_stats = [PartStats::ZERO; N_PARTS];
         let mut body = self.posed(&x);
