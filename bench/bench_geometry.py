@@ -8,19 +8,41 @@ Prints the figures and writes bench/results/geometry.txt.
 
 import os
 import platform
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _scene import BODY, particles, scene  # noqa: E402
-
-from hybridtrack import _reference as ref  # noqa: E402
-from hybridtrack.geometry import distance_term  # noqa: E402
+from hybridtrack import _reference as ref
+from hybridtrack.body import N_DOF, BodyDimensions
+from hybridtrack.geometry import distance_term
 
 S, N = 2000, 40
+BODY = BodyDimensions()
+
+
+# The synthetic scene both benchmarks share: the model's own surface at a standing pose with
+# 3 mm noise and 10 % outliers, and particles perturbed by up to 15 degrees per joint and 50 mm.
+def truth_pose():
+    x = np.zeros(N_DOF)
+    x[2], x[5] = 1000.0, 0.4
+    x[6:10] = (0.5, -0.4, 0.1, 0.8)
+    x[10:14] = (0.2, 0.5, -0.1, 0.6)
+    x[14:18] = (0.3, 0.0, 0.05, -0.5)
+    x[18:22] = (-0.1, 0.05, 0.0, -0.2)
+    x[22:25] = (0.1, 0.0, 0.2)
+    return x
+
+
+def scene(count, seed=0):
+    rng = np.random.default_rng(seed)
+    return ref.sample_surface(truth_pose(), BODY, count, rng, noise=3.0, outliers=0.1)
+
+
+def particles(count, seed=1, deg=15.0, mm=50.0):
+    rng = np.random.default_rng(seed)
+    d = np.concatenate([rng.uniform(-mm, mm, (count, 3)), np.radians(rng.uniform(-deg, deg, (count, N_DOF - 3)))], 1)
+    return truth_pose() + d
 
 
 def best_of(f, repeat):
@@ -43,7 +65,7 @@ def main():
     d_ref = np.array([ref.distance_term(x, pts, nrm, BODY) for x in poses[:4]])
     lines = [
         f"nearest points + D, S = {S} points, N = {N} poses ({platform.processor() or platform.machine()}, "
-        f"{os.cpu_count()} cores, best of 7; reference timed on 4 poses and scaled)",
+        f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}, best of 7; reference timed on 4 poses and scaled)",
         f"  Rust, 1 thread : {t1 * 1e3:8.2f} ms per frame  {t1 / N * 1e6:8.1f} us per pose  {t1 / (N * S) * 1e9:6.1f} ns per point",
         f"  Rust, 2 threads: {t2 * 1e3:8.2f} ms per frame  {t2 / N * 1e6:8.1f} us per pose",
         f"  NumPy reference: {tr * 1e3:8.1f} ms per frame",

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _scene import BODY, particles, scene, truth_pose  # noqa: E402
+from bench_geometry import BODY, particles, scene, truth_pose  # noqa: E402
 
 from hybridtrack import _reference as ref  # noqa: E402
 from hybridtrack.body import JointLimits, joint_positions  # noqa: E402
