@@ -45,8 +45,8 @@ class RefineConfig:
     """
 
     max_iter: int = 10
-    tol: float = 0.1
-    min_improvement: float = 1e-4
+    tol: float = 0.3
+    min_improvement: float = 3e-4
     step: float = 1.0
     max_halvings: int = 4
     damping: float = 0.01

@@ -33,7 +33,7 @@
 //!   off, S = 2000, 3 mm noise, 10 % outliers; median mean-joint error after 10 iterations):
 //!   point to point alone (`beta = 0`) crawls, 23 mm (3 mm after 30), because a cylinder slid
 //!   along its surface only feels the normal part of each displacement; `beta = 0.99`
-//!   (default) reaches 1.4 mm in 7 iterations; pure point to plane (`beta = 1`) did as well
+//!   (default) reaches about 1.4 mm in 6-7 iterations; pure point to plane (`beta = 1`) did as well
 //!   here, but is blind along a cylinder's axis, so a little point to point is kept.
 //! * [`Solver::GaussNewton`] (default) solves the coupled 25x25 system; [`Solver::Jacobi`]
 //!   keeps only each joint's own block (the torso's translation and rotation as one 6x6 block),
@@ -105,7 +105,7 @@ pub struct RefineConfig {
 
 impl Default for RefineConfig {
     fn default() -> Self {
-        Self { max_iter: 10, tol: 0.1, min_improvement: 1e-4, step: 1.0, max_halvings: 4, damping: 0.01, plane_weight: 0.99, solver: Solver::GaussNewton }
+        Self { max_iter: 10, tol: 0.3, min_improvement: 3e-4, step: 1.0, max_halvings: 4, damping: 0.01, plane_weight: 0.99, solver: Solver::GaussNewton }
     }
 }
 
