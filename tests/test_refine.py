@@ -105,10 +105,10 @@ def test_one_iteration_matches_the_numpy_reference(solver):
     pts, nrm = scene(x, SEED + 4, count=800)
     rng = np.random.default_rng(SEED + 5)
     cfg = RefineConfig(solver=solver, step=0.7, damping=0.05, plane_weight=0.8)
-    lk = LikelihoodConfig(truncation=80.0)
+    lk = LikelihoodConfig(epsilon=0.3, truncation=80.0)
     for start in perturbed(x, rng, 3, deg=10.0, mm=30.0):
         got = refine_step(start, pts, nrm, BODY, LIMITS, cfg, lk)
-        want = ref.refine_step(start, pts, nrm, BODY, LIMITS, truncation=80.0, step=0.7, damping=0.05,
+        want = ref.refine_step(start, pts, nrm, BODY, LIMITS, epsilon=0.3, truncation=80.0, step=0.7, damping=0.05,
                                plane_weight=0.8, solver=solver)
         assert np.abs(start - want).max() > 1e-3  # the step does move the pose
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)

@@ -195,8 +195,8 @@ def _euler_near(Rm, near):
 def refine_step(x, points, normals, body: BodyDimensions, limits: JointLimits, epsilon=0.5, truncation=50.0,
                 step=1.0, damping=0.01, plane_weight=0.99, solver="gauss_newton") -> np.ndarray:
     """One force/moment iteration (Eqs 32-41) of ``x: (25,)`` without the line search, from an
-    explicit Jacobian: the twin of ``hybridtrack.refine.refine_step``."""
-    del epsilon  # D's modulation does not enter the step, only the line search.
+    explicit Jacobian: the twin of ``hybridtrack.refine.refine_step``. (``epsilon`` only enters
+    D, i.e. the line search, so it does not change this step.)"""
     lo, hi = limits.lower_array, limits.upper_array
     x = np.clip(np.asarray(x, dtype=float), lo, hi)
     pts = np.asarray(points, dtype=float)
@@ -234,7 +234,8 @@ def refine_step(x, points, normals, body: BodyDimensions, limits: JointLimits, e
         block = np.array([next(jj for jj in range(N_PARTS) if PART_DOF_SLICE[jj][0] <= c < sum(PART_DOF_SLICE[jj])) if c >= 3 else 0
                           for c in range(N_DOF)])
         A[block[:, None] != block[None, :]] = 0.0
-    A[np.diag_indices(N_DOF)] += damping * np.diag(H) + 1e-9 * np.max(np.diag(H))
+    d = np.diag(H)
+    A[np.diag_indices(N_DOF)] = np.where(d > 0, np.diag(A) + (damping + 1e-9) * d, 1.0)
     delta = step * np.linalg.solve(A, g)
     out = x.copy()
     out[:3] += delta[:3]
