@@ -193,3 +193,29 @@ def test_bad_input_is_a_clear_error(kwargs, match):
 def test_bad_config_is_a_clear_error(field, value):
     with pytest.raises(InputDataError, match=field):
         RefineConfig(**{field: value})
+
+
+def test_the_step_has_no_length_scale():
+    """The normalised step is the same in millimetres and in metres (tolerances scaled)."""
+    x = truth_pose()
+    pts, nrm = scene(x, SEED + 8, count=800)
+    rng = np.random.default_rng(SEED + 9)
+    for start in perturbed(x, rng, 3):
+        mm = refine_step(start, pts, nrm, BODY, LIMITS)
+        start_m = start.copy()
+        start_m[:3] *= 1e-3
+        m = refine_step(start_m, pts * 1e-3, nrm, BODY.scaled(1e-3), LIMITS, RefineConfig(tol=0.3e-3),
+                        LikelihoodConfig(truncation=0.05))
+        np.testing.assert_allclose(m[3:], mm[3:], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(m[:3] * 1e3, mm[:3], rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize("count, bound", [(300, 6.0), (6000, 2.0)])
+def test_converges_for_few_and_many_points(count, bound):
+    """The same defaults work for any S; the error left is the noise's, smaller with more points."""
+    x = truth_pose()
+    pts, nrm = scene(x, SEED + 10, count=count)
+    starts = perturbed(x, np.random.default_rng(SEED + 11), 10)
+    err = mean_joint_error(refine(starts, pts, nrm, BODY, LIMITS).poses, x)
+    print(f"S = {count}: median mean joint error {np.median(err):.2f} mm")
+    assert np.median(err) < bound
