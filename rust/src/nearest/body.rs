@@ -18,47 +18,49 @@ use crate::math::{Rigid, Vector};
 pub struct PosedBody {
     pub frames: BodyFrames,
     pub dims: BodyDims,
-    /// Each part's bounding capsule in world coordinates, computed once per pose.
-    capsules: Capsules,
+    /// Each part's bounding cylinder in world coordinates, computed once per pose.
+    bounds: BoundingCylinders,
 }
 
-/// The capsules around the parts, one lane per part (laid out so the ten bounds of a query
-/// point are computed together, in SIMD where the compiler can): part k's axis segment is
-/// `base_k + s axis_k`, `0 <= s <= length_k`, and `radius_k` its largest radius. The part lies
-/// inside its capsule, so `|p - segment_k| - radius_k` bounds the distance from `p` to the
-/// part's surface from below.
+/// The bounding cylinders of the parts, one lane per part (laid out so the ten bounds of a
+/// query point are computed together, in SIMD where the compiler can): part k's axis runs from
+/// `base_k` along the unit `axis_k` for `length_k`, and `radius_k` is its largest radius. The
+/// part lies inside that flat-capped cylinder, so the distance to it (the axial excess beyond
+/// the caps and the radial excess beyond the radius, combined) bounds the distance from `p` to
+/// the part's surface from below. Unlike a capsule, this stays tight next to the flat ends,
+/// where the limbs meet the torso and each other.
 #[derive(Clone, Copy, Debug)]
-struct Capsules {
+struct BoundingCylinders {
     base: [[f64; N_PARTS]; 3],
     axis: [[f64; N_PARTS]; 3],
     length: [f64; N_PARTS],
     radius: [f64; N_PARTS],
 }
 
-impl Capsules {
-    /// Squared distance from `p` to each part's axis segment.
+impl BoundingCylinders {
+    /// The squared lower bound on the distance from `p` to each part's surface.
     #[inline(always)]
-    fn segment_distances_squared(&self, p: &Vector) -> [f64; N_PARTS] {
+    fn lower_bounds_squared(&self, p: &Vector) -> [f64; N_PARTS] {
         let mut out = [0.0; N_PARTS];
         for k in 0..N_PARTS {
             let dx = p.x - self.base[0][k];
             let dy = p.y - self.base[1][k];
             let dz = p.z - self.base[2][k];
             let s = dx * self.axis[0][k] + dy * self.axis[1][k] + dz * self.axis[2][k];
-            let sc = s.max(0.0).min(self.length[k]);
-            // |d - sc axis|^2 = |d|^2 - 2 sc s + sc^2
-            out[k] = (dx * dx + dy * dy + dz * dz - 2.0 * sc * s + sc * sc).max(0.0);
+            let radial = (dx * dx + dy * dy + dz * dz - s * s).max(0.0).sqrt();
+            let r_out = (radial - self.radius[k]).max(0.0);
+            let axial = (-s).max(s - self.length[k]).max(0.0);
+            out[k] = r_out * r_out + axial * axial;
         }
         out
     }
 
-    /// Can part k's surface be at a distance `<= best` from a point whose squared segment
-    /// distance is `d2`? (False means certainly not; a little slack so that rounding never
-    /// prunes a part that ties.)
+    /// Can part k's surface be at a distance `<= best` from a point whose squared bound is
+    /// `b2`? (False means certainly not; a little slack so that rounding never prunes a part
+    /// that ties.)
     #[inline(always)]
-    fn may_be_within(&self, k: usize, d2: f64, best: f64) -> bool {
-        let reach = best + self.radius[k];
-        d2 <= reach * reach * (1.0 + 1e-12) + 1e-12
+    fn may_be_within(&self, b2: f64, best: f64) -> bool {
+        b2 <= best * best * (1.0 + 1e-9) + 1e-9
     }
 }
 
@@ -71,17 +73,17 @@ pub struct BodyProjection {
 
 impl PosedBody {
     pub fn new(frames: BodyFrames, dims: BodyDims) -> Self {
-        let mut capsules = Capsules { base: [[0.0; N_PARTS]; 3], axis: [[0.0; N_PARTS]; 3], length: dims.length, radius: dims.radius };
-        capsules.radius[TORSO] = dims.radius[TORSO].max(dims.torso_radius_y);
+        let mut bounds = BoundingCylinders { base: [[0.0; N_PARTS]; 3], axis: [[0.0; N_PARTS]; 3], length: dims.length, radius: dims.radius };
+        bounds.radius[TORSO] = dims.radius[TORSO].max(dims.torso_radius_y);
         for k in 0..N_PARTS {
             let f = &frames.part[k];
             let axis = f.rotation * Vector::new(0.0, 0.0, if points_down(k) { -1.0 } else { 1.0 });
             for c in 0..3 {
-                capsules.base[c][k] = f.translation[c];
-                capsules.axis[c][k] = axis[c];
+                bounds.base[c][k] = f.translation[c];
+                bounds.axis[c][k] = axis[c];
             }
         }
-        Self { frames, dims, capsules }
+        Self { frames, dims, bounds }
     }
 
     #[inline]
@@ -113,7 +115,7 @@ impl PosedBody {
 
 }
 
-/// The nearest part starting from `first`, pruning the others by their capsules' `d2`. The
+/// The nearest part starting from `first`, pruning the others by their squared bounds `d2`. The
 /// candidates are compared in their local frames; only the winner is mapped to the world.
 #[inline(always)]
 fn nearest_from(body: &PosedBody, p_world: &Vector, d2: &[f64; N_PARTS], first: usize) -> BodyProjection {
@@ -121,7 +123,7 @@ fn nearest_from(body: &PosedBody, p_world: &Vector, d2: &[f64; N_PARTS], first: 
     let mut best_part = first;
     let mut best = local(first);
     for part in 0..N_PARTS {
-        if part == first || !body.capsules.may_be_within(part, d2[part], best.distance) {
+        if part == first || !body.bounds.may_be_within(d2[part], best.distance) {
             continue;
         }
         let proj = local(part);
@@ -142,13 +144,10 @@ pub fn project_point_body(body: &PosedBody, p_world: &Vector) -> BodyProjection 
     // Start from the part with the lowest bound, then skip every part whose bound is beyond the
     // best distance found: the result is the same as trying all ten (exact minimum, ties to the
     // lower part index).
-    let d2 = body.capsules.segment_distances_squared(p_world);
+    let d2 = body.bounds.lower_bounds_squared(p_world);
     let mut first = 0;
-    let mut lowest = f64::INFINITY;
-    for k in 0..N_PARTS {
-        let bound = d2[k].sqrt() - body.capsules.radius[k];
-        if bound < lowest {
-            lowest = bound;
+    for k in 1..N_PARTS {
+        if d2[k] < d2[first] {
             first = k;
         }
     }
@@ -161,7 +160,7 @@ pub fn project_point_body(body: &PosedBody, p_world: &Vector) -> BodyProjection 
 /// nearly all of them; the result is the same as [`project_point_body`]'s for any hint
 /// (exact minimum, ties to the lower part index).
 pub fn project_point_body_hinted(body: &PosedBody, p_world: &Vector, hint: usize) -> BodyProjection {
-    let d2 = body.capsules.segment_distances_squared(p_world);
+    let d2 = body.bounds.lower_bounds_squared(p_world);
     nearest_from(body, p_world, &d2, if hint < N_PARTS { hint } else { 0 })
 }
 
