@@ -37,8 +37,8 @@
 //!   off, S = 2000, 3 mm noise, 10 % outliers; median mean-joint error after 10 iterations):
 //!   point to point alone (`beta = 0`) crawls, 23 mm (3 mm after 30), because a cylinder slid
 //!   along its surface only feels the normal part of each displacement; `beta = 0.99`
-//!   (default) reaches about 1.4 mm in 6-7 iterations; pure point to plane (`beta = 1`) did as well
-//!   here, but is blind along a cylinder's axis, so a little point to point is kept.
+//!   (default) reaches about 1.4 mm in 6-7 iterations; pure point to plane (`beta = 1`) did
+//!   as well here, but is blind along a cylinder's axis, so a little point to point is kept.
 //! * [`Solver::GaussNewton`] (default) solves the coupled 25x25 system; [`Solver::Jacobi`]
 //!   keeps only each joint's own block (the torso's translation and rotation as one 6x6 block),
 //!   i.e. the paper's independent per-part update with normalised weights. Jacobi overshoots
@@ -48,9 +48,11 @@
 //! * The step is then scaled by `alpha` (starting at `step`), halved when D does not decrease
 //!   (the trial pose is not accepted) and doubled back towards `step` after an accepted one.
 //!
-//! The sums `H` and the gradient are collected per part from ten numbers per point (weight,
-//! first and second moments of `p'` about the part's origin, force and torque), so the cost per
-//! point is tiny next to the nearest-point query; the 25x25 system is solved once per iteration.
+//! `H` and the gradient are assembled from a few sums per part (weight; first and second
+//! moments of `p'` about the part's origin; `n n^T`, `(q x n) n^T`, `(q x n)(q x n)^T`; force
+//! and torque), moved to each ancestor joint in closed form, so the cost per point is a few
+//! dozen multiply-adds next to the nearest-point query; the 25x25 system (Cholesky) is solved
+//! once per iteration, in about 5 us.
 //!
 //! **From rotation vector to Euler angles.** The rotation vector `omega_j` (world frame) is
 //! moved into the parent's frame, `omega_local = R_parent^T omega_j`, composed with the joint's
