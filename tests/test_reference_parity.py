@@ -36,7 +36,7 @@ def test_forward_kinematics_matches_reference(x, body):
     np.testing.assert_allclose(kin.joints, joints, rtol=0, atol=1e-9)
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=60, deadline=None)
 @given(poses, seeds)
 def test_nearest_points_match_reference(x, seed):
     pts = _query_points(x, seed)
@@ -58,7 +58,7 @@ def test_nearest_points_match_reference(x, seed):
     np.testing.assert_allclose(got.normals[away], n[away], rtol=0, atol=1e-9)
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=60, deadline=None)
 @given(poses, seeds, st.floats(0.0, 0.95), st.floats(5.0, 200.0))
 def test_distance_term_matches_reference(x, seed, epsilon, truncation):
     rng = np.random.default_rng(seed)

@@ -145,7 +145,7 @@ def test_an_arm_90_degrees_off_is_not_recovered():
     assert np.linalg.norm(joint_positions(fixed.poses, BODY)[5] - joint_positions(x, BODY)[5]) < 10.0
 
 
-@settings(max_examples=12, deadline=None)
+@settings(max_examples=25, deadline=None)
 @given(st.integers(0, 2**32 - 1), st.floats(0.0, 30.0), st.floats(0.0, 100.0), st.floats(0.0, 6.0))
 def test_property_never_worse_and_within_limits(seed, deg, mm, heading):
     rng = np.random.default_rng(seed)
