@@ -105,10 +105,10 @@ def test_one_iteration_matches_the_numpy_reference(solver):
     pts, nrm = scene(x, SEED + 4, count=800)
     rng = np.random.default_rng(SEED + 5)
     cfg = RefineConfig(solver=solver, step=0.7, damping=0.05, plane_weight=0.8)
-    lk = LikelihoodConfig(truncation=80.0)
+    lk = LikelihoodConfig(epsilon=0.3, truncation=80.0)
     for start in perturbed(x, rng, 3, deg=10.0, mm=30.0):
         got = refine_step(start, pts, nrm, BODY, LIMITS, cfg, lk)
-        want = ref.refine_step(start, pts, nrm, BODY, LIMITS, truncation=80.0, step=0.7, damping=0.05,
+        want = ref.refine_step(start, pts, nrm, BODY, LIMITS, epsilon=0.3, truncation=80.0, step=0.7, damping=0.05,
                                plane_weight=0.8, solver=solver)
         assert np.abs(start - want).max() > 1e-3  # the step does move the pose
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
@@ -142,7 +142,7 @@ def test_a_body_facing_the_wrong_way_is_not_recovered():
     assert np.linalg.norm(joint_positions(fixed.poses, BODY)[5] - joint_positions(x, BODY)[5]) < 10.0
 
 
-@settings(max_examples=12, deadline=None)
+@settings(max_examples=25, deadline=None)
 @given(st.integers(0, 2**32 - 1), st.floats(0.0, 30.0), st.floats(0.0, 100.0), st.floats(0.0, 6.0))
 def test_property_never_worse_and_within_limits(seed, deg, mm, heading):
     rng = np.random.default_rng(seed)
@@ -190,3 +190,29 @@ def test_bad_input_is_a_clear_error(kwargs, match):
 def test_bad_config_is_a_clear_error(field, value):
     with pytest.raises(InputDataError, match=field):
         RefineConfig(**{field: value})
+
+
+def test_the_step_has_no_length_scale():
+    """The normalised step is the same in millimetres and in metres (tolerances scaled)."""
+    x = truth_pose()
+    pts, nrm = scene(x, SEED + 8, count=800)
+    rng = np.random.default_rng(SEED + 9)
+    for start in perturbed(x, rng, 3):
+        mm = refine_step(start, pts, nrm, BODY, LIMITS)
+        start_m = start.copy()
+        start_m[:3] *= 1e-3
+        m = refine_step(start_m, pts * 1e-3, nrm, BODY.scaled(1e-3), LIMITS, RefineConfig(tol=0.3e-3),
+                        LikelihoodConfig(truncation=0.05))
+        np.testing.assert_allclose(m[3:], mm[3:], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(m[:3] * 1e3, mm[:3], rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize("count, bound", [(300, 6.0), (6000, 2.0)])
+def test_converges_for_few_and_many_points(count, bound):
+    """The same defaults work for any S; the error left is the noise's, smaller with more points."""
+    x = truth_pose()
+    pts, nrm = scene(x, SEED + 10, count=count)
+    starts = perturbed(x, np.random.default_rng(SEED + 11), 10)
+    err = mean_joint_error(refine(starts, pts, nrm, BODY, LIMITS).poses, x)
+    print(f"S = {count}: median mean joint error {np.median(err):.2f} mm")
+    assert np.median(err) < bound

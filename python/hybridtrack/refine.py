@@ -48,7 +48,9 @@ class RefineConfig:
     """
 
     max_iter: int = 10
-    tol: float = 0.1
+    tol: float = 0.3
+    # 1e-4: with hands and heels on the limbs, 3e-4 stops 3 of 10 perturbed starts in a shallow
+    # place (13-37 mm off) that 1e-4 gets out of (rust/src/refine.rs tests).
     min_improvement: float = 1e-4
     step: float = 1.0
     max_halvings: int = 4

@@ -27,10 +27,11 @@ fn closest_first_quadrant(a: f64, b: f64, x0: f64, y0: f64) -> (f64, f64) {
         if x0 > 0.0 {
             let mut t = (a * x0 - a2).max(b * y0 - b2);
             for _ in 0..64 {
-                let da = t + a2;
-                let db = t + b2;
-                let ra = a * x0 / da;
-                let rb = b * y0 / db;
+                // Two divisions per step instead of five: they dominate the cost.
+                let ia = 1.0 / (t + a2);
+                let ib = 1.0 / (t + b2);
+                let ra = a * x0 * ia;
+                let rb = b * y0 * ib;
                 let phi2 = ra * ra + rb * rb;
                 if phi2 <= 1.0 {
                     break;
@@ -40,7 +41,7 @@ fn closest_first_quadrant(a: f64, b: f64, x0: f64, y0: f64) -> (f64, f64) {
                 // and nearly linear (exactly so for a circle), so Newton from the left still
                 // climbs monotonically to the root but in a few steps instead of dozens.
                 let phi = phi2.sqrt();
-                let step = (phi - 1.0) * phi2 / (ra * ra / da + rb * rb / db);
+                let step = (phi - 1.0) * phi2 / (ra * ra * ia + rb * rb * ib);
                 t += step;
                 if step <= 1e-15 * (t.abs() + b2) {
                     break;
@@ -97,34 +98,5 @@ mod tests {
         assert_eq!(closest_point_on_ellipse(150.0, 100.0, 400.0, 0.0), (150.0, 0.0));
         let (qx, qy) = closest_point_on_ellipse(150.0, 100.0, 10.0, 0.0);
         assert!(qx > 10.0 && qy > 0.0);
-    }
-}
-#[cfg(test)]
-mod timing {
-    #[test]
-    #[ignore]
-    fn ellipse_timing() {
-        let mut pts = vec![];
-        let mut s = 1u64;
-        for _ in 0..4000 {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            let u = (s >> 11) as f64 / (1u64 << 53) as f64;
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            let v = (s >> 11) as f64 / (1u64 << 53) as f64;
-            pts.push((u * 1600.0 - 800.0, v * 1600.0 - 800.0));
-        }
-        let mut best = f64::INFINITY;
-        let mut acc = 0.0;
-        for _ in 0..7 {
-            let t = std::time::Instant::now();
-            for _ in 0..50 {
-                for &(x, y) in &pts {
-                    let (qx, qy) = super::closest_point_on_ellipse(150.0, 100.0, x, y);
-                    acc += qx + qy;
-                }
-            }
-            best = best.min(t.elapsed().as_secs_f64() / (50.0 * pts.len() as f64));
-        }
-        println!("ellipse: {:.1} ns ({acc})", best * 1e9);
     }
 }
