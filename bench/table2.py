@@ -42,6 +42,7 @@ PAPER = {  # Table II of the paper: seconds per frame and RMSE (mm), MATLAB, 200
             "rmse": {"walking": 13.56, "jogging": 666.56, "boxing": 587.75}},
     "pf": {"particles": 1000, "seconds": {"walking": 250, "jogging": 256, "boxing": 271},
            "rmse": {"walking": 32.45, "jogging": 48.82, "boxing": 137.69}},
+    "apf": {"particles": "200 x 5"},
 }
 STEP = 2  # 120 Hz -> 60 Hz
 # The jog runs a circle ~1.4 m from the centre: a HumanEva-sized rig (cameras 2.5-4 m out) loses
@@ -111,7 +112,7 @@ def main(argv=None):
     ap.add_argument("--work", default=str(ROOT / "bench" / "work"))
     ap.add_argument("--out", default=str(ROOT / "bench" / "results"))
     ap.add_argument("--motions", default="walking,jogging,boxing")
-    ap.add_argument("--methods", default="hybrid,icp,pf")
+    ap.add_argument("--methods", default="hybrid,icp,pf,apf")
     ap.add_argument("--quick", action="store_true", help="one seed, 60 frames: a smoke run")
     ap.add_argument("--no-fig8", action="store_true")
     args = ap.parse_args(argv)
@@ -132,7 +133,8 @@ def main(argv=None):
         results["splits"][motion] = text
         for method in methods:
             runs = []
-            for seed in (seeds if method != "icp" else [0]):
+            # icp is deterministic; the slow full-space filters get at most two seeds.
+            for seed in ([0] if method == "icp" else seeds[:2] if method in ("pf", "apf") else seeds):
                 r = track(seq, prior, method, seed, work / "runs" / f"{motion}_{method}_{seed}", stop=stop)
                 runs.append(r)
                 log(f"  {method:6s} seed {seed}: RMSE {r['rmse_mm']:.1f} mm, MPJPE {r['mpjpe_mm']:.1f} mm, "
@@ -192,7 +194,7 @@ def write_report(results, out, motions, methods):
             re, _ = mean_std(runs, "reinitialisations")
             paper = PAPER.get(meth, {})
             prm = paper.get("rmse", {}).get(m)
-            parts = 1 if meth == "icp" else {"hybrid": 40, "pf": 1000, "apf": 200}[meth]
+            parts = 1 if meth == "icp" else {"hybrid": 40, "pf": 1000, "apf": "200 x 5"}[meth]
             lines.append(f"| {m} | {meth} | {parts} | {s:.3f} [{paper.get('seconds', {}).get(m, '-')}] | {1 / s:.1f} | "
                          f"{mp:.1f} +- {mps:.1f} | {rm:.1f} +- {rms:.1f} [{prm if prm is not None else '-'}] | "
                          f"{an:.1f} +- {ans:.1f} | {over:.1f} | {re:.1f} |")
