@@ -36,3 +36,9 @@ def refine_poses(poses: _F, body: _F, points: _F, normals: _F, lower: _F, upper:
 def refine_step(pose: _F, body: _F, points: _F, normals: _F, lower: _F, upper: _F, epsilon: float, truncation: float,
                 config: _RefineArgs) -> _F:
     """One refinement iteration of pose (25,), without the line search (parity tests)."""
+
+def hull_intervals(origin: _F, directions: _F, rotations: _F, translations: _F, vertices: _F,
+                   next: NDArray[np.int64], offsets: NDArray[np.int64], complement: NDArray[np.bool_], need: int,
+                   threads: int = 1) -> tuple[_F, _F]:
+    """origin (3,), directions (P, 3); V cones: rotations (V, 3, 3), translations (V, 3), vertices (M, 2)
+    (normalised), next (M,), offsets (V + 1,), complement (V,) -> first interval t0, t1 (P,) in >= need cones."""

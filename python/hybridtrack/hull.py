@@ -39,7 +39,10 @@ or seen by few cameras) is dropped, as are points with fewer than ``min_neighbou
 within ``isolation_radius_mm``. An empty silhouette in a required view gives an empty result
 (``S = 0``), never an exception.
 
-Everything is vectorised with NumPy; ``bench/bench_hull.py`` gives the time per frame.
+Steps 2 and 3 run in the Rust core by default (``hybridtrack._core.hull_intervals``, a direct
+loop over every (ray, edge) pair, rust/src/hull.rs); ``HullConfig(backend="numpy")`` selects the
+vectorised NumPy form (:func:`_crossings_all` + :func:`_first_intervals`), kept as the parity
+reference. The rest is NumPy and OpenCV; ``bench/bench_hull.py`` gives the time per frame.
 """
 
 from __future__ import annotations
@@ -50,6 +53,7 @@ import cv2
 import numpy as np
 from scipy.spatial import cKDTree
 
+from . import _core
 from .cameras import Camera, Rig
 from .errors import InputDataError
 
@@ -75,6 +79,8 @@ class HullConfig:
     ``"unknown"`` (default) counts it as inside that view's cone, so a clipped view does not carve
     the parts of the body it cannot see; ``"carve"`` treats it as background (the plain cone
     intersection). Contour pixels on the image border are never used as contour generators.
+    ``backend``: where the rays' intervals are computed, ``"rust"`` (default, the compiled core)
+    or ``"numpy"`` (the vectorised reference; the same intervals, to rounding).
     """
 
     points_per_view: int = 300
@@ -88,6 +94,7 @@ class HullConfig:
     isolation_radius_mm: float = 60.0
     min_neighbours: int = 2
     beyond_image: str = "unknown"
+    backend: str = "rust"
 
     def __post_init__(self) -> None:
         def bad(msg):
@@ -112,6 +119,8 @@ class HullConfig:
             bad(f"depth_range_mm must be (near, far) with 0 <= near < far, got {self.depth_range_mm}")
         if self.beyond_image not in ("unknown", "carve"):
             bad(f"beyond_image must be 'unknown' or 'carve', got {self.beyond_image!r}")
+        if self.backend not in ("rust", "numpy"):
+            bad(f"backend must be 'rust' or 'numpy', got {self.backend!r}")
         if not (self.isolation_radius_mm > 0) or not (isinstance(self.min_neighbours, (int, np.integer)) and self.min_neighbours >= 0):
             bad("isolation_radius_mm must be > 0 and min_neighbours a whole number >= 0")
 
@@ -454,6 +463,25 @@ def _first_intervals(n_rays: int, ray: np.ndarray, t: np.ndarray, view: np.ndarr
     return t0, t1
 
 
+def _first_intervals_rust(origin_w: np.ndarray, dirs_w: np.ndarray, targets: list[_View], need: int):
+    """:func:`_crossings_all` + :func:`_first_intervals` in the Rust core: (t0, t1) (P,) of the
+    rays ``origin_w + t dirs_w (P, 3)``, NaN where no interval in at least ``need`` of
+    ``targets``' cones survives."""
+    sizes = np.array([len(v.W) for v in targets], dtype=np.int64)
+    offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+    return _core.hull_intervals(
+        np.ascontiguousarray(origin_w, dtype=np.float64),
+        np.ascontiguousarray(dirs_w, dtype=np.float64),
+        np.ascontiguousarray(np.stack([v.cam.R for v in targets]), dtype=np.float64),
+        np.ascontiguousarray(np.stack([v.cam.T for v in targets]), dtype=np.float64),
+        np.ascontiguousarray(np.concatenate([v.W[:, :2] for v in targets]), dtype=np.float64),
+        np.concatenate([v.nxt + o for v, o in zip(targets, offsets[:-1])]).astype(np.int64),
+        offsets,
+        np.array([v.complement for v in targets], dtype=bool),
+        int(max(need, 0)),
+    )
+
+
 def _normals(view: _View, rays_p: np.ndarray, keep: np.ndarray) -> np.ndarray:
     """Unit outward normals of the kept samples (``rays_p`` their viewing rays)."""
     cam = view.cam
@@ -508,9 +536,12 @@ def visual_hull(masks: dict, rig: Rig, config: HullConfig | None = None) -> Hull
         # A clipped view's "outside the image" region adds to its cone (the two are disjoint, so
         # the sweep's count still says in how many views the point may be).
         targets = others + [vj.frame for vj in others if vj.frame is not None]
-        ray, t, slot, start_inside = _crossings_all(C, d, targets)
         # The ray's own view counts as one of the views it is inside.
-        t0, t1 = _first_intervals(len(d), ray, t, slot, start_inside, need_total - 1)
+        if config.backend == "rust":
+            t0, t1 = _first_intervals_rust(C, d, targets, need_total - 1)
+        else:
+            ray, t, slot, start_inside = _crossings_all(C, d, targets)
+            t0, t1 = _first_intervals(len(d), ray, t, slot, start_inside, need_total - 1)
         length = t1 - t0
         t_mid = 0.5 * (t0 + t1)
         keep = np.isfinite(t_mid) & (length <= config.max_interval_mm) & (t_mid >= near) & (t_mid <= far)

@@ -325,5 +325,90 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(default_body, m)?)?;
     m.add_function(wrap_pyfunction!(refine_poses, m)?)?;
     m.add_function(wrap_pyfunction!(refine_step, m)?)?;
+    m.add_function(wrap_pyfunction!(hull_intervals, m)?)?;
     Ok(())
+}
+
+/// Visual hull: the first interval of each ray `origin: (3,)` + t `directions: (P, 3)` (world mm)
+/// inside at least `need` of V target cones. Cone j: camera `rotations[j]: (3, 3)`,
+/// `translations[j]: (3,)` (X_cam = R X_world + T), polygon vertices `vertices[offsets[j]:offsets[j+1]]`
+/// of `vertices: (M, 2)` (undistorted normalised), successors `next: (M,)` int64 (indices into
+/// `vertices`, within the view's range), `complement: (V,)` bool. Returns `(t0: (P,), t1: (P,))`,
+/// NaN where no interval survives.
+#[pyfunction]
+#[pyo3(signature = (origin, directions, rotations, translations, vertices, next, offsets, complement, need, threads=1))]
+#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+fn hull_intervals<'py>(
+    py: Python<'py>,
+    origin: PyReadonlyArray1<'py, f64>,
+    directions: PyReadonlyArray2<'py, f64>,
+    rotations: numpy::PyReadonlyArray3<'py, f64>,
+    translations: PyReadonlyArray2<'py, f64>,
+    vertices: PyReadonlyArray2<'py, f64>,
+    next: PyReadonlyArray1<'py, i64>,
+    offsets: PyReadonlyArray1<'py, i64>,
+    complement: PyReadonlyArray1<'py, bool>,
+    need: usize,
+    threads: usize,
+) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+    use crate::hull::{first_intervals, ConeView};
+    let shape = |what: &'static str, expected: String, got: &[usize]| to_py(py, CoreError::Shape { what, expected, got: format!("{got:?}") });
+    let o = vec1(&origin);
+    if o.len() != 3 {
+        return Err(shape("hull origin", "(3,)".into(), &[o.len()]));
+    }
+    let (p, d) = rows(py, &directions, "hull directions", 3)?;
+    let (v, t) = rows(py, &translations, "hull translations", 3)?;
+    let r = rotations.as_array();
+    if r.shape() != [v, 3, 3] {
+        return Err(shape("hull rotations", format!("({v}, 3, 3)"), r.shape()));
+    }
+    let r: Vec<f64> = r.iter().copied().collect();
+    let (m, w) = rows(py, &vertices, "hull vertices", 2)?;
+    let nx: Vec<i64> = next.as_array().iter().copied().collect();
+    let off: Vec<i64> = offsets.as_array().iter().copied().collect();
+    let comp: Vec<bool> = complement.as_array().iter().copied().collect();
+    if nx.len() != m {
+        return Err(shape("hull next", format!("({m},)"), &[nx.len()]));
+    }
+    if off.len() != v + 1 {
+        return Err(shape("hull offsets", format!("({},)", v + 1), &[off.len()]));
+    }
+    if comp.len() != v {
+        return Err(shape("hull complement", format!("({v},)"), &[comp.len()]));
+    }
+    let bad = |reason: String| to_py(py, CoreError::Invalid { what: "hull polygons", reason });
+    if off[0] != 0 || off[v] != m as i64 || off.windows(2).any(|s| s[1] < s[0]) {
+        return Err(bad(format!("offsets must rise from 0 to {m}, got {off:?}")));
+    }
+    let mut local = vec![0usize; m];
+    for j in 0..v {
+        let (a, b) = (off[j], off[j + 1]);
+        for k in a as usize..b as usize {
+            if nx[k] < a || nx[k] >= b {
+                return Err(bad(format!("view {j}: next[{k}] = {} lies outside its vertices {a}..{b}", nx[k])));
+            }
+            local[k] = (nx[k] - a) as usize;
+        }
+    }
+    let dirs: Vec<[f64; 3]> = d.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+    let verts: Vec<[f64; 2]> = w.chunks_exact(2).map(|c| [c[0], c[1]]).collect();
+    let views: Vec<ConeView<'_>> = (0..v)
+        .map(|j| {
+            let (a, b) = (off[j] as usize, off[j + 1] as usize);
+            let rj = &r[9 * j..9 * j + 9];
+            ConeView {
+                rotation: [[rj[0], rj[1], rj[2]], [rj[3], rj[4], rj[5]], [rj[6], rj[7], rj[8]]],
+                translation: [t[3 * j], t[3 * j + 1], t[3 * j + 2]],
+                vertices: &verts[a..b],
+                next: &local[a..b],
+                complement: comp[j],
+            }
+        })
+        .collect();
+    let out = py.detach(|| first_intervals([o[0], o[1], o[2]], &dirs, &views, need, threads)).map_err(|e| to_py(py, e))?;
+    let t0: Vec<f64> = out.iter().map(|x| x.map_or(f64::NAN, |i| i.t0)).collect();
+    let t1: Vec<f64> = out.iter().map(|x| x.map_or(f64::NAN, |i| i.t1)).collect();
+    debug_assert_eq!(t0.len(), p);
+    Ok((Array1::from(t0).into_pyarray(py), Array1::from(t1).into_pyarray(py)))
 }

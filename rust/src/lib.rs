@@ -1,6 +1,6 @@
 //! hybridtrack's Rust core: the body model's geometry and kinematics, nearest points, the
 //! likelihood (Eqs 29-31) and force/moment refinement (Eqs 32-41), for many particles in
-//! parallel.
+//! parallel; and the visual hull's ray/cone intervals.
 //!
 //! Everything here is plain Rust on slices and nalgebra types returning `Result<_, CoreError>`;
 //! only `bindings` (behind the `python` feature) knows pyo3 and numpy.
@@ -8,6 +8,7 @@
 pub mod batch;
 pub mod body;
 pub mod error;
+pub mod hull;
 pub mod likelihood;
 pub mod math;
 pub mod nearest;

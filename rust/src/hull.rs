@@ -1,0 +1,298 @@
+//! The visual hull's hot loop: where viewing rays of one view are inside the silhouette cones of
+//! the others (python/hybridtrack/hull.py, paper Section III, refs [29] Franco & Boyer and [30]
+//! Niskanen et al.).
+//!
+//! A ray `X(t) = C + t d` of the source view crosses the boundary of target view `j`'s cone where
+//! it meets the plane through camera `j` and one of the silhouette polygon's edges `(a, b)`
+//! (vertices in undistorted normalised homogeneous coordinates `(x, y, 1)`): with `n = a x b` and
+//! `o, v` the ray's origin and direction in camera `j`'s frame, `t = -(n . o) / (n . v)`. The ray
+//! crosses the edge's plane inside the edge exactly when the ray's epipolar line `l = o x v`
+//! separates `a` and `b` (`l . a >= 0` differs from `l . b >= 0`). Inside/outside alternates at
+//! the crossings (even-odd rule), from whether the epipole `o` is inside the polygons; a
+//! complement polygon (the image frame of a clipped view) bounds what counts as *outside*, so its
+//! state starts negated. A sweep over the ray's crossings sorted by `t` counts in how many cones
+//! the ray is; the result is the first interval in at least `need` of them.
+//!
+//! This is the brute-force form over every (ray, edge) pair; each ray is computed by the same
+//! sequential code whatever thread runs it, so results are identical for any thread count.
+
+use crate::batch::map_indexed;
+use crate::error::{check_finite, CoreError, Result};
+
+/// Crossings farther than this (mm) are dropped (as in hull.py: 10 km is nowhere in a room).
+const T_MAX: f64 = 1e7;
+
+/// One target view's cone: its camera (`X_cam = rotation X_world + translation`, mm) and its
+/// silhouette polygons.
+#[derive(Clone, Copy, Debug)]
+pub struct ConeView<'a> {
+    /// R_cam, row-major.
+    pub rotation: [[f64; 3]; 3],
+    /// T (mm).
+    pub translation: [f64; 3],
+    /// Polygon vertices `(x, y)` in undistorted normalised image coordinates, all loops stacked.
+    pub vertices: &'a [[f64; 2]],
+    /// `next[k]`: index (into `vertices`) of vertex `k`'s successor in its loop; edge `k` is
+    /// `(vertices[k], vertices[next[k]])`.
+    pub next: &'a [usize],
+    /// The polygons bound the region that counts as *outside* the cone (the image frame).
+    pub complement: bool,
+}
+
+/// The first surviving interval of a ray, `t0 <= t1` in mm along the ray, or `None`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RayInterval {
+    pub t0: f64,
+    pub t1: f64,
+}
+
+/// A target view prepared once for all rays: everything in camera `j`'s frame.
+struct PreparedCone {
+    rotation: [[f64; 3]; 3],
+    /// The ray origin in camera j's frame, o = R C + T.
+    origin: [f64; 3],
+    vertices: Vec<[f64; 2]>,
+    next: Vec<usize>,
+    /// Edge plane normals n = a x b.
+    normals: Vec<[f64; 3]>,
+    /// n . o per edge.
+    n_dot_o: Vec<f64>,
+    start_inside: bool,
+}
+
+#[inline]
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+
+#[inline]
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+#[inline]
+fn rotate(r: &[[f64; 3]; 3], x: [f64; 3]) -> [f64; 3] {
+    [dot(r[0], x), dot(r[1], x), dot(r[2], x)]
+}
+
+/// Whether the normalised image point `p` is inside the polygons (even-odd rule, a horizontal ray
+/// towards +x; the same test as hull.py's `_inside_even_odd`).
+pub fn inside_even_odd(p: [f64; 2], vertices: &[[f64; 2]], next: &[usize]) -> bool {
+    let mut count = 0usize;
+    for (k, a) in vertices.iter().enumerate() {
+        let b = vertices[next[k]];
+        if (a[1] > p[1]) != (b[1] > p[1]) {
+            let x_cross = a[0] + (p[1] - a[1]) * (b[0] - a[0]) / (b[1] - a[1]);
+            if x_cross > p[0] {
+                count += 1;
+            }
+        }
+    }
+    count % 2 == 1
+}
+
+fn validate(origin: [f64; 3], dirs: &[[f64; 3]], views: &[ConeView<'_>]) -> Result<()> {
+    check_finite("hull ray origin", &origin)?;
+    check_finite("hull ray directions", dirs.as_flattened())?;
+    for (j, v) in views.iter().enumerate() {
+        check_finite("hull view rotation", v.rotation.as_flattened())?;
+        check_finite("hull view translation", &v.translation)?;
+        check_finite("hull view polygon vertices", v.vertices.as_flattened())?;
+        if v.next.len() != v.vertices.len() {
+            return Err(CoreError::Shape {
+                what: "hull view polygon successors",
+                expected: format!("{} indices (one per vertex) in view {j}", v.vertices.len()),
+                got: format!("{}", v.next.len()),
+            });
+        }
+        if let Some(k) = v.next.iter().position(|&n| n >= v.vertices.len()) {
+            return Err(CoreError::Invalid {
+                what: "hull view polygon successors",
+                reason: format!("view {j}: next[{k}] = {} is not a vertex index (< {})", v.next[k], v.vertices.len()),
+            });
+        }
+    }
+    Ok(())
+}
+
+fn prepare(origin: [f64; 3], v: &ConeView<'_>) -> PreparedCone {
+    let o = rotate(&v.rotation, origin);
+    let o = [o[0] + v.translation[0], o[1] + v.translation[1], o[2] + v.translation[2]];
+    let normals: Vec<[f64; 3]> = (0..v.vertices.len())
+        .map(|k| {
+            let (a, b) = (v.vertices[k], v.vertices[v.next[k]]);
+            cross([a[0], a[1], 1.0], [b[0], b[1], 1.0])
+        })
+        .collect();
+    let n_dot_o = normals.iter().map(|n| dot(*n, o)).collect();
+    let inside = o[2] > 0.0 && inside_even_odd([o[0] / o[2], o[1] / o[2]], v.vertices, v.next);
+    // A complement polygon: the state is "outside the image", which is also where the ray starts
+    // when it starts behind the camera (not seen either).
+    let start_inside = if v.complement { !inside } else { inside };
+    PreparedCone {
+        rotation: v.rotation,
+        origin: o,
+        vertices: v.vertices.to_vec(),
+        next: v.next.to_vec(),
+        normals,
+        n_dot_o,
+        start_inside,
+    }
+}
+
+/// The crossings `(t, view)` of the ray with direction `d` (world axes) with every cone's
+/// boundary, unsorted.
+fn ray_crossings(d: [f64; 3], cones: &[PreparedCone], out: &mut Vec<(f64, u32)>, side: &mut Vec<bool>) {
+    out.clear();
+    for (j, c) in cones.iter().enumerate() {
+        let v = rotate(&c.rotation, d);
+        // The ray's epipolar line in view j (undistorted normalised homogeneous coordinates).
+        let l = cross(c.origin, v);
+        side.clear();
+        side.extend(c.vertices.iter().map(|w| l[0] * w[0] + l[1] * w[1] + l[2] >= 0.0));
+        for k in 0..c.vertices.len() {
+            if side[k] == side[c.next[k]] {
+                continue;
+            }
+            // t = -(n . o) / (n . v): where the ray meets the plane through camera j and edge k.
+            let t = -c.n_dot_o[k] / dot(c.normals[k], v);
+            let z = c.origin[2] + t * v[2]; // depth in camera j
+            if t.is_finite() && t > 0.0 && t < T_MAX && z > 0.0 {
+                out.push((t, j as u32));
+            }
+        }
+    }
+}
+
+/// The first interval of the sorted crossings in at least `need` cones (hull.py's
+/// `_first_intervals` for one ray).
+fn sweep(crossings: &[(f64, u32)], start_inside: &[bool], state: &mut Vec<bool>, need: usize) -> Option<RayInterval> {
+    state.clear();
+    state.extend_from_slice(start_inside);
+    let need = need as isize;
+    let base = start_inside.iter().filter(|&&s| s).count() as isize;
+    // The ray starts (t = 0+) inside enough cones: the interval starts at the camera.
+    let mut t0 = if base >= need { Some(0.0) } else { None };
+    let mut count = base;
+    for &(t, j) in crossings {
+        let j = j as usize;
+        let b = count;
+        // Inside/outside of cone j alternates at its crossings (even-odd rule).
+        state[j] = !state[j];
+        count += if state[j] { 1 } else { -1 };
+        let a = count;
+        if t0.is_none() && b < need && a >= need {
+            t0 = Some(t);
+        } else if b >= need && a < need {
+            // The first leave: after the first enter when the ray starts outside, else it closes
+            // the interval that starts at 0.
+            return match t0 {
+                Some(t0) if t >= t0 => Some(RayInterval { t0, t1: t }),
+                _ => None,
+            };
+        }
+    }
+    None
+}
+
+/// For each ray `origin + t dirs[p]` (world mm), its first interval inside at least `need` of
+/// `views`' cones, or `None`. `threads`: workers (0 = one per core, 1 = this thread); the result
+/// is the same for any number.
+pub fn first_intervals(
+    origin: [f64; 3],
+    dirs: &[[f64; 3]],
+    views: &[ConeView<'_>],
+    need: usize,
+    threads: usize,
+) -> Result<Vec<Option<RayInterval>>> {
+    validate(origin, dirs, views)?;
+    let cones: Vec<PreparedCone> = views.iter().map(|v| prepare(origin, v)).collect();
+    let start_inside: Vec<bool> = cones.iter().map(|c| c.start_inside).collect();
+    let one = |p: usize| {
+        let mut crossings = Vec::new();
+        let mut side = Vec::new();
+        let mut state = Vec::new();
+        ray_crossings(dirs[p], &cones, &mut crossings, &mut side);
+        // By t; ties by view, so the order never depends on anything but the data.
+        crossings.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        sweep(&crossings, &start_inside, &mut state, need)
+    };
+    if threads == 1 {
+        return Ok((0..dirs.len()).map(one).collect());
+    }
+    map_indexed(dirs.len(), threads, one)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const I3: [[f64; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+
+    fn square(h: f64) -> (Vec<[f64; 2]>, Vec<usize>) {
+        (vec![[-h, -h], [h, -h], [h, h], [-h, h]], vec![1, 2, 3, 0])
+    }
+
+    /// Camera j at the world origin looking along +z, a square cone of half-width 0.1: the ray
+    /// x = -500 + t, y = 0, z = 1500 crosses x = +-0.1 z = +-150 at t = 350 and 650.
+    #[test]
+    fn one_cone_gives_its_interval() {
+        let (v, n) = square(0.1);
+        let view = ConeView { rotation: I3, translation: [0.0; 3], vertices: &v, next: &n, complement: false };
+        let out = first_intervals([-500.0, 0.0, 1500.0], &[[1.0, 0.0, 0.0]], &[view], 1, 1).unwrap();
+        let iv = out[0].unwrap();
+        assert!((iv.t0 - 350.0).abs() < 1e-9 && (iv.t1 - 650.0).abs() < 1e-9, "{iv:?}");
+        // A ray that misses the cone, and one pointing away.
+        let out = first_intervals([-500.0, 400.0, 1500.0], &[[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]], &[view], 1, 1).unwrap();
+        assert_eq!(out, vec![None, None]);
+    }
+
+    #[test]
+    fn complement_starts_inside_and_two_cones_intersect() {
+        let (v, n) = square(0.1);
+        let (w, m) = square(0.05);
+        let a = ConeView { rotation: I3, translation: [0.0; 3], vertices: &v, next: &n, complement: false };
+        // The same camera shifted by 100 mm along x, with a narrower square: x in [50, 150] * z/1500.
+        let b = ConeView { rotation: I3, translation: [-100.0, 0.0, 0.0], vertices: &w, next: &m, complement: false };
+        let out = first_intervals([-500.0, 0.0, 1500.0], &[[1.0, 0.0, 0.0]], &[a, b], 2, 1).unwrap();
+        let iv = out[0].unwrap();
+        // b: x - 100 in [-75, 75] -> x in [25, 175] -> t in [525, 675]; a: t in [350, 650].
+        assert!((iv.t0 - 525.0).abs() < 1e-9 && (iv.t1 - 650.0).abs() < 1e-9, "{iv:?}");
+        // With need = 1 the first interval is a's.
+        let iv = first_intervals([-500.0, 0.0, 1500.0], &[[1.0, 0.0, 0.0]], &[a, b], 1, 1).unwrap()[0].unwrap();
+        assert!((iv.t0 - 350.0).abs() < 1e-9 && (iv.t1 - 675.0).abs() < 1e-9, "{iv:?}");
+        // A complement of a's square: the ray starts outside it (counted as inside) and leaves at 350.
+        let c = ConeView { complement: true, ..a };
+        let iv = first_intervals([-500.0, 0.0, 1500.0], &[[1.0, 0.0, 0.0]], &[c], 1, 1).unwrap()[0].unwrap();
+        assert!(iv.t0 == 0.0 && (iv.t1 - 350.0).abs() < 1e-9, "{iv:?}");
+    }
+
+    #[test]
+    fn any_thread_count_gives_the_same_result() {
+        let (v, n) = square(0.1);
+        let view = ConeView { rotation: I3, translation: [0.0; 3], vertices: &v, next: &n, complement: false };
+        let dirs: Vec<[f64; 3]> = (0..200).map(|i| {
+            let a = i as f64 * 0.01;
+            [a.cos(), 0.3 * a.sin(), 0.1 * (a * 3.0).sin()]
+        }).collect();
+        let one = first_intervals([-500.0, 0.0, 1500.0], &dirs, &[view], 1, 1).unwrap();
+        assert!(one.iter().filter(|x| x.is_some()).count() > 10);
+        for threads in [0, 2, 3] {
+            assert_eq!(first_intervals([-500.0, 0.0, 1500.0], &dirs, &[view], 1, threads).unwrap(), one);
+        }
+    }
+
+    #[test]
+    fn bad_inputs_are_errors_not_panics() {
+        let (v, _) = square(0.1);
+        let bad_next = vec![1, 2, 3, 4];
+        let view = ConeView { rotation: I3, translation: [0.0; 3], vertices: &v, next: &bad_next, complement: false };
+        assert!(first_intervals([0.0; 3], &[[1.0, 0.0, 0.0]], &[view], 1, 1).is_err());
+        let short = vec![1, 2, 0];
+        let view = ConeView { next: &short, ..view };
+        assert!(first_intervals([0.0; 3], &[[1.0, 0.0, 0.0]], &[view], 1, 1).is_err());
+        let (v, n) = square(0.1);
+        let view = ConeView { rotation: I3, translation: [0.0; 3], vertices: &v, next: &n, complement: false };
+        assert!(first_intervals([f64::NAN, 0.0, 0.0], &[[1.0, 0.0, 0.0]], &[view], 1, 1).is_err());
+    }
+}
