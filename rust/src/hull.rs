@@ -51,7 +51,9 @@ struct PreparedCone {
     rotation: [[f64; 3]; 3],
     /// The ray origin in camera j's frame, o = R C + T.
     origin: [f64; 3],
-    vertices: Vec<[f64; 2]>,
+    /// The vertices' x and y, apart (the side test streams over them).
+    xs: Vec<f64>,
+    ys: Vec<f64>,
     next: Vec<usize>,
     /// Edge plane normals n = a x b.
     normals: Vec<[f64; 3]>,
@@ -132,7 +134,8 @@ fn prepare(origin: [f64; 3], v: &ConeView<'_>) -> PreparedCone {
     PreparedCone {
         rotation: v.rotation,
         origin: o,
-        vertices: v.vertices.to_vec(),
+        xs: v.vertices.iter().map(|w| w[0]).collect(),
+        ys: v.vertices.iter().map(|w| w[1]).collect(),
         next: v.next.to_vec(),
         normals,
         n_dot_o,
@@ -141,7 +144,7 @@ fn prepare(origin: [f64; 3], v: &ConeView<'_>) -> PreparedCone {
 }
 
 /// The crossings `(t, view)` of the ray with direction `d` (world axes) with every cone's
-/// boundary, unsorted.
+/// boundary, unsorted. `side`: scratch space.
 fn ray_crossings(d: [f64; 3], cones: &[PreparedCone], out: &mut Vec<(f64, u32)>, side: &mut Vec<bool>) {
     out.clear();
     for (j, c) in cones.iter().enumerate() {
@@ -149,9 +152,9 @@ fn ray_crossings(d: [f64; 3], cones: &[PreparedCone], out: &mut Vec<(f64, u32)>,
         // The ray's epipolar line in view j (undistorted normalised homogeneous coordinates).
         let l = cross(c.origin, v);
         side.clear();
-        side.extend(c.vertices.iter().map(|w| l[0] * w[0] + l[1] * w[1] + l[2] >= 0.0));
-        for k in 0..c.vertices.len() {
-            if side[k] == side[c.next[k]] {
+        side.extend(c.xs.iter().zip(&c.ys).map(|(&x, &y)| l[0] * x + l[1] * y + l[2] >= 0.0));
+        for (k, (&s, &n)) in side.iter().zip(&c.next).enumerate() {
+            if s == side[n] {
                 continue;
             }
             // t = -(n . o) / (n . v): where the ray meets the plane through camera j and edge k.
