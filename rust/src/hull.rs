@@ -60,7 +60,41 @@ struct PreparedCone {
     /// n . o per edge.
     n_dot_o: Vec<f64>,
     start_inside: bool,
+    /// A basis of the plane orthogonal to o, for the angles of the culling test.
+    e1: [f64; 3],
+    e2: [f64; 3],
+    /// False when o = 0 (the ray starts at camera j's centre): no culling.
+    cull: bool,
+    chunks: Vec<Chunk>,
 }
+
+/// A run of edges `start..end` chained vertex to vertex (`next[k] = k + 1` inside the run), and
+/// the arc of ray angles for which one of them may cross the ray's epipolar line.
+///
+/// The side of vertex `w` of the line `l = o x v` is the sign of `l . w = v . g`, `g = w x o`
+/// (orthogonal to `o`). With `theta` and `phi` the angles of `v` and `g` in the plane orthogonal
+/// to `o`, that is the sign of `cos(theta - phi)`, which flips at `theta = phi + pi/2 (mod pi)`:
+/// edge `(a, b)` separates the rays whose `theta (mod pi)` lies in the arc from `phi_a + pi/2`
+/// spanning `wrap(phi_b - phi_a)`. The run's arc covers its edges' arcs (cumulative sums of the
+/// wrapped steps). It only *culls*: runs whose arc (widened by `ARC_MARGIN`) holds the ray's
+/// angle get the exact side test, so the crossings are the brute-force ones.
+#[derive(Clone, Copy, Debug)]
+struct Chunk {
+    start: usize,
+    end: usize,
+    /// Start of the arc (rad, in [0, pi)) and its length; `always`: test whatever the angle.
+    arc_start: f64,
+    arc_len: f64,
+    always: bool,
+}
+
+/// Edges per culling run.
+const CHUNK: usize = 16;
+/// Widening of the culling arcs (rad), far above the angles' rounding (see `cull_thresholds`).
+const ARC_MARGIN: f64 = 1e-6;
+/// Vectors within this relative size of o's direction (`|g| < 1e-3 |w| |o|`, `|v_perp| < 1e-3 |v|`)
+/// have ill-conditioned angles: their runs (or rays) get the exact test throughout.
+const ANGLE_RELATIVE_MIN: f64 = 1e-3;
 
 #[inline]
 fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
@@ -70,6 +104,17 @@ fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
 #[inline]
 fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+#[inline]
+fn norm(a: [f64; 3]) -> f64 {
+    dot(a, a).sqrt()
+}
+
+/// Wrap an angle difference to (-pi, pi].
+#[inline]
+fn wrap_pi(a: f64) -> f64 {
+    std::f64::consts::PI - (std::f64::consts::PI - a).rem_euclid(2.0 * std::f64::consts::PI)
 }
 
 #[inline]
@@ -131,6 +176,52 @@ fn prepare(origin: [f64; 3], v: &ConeView<'_>) -> PreparedCone {
     // A complement polygon: the state is "outside the image", which is also where the ray starts
     // when it starts behind the camera (not seen either).
     let start_inside = if v.complement { !inside } else { inside };
+    // The culling runs (see `Chunk`).
+    let on = norm(o);
+    let cull = on > 0.0;
+    let (e1, e2) = if cull {
+        let c = [o[0] / on, o[1] / on, o[2] / on];
+        let helper = if c[0].abs() < 0.9 { [1.0, 0.0, 0.0] } else { [0.0, 1.0, 0.0] };
+        let e1 = cross(c, helper);
+        let n1 = norm(e1);
+        let e1 = [e1[0] / n1, e1[1] / n1, e1[2] / n1];
+        (e1, cross(c, e1))
+    } else {
+        ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+    };
+    let m = v.vertices.len();
+    let mut phi = vec![0.0; m];
+    let mut ill = vec![!cull; m];
+    if cull {
+        for (k, w) in v.vertices.iter().enumerate() {
+            let w3 = [w[0], w[1], 1.0];
+            let g = cross(w3, o);
+            phi[k] = dot(g, e2).atan2(dot(g, e1));
+            ill[k] = !(norm(g) >= ANGLE_RELATIVE_MIN * norm(w3) * on);
+        }
+    }
+    let mut chunks = Vec::with_capacity(m / CHUNK + 1);
+    let mut k = 0;
+    while k < m {
+        let start = k;
+        let (mut lo, mut hi, mut cum) = (0.0f64, 0.0f64, 0.0f64);
+        let mut always = ill[start];
+        loop {
+            let b = v.next[k];
+            always |= ill[b];
+            cum += wrap_pi(phi[b] - phi[k]);
+            lo = lo.min(cum);
+            hi = hi.max(cum);
+            k += 1;
+            if k == m || k - start == CHUNK || b != k {
+                break;
+            }
+        }
+        let arc_len = hi - lo;
+        always |= arc_len + 4.0 * ARC_MARGIN >= std::f64::consts::PI;
+        let arc_start = (phi[start] + 0.5 * std::f64::consts::PI + lo).rem_euclid(std::f64::consts::PI);
+        chunks.push(Chunk { start, end: k, arc_start, arc_len, always });
+    }
     PreparedCone {
         rotation: v.rotation,
         origin: o,
@@ -140,28 +231,53 @@ fn prepare(origin: [f64; 3], v: &ConeView<'_>) -> PreparedCone {
         normals,
         n_dot_o,
         start_inside,
+        e1,
+        e2,
+        cull,
+        chunks,
     }
 }
 
 /// The crossings `(t, view)` of the ray with direction `d` (world axes) with every cone's
-/// boundary, unsorted. `side`: scratch space.
-fn ray_crossings(d: [f64; 3], cones: &[PreparedCone], out: &mut Vec<(f64, u32)>, side: &mut Vec<bool>) {
+/// boundary, unsorted: every edge whose ends lie on different sides of the ray's epipolar line
+/// (the runs of edges that cannot cross it culled first, see `Chunk`).
+fn ray_crossings(d: [f64; 3], cones: &[PreparedCone], out: &mut Vec<(f64, u32)>) {
     out.clear();
     for (j, c) in cones.iter().enumerate() {
         let v = rotate(&c.rotation, d);
         // The ray's epipolar line in view j (undistorted normalised homogeneous coordinates).
         let l = cross(c.origin, v);
-        side.clear();
-        side.extend(c.xs.iter().zip(&c.ys).map(|(&x, &y)| l[0] * x + l[1] * y + l[2] >= 0.0));
-        for (k, (&s, &n)) in side.iter().zip(&c.next).enumerate() {
-            if s == side[n] {
-                continue;
+        let side = |i: usize| l[0] * c.xs[i] + l[1] * c.ys[i] + l[2] >= 0.0;
+        let (a1, a2) = (dot(v, c.e1), dot(v, c.e2));
+        let cull = c.cull && a1.hypot(a2) >= ANGLE_RELATIVE_MIN * norm(v);
+        let theta = a2.atan2(a1).rem_euclid(std::f64::consts::PI);
+        for ch in &c.chunks {
+            if cull && !ch.always {
+                // theta - arc_start (mod pi) in [0, pi), both in [0, pi): no fmod in this loop.
+                let mut x = theta - ch.arc_start + ARC_MARGIN;
+                if x < 0.0 {
+                    x += std::f64::consts::PI;
+                } else if x >= std::f64::consts::PI {
+                    x -= std::f64::consts::PI;
+                }
+                if x > ch.arc_len + 2.0 * ARC_MARGIN {
+                    continue;
+                }
             }
-            // t = -(n . o) / (n . v): where the ray meets the plane through camera j and edge k.
-            let t = -c.n_dot_o[k] / dot(c.normals[k], v);
-            let z = c.origin[2] + t * v[2]; // depth in camera j
-            if t.is_finite() && t > 0.0 && t < T_MAX && z > 0.0 {
-                out.push((t, j as u32));
+            let mut s = side(ch.start);
+            for k in ch.start..ch.end {
+                let n = c.next[k];
+                // Inside a run n = k + 1, so sn is the next edge's s.
+                let sn = side(n);
+                if s != sn {
+                    // t = -(n . o) / (n . v): where the ray meets the plane through camera j and edge k.
+                    let t = -c.n_dot_o[k] / dot(c.normals[k], v);
+                    let z = c.origin[2] + t * v[2]; // depth in camera j
+                    if t.is_finite() && t > 0.0 && t < T_MAX && z > 0.0 {
+                        out.push((t, j as u32));
+                    }
+                }
+                s = sn;
             }
         }
     }
@@ -213,9 +329,8 @@ pub fn first_intervals(
     let start_inside: Vec<bool> = cones.iter().map(|c| c.start_inside).collect();
     let one = |p: usize| {
         let mut crossings = Vec::new();
-        let mut side = Vec::new();
         let mut state = Vec::new();
-        ray_crossings(dirs[p], &cones, &mut crossings, &mut side);
+        ray_crossings(dirs[p], &cones, &mut crossings);
         // By t; ties by view, so the order never depends on anything but the data.
         crossings.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         sweep(&crossings, &start_inside, &mut state, need)
@@ -282,6 +397,73 @@ mod tests {
         assert!(one.iter().filter(|x| x.is_some()).count() > 10);
         for threads in [0, 2, 3] {
             assert_eq!(first_intervals([-500.0, 0.0, 1500.0], &dirs, &[view], 1, threads).unwrap(), one);
+        }
+    }
+
+    /// Every (ray, edge) pair, no culling: the crossings `ray_crossings` must give.
+    fn brute_crossings(d: [f64; 3], cones: &[PreparedCone]) -> Vec<(f64, u32)> {
+        let mut out = Vec::new();
+        for (j, c) in cones.iter().enumerate() {
+            let v = rotate(&c.rotation, d);
+            let l = cross(c.origin, v);
+            for k in 0..c.xs.len() {
+                let n = c.next[k];
+                if (l[0] * c.xs[k] + l[1] * c.ys[k] + l[2] >= 0.0) != (l[0] * c.xs[n] + l[1] * c.ys[n] + l[2] >= 0.0) {
+                    let t = -c.n_dot_o[k] / dot(c.normals[k], v);
+                    let z = c.origin[2] + t * v[2];
+                    if t.is_finite() && t > 0.0 && t < T_MAX && z > 0.0 {
+                        out.push((t, j as u32));
+                    }
+                }
+            }
+        }
+        out.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        out
+    }
+
+    fn rot(ax: f64, ay: f64) -> [[f64; 3]; 3] {
+        let (sx, cx, sy, cy) = (ax.sin(), ax.cos(), ay.sin(), ay.cos());
+        // Ry(ay) Rx(ax)
+        [[cy, sy * sx, sy * cx], [0.0, cx, -sx], [-sy, cy * sx, cy * cx]]
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+        /// The culled crossings are exactly the brute-force ones, for star-shaped random polygons
+        /// (two loops, one a hole) seen from random cameras.
+        #[test]
+        fn culling_keeps_every_crossing(
+            radii in proptest::collection::vec(0.05f64..0.4, 40..120),
+            ax in -0.5f64..0.5, ay in -0.8f64..0.8, tx in -800.0f64..800.0, tz in 500.0f64..4000.0,
+            ox in -1500.0f64..1500.0, oy in -1500.0f64..1500.0, oz in -500.0f64..2500.0,
+        ) {
+            let m = radii.len();
+            let mut verts: Vec<[f64; 2]> = radii.iter().enumerate().map(|(i, r)| {
+                let a = i as f64 * std::f64::consts::TAU / m as f64;
+                [r * a.cos(), r * a.sin()]
+            }).collect();
+            let mut next: Vec<usize> = (0..m).map(|k| (k + 1) % m).collect();
+            for i in 0..7 {
+                let a = -(i as f64) * std::f64::consts::TAU / 7.0;
+                verts.push([0.02 * a.cos(), 0.02 * a.sin()]);
+                next.push(m + (i + 1) % 7);
+            }
+            let view = ConeView { rotation: rot(ax, ay), translation: [tx, 30.0, tz], vertices: &verts, next: &next, complement: false };
+            let origin = [ox, oy, oz];
+            let cone = prepare(origin, &view);
+            let mut found = Vec::new();
+            let mut total = 0;
+            for i in 0..400 {
+                let a = i as f64 * 0.0157;
+                let b = (i as f64 * 0.61).sin();
+                let d = [a.cos() * b.cos(), a.sin() * b.cos(), b.sin()];
+                ray_crossings(d, std::slice::from_ref(&cone), &mut found);
+                found.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                let want = brute_crossings(d, std::slice::from_ref(&cone));
+                total += want.len();
+                proptest::prop_assert_eq!(&found, &want);
+            }
+            proptest::prop_assert!(total > 100, "only {} crossings", total);
         }
     }
 
