@@ -318,3 +318,100 @@ def test_interval_sweep_agrees_with_dense_sampling_along_rays(rig, cylinder):
     assert np.mean(np.abs(first[both] - t0[both]) <= 2 * step + 6.0) > 0.97
     # and the exact sweep finds (almost) no interval where sampling sees none
     assert np.mean(np.isfinite(t0) & ~any_in) < 0.02
+
+
+# --- The Rust kernel (the default backend) against the NumPy path ---------------------------------
+
+def _kernel_parity(masks: dict, rig: Rig, cfg: HullConfig, need: int | None = None) -> int:
+    """Per source view, the Rust intervals equal the NumPy ones (same rays with an interval, ends
+    to 1e-6 mm), with the targets visual_hull builds (clipped views' image frames included).
+    Returns the number of rays with an interval."""
+    from hybridtrack.hull import _crossings_all, _first_intervals, _first_intervals_rust
+
+    views = [v for v in (_prepare(c, i, masks[c.name], cfg) for i, c in enumerate(rig)) if v is not None]
+    need = len(views) - 1 if need is None else need
+    found = 0
+    for vi in views:
+        others = [vj for vj in views if vj is not vi]
+        targets = others + [vj.frame for vj in others if vj.frame is not None]
+        d = vi.cam.rays(vi.samples)
+        ray, t, slot, start_inside = _crossings_all(vi.cam.center, d, targets)
+        a0, a1 = _first_intervals(len(d), ray, t, slot, start_inside, need)
+        b0, b1 = _first_intervals_rust(vi.cam.center, d, targets, need)
+        np.testing.assert_array_equal(np.isnan(a0), np.isnan(b0))
+        np.testing.assert_array_equal(np.isnan(a1), np.isnan(b1))
+        np.testing.assert_allclose(b0, a0, rtol=0, atol=1e-6)
+        np.testing.assert_allclose(b1, a1, rtol=0, atol=1e-6)
+        found += int(np.isfinite(a0).sum())
+    return found
+
+
+def _backends_agree(masks: dict, rig: Rig, cfg: HullConfig = HullConfig()) -> HullPoints:
+    from dataclasses import replace
+
+    ref = visual_hull(masks, rig, replace(cfg, backend="numpy"))
+    hp = visual_hull(masks, rig, replace(cfg, backend="rust"))
+    assert len(hp) == len(ref)
+    np.testing.assert_allclose(hp.points, ref.points, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(hp.normals, ref.normals, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(hp.view, ref.view)
+    np.testing.assert_allclose(hp.interval_mm, ref.interval_mm, rtol=0, atol=1e-6)
+    return hp
+
+
+def _mid_stride():
+    from hybridtrack.body import BodyDimensions, rest_pose, standing_height
+
+    body = BodyDimensions()
+    pose = rest_pose(standing_height(body))
+    pose[[5, 6, 9, 10, 13, 14, 17, 18]] = [-1.2, 0.5, 0.6, -0.4, 0.3, -0.4, -0.5, 0.3]
+    return pose, body
+
+
+def test_rust_is_the_default_backend_and_bad_backends_are_errors():
+    assert HullConfig().backend == "rust"
+    with pytest.raises(InputDataError, match="backend"):
+        HullConfig(backend="cuda")
+
+
+@pytest.mark.parametrize("scene", ["sphere", "cylinder", "body", "clipped"])
+def test_rust_kernel_matches_numpy(scene, rig, sphere, cylinder):
+    if scene == "sphere":
+        masks, r = sphere, rig
+    elif scene == "cylinder":
+        masks, r = cylinder, rig
+    elif scene == "body":
+        masks, r = _body_masks(rig, *_mid_stride()), rig
+    else:  # C1 sees only the left half of its image: its image frame is a complement polygon
+        full = rig["C1"]
+        r = Rig((Camera("C1", full.K, full.dist, full.R, full.T, (320, 480)),) + tuple(rig.cameras[1:]))
+        masks = {**sphere, "C1": np.ascontiguousarray(sphere["C1"][:, :320])}
+    n_rays = _kernel_parity(masks, r, HullConfig())
+    assert n_rays > 1000
+    assert len(_backends_agree(masks, r)) > 1000
+    if scene in ("body", "clipped"):
+        _backends_agree(masks, r, HullConfig(min_views=5, beyond_image="carve", points_per_view=120))
+        assert _kernel_parity(masks, r, HullConfig(), need=4) > n_rays  # fewer views required: more rays pass
+
+
+def test_rust_kernel_matches_numpy_on_random_poses():
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    rig = Rig.default()
+    pose0, body = _mid_stride()
+    angle = st.floats(-0.8, 0.8)
+
+    @settings(max_examples=10, deadline=None, derandomize=True)
+    @given(tx=st.floats(-1400.0, 1400.0), ty=st.floats(-1400.0, 1400.0), heading=st.floats(-np.pi, np.pi),
+           joints=st.lists(angle, min_size=8, max_size=8), min_views=st.sampled_from([None, 5]))
+    def check(tx, ty, heading, joints, min_views):
+        pose = pose0.copy()
+        pose[[0, 1, 5]] = [tx, ty, heading]
+        pose[[6, 7, 10, 11, 14, 16, 18, 20]] = joints
+        masks = _body_masks(rig, pose, body)
+        cfg = HullConfig(min_views=min_views, points_per_view=150)
+        hp = _backends_agree(masks, rig, cfg)
+        assert len(hp) > 100
+
+    check()
