@@ -27,7 +27,7 @@ import numpy as np
 from hybridtrack.body import PART_NAMES, BodyDimensions, forward_kinematics, rest_pose, standing_height
 from hybridtrack.cameras import Rig
 from hybridtrack.geometry import nearest_points
-from hybridtrack.hull import HullConfig, _prepare, visual_hull
+from hybridtrack.hull import HullConfig, _crossings_all, _first_intervals, _first_intervals_rust, _prepare, visual_hull
 from hybridtrack.silhouettes import BackgroundModel, SilhouetteConfig, iou
 
 SEED = 7
@@ -164,6 +164,47 @@ def synth_scene(rig: Rig, poses: np.ndarray, body: BodyDimensions, noise: str):
     return backgrounds, frames, truths
 
 
+def backend_comparison(rig: Rig, truths: list[dict]) -> list[str]:
+    """The hull with the Rust kernel (default) and the NumPy path, one run over the frames' true
+    masks: the whole visual_hull, and the ray intervals alone (per frame, all 7 source views)."""
+    cfg = HullConfig()
+    lines = ["hull backends on the true masks, one run over the frames, wall time per frame:"]
+    whole = {}
+    for backend in ("numpy", "rust"):
+        c = HullConfig(backend=backend)
+        visual_hull(truths[0], rig, c)  # first call: imports, caches
+        t0 = time.perf_counter()
+        n = [len(visual_hull(m, rig, c)) for m in truths]
+        whole[backend] = (time.perf_counter() - t0) / len(truths) * 1000
+        lines.append(f"  visual_hull backend={backend!r}: {whole[backend]:6.2f} ms/frame, {np.mean(n):.0f} points")
+    lines.append(f"  ratio numpy / rust: {whole['numpy'] / whole['rust']:.2f}")
+    t_np = t_rs = 0.0
+    n_rays = 0
+    for m in truths:
+        views = [v for v in (_prepare(c, i, m[c.name], cfg) for i, c in enumerate(rig)) if v is not None]
+        for vi in views:
+            others = [vj for vj in views if vj is not vi]
+            targets = others + [vj.frame for vj in others if vj.frame is not None]
+            d = vi.cam.rays(vi.samples)
+            n_rays += len(d)
+            t0 = time.perf_counter()
+            ray, t, slot, start_inside = _crossings_all(vi.cam.center, d, targets)
+            _first_intervals(len(d), ray, t, slot, start_inside, len(views) - 1)
+            t1 = time.perf_counter()
+            _first_intervals_rust(vi.cam.center, d, targets, len(views) - 1)
+            t2 = time.perf_counter()
+            t_np += t1 - t0
+            t_rs += t2 - t1
+    k = len(truths)
+    lines += [
+        f"  ray intervals alone ({n_rays / k:.0f} rays per frame): numpy (_crossings_all + _first_intervals) "
+        f"{t_np / k * 1000:.2f} ms/frame, rust (_core.hull_intervals, 1 thread) {t_rs / k * 1000:.2f} ms/frame, "
+        f"ratio {t_np / t_rs:.1f}",
+        "",
+    ]
+    return lines
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=30)
@@ -208,6 +249,7 @@ def main(argv=None) -> int:
             break
         lines += run_scene(f"hybridtrack.synth renderer, noise {noise!r} (same motion; its body is not the cylinder model)",
                            rig, *scene)
+    lines += backend_comparison(rig, truths)
     hull_cfg = HullConfig()
     # Profile of the hull on true masks: preparing the views (contours, polygons) vs the rest.
     masks = truths[args.frames // 2]
