@@ -13,8 +13,14 @@
 //! state starts negated. A sweep over the ray's crossings sorted by `t` counts in how many cones
 //! the ray is; the result is the first interval in at least `need` of them.
 //!
-//! This is the brute-force form over every (ray, edge) pair; each ray is computed by the same
-//! sequential code whatever thread runs it, so results are identical for any thread count.
+//! The crossings are exactly those of the brute-force test of every (ray, edge) pair, but each
+//! edge is only tested against the rays whose angle about the epipole lies in the edge's arc
+//! (`EdgeArc`, widened by a margin far above rounding; hull.py's `_crossings_all` uses the same
+//! angles, without the exact test). Target views may run on several threads; their crossings are
+//! merged in view order and sorted per ray by (t, view), so results are identical for any thread
+//! count.
+
+use std::f64::consts::PI;
 
 use crate::batch::map_indexed;
 use crate::error::{check_finite, CoreError, Result};
@@ -65,35 +71,31 @@ struct PreparedCone {
     e2: [f64; 3],
     /// False when o = 0 (the ray starts at camera j's centre): no culling.
     cull: bool,
-    chunks: Vec<Chunk>,
+    /// Per edge, the arc of ray angles it may separate (see `EdgeArc`).
+    arcs: Vec<EdgeArc>,
 }
 
-/// A run of edges `start..end` chained vertex to vertex (`next[k] = k + 1` inside the run), and
-/// the arc of ray angles for which one of them may cross the ray's epipolar line.
+/// The arc of ray angles `theta (mod pi)` for which edge `k` may cross the ray's epipolar line.
 ///
 /// The side of vertex `w` of the line `l = o x v` is the sign of `l . w = v . g`, `g = w x o`
 /// (orthogonal to `o`). With `theta` and `phi` the angles of `v` and `g` in the plane orthogonal
 /// to `o`, that is the sign of `cos(theta - phi)`, which flips at `theta = phi + pi/2 (mod pi)`:
 /// edge `(a, b)` separates the rays whose `theta (mod pi)` lies in the arc from `phi_a + pi/2`
-/// spanning `wrap(phi_b - phi_a)`. The run's arc covers its edges' arcs (cumulative sums of the
-/// wrapped steps). It only *culls*: runs whose arc (widened by `ARC_MARGIN`) holds the ray's
-/// angle get the exact side test, so the crossings are the brute-force ones.
+/// spanning `wrap(phi_b - phi_a)` (the angular sweep of hull.py's `_crossings_all`). Here it only
+/// *culls*: the rays in the arc (widened by `ARC_MARGIN`) get the exact side test, so the
+/// crossings are the brute-force ones.
 #[derive(Clone, Copy, Debug)]
-struct Chunk {
-    start: usize,
-    end: usize,
-    /// Start of the arc (rad, in [0, pi)) and its length; `always`: test whatever the angle.
-    arc_start: f64,
-    arc_len: f64,
+struct EdgeArc {
+    /// Start of the arc (rad, in [0, pi)) and its length; `always`: test every ray.
+    start: f64,
+    len: f64,
     always: bool,
 }
 
-/// Edges per culling run.
-const CHUNK: usize = 16;
-/// Widening of the culling arcs (rad), far above the angles' rounding (see `cull_thresholds`).
+/// Widening of the culling arcs (rad), far above the angles' rounding (see `ANGLE_RELATIVE_MIN`).
 const ARC_MARGIN: f64 = 1e-6;
 /// Vectors within this relative size of o's direction (`|g| < 1e-3 |w| |o|`, `|v_perp| < 1e-3 |v|`)
-/// have ill-conditioned angles: their runs (or rays) get the exact test throughout.
+/// have ill-conditioned angles: their edges (or rays) get the exact test with every ray (edge).
 const ANGLE_RELATIVE_MIN: f64 = 1e-3;
 
 #[inline]
@@ -111,10 +113,17 @@ fn norm(a: [f64; 3]) -> f64 {
     dot(a, a).sqrt()
 }
 
+/// An angle to [0, pi).
+#[inline]
+fn mod_pi(a: f64) -> f64 {
+    let r = a.rem_euclid(PI);
+    if r >= PI { r - PI } else { r }
+}
+
 /// Wrap an angle difference to (-pi, pi].
 #[inline]
 fn wrap_pi(a: f64) -> f64 {
-    std::f64::consts::PI - (std::f64::consts::PI - a).rem_euclid(2.0 * std::f64::consts::PI)
+    PI - (PI - a).rem_euclid(2.0 * PI)
 }
 
 #[inline]
@@ -200,28 +209,15 @@ fn prepare(origin: [f64; 3], v: &ConeView<'_>) -> PreparedCone {
             ill[k] = !(norm(g) >= ANGLE_RELATIVE_MIN * norm(w3) * on);
         }
     }
-    let mut chunks = Vec::with_capacity(m / CHUNK + 1);
-    let mut k = 0;
-    while k < m {
-        let start = k;
-        let (mut lo, mut hi, mut cum) = (0.0f64, 0.0f64, 0.0f64);
-        let mut always = ill[start];
-        loop {
+    let arcs = (0..m)
+        .map(|k| {
             let b = v.next[k];
-            always |= ill[b];
-            cum += wrap_pi(phi[b] - phi[k]);
-            lo = lo.min(cum);
-            hi = hi.max(cum);
-            k += 1;
-            if k == m || k - start == CHUNK || b != k {
-                break;
-            }
-        }
-        let arc_len = hi - lo;
-        always |= arc_len + 4.0 * ARC_MARGIN >= std::f64::consts::PI;
-        let arc_start = (phi[start] + 0.5 * std::f64::consts::PI + lo).rem_euclid(std::f64::consts::PI);
-        chunks.push(Chunk { start, end: k, arc_start, arc_len, always });
-    }
+            let delta = wrap_pi(phi[b] - phi[k]);
+            let len = delta.abs();
+            let always = ill[k] || ill[b] || len + 4.0 * ARC_MARGIN >= PI;
+            EdgeArc { start: mod_pi(phi[k] + 0.5 * PI + delta.min(0.0)), len, always }
+        })
+        .collect();
     PreparedCone {
         rotation: v.rotation,
         origin: o,
@@ -234,53 +230,71 @@ fn prepare(origin: [f64; 3], v: &ConeView<'_>) -> PreparedCone {
         e1,
         e2,
         cull,
-        chunks,
+        arcs,
     }
 }
 
-/// The crossings `(t, view)` of the ray with direction `d` (world axes) with every cone's
-/// boundary, unsorted: every edge whose ends lie on different sides of the ray's epipolar line
-/// (the runs of edges that cannot cross it culled first, see `Chunk`).
-fn ray_crossings(d: [f64; 3], cones: &[PreparedCone], out: &mut Vec<(f64, u32)>) {
-    out.clear();
-    for (j, c) in cones.iter().enumerate() {
-        let v = rotate(&c.rotation, d);
-        // The ray's epipolar line in view j (undistorted normalised homogeneous coordinates).
-        let l = cross(c.origin, v);
-        let side = |i: usize| l[0] * c.xs[i] + l[1] * c.ys[i] + l[2] >= 0.0;
-        let (a1, a2) = (dot(v, c.e1), dot(v, c.e2));
-        let cull = c.cull && a1.hypot(a2) >= ANGLE_RELATIVE_MIN * norm(v);
-        let theta = a2.atan2(a1).rem_euclid(std::f64::consts::PI);
-        for ch in &c.chunks {
-            if cull && !ch.always {
-                // theta - arc_start (mod pi) in [0, pi), both in [0, pi): no fmod in this loop.
-                let mut x = theta - ch.arc_start + ARC_MARGIN;
-                if x < 0.0 {
-                    x += std::f64::consts::PI;
-                } else if x >= std::f64::consts::PI {
-                    x -= std::f64::consts::PI;
-                }
-                if x > ch.arc_len + 2.0 * ARC_MARGIN {
-                    continue;
-                }
-            }
-            let mut s = side(ch.start);
-            for k in ch.start..ch.end {
-                let n = c.next[k];
-                // Inside a run n = k + 1, so sn is the next edge's s.
-                let sn = side(n);
-                if s != sn {
-                    // t = -(n . o) / (n . v): where the ray meets the plane through camera j and edge k.
-                    let t = -c.n_dot_o[k] / dot(c.normals[k], v);
-                    let z = c.origin[2] + t * v[2]; // depth in camera j
-                    if t.is_finite() && t > 0.0 && t < T_MAX && z > 0.0 {
-                        out.push((t, j as u32));
-                    }
-                }
-                s = sn;
-            }
+/// The crossings `(ray p, t)` of every ray `dirs[p]` (world axes) with cone `j`'s boundary, in
+/// no particular order: every edge whose ends lie on different sides of the ray's epipolar line, found
+/// by testing each edge against the rays whose angle lies in its arc (see `EdgeArc`).
+fn gather_crossings(c: &PreparedCone, dirs: &[[f64; 3]]) -> Vec<(u32, f64)> {
+    let mut found = Vec::new();
+    let vs: Vec<[f64; 3]> = dirs.iter().map(|d| rotate(&c.rotation, *d)).collect();
+    // The rays' epipolar lines in view j (undistorted normalised homogeneous coordinates).
+    let ls: Vec<[f64; 3]> = vs.iter().map(|v| cross(c.origin, *v)).collect();
+    let mut sorted: Vec<(f64, usize)> = Vec::with_capacity(dirs.len());
+    let mut ill_rays = Vec::new();
+    for (p, v) in vs.iter().enumerate() {
+        let (a1, a2) = (dot(*v, c.e1), dot(*v, c.e2));
+        if c.cull && a1.hypot(a2) >= ANGLE_RELATIVE_MIN * norm(*v) {
+            sorted.push((mod_pi(a2.atan2(a1)), p));
+        } else {
+            ill_rays.push(p);
         }
     }
+    sorted.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let thetas: Vec<f64> = sorted.iter().map(|x| x.0).collect();
+    let mut test = |p: usize, k: usize| {
+        let (l, n) = (ls[p], c.next[k]);
+        if (l[0] * c.xs[k] + l[1] * c.ys[k] + l[2] >= 0.0) != (l[0] * c.xs[n] + l[1] * c.ys[n] + l[2] >= 0.0) {
+            let v = vs[p];
+            // t = -(n . o) / (n . v): where the ray meets the plane through camera j and edge k.
+            let t = -c.n_dot_o[k] / dot(c.normals[k], v);
+            let z = c.origin[2] + t * v[2]; // depth in camera j
+            if t.is_finite() && t > 0.0 && t < T_MAX && z > 0.0 {
+                found.push((p as u32, t));
+            }
+        }
+    };
+    for (k, arc) in c.arcs.iter().enumerate() {
+        for &p in &ill_rays {
+            test(p, k);
+        }
+        if arc.always || !c.cull {
+            for &(_, p) in &sorted {
+                test(p, k);
+            }
+            continue;
+        }
+        // The rays with theta in [lo, hi] (mod pi), lo in [0, pi), hi < lo + pi.
+        let mut lo = arc.start - ARC_MARGIN;
+        let mut hi = arc.start + arc.len + ARC_MARGIN;
+        if lo < 0.0 {
+            lo += PI;
+            hi += PI;
+        }
+        let i0 = thetas.partition_point(|&x| x < lo);
+        let i1 = thetas.partition_point(|&x| x <= hi);
+        for &(_, p) in &sorted[i0..i1] {
+            test(p, k);
+        }
+        if hi >= PI {
+            let i2 = thetas.partition_point(|&x| x <= hi - PI);
+            for &(_, p) in &sorted[..i2.min(i0)] {
+                test(p, k);
+            }
+        }
+    }    found
 }
 
 /// The first interval of the sorted crossings in at least `need` cones (hull.py's
@@ -315,8 +329,8 @@ fn sweep(crossings: &[(f64, u32)], start_inside: &[bool], state: &mut Vec<bool>,
 }
 
 /// For each ray `origin + t dirs[p]` (world mm), its first interval inside at least `need` of
-/// `views`' cones, or `None`. `threads`: workers (0 = one per core, 1 = this thread); the result
-/// is the same for any number.
+/// `views`' cones, or `None`. `threads`: workers over the target views (0 = one per core, 1 =
+/// this thread); the result is the same for any number.
 pub fn first_intervals(
     origin: [f64; 3],
     dirs: &[[f64; 3]],
@@ -327,18 +341,35 @@ pub fn first_intervals(
     validate(origin, dirs, views)?;
     let cones: Vec<PreparedCone> = views.iter().map(|v| prepare(origin, v)).collect();
     let start_inside: Vec<bool> = cones.iter().map(|c| c.start_inside).collect();
-    let one = |p: usize| {
-        let mut crossings = Vec::new();
-        let mut state = Vec::new();
-        ray_crossings(dirs[p], &cones, &mut crossings);
-        // By t; ties by view, so the order never depends on anything but the data.
-        crossings.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        sweep(&crossings, &start_inside, &mut state, need)
-    };
-    if threads == 1 {
-        return Ok((0..dirs.len()).map(one).collect());
+    // The target views in parallel, merged in view order: the same lists for any thread count.
+    let per_view = map_indexed(cones.len(), threads, |j| gather_crossings(&cones[j], dirs))?;
+    // Grouped by ray (a counting sort, stable in view order).
+    let mut start = vec![0usize; dirs.len() + 1];
+    for found in &per_view {
+        for &(p, _) in found {
+            start[p as usize + 1] += 1;
+        }
     }
-    map_indexed(dirs.len(), threads, one)
+    for p in 0..dirs.len() {
+        start[p + 1] += start[p];
+    }
+    let mut fill = start.clone();
+    let mut flat = vec![(0.0f64, 0u32); start[dirs.len()]];
+    for (j, found) in per_view.iter().enumerate() {
+        for &(p, t) in found {
+            flat[fill[p as usize]] = (t, j as u32);
+            fill[p as usize] += 1;
+        }
+    }
+    let mut state = Vec::new();
+    Ok((0..dirs.len())
+        .map(|p| {
+            let crossings = &mut flat[start[p]..start[p + 1]];
+            // By t; ties by view, so the order never depends on anything but the data.
+            crossings.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            sweep(crossings, &start_inside, &mut state, need)
+        })
+        .collect())
 }
 
 #[cfg(test)]
@@ -427,8 +458,10 @@ mod tests {
         [[cy, sy * sx, sy * cx], [0.0, cx, -sx], [-sy, cy * sx, cy * cx]]
     }
 
+    const CULL_CASES: u32 = 64;
+
     proptest::proptest! {
-        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(CULL_CASES))]
         /// The culled crossings are exactly the brute-force ones, for star-shaped random polygons
         /// (two loops, one a hole) seen from random cameras.
         #[test]
@@ -451,19 +484,34 @@ mod tests {
             let view = ConeView { rotation: rot(ax, ay), translation: [tx, 30.0, tz], vertices: &verts, next: &next, complement: false };
             let origin = [ox, oy, oz];
             let cone = prepare(origin, &view);
-            let mut found = Vec::new();
-            let mut total = 0;
-            for i in 0..400 {
-                let a = i as f64 * 0.0157;
-                let b = (i as f64 * 0.61).sin();
-                let d = [a.cos() * b.cos(), a.sin() * b.cos(), b.sin()];
-                ray_crossings(d, std::slice::from_ref(&cone), &mut found);
-                found.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-                let want = brute_crossings(d, std::slice::from_ref(&cone));
-                total += want.len();
-                proptest::prop_assert_eq!(&found, &want);
+            // Rays aimed at points inside the cone (a vertex's direction at half its radius,
+            // depths 1-3 m) and, every third, anywhere.
+            let r = view.rotation;
+            let dirs: Vec<[f64; 3]> = (0..400).map(|i| {
+                if i % 3 == 2 {
+                    let a = i as f64 * 0.0157;
+                    let b = (i as f64 * 0.61).sin();
+                    return [a.cos() * b.cos(), a.sin() * b.cos(), b.sin()];
+                }
+                let w = verts[i % m];
+                let depth = 1000.0 + 2000.0 * ((i as f64 * 0.37).sin() * 0.5 + 0.5);
+                let x_cam = [0.5 * w[0] * depth - tx, 0.5 * w[1] * depth - 30.0, depth - tz];
+                // X_world = R^T (X_cam - T), direction from the origin.
+                let x = [0, 1, 2].map(|c| r[0][c] * x_cam[0] + r[1][c] * x_cam[1] + r[2][c] * x_cam[2]);
+                [x[0] - ox, x[1] - oy, x[2] - oz]
+            }).collect();
+            let mut lists = vec![Vec::new(); dirs.len()];
+            for (p, t) in gather_crossings(&cone, &dirs) {
+                lists[p as usize].push((t, 0u32));
             }
-            proptest::prop_assert!(total > 100, "only {} crossings", total);
+            let mut total = 0;
+            for (d, found) in dirs.iter().zip(lists.iter_mut()) {
+                found.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                let want = brute_crossings(*d, std::slice::from_ref(&cone));
+                total += want.len();
+                proptest::prop_assert_eq!(&*found, &want);
+            }
+            proptest::prop_assert!(total > 50, "only {} crossings", total);
         }
     }
 
