@@ -39,10 +39,11 @@ or seen by few cameras) is dropped, as are points with fewer than ``min_neighbou
 within ``isolation_radius_mm``. An empty silhouette in a required view gives an empty result
 (``S = 0``), never an exception.
 
-Steps 2 and 3 run in the Rust core by default (``hybridtrack._core.hull_intervals``, a direct
-loop over every (ray, edge) pair, rust/src/hull.rs); ``HullConfig(backend="numpy")`` selects the
+Steps 2 and 3 run in the Rust core by default (``hybridtrack._core.hull_intervals``,
+rust/src/hull.rs: the exact side test of :func:`_crossings`, applied to each edge only for the
+rays whose angle about the epipole can reach it); ``HullConfig(backend="numpy")`` selects the
 vectorised NumPy form (:func:`_crossings_all` + :func:`_first_intervals`), kept as the parity
-reference. The rest is NumPy and OpenCV; ``bench/bench_hull.py`` gives the time per frame.
+reference (tests/test_hull.py: the same points to 1e-6 mm). The rest is NumPy and OpenCV; ``bench/bench_hull.py`` gives the time per frame.
 """
 
 from __future__ import annotations
