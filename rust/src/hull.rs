@@ -1,0 +1,531 @@
+//! The visual hull's hot loop: where viewing rays of one view are inside the silhouette cones of
+//! the others (python/hybridtrack/hull.py, paper Section III, refs [29] Franco & Boyer and [30]
+//! Niskanen et al.).
+//!
+//! A ray `X(t) = C + t d` of the source view crosses the boundary of target view `j`'s cone where
+//! it meets the plane through camera `j` and one of the silhouette polygon's edges `(a, b)`
+//! (vertices in undistorted normalised homogeneous coordinates `(x, y, 1)`): with `n = a x b` and
+//! `o, v` the ray's origin and direction in camera `j`'s frame, `t = -(n . o) / (n . v)`. The ray
+//! crosses the edge's plane inside the edge exactly when the ray's epipolar line `l = o x v`
+//! separates `a` and `b` (`l . a >= 0` differs from `l . b >= 0`). Inside/outside alternates at
+//! the crossings (even-odd rule), from whether the epipole `o` is inside the polygons; a
+//! complement polygon (the image frame of a clipped view) bounds what counts as *outside*, so its
+//! state starts negated. A sweep over the ray's crossings sorted by `t` counts in how many cones
+//! the ray is; the result is the first interval in at least `need` of them.
+//!
+//! The crossings are exactly those of the brute-force test of every (ray, edge) pair, but each
+//! edge is only tested against the rays whose angle about the epipole lies in the edge's arc
+//! (`EdgeArc`, widened by a margin far above rounding; hull.py's `_crossings_all` uses the same
+//! angles, without the exact test). Target views may run on several threads; their crossings are
+//! merged in view order and sorted per ray by (t, view), so results are identical for any thread
+//! count.
+
+use std::f64::consts::PI;
+
+use crate::batch::map_indexed;
+use crate::error::{check_finite, CoreError, Result};
+
+/// Crossings farther than this (mm) are dropped (as in hull.py: 10 km is nowhere in a room).
+const T_MAX: f64 = 1e7;
+
+/// One target view's cone: its camera (`X_cam = rotation X_world + translation`, mm) and its
+/// silhouette polygons.
+#[derive(Clone, Copy, Debug)]
+pub struct ConeView<'a> {
+    /// R_cam, row-major.
+    pub rotation: [[f64; 3]; 3],
+    /// T (mm).
+    pub translation: [f64; 3],
+    /// Polygon vertices `(x, y)` in undistorted normalised image coordinates, all loops stacked.
+    pub vertices: &'a [[f64; 2]],
+    /// `next[k]`: index (into `vertices`) of vertex `k`'s successor in its loop; edge `k` is
+    /// `(vertices[k], vertices[next[k]])`.
+    pub next: &'a [usize],
+    /// The polygons bound the region that counts as *outside* the cone (the image frame).
+    pub complement: bool,
+}
+
+/// The first surviving interval of a ray, `t0 <= t1` in mm along the ray, or `None`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RayInterval {
+    pub t0: f64,
+    pub t1: f64,
+}
+
+/// A target view prepared once for all rays: everything in camera `j`'s frame.
+struct PreparedCone {
+    rotation: [[f64; 3]; 3],
+    /// The ray origin in camera j's frame, o = R C + T.
+    origin: [f64; 3],
+    /// The vertices' x and y, apart (the side test streams over them).
+    xs: Vec<f64>,
+    ys: Vec<f64>,
+    next: Vec<usize>,
+    /// Edge plane normals n = a x b.
+    normals: Vec<[f64; 3]>,
+    /// n . o per edge.
+    n_dot_o: Vec<f64>,
+    start_inside: bool,
+    /// A basis of the plane orthogonal to o, for the angles of the culling test.
+    e1: [f64; 3],
+    e2: [f64; 3],
+    /// False when o = 0 (the ray starts at camera j's centre): no culling.
+    cull: bool,
+    /// Per edge, the arc of ray angles it may separate (see `EdgeArc`).
+    arcs: Vec<EdgeArc>,
+}
+
+/// The arc of ray angles `theta (mod pi)` for which edge `k` may cross the ray's epipolar line.
+///
+/// The side of vertex `w` of the line `l = o x v` is the sign of `l . w = v . g`, `g = w x o`
+/// (orthogonal to `o`). With `theta` and `phi` the angles of `v` and `g` in the plane orthogonal
+/// to `o`, that is the sign of `cos(theta - phi)`, which flips at `theta = phi + pi/2 (mod pi)`:
+/// edge `(a, b)` separates the rays whose `theta (mod pi)` lies in the arc from `phi_a + pi/2`
+/// spanning `wrap(phi_b - phi_a)` (the angular sweep of hull.py's `_crossings_all`). Here it only
+/// *culls*: the rays in the arc (widened by `ARC_MARGIN`) get the exact side test, so the
+/// crossings are the brute-force ones.
+#[derive(Clone, Copy, Debug)]
+struct EdgeArc {
+    /// Start of the arc (rad, in [0, pi)) and its length; `always`: test every ray.
+    start: f64,
+    len: f64,
+    always: bool,
+}
+
+/// Widening of the culling arcs (rad), far above the angles' rounding (see `ANGLE_RELATIVE_MIN`).
+const ARC_MARGIN: f64 = 1e-6;
+/// Vectors within this relative size of o's direction (`|g| < 1e-3 |w| |o|`, `|v_perp| < 1e-3 |v|`)
+/// have ill-conditioned angles: their edges (or rays) get the exact test with every ray (edge).
+const ANGLE_RELATIVE_MIN: f64 = 1e-3;
+
+#[inline]
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+
+#[inline]
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+#[inline]
+fn norm(a: [f64; 3]) -> f64 {
+    dot(a, a).sqrt()
+}
+
+/// An angle to [0, pi).
+#[inline]
+fn mod_pi(a: f64) -> f64 {
+    let r = a.rem_euclid(PI);
+    if r >= PI { r - PI } else { r }
+}
+
+/// Wrap an angle difference to (-pi, pi].
+#[inline]
+fn wrap_pi(a: f64) -> f64 {
+    PI - (PI - a).rem_euclid(2.0 * PI)
+}
+
+#[inline]
+fn rotate(r: &[[f64; 3]; 3], x: [f64; 3]) -> [f64; 3] {
+    [dot(r[0], x), dot(r[1], x), dot(r[2], x)]
+}
+
+/// Whether the normalised image point `p` is inside the polygons (even-odd rule, a horizontal ray
+/// towards +x; the same test as hull.py's `_inside_even_odd`).
+pub fn inside_even_odd(p: [f64; 2], vertices: &[[f64; 2]], next: &[usize]) -> bool {
+    let mut count = 0usize;
+    for (k, a) in vertices.iter().enumerate() {
+        let b = vertices[next[k]];
+        if (a[1] > p[1]) != (b[1] > p[1]) {
+            let x_cross = a[0] + (p[1] - a[1]) * (b[0] - a[0]) / (b[1] - a[1]);
+            if x_cross > p[0] {
+                count += 1;
+            }
+        }
+    }
+    count % 2 == 1
+}
+
+fn validate(origin: [f64; 3], dirs: &[[f64; 3]], views: &[ConeView<'_>]) -> Result<()> {
+    check_finite("hull ray origin", &origin)?;
+    check_finite("hull ray directions", dirs.as_flattened())?;
+    for (j, v) in views.iter().enumerate() {
+        check_finite("hull view rotation", v.rotation.as_flattened())?;
+        check_finite("hull view translation", &v.translation)?;
+        check_finite("hull view polygon vertices", v.vertices.as_flattened())?;
+        if v.next.len() != v.vertices.len() {
+            return Err(CoreError::Shape {
+                what: "hull view polygon successors",
+                expected: format!("{} indices (one per vertex) in view {j}", v.vertices.len()),
+                got: format!("{}", v.next.len()),
+            });
+        }
+        if let Some(k) = v.next.iter().position(|&n| n >= v.vertices.len()) {
+            return Err(CoreError::Invalid {
+                what: "hull view polygon successors",
+                reason: format!("view {j}: next[{k}] = {} is not a vertex index (< {})", v.next[k], v.vertices.len()),
+            });
+        }
+    }
+    Ok(())
+}
+
+fn prepare(origin: [f64; 3], v: &ConeView<'_>) -> PreparedCone {
+    let o = rotate(&v.rotation, origin);
+    let o = [o[0] + v.translation[0], o[1] + v.translation[1], o[2] + v.translation[2]];
+    let normals: Vec<[f64; 3]> = (0..v.vertices.len())
+        .map(|k| {
+            let (a, b) = (v.vertices[k], v.vertices[v.next[k]]);
+            cross([a[0], a[1], 1.0], [b[0], b[1], 1.0])
+        })
+        .collect();
+    let n_dot_o = normals.iter().map(|n| dot(*n, o)).collect();
+    let inside = o[2] > 0.0 && inside_even_odd([o[0] / o[2], o[1] / o[2]], v.vertices, v.next);
+    // A complement polygon: the state is "outside the image", which is also where the ray starts
+    // when it starts behind the camera (not seen either).
+    let start_inside = if v.complement { !inside } else { inside };
+    // The culling runs (see `Chunk`).
+    let on = norm(o);
+    let cull = on > 0.0;
+    let (e1, e2) = if cull {
+        let c = [o[0] / on, o[1] / on, o[2] / on];
+        let helper = if c[0].abs() < 0.9 { [1.0, 0.0, 0.0] } else { [0.0, 1.0, 0.0] };
+        let e1 = cross(c, helper);
+        let n1 = norm(e1);
+        let e1 = [e1[0] / n1, e1[1] / n1, e1[2] / n1];
+        (e1, cross(c, e1))
+    } else {
+        ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+    };
+    let m = v.vertices.len();
+    let mut phi = vec![0.0; m];
+    let mut ill = vec![!cull; m];
+    if cull {
+        for (k, w) in v.vertices.iter().enumerate() {
+            let w3 = [w[0], w[1], 1.0];
+            let g = cross(w3, o);
+            phi[k] = dot(g, e2).atan2(dot(g, e1));
+            ill[k] = !(norm(g) >= ANGLE_RELATIVE_MIN * norm(w3) * on);
+        }
+    }
+    let arcs = (0..m)
+        .map(|k| {
+            let b = v.next[k];
+            let delta = wrap_pi(phi[b] - phi[k]);
+            let len = delta.abs();
+            let always = ill[k] || ill[b] || len + 4.0 * ARC_MARGIN >= PI;
+            EdgeArc { start: mod_pi(phi[k] + 0.5 * PI + delta.min(0.0)), len, always }
+        })
+        .collect();
+    PreparedCone {
+        rotation: v.rotation,
+        origin: o,
+        xs: v.vertices.iter().map(|w| w[0]).collect(),
+        ys: v.vertices.iter().map(|w| w[1]).collect(),
+        next: v.next.to_vec(),
+        normals,
+        n_dot_o,
+        start_inside,
+        e1,
+        e2,
+        cull,
+        arcs,
+    }
+}
+
+/// The crossings `(ray p, t)` of every ray `dirs[p]` (world axes) with cone `j`'s boundary, in
+/// no particular order: every edge whose ends lie on different sides of the ray's epipolar line, found
+/// by testing each edge against the rays whose angle lies in its arc (see `EdgeArc`).
+fn gather_crossings(c: &PreparedCone, dirs: &[[f64; 3]]) -> Vec<(u32, f64)> {
+    let mut found = Vec::new();
+    let vs: Vec<[f64; 3]> = dirs.iter().map(|d| rotate(&c.rotation, *d)).collect();
+    // The rays' epipolar lines in view j (undistorted normalised homogeneous coordinates).
+    let ls: Vec<[f64; 3]> = vs.iter().map(|v| cross(c.origin, *v)).collect();
+    let mut sorted: Vec<(f64, usize)> = Vec::with_capacity(dirs.len());
+    let mut ill_rays = Vec::new();
+    for (p, v) in vs.iter().enumerate() {
+        let (a1, a2) = (dot(*v, c.e1), dot(*v, c.e2));
+        if c.cull && a1.hypot(a2) >= ANGLE_RELATIVE_MIN * norm(*v) {
+            sorted.push((mod_pi(a2.atan2(a1)), p));
+        } else {
+            ill_rays.push(p);
+        }
+    }
+    sorted.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let thetas: Vec<f64> = sorted.iter().map(|x| x.0).collect();
+    let mut test = |p: usize, k: usize| {
+        let (l, n) = (ls[p], c.next[k]);
+        if (l[0] * c.xs[k] + l[1] * c.ys[k] + l[2] >= 0.0) != (l[0] * c.xs[n] + l[1] * c.ys[n] + l[2] >= 0.0) {
+            let v = vs[p];
+            // t = -(n . o) / (n . v): where the ray meets the plane through camera j and edge k.
+            let t = -c.n_dot_o[k] / dot(c.normals[k], v);
+            let z = c.origin[2] + t * v[2]; // depth in camera j
+            if t.is_finite() && t > 0.0 && t < T_MAX && z > 0.0 {
+                found.push((p as u32, t));
+            }
+        }
+    };
+    for (k, arc) in c.arcs.iter().enumerate() {
+        for &p in &ill_rays {
+            test(p, k);
+        }
+        if arc.always || !c.cull {
+            for &(_, p) in &sorted {
+                test(p, k);
+            }
+            continue;
+        }
+        // The rays with theta in [lo, hi] (mod pi), lo in [0, pi), hi < lo + pi.
+        let mut lo = arc.start - ARC_MARGIN;
+        let mut hi = arc.start + arc.len + ARC_MARGIN;
+        if lo < 0.0 {
+            lo += PI;
+            hi += PI;
+        }
+        let i0 = thetas.partition_point(|&x| x < lo);
+        let i1 = thetas.partition_point(|&x| x <= hi);
+        for &(_, p) in &sorted[i0..i1] {
+            test(p, k);
+        }
+        if hi >= PI {
+            let i2 = thetas.partition_point(|&x| x <= hi - PI);
+            for &(_, p) in &sorted[..i2.min(i0)] {
+                test(p, k);
+            }
+        }
+    }    found
+}
+
+/// The first interval of the sorted crossings in at least `need` cones (hull.py's
+/// `_first_intervals` for one ray).
+fn sweep(crossings: &[(f64, u32)], start_inside: &[bool], state: &mut Vec<bool>, need: usize) -> Option<RayInterval> {
+    state.clear();
+    state.extend_from_slice(start_inside);
+    let need = need as isize;
+    let base = start_inside.iter().filter(|&&s| s).count() as isize;
+    // The ray starts (t = 0+) inside enough cones: the interval starts at the camera.
+    let mut t0 = if base >= need { Some(0.0) } else { None };
+    let mut count = base;
+    for &(t, j) in crossings {
+        let j = j as usize;
+        let b = count;
+        // Inside/outside of cone j alternates at its crossings (even-odd rule).
+        state[j] = !state[j];
+        count += if state[j] { 1 } else { -1 };
+        let a = count;
+        if t0.is_none() && b < need && a >= need {
+            t0 = Some(t);
+        } else if b >= need && a < need {
+            // The first leave: after the first enter when the ray starts outside, else it closes
+            // the interval that starts at 0.
+            return match t0 {
+                Some(t0) if t >= t0 => Some(RayInterval { t0, t1: t }),
+                _ => None,
+            };
+        }
+    }
+    None
+}
+
+/// For each ray `origin + t dirs[p]` (world mm), its first interval inside at least `need` of
+/// `views`' cones, or `None`. `threads`: workers over the target views (0 = one per core, 1 =
+/// this thread); the result is the same for any number.
+pub fn first_intervals(
+    origin: [f64; 3],
+    dirs: &[[f64; 3]],
+    views: &[ConeView<'_>],
+    need: usize,
+    threads: usize,
+) -> Result<Vec<Option<RayInterval>>> {
+    validate(origin, dirs, views)?;
+    let cones: Vec<PreparedCone> = views.iter().map(|v| prepare(origin, v)).collect();
+    let start_inside: Vec<bool> = cones.iter().map(|c| c.start_inside).collect();
+    // The target views in parallel, merged in view order: the same lists for any thread count.
+    let per_view = map_indexed(cones.len(), threads, |j| gather_crossings(&cones[j], dirs))?;
+    // Grouped by ray (a counting sort, stable in view order).
+    let mut start = vec![0usize; dirs.len() + 1];
+    for found in &per_view {
+        for &(p, _) in found {
+            start[p as usize + 1] += 1;
+        }
+    }
+    for p in 0..dirs.len() {
+        start[p + 1] += start[p];
+    }
+    let mut fill = start.clone();
+    let mut flat = vec![(0.0f64, 0u32); start[dirs.len()]];
+    for (j, found) in per_view.iter().enumerate() {
+        for &(p, t) in found {
+            flat[fill[p as usize]] = (t, j as u32);
+            fill[p as usize] += 1;
+        }
+    }
+    let mut state = Vec::new();
+    Ok((0..dirs.len())
+        .map(|p| {
+            let crossings = &mut flat[start[p]..start[p + 1]];
+            // By t; ties by view, so the order never depends on anything but the data.
+            crossings.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            sweep(crossings, &start_inside, &mut state, need)
+        })
+        .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const I3: [[f64; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+
+    fn square(h: f64) -> (Vec<[f64; 2]>, Vec<usize>) {
+        (vec![[-h, -h], [h, -h], [h, h], [-h, h]], vec![1, 2, 3, 0])
+    }
+
+    /// Camera j at the world origin looking along +z, a square cone of half-width 0.1: the ray
+    /// x = -500 + t, y = 0, z = 1500 crosses x = +-0.1 z = +-150 at t = 350 and 650.
+    #[test]
+    fn one_cone_gives_its_interval() {
+        let (v, n) = square(0.1);
+        let view = ConeView { rotation: I3, translation: [0.0; 3], vertices: &v, next: &n, complement: false };
+        let out = first_intervals([-500.0, 0.0, 1500.0], &[[1.0, 0.0, 0.0]], &[view], 1, 1).unwrap();
+        let iv = out[0].unwrap();
+        assert!((iv.t0 - 350.0).abs() < 1e-9 && (iv.t1 - 650.0).abs() < 1e-9, "{iv:?}");
+        // A ray that misses the cone, and one pointing away.
+        let out = first_intervals([-500.0, 400.0, 1500.0], &[[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]], &[view], 1, 1).unwrap();
+        assert_eq!(out, vec![None, None]);
+    }
+
+    #[test]
+    fn complement_starts_inside_and_two_cones_intersect() {
+        let (v, n) = square(0.1);
+        let (w, m) = square(0.05);
+        let a = ConeView { rotation: I3, translation: [0.0; 3], vertices: &v, next: &n, complement: false };
+        // The same camera shifted by 100 mm along x, with a narrower square: x in [50, 150] * z/1500.
+        let b = ConeView { rotation: I3, translation: [-100.0, 0.0, 0.0], vertices: &w, next: &m, complement: false };
+        let out = first_intervals([-500.0, 0.0, 1500.0], &[[1.0, 0.0, 0.0]], &[a, b], 2, 1).unwrap();
+        let iv = out[0].unwrap();
+        // b: x - 100 in [-75, 75] -> x in [25, 175] -> t in [525, 675]; a: t in [350, 650].
+        assert!((iv.t0 - 525.0).abs() < 1e-9 && (iv.t1 - 650.0).abs() < 1e-9, "{iv:?}");
+        // With need = 1 the first interval is a's.
+        let iv = first_intervals([-500.0, 0.0, 1500.0], &[[1.0, 0.0, 0.0]], &[a, b], 1, 1).unwrap()[0].unwrap();
+        assert!((iv.t0 - 350.0).abs() < 1e-9 && (iv.t1 - 675.0).abs() < 1e-9, "{iv:?}");
+        // A complement of a's square: the ray starts outside it (counted as inside) and leaves at 350.
+        let c = ConeView { complement: true, ..a };
+        let iv = first_intervals([-500.0, 0.0, 1500.0], &[[1.0, 0.0, 0.0]], &[c], 1, 1).unwrap()[0].unwrap();
+        assert!(iv.t0 == 0.0 && (iv.t1 - 350.0).abs() < 1e-9, "{iv:?}");
+    }
+
+    #[test]
+    fn any_thread_count_gives_the_same_result() {
+        let (v, n) = square(0.1);
+        let view = ConeView { rotation: I3, translation: [0.0; 3], vertices: &v, next: &n, complement: false };
+        let dirs: Vec<[f64; 3]> = (0..200).map(|i| {
+            let a = i as f64 * 0.01;
+            [a.cos(), 0.3 * a.sin(), 0.1 * (a * 3.0).sin()]
+        }).collect();
+        let one = first_intervals([-500.0, 0.0, 1500.0], &dirs, &[view], 1, 1).unwrap();
+        assert!(one.iter().filter(|x| x.is_some()).count() > 10);
+        for threads in [0, 2, 3] {
+            assert_eq!(first_intervals([-500.0, 0.0, 1500.0], &dirs, &[view], 1, threads).unwrap(), one);
+        }
+    }
+
+    /// Every (ray, edge) pair, no culling: the crossings `ray_crossings` must give.
+    fn brute_crossings(d: [f64; 3], cones: &[PreparedCone]) -> Vec<(f64, u32)> {
+        let mut out = Vec::new();
+        for (j, c) in cones.iter().enumerate() {
+            let v = rotate(&c.rotation, d);
+            let l = cross(c.origin, v);
+            for k in 0..c.xs.len() {
+                let n = c.next[k];
+                if (l[0] * c.xs[k] + l[1] * c.ys[k] + l[2] >= 0.0) != (l[0] * c.xs[n] + l[1] * c.ys[n] + l[2] >= 0.0) {
+                    let t = -c.n_dot_o[k] / dot(c.normals[k], v);
+                    let z = c.origin[2] + t * v[2];
+                    if t.is_finite() && t > 0.0 && t < T_MAX && z > 0.0 {
+                        out.push((t, j as u32));
+                    }
+                }
+            }
+        }
+        out.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        out
+    }
+
+    fn rot(ax: f64, ay: f64) -> [[f64; 3]; 3] {
+        let (sx, cx, sy, cy) = (ax.sin(), ax.cos(), ay.sin(), ay.cos());
+        // Ry(ay) Rx(ax)
+        [[cy, sy * sx, sy * cx], [0.0, cx, -sx], [-sy, cy * sx, cy * cx]]
+    }
+
+    const CULL_CASES: u32 = 64;
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(CULL_CASES))]
+        /// The culled crossings are exactly the brute-force ones, for star-shaped random polygons
+        /// (two loops, one a hole) seen from random cameras.
+        #[test]
+        fn culling_keeps_every_crossing(
+            radii in proptest::collection::vec(0.05f64..0.4, 40..120),
+            ax in -0.5f64..0.5, ay in -0.8f64..0.8, tx in -800.0f64..800.0, tz in 500.0f64..4000.0,
+            ox in -1500.0f64..1500.0, oy in -1500.0f64..1500.0, oz in -500.0f64..2500.0,
+        ) {
+            let m = radii.len();
+            let mut verts: Vec<[f64; 2]> = radii.iter().enumerate().map(|(i, r)| {
+                let a = i as f64 * std::f64::consts::TAU / m as f64;
+                [r * a.cos(), r * a.sin()]
+            }).collect();
+            let mut next: Vec<usize> = (0..m).map(|k| (k + 1) % m).collect();
+            for i in 0..7 {
+                let a = -(i as f64) * std::f64::consts::TAU / 7.0;
+                verts.push([0.02 * a.cos(), 0.02 * a.sin()]);
+                next.push(m + (i + 1) % 7);
+            }
+            let view = ConeView { rotation: rot(ax, ay), translation: [tx, 30.0, tz], vertices: &verts, next: &next, complement: false };
+            let origin = [ox, oy, oz];
+            let cone = prepare(origin, &view);
+            // Rays aimed at points inside the cone (a vertex's direction at half its radius,
+            // depths 1-3 m) and, every third, anywhere.
+            let r = view.rotation;
+            let dirs: Vec<[f64; 3]> = (0..400).map(|i| {
+                if i % 3 == 2 {
+                    let a = i as f64 * 0.0157;
+                    let b = (i as f64 * 0.61).sin();
+                    return [a.cos() * b.cos(), a.sin() * b.cos(), b.sin()];
+                }
+                let w = verts[i % m];
+                let depth = 1000.0 + 2000.0 * ((i as f64 * 0.37).sin() * 0.5 + 0.5);
+                let x_cam = [0.5 * w[0] * depth - tx, 0.5 * w[1] * depth - 30.0, depth - tz];
+                // X_world = R^T (X_cam - T), direction from the origin.
+                let x = [0, 1, 2].map(|c| r[0][c] * x_cam[0] + r[1][c] * x_cam[1] + r[2][c] * x_cam[2]);
+                [x[0] - ox, x[1] - oy, x[2] - oz]
+            }).collect();
+            let mut lists = vec![Vec::new(); dirs.len()];
+            for (p, t) in gather_crossings(&cone, &dirs) {
+                lists[p as usize].push((t, 0u32));
+            }
+            let mut total = 0;
+            for (d, found) in dirs.iter().zip(lists.iter_mut()) {
+                found.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                let want = brute_crossings(*d, std::slice::from_ref(&cone));
+                total += want.len();
+                proptest::prop_assert_eq!(&*found, &want);
+            }
+            proptest::prop_assert!(total > 50, "only {} crossings", total);
+        }
+    }
+
+    #[test]
+    fn bad_inputs_are_errors_not_panics() {
+        let (v, _) = square(0.1);
+        let bad_next = vec![1, 2, 3, 4];
+        let view = ConeView { rotation: I3, translation: [0.0; 3], vertices: &v, next: &bad_next, complement: false };
+        assert!(first_intervals([0.0; 3], &[[1.0, 0.0, 0.0]], &[view], 1, 1).is_err());
+        let short = vec![1, 2, 0];
+        let view = ConeView { next: &short, ..view };
+        assert!(first_intervals([0.0; 3], &[[1.0, 0.0, 0.0]], &[view], 1, 1).is_err());
+        let (v, n) = square(0.1);
+        let view = ConeView { rotation: I3, translation: [0.0; 3], vertices: &v, next: &n, complement: false };
+        assert!(first_intervals([f64::NAN, 0.0, 0.0], &[[1.0, 0.0, 0.0]], &[view], 1, 1).is_err());
+    }
+}
