@@ -3,7 +3,8 @@ goes (reading, silhouettes, hull, tracking), 1 thread against 2, in one run.
 
     python bench/bench_end_to_end.py [--frames 120] [--out bench/results/end_to_end.txt]
 
-Uses a generated jog (no outside data). The figures are printed and written to --out.
+Uses a generated walk (no outside data), centred in the default HumanEva-sized rig (a 2 s jog
+at 2.5 m/s would leave its ~3 m capture volume). The figures are printed and written to --out.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ def main(argv=None):
     from hybridtrack.pipeline import FrontEnd
     from hybridtrack.prior import VQPCAPrior
     from hybridtrack.sequence import Sequence
-    from hybridtrack.synth import SynthConfig, render_sequence
+    from hybridtrack.synth import SynthConfig, center_clip, render_sequence
     from hybridtrack.tracker import TrackerConfig
 
     ap = argparse.ArgumentParser(description=__doc__)
@@ -39,13 +40,13 @@ def main(argv=None):
     body = BodyDimensions()
     seq_dir = work / "seq"
     if not (seq_dir / "ground_truth.npz").exists():
-        clip = procedural.generate("jog", args.frames, fps=60.0, seed=2, body=body)
+        clip, _ = center_clip(procedural.generate("walk", args.frames, fps=60.0, seed=2, body=body))
         render_sequence(clip, seq_dir, rig=Rig.default(7, (640, 480)), config=SynthConfig(seed=0), overwrite=True)
-    prior = VQPCAPrior(n_regions=20, n_dims=3, random_state=0).fit(procedural.generate("jog", 200, 60.0, seed=1, body=body).poses)
+    prior = VQPCAPrior(n_regions=20, n_dims=3, random_state=0).fit(procedural.generate("walk", 200, 60.0, seed=1, body=body).poses)
     prior.body = body
     seq = Sequence.open(seq_dir)
     cfg = TrackerConfig()
-    lines = [f"end to end, hybrid (40 particles), 7 cameras x 640 x 480, {seq.n_frames} frames of a generated jog; "
+    lines = [f"end to end, hybrid (40 particles), 7 cameras x 640 x 480, {seq.n_frames} frames of a generated walk; "
              f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at start"]
 
     # Stage by stage, one thread, no overlap.
