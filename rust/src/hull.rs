@@ -206,7 +206,7 @@ fn prepare(origin: [f64; 3], v: &ConeView<'_>) -> PreparedCone {
             let w3 = [w[0], w[1], 1.0];
             let g = cross(w3, o);
             phi[k] = dot(g, e2).atan2(dot(g, e1));
-            ill[k] = !(norm(g) >= ANGLE_RELATIVE_MIN * norm(w3) * on);
+            ill[k] = norm(g) < ANGLE_RELATIVE_MIN * norm(w3) * on; // inputs are finite
         }
     }
     let arcs = (0..m)
