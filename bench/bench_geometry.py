@@ -58,14 +58,17 @@ def main():
     pts, nrm = scene(S)
     poses = particles(N)
     distance_term(poses, pts, nrm, BODY, threads=2)  # warm up the pools
-    t1 = best_of(lambda: distance_term(poses, pts, nrm, BODY, threads=1), 7)
-    t2 = best_of(lambda: distance_term(poses, pts, nrm, BODY, threads=2), 7)
+    # 1 and 2 threads alternate, so that a change in the machine's load hits both alike.
+    t1 = t2 = np.inf
+    for _ in range(11):
+        t1 = min(t1, best_of(lambda: distance_term(poses, pts, nrm, BODY, threads=1), 1))
+        t2 = min(t2, best_of(lambda: distance_term(poses, pts, nrm, BODY, threads=2), 1))
     tr = best_of(lambda: [ref.distance_term(x, pts, nrm, BODY) for x in poses[:4]], 1) * N / 4
     d_rust = distance_term(poses[:4], pts, nrm, BODY)
     d_ref = np.array([ref.distance_term(x, pts, nrm, BODY) for x in poses[:4]])
     lines = [
         f"nearest points + D, S = {S} points, N = {N} poses ({platform.processor() or platform.machine()}, "
-        f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}, best of 7; reference timed on 4 poses and scaled)",
+        f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}, best of 11; reference timed on 4 poses and scaled)",
         f"  Rust, 1 thread : {t1 * 1e3:8.2f} ms per frame  {t1 / N * 1e6:8.1f} us per pose  {t1 / (N * S) * 1e9:6.1f} ns per point",
         f"  Rust, 2 threads: {t2 * 1e3:8.2f} ms per frame  {t2 / N * 1e6:8.1f} us per pose",
         f"  NumPy reference: {tr * 1e3:8.1f} ms per frame",

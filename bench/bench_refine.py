@@ -46,8 +46,12 @@ def main():
     poses = particles(N)
     cfg = RefineConfig()
     refine(poses[:2], pts, nrm, BODY, LIMITS, cfg, threads=2)  # warm up the pools
-    t1, r1 = best_of(lambda: refine(poses, pts, nrm, BODY, LIMITS, cfg, threads=1), 5)
-    t2, r2 = best_of(lambda: refine(poses, pts, nrm, BODY, LIMITS, cfg, threads=2), 5)
+    # 1 and 2 threads alternate, so that a change in the machine's load hits both alike.
+    t1 = t2 = np.inf
+    for _ in range(9):
+        a, r1 = best_of(lambda: refine(poses, pts, nrm, BODY, LIMITS, cfg, threads=1), 1)
+        b, r2 = best_of(lambda: refine(poses, pts, nrm, BODY, LIMITS, cfg, threads=2), 1)
+        t1, t2 = min(t1, a), min(t2, b)
     assert all(np.array_equal(a, b) for a, b in zip(r1, r2))
     it = r1.iterations.mean()
     passes = N * (1 + it)  # the start's correspondences plus one pass per iteration
@@ -74,7 +78,7 @@ def main():
     ts, tpi = [], []
     for s in sizes:
         p, n = scene(s, seed=2)
-        t, r = best_of(lambda: refine(poses, p, n, BODY, LIMITS, fixed, threads=1), 3)
+        t, r = best_of(lambda: refine(poses, p, n, BODY, LIMITS, fixed, threads=1), 5)
         ts.append(t)
         tpi.append(t / (N * (1 + r.iterations.mean())))
     lines.append(f"time against S (N = {N}, 1 thread, max_iter 10, no early stop):")
@@ -84,7 +88,7 @@ def main():
     tn = []
     many = particles(max(counts), seed=3)
     for m in counts:
-        t, _ = best_of(lambda: refine(many[:m], pts, nrm, BODY, LIMITS, fixed, threads=1), 3)
+        t, _ = best_of(lambda: refine(many[:m], pts, nrm, BODY, LIMITS, fixed, threads=1), 5)
         tn.append(t)
     lines.append(f"time against N (S = {S}, 1 thread, max_iter 10):")
     lines += [f"  N = {m:4d}: {t * 1e3:7.1f} ms" for m, t in zip(counts, tn)]
