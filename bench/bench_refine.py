@@ -81,7 +81,7 @@ def main():
         t, r = best_of(lambda: refine(poses, p, n, BODY, LIMITS, fixed, threads=1), 5)
         ts.append(t)
         tpi.append(t / (N * (1 + r.iterations.mean())))
-    lines.append(f"time against S (N = {N}, 1 thread, max_iter 10, no early stop):")
+    lines.append(f"time against S (N = {N}, 1 thread, max_iter 10, tol = min_improvement = 0):")
     lines += [f"  S = {s:5d}: {t * 1e3:7.1f} ms per frame, {q * 1e6:6.1f} us per pass" for s, t, q in zip(sizes, ts, tpi)]
     lines.append(f"  log-log slope: {slope(sizes, ts):.2f} (frame time), {slope(sizes, tpi):.2f} (per pass)")
     counts = [10, 20, 40, 80, 160]
@@ -90,7 +90,7 @@ def main():
     for m in counts:
         t, _ = best_of(lambda: refine(many[:m], pts, nrm, BODY, LIMITS, fixed, threads=1), 5)
         tn.append(t)
-    lines.append(f"time against N (S = {S}, 1 thread, max_iter 10):")
+    lines.append(f"time against N (S = {S}, 1 thread, same settings):")
     lines += [f"  N = {m:4d}: {t * 1e3:7.1f} ms" for m, t in zip(counts, tn)]
     lines.append(f"  log-log slope: {slope(counts, tn):.2f}")
     lines.append(f"load average at end {os.getloadavg()[0]:.2f}")
