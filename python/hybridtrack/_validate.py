@@ -33,3 +33,18 @@ def as_threads(threads) -> int:
     if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 0:
         raise InputDataError(f"threads: expected a whole number >= 0 (0 = one per core), got {threads!r}")
     return int(threads)
+
+
+def as_scene(points, normals=None):
+    """Scene ``points (S, 3)`` and, if given, unit-normal candidates ``normals (S, 3)`` of the
+    same shape, none of zero length."""
+    pts = as_float_array(points, "points", (-1, 3))
+    if normals is None:
+        return pts, None
+    nrm = as_float_array(normals, "normals", (-1, 3))
+    if nrm.shape != pts.shape:
+        raise InputDataError(f"normals: shape {nrm.shape} does not match points {pts.shape}")
+    lengths = np.linalg.norm(nrm, axis=1)
+    if np.any(lengths < 1e-12):
+        raise InputDataError(f"normals: normal {int(np.argmin(lengths))} has zero length")
+    return pts, nrm

@@ -140,20 +140,18 @@ def frames_from_jsonl(path) -> dict:
 
 
 def load_ground_truth(path) -> dict:
+    """``SEQ/ground_truth.npz`` as a dict (joints, frames, poses when present), checked by
+    :meth:`hybridtrack.sequence.GroundTruth.load`."""
+    from .sequence import GroundTruth
+
     path = Path(path)
     if not path.exists():
         raise InputDataError(f"{path}: ground truth file not found")
-    try:
-        with np.load(path, allow_pickle=False) as f:
-            gt = {k: f[k] for k in f.files}
-    except (OSError, ValueError) as exc:
-        raise InputDataError(f"{path}: not a readable .npz ground truth ({exc})") from None
-    if "joints" not in gt:
-        raise InputDataError(f"{path}: has no 'joints' array")
-    names = [str(n) for n in gt.get("joint_names", JOINT_NAMES)]
-    if names != list(JOINT_NAMES):
-        raise InputDataError(f"{path}: joint_names {names} differ from hybridtrack's {list(JOINT_NAMES)}")
-    return gt
+    gt = GroundTruth.load(path)
+    out = {"joints": np.asarray(gt.joints), "frames": np.asarray(gt.frames)}
+    if gt.poses is not None:
+        out["poses"] = np.asarray(gt.poses)
+    return out
 
 
 def evaluate_track(track: dict, gt: dict) -> Metrics:

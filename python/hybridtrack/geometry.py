@@ -12,7 +12,7 @@ from typing import NamedTuple
 import numpy as np
 
 from . import _core
-from ._validate import as_float_array, as_threads
+from ._validate import as_float_array, as_scene as _scene, as_threads
 from .body import N_DOF, BodyDimensions
 from .errors import InputDataError
 
@@ -59,19 +59,6 @@ def _pose(pose) -> np.ndarray:
 def _poses(poses) -> np.ndarray:
     p = np.asarray(poses)
     return as_float_array(p.reshape(1, -1) if p.ndim == 1 else p, "poses", (-1, N_DOF))
-
-
-def _scene(points, normals=None):
-    pts = as_float_array(points, "points", (-1, 3))
-    if normals is None:
-        return pts, None
-    nrm = as_float_array(normals, "normals", (-1, 3))
-    if nrm.shape != pts.shape:
-        raise InputDataError(f"normals: shape {nrm.shape} does not match points {pts.shape}")
-    lengths = np.linalg.norm(nrm, axis=1)
-    if np.any(lengths < 1e-12):
-        raise InputDataError(f"normals: normal {int(np.argmin(lengths))} has zero length")
-    return pts, nrm
 
 
 def nearest_points(pose, points, body: BodyDimensions | None = None) -> NearestPoints:

@@ -22,7 +22,7 @@ from typing import NamedTuple
 import numpy as np
 
 from . import _core
-from ._validate import as_float_array, as_threads
+from ._validate import as_float_array, as_scene, as_threads
 from .body import N_DOF, BodyDimensions, JointLimits
 from .errors import InputDataError
 from .geometry import LikelihoodConfig
@@ -109,13 +109,7 @@ def _inputs(points, normals, body, limits, config, likelihood):
         raise InputDataError(f"config: expected RefineConfig, got {type(config).__name__}")
     if not isinstance(likelihood, LikelihoodConfig):
         raise InputDataError(f"likelihood: expected LikelihoodConfig, got {type(likelihood).__name__}")
-    pts = as_float_array(points, "points", (-1, 3))
-    nrm = as_float_array(normals, "normals", (-1, 3))
-    if nrm.shape != pts.shape:
-        raise InputDataError(f"normals: shape {nrm.shape} does not match points {pts.shape}")
-    lengths = np.linalg.norm(nrm, axis=1)
-    if np.any(lengths < 1e-12):
-        raise InputDataError(f"normals: normal {int(np.argmin(lengths))} has zero length")
+    pts, nrm = as_scene(points, normals)
     return (body.to_array(), pts, nrm, limits.lower_array, limits.upper_array, float(likelihood.epsilon),
             float(likelihood.truncation), config._as_core())
 

@@ -24,6 +24,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..errors import MocapFormatError
+from .bvh import _read_lines  # one reader of mocap text files (latin-1, clear errors)
 
 #: One ASF length unit at ``length 1.0``, in millimetres (the inch); ``:units length s``
 #: scales it to 25.4 / s mm (0.45 -> 56.444 mm).
@@ -129,14 +130,7 @@ class AmcMotion:
         return M, start, end
 
 
-def _read_lines(path: Path) -> list[str]:
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise MocapFormatError(f"{path}: file not found") from None
-    except OSError as exc:
-        raise MocapFormatError(f"{path}: cannot read ({exc})") from None
-    return data.decode("latin-1").splitlines()
+
 
 
 def _floats(path, n, parts, what):
