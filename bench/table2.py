@@ -115,10 +115,17 @@ def main(argv=None):
     ap.add_argument("--methods", default="hybrid,icp,pf,apf")
     ap.add_argument("--quick", action="store_true", help="one seed, 60 frames: a smoke run")
     ap.add_argument("--no-fig8", action="store_true")
+    ap.add_argument("--report-only", action="store_true", help="rewrite table2.md and the figures from table2.json")
     args = ap.parse_args(argv)
     if not DATA.exists():
         sys.exit(f"the mocap data is not at {DATA}")
     work, out = Path(args.work), Path(args.out)
+    if args.report_only:
+        results = json.loads((out / "table2.json").read_text())
+        motions = list(results["splits"])
+        methods = sorted({k.split("/")[1] for k in results["runs"]}, key=["hybrid", "icp", "pf", "apf"].index)
+        write_report(results, out, motions, methods)
+        return
     work.mkdir(parents=True, exist_ok=True)
     out.mkdir(parents=True, exist_ok=True)
     seeds = [0] if args.quick else list(range(args.seeds))
@@ -176,7 +183,11 @@ def write_report(results, out, motions, methods):
              "Made by `python bench/table2.py`. Sequences rendered by `hybridtrack synth` from real motion capture "
              "(7 cameras, 640 x 480, 60 Hz, default noise); every method self-initialised, the same likelihood "
              "(Eq 29); hybrid 40 particles, M = 20, m = 3; pf 1000 particles. Mean +- std over seeds for the "
-             "stochastic methods. Paper figures (MATLAB, 2008, HumanEva) in brackets.", "", "## Splits", ""]
+             "stochastic methods. Paper figures (MATLAB, 2008, HumanEva) in brackets. s/frame: front end "
+             "(silhouettes + hull) plus tracking, per frame, on two cores shared with other jobs; the run's wall "
+             "clock is lower since the next frame's front end overlaps the tracking (see end_to_end.txt); fps = "
+             "1 / (s/frame). re-inits: lost-track re-initialisations (by the refined global search, for every "
+             "method).", "", "## Splits", ""]
     lines += [f"- **{m}**: {results['splits'][m]}" for m in motions]
     lines += ["", "## Results", "",
               "| motion | method | particles | s/frame | fps | MPJPE (mm) | RMSE (mm) [paper] | angle RMSE (deg) | frames > 100 mm | re-inits |",

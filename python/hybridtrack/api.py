@@ -64,13 +64,17 @@ def track_sequence(sequence, model, out, method="hybrid", particles=None, thread
 
 
 def comparison_table(rows: list[dict]) -> str:
-    """A table like the paper's Table II from rows of method, particles, seconds, metrics."""
-    head = f"{'method':<8} {'particles':>9} {'s/frame':>8} {'fps':>6} {'MPJPE mm':>9} {'RMSE mm':>8} {'angle deg':>9} {'>100mm':>7}"
+    """A table like the paper's Table II from rows of method, particles, seconds, metrics.
+
+    ``s/frame``: front end + tracking per frame; ``wall fps``: frames over the run's wall clock
+    (higher, since the next frame's front end overlaps the tracking; the first frame's global
+    search included)."""
+    head = f"{'method':<8} {'particles':>9} {'s/frame':>8} {'wall fps':>8} {'MPJPE mm':>9} {'RMSE mm':>8} {'angle deg':>9} {'>100mm':>7}"
     lines = [head, "-" * len(head)]
     for r in rows:
         m = r.get("metrics", {})
         ang = m.get("angle_rmse_deg")
-        lines.append(f"{r['method']:<8} {r['particles']:>9} {r['seconds']:>8.3f} {1 / max(r['seconds'], 1e-9):>6.1f} "
+        lines.append(f"{r['method']:<8} {r['particles']:>9} {r['seconds']:>8.3f} {r.get('wall_fps', float('nan')):>8.1f} "
                      f"{m.get('mpjpe_mm', float('nan')):>9.1f} {m.get('rmse_mm', float('nan')):>8.1f} "
                      f"{(float('nan') if ang is None else ang):>9.1f} {m.get('frames_over_100mm', -1):>7}")
     return "\n".join(lines)
@@ -102,7 +106,8 @@ def run_demo(out="demo_out", n_frames=60, motion="walk", threads=0, seed=0, meth
     for method in methods:
         summary = track_sequence(seq_dir, prior, out / method, method=method, threads=threads, seed=seed)
         rows.append({"method": method, "particles": 1 if method == "icp" else DEFAULT_PARTICLES[method],
-                     "seconds": summary["timing"]["seconds_per_frame_mean"], "metrics": summary.get("metrics", {})})
+                     "seconds": summary["timing"]["seconds_per_frame_mean"],
+                     "wall_fps": summary["timing"]["frames_per_second_wall"], "metrics": summary.get("metrics", {})})
         m = summary.get("metrics", {})
         echo(f"[demo] {method}: RMSE {m.get('rmse_mm', float('nan')):.1f} mm, "
              f"{summary['timing']['seconds_per_frame_mean']:.3f} s/frame")
