@@ -49,7 +49,7 @@ def test_hybrid_tracks_every_frame_self_initialised(walk, tmp_path):
     print(f"hybrid per-frame mean joint error (mm): max {err.max():.1f}, mean {err.mean():.1f}")
     assert len(err) == N_FRAMES
     assert err.max() < FRAME_BOUND_MM
-    assert summary["metrics"]["frames_over_100mm"] == 0
+    assert summary["metrics"]["frames_over_100mm"] == 0 and summary["complete"] is True
     for name in ("track.npz", "track.bvh", "summary.json", "frames.jsonl"):
         assert (tmp_path / "out" / name).exists()
     t = load_track(tmp_path / "out")
@@ -105,7 +105,7 @@ def test_an_interrupted_run_keeps_its_finished_frames(walk, tmp_path, monkeypatc
     t = load_track(tmp_path / "cut")
     assert list(t["frames"]) == [0, 1, 2, 3]
     summary = json.loads((tmp_path / "cut" / "summary.json").read_text())
-    assert summary["frames_done"] == 4
+    assert summary["frames_done"] == 4 and summary["complete"] is False
 
 
 def test_icp_and_pf_baselines_run_and_hybrid_is_not_worse(walk, tmp_path):

@@ -147,7 +147,7 @@ class TrackWriter:
         self._jsonl.write(json.dumps(_jsonable(r.to_json())) + "\n")
         self._jsonl.flush()
 
-    def close(self, results, sequence=None) -> dict:
+    def close(self, results, sequence=None, complete: bool = True) -> dict:
         from .evaluate import evaluate_track
         from .tracker import TrackResult
 
@@ -158,7 +158,7 @@ class TrackWriter:
             "config": _jsonable(self.tracker.config.to_dict()),
             "body": self.tracker.body.to_dict(),
             "frames_done": len(results),
-            "complete": True,
+            "complete": bool(complete),
             **_jsonable(self.extra),
         }
         if sequence is not None:

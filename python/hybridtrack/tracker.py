@@ -417,6 +417,7 @@ class Tracker:
 
         writer = TrackWriter(out_dir, self) if out_dir is not None else None
         results: list[FrameResult] = []
+        complete = False
         truth = None
         try:
             if hasattr(sequence, "read_frame"):
@@ -438,9 +439,13 @@ class Tracker:
                     writer.write(r)
                 bar.update(r)
             bar.close()
+            complete = True
+        except BaseException:
+            complete = False
+            raise
         finally:
             if writer:
-                writer.close(results, sequence if fe is not None else None)
+                writer.close(results, sequence if fe is not None else None, complete=complete)
         return TrackResult(results)
 
 
