@@ -55,7 +55,7 @@ fn check_poses(py: Python<'_>, poses: &[f64]) -> PyResult<()> {
     crate::error::check_finite("poses", poses).map_err(|e| to_py(py, e))
 }
 
-/// Forward kinematics of `poses: (N, 25)` with `body: (36,)`.
+/// Forward kinematics of `poses: (N, 25)` with `body: (38,)`.
 /// Returns `(transforms: (N, 10, 4, 4), joints: (N, 15, 3))`, world millimetres.
 #[pyfunction]
 fn forward_kinematics_batch<'py>(
@@ -137,6 +137,13 @@ fn nearest_points<'py>(
     Ok((q.into_pyarray(py), n.into_pyarray(py), part.into_pyarray(py), dist.into_pyarray(py), inside.into_pyarray(py)))
 }
 
+/// Scene points and normals, `(S, 3)` each, checked and with unit normals.
+fn scene_from(py: Python<'_>, points: &PyReadonlyArray2<'_, f64>, normals: &PyReadonlyArray2<'_, f64>) -> PyResult<Scene> {
+    let (_, pts) = rows(py, points, "points", 3)?;
+    let (_, nrm) = rows(py, normals, "normals", 3)?;
+    Scene::from_rows(&pts, &nrm).map_err(|e| to_py(py, e))
+}
+
 fn likelihood_config(py: Python<'_>, epsilon: f64, truncation: f64, sigma: f64) -> PyResult<LikelihoodConfig> {
     let cfg = LikelihoodConfig { epsilon, truncation, sigma };
     cfg.validate().map_err(|e| to_py(py, e))?;
@@ -161,10 +168,8 @@ fn distance_terms<'py>(
     let (n, x) = rows(py, &poses, "poses", N_DOF)?;
     check_poses(py, &x)?;
     let dims = body_from(py, &body)?;
-    let (_, pts) = rows(py, &points, "points", 3)?;
-    let (_, nrm) = rows(py, &normals, "normals", 3)?;
     let cfg = likelihood_config(py, epsilon, truncation, sigma)?;
-    let scene = Scene::from_rows(&pts, &nrm).map_err(|e| to_py(py, e))?;
+    let scene = scene_from(py, &points, &normals)?;
     let out = py.detach(|| {
         map_indexed(n, threads, |i| {
             let frames = crate::body::kinematics::forward_kinematics_unchecked(&x[i * N_DOF..(i + 1) * N_DOF], &dims);
@@ -232,10 +237,8 @@ fn refine_inputs(
     config: &RefineArgs,
 ) -> PyResult<RefineInputs> {
     let dims = body_from(py, body)?;
-    let (_, pts) = rows(py, points, "points", 3)?;
-    let (_, nrm) = rows(py, normals, "normals", 3)?;
     let likelihood = likelihood_config(py, epsilon, truncation, 1.0)?;
-    let scene = Scene::from_rows(&pts, &nrm).map_err(|e| to_py(py, e))?;
+    let scene = scene_from(py, points, normals)?;
     let limits = JointLimits::new(&vec1(lower), &vec1(upper)).map_err(|e| to_py(py, e))?;
     let config = refine_config(py, config)?;
     Ok(RefineInputs { dims, scene, likelihood, limits, config })
@@ -247,7 +250,7 @@ impl RefineInputs {
     }
 }
 
-/// Refine `poses: (N, 25)` against `points, normals: (S, 3)` (Eqs 32-41), with `body: (36,)`,
+/// Refine `poses: (N, 25)` against `points, normals: (S, 3)` (Eqs 32-41), with `body: (38,)`,
 /// limits `lower, upper: (25,)`, the likelihood's `epsilon, truncation` and `config` (see
 /// `RefineArgs`). Returns `(poses: (N, 25), distance: (N,), iterations: (N,) int64)`.
 #[pyfunction]
@@ -305,7 +308,7 @@ fn refine_step<'py>(
     Ok(Array1::from(out.to_vec()).into_pyarray(py))
 }
 
-/// The default body's flat parameter array, `(36,)`.
+/// The default body's flat parameter array, `(38,)`.
 #[pyfunction]
 fn default_body<'py>(py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
     Array1::from(BodyDims::default().to_vec()).into_pyarray(py)
