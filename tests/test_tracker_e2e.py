@@ -211,3 +211,18 @@ def test_fast_punches_hybrid_against_icp(tmp_path):
     print("worst frame (mm):", worst, "RMSE (mm):", rmse)
     assert max(worst.values()) < 40.0
     assert abs(rmse["hybrid"] - rmse["icp"]) < 8.0 and abs(rmse["hybrid-eq28"] - rmse["hybrid"]) < 8.0
+
+
+def test_one_frame_observed_directly_equals_the_streamed_one(walk):
+    """FrontEnd.observe(frame), the entry for Tracker.step on one frame, agrees with the path
+    run() streams through."""
+    from hybridtrack.pipeline import FrontEnd
+    from hybridtrack.sequence import Sequence
+
+    seq = Sequence.open(walk["seq"])
+    fe = FrontEnd(seq)
+    direct, _ = fe.observe(seq.read_frame(2))
+    streamed, _, problems = fe.observe_index(2)
+    assert not problems and len(direct.points) > 300
+    np.testing.assert_array_equal(direct.points, streamed.points)
+    np.testing.assert_array_equal(direct.normals, streamed.normals)

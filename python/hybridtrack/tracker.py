@@ -236,8 +236,9 @@ class Tracker:
         return np.asarray(self.prior.assign(poses), dtype=int)
 
     # -- initialisation ----------------------------------------------------------------------
-    def initialise(self, obs: Observation, around=None, truth=None) -> None:
-        """Seed the particles from a global search (or from ``truth``, a ``(25,)`` pose)."""
+    def initialise(self, obs: Observation, around=None, truth=None) -> np.ndarray:
+        """Seed the particles from a global search (or from ``truth``, a ``(25,)`` pose);
+        returns D of each particle."""
         n = self.config.filter.particles
         if truth is not None:
             best = self.limits.clamp(np.asarray(truth, dtype=np.float64))[None, :]
@@ -249,9 +250,11 @@ class Tracker:
                                     self.config.init, around=around, keep=min(n, 8))
         reps = int(np.ceil(n / len(best)))
         self.particles = np.repeat(best, reps, axis=0)[:n].copy()
-        self.log_w = np.repeat(self._log_likelihood(d), reps)[:n].copy()
+        d = np.repeat(np.asarray(d, dtype=np.float64), reps)[:n].copy()
+        self.log_w = self._log_likelihood(d)
         self.regions = self._assign(self.particles)
         self.history = [best[0].copy()]
+        return d
 
     # -- dynamics ------------------------------------------------------------------------------
     def _predict_global(self, X: np.ndarray, rng: np.random.Generator, sigma_t: float, sigma_h: float) -> np.ndarray:
@@ -336,9 +339,9 @@ class Tracker:
             self._push(est)
             return self._result(frame, est, float("nan"), t0, 0, float("nan"), False, True)
         if self.particles is None:
-            self.initialise(obs, truth=truth)
+            d = self.initialise(obs, truth=truth)
             reinit = True
-            X, d = self.particles, self._distance(self.particles, obs)
+            X = self.particles
         elif f.method == "hybrid":
             X, s = self._propagate_hybrid(rng)
             # Step 4: refinement; step 5: weighting.
@@ -364,9 +367,9 @@ class Tracker:
         lost = False
         if self._bad_frames >= f.lost_frames and not reinit:
             lost = True
-            self.initialise(obs, around=est)
+            d = self.initialise(obs, around=est)
             reinit = True
-            X, d = self.particles, self._distance(self.particles, obs)
+            X = self.particles
             best = int(np.argmin(d))
             est, d_est = X[best], float(d[best])
             self._bad_frames = 0
