@@ -32,7 +32,8 @@ def __getattr__(name):
         "Rig": "cameras", "Camera": "cameras", "Sequence": "sequence", "SilhouetteConfig": "silhouettes",
         "BackgroundModel": "silhouettes", "HullConfig": "hull", "HullPoints": "hull", "visual_hull": "hull",
         "VQPCAPrior": "prior", "load_motion": "mocap", "write_bvh": "mocap", "MocapClip": "mocap",
-        "Tracker": "tracker", "TrackerConfig": "tracker", "FilterConfig": "tracker", "Observation": "tracker",
+        "Tracker": "tracker", "TrackerConfig": "tracker", "FilterConfig": "tracker", "Observation": "frames",
+        "TrackResult": "frames", "FrameResult": "frames", "Weights": "weights", "track": "pipeline",
         "SynthConfig": "synth", "render_sequence": "synth", "compute_metrics": "evaluate",
         "track_sequence": "api", "run_demo": "api",
     }
@@ -51,5 +52,6 @@ __all__ = [
     "log_likelihood", "nearest_points", "sample_surface", "RefineConfig", "RefineResult", "refine", "__version__",
     "Rig", "Camera", "Sequence", "SilhouetteConfig", "BackgroundModel", "HullConfig", "HullPoints", "visual_hull",
     "VQPCAPrior", "load_motion", "write_bvh", "MocapClip", "Tracker", "TrackerConfig", "FilterConfig", "Observation",
+    "TrackResult", "FrameResult", "Weights", "track",
     "SynthConfig", "render_sequence", "compute_metrics", "track_sequence", "run_demo",
 ]

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import json
+import dataclasses
 import time
 from pathlib import Path
 
@@ -24,9 +24,7 @@ def load_prior(path):
 def make_tracker(prior, method="hybrid", particles=None, threads=0, seed=0, body=None, config=None,
                  **filter_overrides):
     """A :class:`Tracker` for ``method``; ``config`` (a TrackerConfig) gives every other setting."""
-    import dataclasses
-
-    from .tracker import FilterConfig, Tracker, TrackerConfig
+    from .tracker import Tracker, TrackerConfig
 
     if isinstance(body, (str, Path)):
         body = BodyDimensions.load(body)
@@ -40,26 +38,25 @@ def track_sequence(sequence, model, out, method="hybrid", particles=None, thread
                    body=None, init_from_ground_truth=False, overlays=None, plots=False, progress=False,
                    config=None) -> dict:
     """Track a sequence folder and write ``out``; returns the summary (also in summary.json)."""
-    from .evaluate import load_track, plot_joint_angles
-    from .pipeline import write_overlays
+    from .evaluate import plot_joint_angles
+    from .pipeline import track, write_overlays
     from .sequence import Sequence
 
     seq = sequence if hasattr(sequence, "read_frame") else Sequence.open(sequence)
     prior = model if hasattr(model, "assign") else load_prior(model)
     tracker = make_tracker(prior, method, particles, threads, seed, body, config=config)
-    tracker.run(seq, out_dir=out, start=start, stop=stop, init_from_ground_truth=init_from_ground_truth,
-                progress=progress)
-    summary = json.loads((Path(out) / "summary.json").read_text())
+    result, summary = track(seq, tracker, out_dir=out, start=start, stop=stop,
+                            init_from_ground_truth=init_from_ground_truth, progress=progress)
     if overlays or plots:
-        track = load_track(out)
+        arrays = result.to_arrays()
         gt = seq.ground_truth
         if overlays:
-            write_overlays(seq, track, Path(out) / "overlays", every=overlays, gt=gt)
+            write_overlays(seq, arrays, Path(out) / "overlays", every=overlays, gt=gt)
         if plots:
             gt_dict = None
             if gt is not None and getattr(gt, "poses", None) is not None:
                 gt_dict = {"poses": np.asarray(gt.poses), "frames": np.asarray(gt.frames)}
-            plot_joint_angles(track, gt_dict, Path(out) / "joint_angles.png")
+            plot_joint_angles(arrays, gt_dict, Path(out) / "joint_angles.png")
     return summary
 
 
@@ -87,7 +84,7 @@ def run_demo(out="demo_out", n_frames=60, motion="walk", threads=0, seed=0, meth
     from .mocap import procedural
     from .prior import VQPCAPrior
     from .synth import SynthConfig, render_sequence
-    from .tracker import DEFAULT_PARTICLES
+    from .proposals import PROPOSALS
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -105,7 +102,7 @@ def run_demo(out="demo_out", n_frames=60, motion="walk", threads=0, seed=0, meth
     rows = []
     for method in methods:
         summary = track_sequence(seq_dir, prior, out / method, method=method, threads=threads, seed=seed)
-        rows.append({"method": method, "particles": 1 if method == "icp" else DEFAULT_PARTICLES[method],
+        rows.append({"method": method, "particles": PROPOSALS[method]().n_particles,
                      "seconds": summary["timing"]["seconds_per_frame_mean"],
                      "wall_fps": summary["timing"]["frames_per_second_wall"], "metrics": summary.get("metrics", {})})
         m = summary.get("metrics", {})

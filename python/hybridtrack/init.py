@@ -37,10 +37,7 @@ def candidate_articulations(prior, n: int) -> np.ndarray:
     the most visited first, or the rest pose if there is no prior."""
     if prior is None:
         return np.zeros((1, N_DOF))
-    order = np.argsort(-np.asarray(getattr(prior, "region_weights_", np.ones(len(prior.centers_)))), kind="stable")
-    X = np.zeros((len(prior.centers_), N_DOF))
-    X[:, prior.dofs_] = prior.centers_
-    X = X[order[:n]]
+    X = prior.typical_poses(n)
     X[:, list(GLOBAL_DOFS)] = 0.0
     return X
 

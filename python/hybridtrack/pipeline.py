@@ -1,6 +1,8 @@
-"""From a sequence folder to tracker observations, and from tracker results to the output folder.
+"""From a sequence folder to tracker observations, through the filter, to the output folder.
 
-The front end reads one frame at a time (memory stays flat whatever the sequence's length):
+:func:`track` is the run loop: it feeds a :class:`hybridtrack.tracker.Tracker` one frame at a
+time, shows progress and writes the outputs; the tracker itself knows frames, not files. The
+front end reads one frame at a time (memory stays flat whatever the sequence's length):
 images -> silhouettes (background model, or the sequence's own masks) -> visual hull points and
 normals. The writer appends each finished frame to ``OUT/frames.jsonl`` at once, so an
 interrupted run keeps what it has finished, and completes ``track.npz``, ``track.bvh`` and
@@ -10,6 +12,7 @@ interrupted run keeps what it has finished, and completes ``track.npz``, ``track
 from __future__ import annotations
 
 import json
+import sys
 import time
 import warnings
 from dataclasses import asdict, is_dataclass
@@ -17,8 +20,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .body import DOF_NAMES, JOINT_NAMES
-from .errors import InputDataError
+from ._core import __version__
+from .body import JOINT_NAMES
+from .errors import InputDataError, SequenceError
+from .evaluate import evaluate_track
+from .frames import FrameResult, Observation, TrackResult
 
 #: Bones drawn in overlays, as pairs of joint names.
 BONES = (("pelvis", "thorax"), ("thorax", "head"), ("r_shoulder", "r_elbow"), ("r_elbow", "r_wrist"),
@@ -46,7 +52,6 @@ class FrontEnd:
     def observe(self, frame):
         """``(Observation, seconds)`` for one :class:`hybridtrack.sequence.Frame`."""
         from .hull import visual_hull
-        from .tracker import Observation
 
         t0 = time.perf_counter()
         masks = frame.masks if frame.masks else self.background.segment(frame.images)
@@ -55,8 +60,6 @@ class FrontEnd:
 
     def _camera(self, i: int, name: str):
         """Read and segment one camera's frame ``i``: ``(name, mask or None, problem or None)``."""
-        from .errors import SequenceError
-
         try:
             image, mask = self.sequence.read_camera(i, name)
         except SequenceError as exc:
@@ -69,7 +72,6 @@ class FrontEnd:
         """``(Observation, seconds, problems)`` for frame ``i``, the cameras read and segmented
         on ``pool`` (OpenCV releases the GIL, so two cameras go at once on two cores)."""
         from .hull import visual_hull
-        from .tracker import Observation
 
         t0 = time.perf_counter()
         names = self.sequence.camera_names
@@ -148,13 +150,12 @@ class TrackWriter:
         self._jsonl.flush()
 
     def close(self, results, sequence=None, complete: bool = True) -> dict:
-        from .evaluate import evaluate_track
-        from .tracker import TrackResult
-
+        """Complete the outputs from ``results`` (the finished :class:`FrameResult` s) and
+        return the summary written to ``summary.json``."""
         self._jsonl.close()
         tr = TrackResult(results)
         summary = {
-            "hybridtrack": __import__("hybridtrack").__version__,
+            "hybridtrack": __version__,
             "config": _jsonable(self.tracker.config.to_dict()),
             "body": self.tracker.body.to_dict(),
             "frames_done": len(results),
@@ -203,6 +204,88 @@ class TrackWriter:
                 summary["metrics"] = evaluate_track(arrays, gt_dict).to_dict()
         (self.out / "summary.json").write_text(json.dumps(summary, indent=2))
         return summary
+
+
+def track(sequence, tracker, out_dir=None, start: int = 0, stop: int | None = None,
+          init_from_ground_truth: bool = False, progress: bool = False, front_end=None):
+    """Track ``sequence`` (a :class:`hybridtrack.sequence.Sequence`, or an iterable of
+    ``(frame_index, Observation)`` or ``(frame_index, Observation, front_end_seconds)``) with
+    ``tracker``; returns ``(TrackResult, summary)``, the summary ``None`` without ``out_dir``.
+
+    With ``out_dir``, each frame is written as it finishes (``frames.jsonl``) and the outputs
+    are completed at the end, or on an interruption (``summary["complete"]`` says which)."""
+    writer = TrackWriter(out_dir, tracker) if out_dir is not None else None
+    results: list[FrameResult] = []
+    complete = False
+    truth = None
+    summary = None
+    is_sequence = hasattr(sequence, "read_frame")
+    try:
+        if is_sequence:
+            fe = front_end or FrontEnd(sequence, tracker.config.silhouettes, tracker.config.hull)
+            gt = sequence.ground_truth
+            items = fe.observations(start, stop)
+            total = min(stop or sequence.n_frames, sequence.n_frames) - start
+        else:
+            gt, items, total = None, iter(sequence), None
+        bar = _Progress(total, enabled=progress)
+        for frame, obs, front_seconds in _with_front_time(items):
+            if init_from_ground_truth and tracker.particles is None:
+                truth = _truth_pose(gt, frame)
+            r = tracker.step(obs, frame, truth=truth)
+            r.timings["front_end"] = front_seconds
+            r.seconds += front_seconds
+            results.append(r)
+            if writer:
+                writer.write(r)
+            bar.update(r)
+        bar.close()
+        complete = True
+    finally:
+        if writer:
+            summary = writer.close(results, sequence if is_sequence else None, complete=complete)
+    return TrackResult(results), summary
+
+
+def _with_front_time(items):
+    """Yield ``(frame, obs, seconds)`` from ``(frame, obs)`` or ``(frame, obs, seconds)``."""
+    for item in items:
+        if len(item) == 3:
+            yield item
+        else:
+            yield item[0], item[1], 0.0
+
+
+def _truth_pose(gt, frame):
+    if gt is None or getattr(gt, "poses", None) is None:
+        raise InputDataError("--init-from-ground-truth needs ground_truth.npz with 'poses' (T, 25)")
+    frames = list(np.asarray(gt.frames).astype(int))
+    return np.asarray(gt.poses)[frames.index(int(frame)) if int(frame) in frames else 0]
+
+
+class _Progress:
+    """A one-line progress bar on stderr when it is a terminal."""
+
+    def __init__(self, total, enabled: bool):
+        self.total, self.n, self.t0 = total, 0, time.perf_counter()
+        self.enabled = enabled and sys.stderr.isatty()
+
+    def update(self, r: FrameResult) -> None:
+        self.n += 1
+        if not self.enabled:
+            return
+        rate = self.n / max(time.perf_counter() - self.t0, 1e-9)
+        if self.total:
+            done = int(30 * self.n / self.total)
+            bar = "#" * done + "." * (30 - done)
+            sys.stderr.write(f"\r[{bar}] {self.n}/{self.total} frames, {rate:.1f} fps, D={r.distance:.1f}  ")
+        else:
+            sys.stderr.write(f"\r{self.n} frames, {rate:.1f} fps, D={r.distance:.1f}  ")
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\n")
 
 
 def draw_skeleton(image, pixels, color, thickness=2):
@@ -257,4 +340,4 @@ def write_overlays(sequence, track: dict, out_dir, every: int = 10, gt=None) -> 
     return written
 
 
-__all__ = ["FrontEnd", "TrackWriter", "write_overlays", "draw_skeleton", "BONES"]
+__all__ = ["FrontEnd", "TrackWriter", "track", "write_overlays", "draw_skeleton", "BONES"]

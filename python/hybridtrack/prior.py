@@ -391,6 +391,44 @@ class VQPCAPrior:
         _, _, ll = self._e_step(X[:, self.dofs_], bounds, self.centers_, self.covariances_, self.transmat_, self.startprob_)
         return ll
 
+    # -- sampling the next region and pose (the hybrid filter's step 3) ------------------------
+    def sample_regions(self, s_prev, rng: np.random.Generator) -> np.ndarray:
+        """Step 3a: a next region ``s_t (N,)`` for each previous region ``s_prev (N,)``, drawn
+        from the transitions ``a_{s_prev, .}``."""
+        # Eq. 24: p(s_t = q_j | s_{t-1} = q_i) = a_ij
+        cum = np.cumsum(self.transmat_[s_prev], axis=1)
+        return np.minimum((rng.random(len(s_prev))[:, None] > cum).sum(axis=1), len(self.centers_) - 1)
+
+    def project(self, X: np.ndarray, regions: np.ndarray) -> np.ndarray:
+        """Step 3b: poses ``X (N, 25)`` projected into the subspaces of ``regions (N,)``:
+        ``z (N, m)``. Unchecked (the filter's own arrays); :meth:`encode` is the checked form."""
+        # Eqs. 25 and 27: z_{t-1} = P^T (x_{t-1} - r)
+        return np.einsum("nij,ni->nj", self.bases_[regions], X[:, self.dofs_] - self.centers_[regions])
+
+    def sample_subspace(self, z: np.ndarray, regions: np.ndarray, rng: np.random.Generator,
+                        scale: float = 1.0) -> np.ndarray:
+        """Step 3c: ``z_t ~ N(z_{t-1}, scale * Lambda)`` in each particle's region: ``(N, m)``
+        from ``z (N, m)``; the draw does not depend on the images (Eq. 23)."""
+        Lam = self.subspace_cov_[regions]
+        L = np.linalg.cholesky(Lam * scale + 1e-12 * np.eye(Lam.shape[-1]))
+        return z + np.einsum("nij,nj->ni", L, rng.standard_normal(z.shape))
+
+    def displace(self, X: np.ndarray, regions: np.ndarray, dz: np.ndarray) -> np.ndarray:
+        """Poses ``X (N, 25)`` moved by ``dz (N, m)`` along their regions' bases: ``x + P dz``
+        on the modelled entries, the rest unchanged (a new array)."""
+        out = X.copy()
+        out[:, self.dofs_] = X[:, self.dofs_] + np.einsum("nij,nj->ni", self.bases_[regions], dz)
+        return out
+
+    def typical_poses(self, n: int) -> np.ndarray:
+        """Up to ``n`` region centres as poses ``(k, 25)`` (entries not modelled zero), the most
+        visited regions first."""
+        self._check_fitted()
+        order = np.argsort(-np.asarray(getattr(self, "region_weights_", np.ones(len(self.centers_)))), kind="stable")
+        X = np.zeros((len(self.centers_), N_DOF))
+        X[:, self.dofs_] = self.centers_
+        return X[order[:n]]
+
     # -- files ----------------------------------------------------------------------------------
     def save(self, path) -> None:
         """A versioned ``.npz`` (no pickles): the learned arrays, hyperparameters, EM history,

@@ -1,0 +1,203 @@
+"""How each method moves its particles from one frame to the next: one class per method behind
+one small protocol, each with its own typed config. The filter (:class:`hybridtrack.tracker.Tracker`)
+selects, calls :meth:`Proposal.propose`, weighs and estimates; a new method is a new class here
+(registered in :data:`PROPOSALS` to be reachable by name), not a new branch in the filter.
+
+All methods share the likelihood (Eq. 29) and the self-initialisation:
+
+* ``hybrid``: the paper's modified particle filter (Section V-A): a new region from the HMM
+  transitions (step 3a), projection into that region's subspace (Eq. 27), a sample
+  ``z ~ N(z_{t-1}, Lambda)`` (step 3c), the new pose (Eq. 28, or its departure below),
+  force/moment refinement (step 4). 40 particles by default.
+* ``icp``: one particle, refinement only, each frame starting from the last estimate.
+* ``pf``: a particle filter in the full 25-D space, Gaussian diffusion, no refinement, 1000
+  particles by default.
+* ``apf``: an annealed particle filter (Deutscher et al. 2000), layers of re-weighting with a
+  sharpening exponent and shrinking diffusion, no refinement.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar, Protocol
+
+import numpy as np
+
+from .body import N_DOF
+from .frames import Observation
+from .model import TrackingModel
+from .weights import Weights
+
+
+class Proposal(Protocol):
+    """One method's move of the particle set by a frame.
+
+    ``n_particles``: the particles it runs with; ``resamples``: whether the filter selects the
+    particles by weight (the paper's step 2) before :meth:`propose`; ``needs_prior``: whether it
+    samples from the motion prior."""
+
+    n_particles: int
+    resamples: bool
+    needs_prior: bool
+
+    def propose(self, X: np.ndarray, s: np.ndarray, history: list[np.ndarray], obs: Observation,
+                rng: np.random.Generator, model: TrackingModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """From the (selected) particles ``X (N, 25)`` in regions ``s (N,)``, the last two
+        estimates ``history`` and this frame's observation: the new particles ``(N, 25)``,
+        their D ``(N,)`` and their regions ``(N,)``."""
+        ...
+
+
+@dataclass(frozen=True)
+class HybridConfig:
+    """``subspace_scale`` multiplies Lambda of step 3c. ``keep_residual``: step 3d adds the
+    sampled change to the particle (``x_t = x_{t-1} + P (z_t - z_{t-1})``) instead of replacing
+    the articulation by its reconstruction from the subspace (Eq. 28, ``False``), which would
+    throw away, every frame, everything the region's m directions do not hold.
+    ``keep_previous``: particle 0 continues the last estimate unperturbed."""
+
+    # A quarter of each region's spread per frame: the region's whole Lambda is the spread of the
+    # region, not a frame's change. With keep_residual, on real jogging / boxing: RMSE 18.9 / 18.7
+    # mm, against 19.9 / 19.0 for the paper's Eq. 28 with the whole Lambda.
+    subspace_scale: float = 0.25
+    keep_residual: bool = True
+    keep_previous: bool = True
+
+
+@dataclass(frozen=True)
+class IcpConfig:
+    """``iterations``: refinement iterations per frame."""
+
+    iterations: int = 30
+
+
+@dataclass(frozen=True)
+class DiffusionConfig:
+    """Gaussian diffusion of the full-space baselines: ``sigma_translation`` (mm) on x, y, z and
+    ``sigma_angle`` (rad) on every angle."""
+
+    sigma_translation: float = 15.0
+    sigma_angle: float = 0.06
+
+
+@dataclass(frozen=True)
+class AnnealingConfig:
+    """The annealed filter's ``layers`` and the factor ``alpha`` its diffusion shrinks by per
+    layer, with its ``diffusion``."""
+
+    layers: int = 5
+    alpha: float = 0.5
+    diffusion: DiffusionConfig = DiffusionConfig()
+
+
+class HybridProposal:
+    """The paper's steps 3a-4: sample in the prior's subspaces, then refine."""
+
+    name: ClassVar[str] = "hybrid"
+    default_particles: ClassVar[int] = 40
+    resamples = True
+    needs_prior = True
+
+    def __init__(self, config: HybridConfig = HybridConfig(), n_particles: int | None = None):
+        self.config, self.n_particles = config, n_particles or self.default_particles
+
+    def propose(self, X, s, history, obs, rng, model):
+        prior, c = model.prior, self.config
+        # Step 3a: a new region from the transition probabilities a_{s.}.
+        s = prior.sample_regions(s, rng)
+        # Eq. 27: z_{t-1} = P^T (x_{t-1} - r)
+        z_prev = prior.project(X, s)
+        # Step 3c: z_t ~ N(z_{t-1}, Lambda)
+        z = prior.sample_subspace(z_prev, s, rng, scale=c.subspace_scale)
+        if c.keep_residual:
+            # Departure from Eq. 28: x_t = x_{t-1} + P (z_t - z_{t-1}), the particle keeps what
+            # lies outside the subspace (a 3-D subspace of 21 angles holds new poses only to 4-14
+            # degrees per angle), so the refinement starts from the last fit, not from its shadow.
+            Xn = prior.displace(X, s, z - z_prev)
+        else:
+            # Eq. 28: x_t = r + sum_j z_j e_j
+            Xn = prior.reconstruct(z, s, template=X)
+        Xn = model.dynamics.predict(Xn, history, rng)
+        if c.keep_previous:
+            # Departure from the paper: particle 0 continues the last estimate unperturbed.
+            Xn[0] = model.dynamics.predict(history[-1][None, :], history, rng, noise=False)[0]
+            s[0] = model.assign(Xn[:1])[0]
+        # Step 4: refinement.
+        X, d = model.refine(model.limits.clamp(Xn), obs)
+        return X, d, s
+
+
+class IcpProposal:
+    """Refinement alone, from the last estimate moved by the global dynamics."""
+
+    name: ClassVar[str] = "icp"
+    default_particles: ClassVar[int] = 1
+    resamples = False
+    needs_prior = False
+
+    def __init__(self, config: IcpConfig = IcpConfig(), n_particles: int | None = None):
+        # One particle whatever is asked: refinement from one start is deterministic.
+        self.config, self.n_particles = config, 1
+
+    def propose(self, X, s, history, obs, rng, model):
+        X = model.dynamics.predict(history[-1][None, :], history, rng, noise=False)
+        X, d = model.refine(model.limits.clamp(X), obs, self.config.iterations)
+        return X, d, s
+
+
+def diffuse(X: np.ndarray, history, rng: np.random.Generator, model: TrackingModel, config: DiffusionConfig,
+            scale: float = 1.0, predict: bool = True) -> np.ndarray:
+    """Gaussian diffusion of ``X (N, 25)`` in the full space, after the global prediction
+    (``predict``), clamped to the joint limits."""
+    if predict:
+        X = model.dynamics.predict(X, history, rng, noise=False)
+    sig = np.r_[[config.sigma_translation] * 3, [config.sigma_angle] * (N_DOF - 3)] * scale
+    return model.limits.clamp(X + rng.normal(size=X.shape) * sig)
+
+
+class DiffusionProposal:
+    """The full-space particle filter: diffusion, no refinement."""
+
+    name: ClassVar[str] = "pf"
+    default_particles: ClassVar[int] = 1000
+    resamples = True
+    needs_prior = False
+
+    def __init__(self, config: DiffusionConfig = DiffusionConfig(), n_particles: int | None = None):
+        self.config, self.n_particles = config, n_particles or self.default_particles
+
+    def propose(self, X, s, history, obs, rng, model):
+        X = diffuse(X, history, rng, model, self.config)
+        return X, model.distance(X, obs), s
+
+
+class AnnealedProposal:
+    """Annealed particle filter: layers weight by ``exp(-beta_m D / sigma^2)`` with beta_m
+    rising to 1, each resampled and diffused with a spread shrinking by ``alpha`` (Deutscher et
+    al. 2000)."""
+
+    name: ClassVar[str] = "apf"
+    default_particles: ClassVar[int] = 200
+    resamples = True
+    needs_prior = False
+
+    def __init__(self, config: AnnealingConfig = AnnealingConfig(), n_particles: int | None = None):
+        self.config, self.n_particles = config, n_particles or self.default_particles
+
+    def propose(self, X, s, history, obs, rng, model):
+        c = self.config
+        X = diffuse(X, history, rng, model, c.diffusion)
+        d = model.distance(X, obs)
+        for layer in range(1, c.layers):
+            beta = layer / c.layers
+            w = Weights(model.log_likelihood(d) * beta)
+            X = diffuse(X[w.resample(rng)], history, rng, model, c.diffusion, scale=c.alpha**layer, predict=False)
+            d = model.distance(X, obs)
+        return X, d, s
+
+
+#: The methods by name (``--method``), in the order the CLI lists them.
+PROPOSALS: dict[str, type] = {cls.name: cls for cls in (HybridProposal, IcpProposal, DiffusionProposal, AnnealedProposal)}
+
+__all__ = ["Proposal", "HybridConfig", "IcpConfig", "DiffusionConfig", "AnnealingConfig", "HybridProposal",
+           "IcpProposal", "DiffusionProposal", "AnnealedProposal", "PROPOSALS", "diffuse"]
