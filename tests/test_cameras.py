@@ -255,13 +255,12 @@ def test_scaled_camera_matches_resized_image():
     np.testing.assert_allclose(half.project(P), 0.5 * (cam.project(P) + 0.5) - 0.5, atol=1e-9)
 
 
-from hypothesis import given, settings  # noqa: E402
+from hypothesis import given  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 _small = st.floats(-1.0, 1.0, allow_nan=False)
 
 
-@settings(max_examples=60, deadline=None)
 @given(rvec=st.tuples(_small, _small, _small), f=st.floats(300.0, 1500.0), aspect=st.floats(0.9, 1.1),
        k1=st.floats(-0.3, 0.3), k2=st.floats(-0.1, 0.1), p=st.tuples(st.floats(-0.005, 0.005), st.floats(-0.005, 0.005)),
        seed=st.integers(0, 2**31 - 1))

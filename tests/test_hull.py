@@ -395,14 +395,13 @@ def test_rust_kernel_matches_numpy(scene, rig, sphere, cylinder):
 
 
 def test_rust_kernel_matches_numpy_on_random_poses():
-    from hypothesis import given, settings
+    from hypothesis import given
     from hypothesis import strategies as st
 
     rig = Rig.default()
     pose0, body = _mid_stride()
     angle = st.floats(-0.8, 0.8)
 
-    @settings(max_examples=10, deadline=None, derandomize=True)
     @given(tx=st.floats(-1400.0, 1400.0), ty=st.floats(-1400.0, 1400.0), heading=st.floats(-np.pi, np.pi),
            joints=st.lists(angle, min_size=8, max_size=8), min_views=st.sampled_from([None, 5]))
     def check(tx, ty, heading, joints, min_views):

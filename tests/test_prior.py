@@ -128,7 +128,7 @@ def test_encode_reconstruct_is_exact_in_the_subspace(walk):
     z = rng.normal(0.0, 0.2, (50, 3))
     template = walk[:50]
     x = prior.reconstruct(z, regions, template=template)
-    # Eq 19 by hand, and the global entries come from the template.
+    # Eq. 19 by hand, and the global entries come from the template.
     for t in (0, 17, 49):
         expect = prior.centers_[regions[t]] + prior.bases_[regions[t]] @ z[t]
         np.testing.assert_allclose(x[t, prior.dofs_], expect, atol=1e-12)
@@ -145,7 +145,7 @@ def test_assign_uses_reconstruction_distance(walk):
     d = np.empty((len(Y), 8))
     for i in range(8):
         D = Y - prior.centers_[i]
-        resid = D - (D @ prior.bases_[i]) @ prior.bases_[i].T  # Eq 9
+        resid = D - (D @ prior.bases_[i]) @ prior.bases_[i].T  # Eq. 9
         d[:, i] = np.sum(resid ** 2, axis=1)
     np.testing.assert_array_equal(prior.assign(walk), np.argmin(d, axis=1))
     assert prior.reconstruction_error(walk) == pytest.approx(np.mean(d.min(axis=1)))
@@ -261,3 +261,34 @@ def test_sklearn_style_parameters():
     with pytest.raises(InputDataError, match="no parameter"):
         prior.set_params(bogus=1)
     assert not hasattr(prior, "centers_")  # __init__ stores hyperparameters only
+
+
+def test_the_filter_s_sampling_methods(walk):
+    """Step 3 through the prior's own methods: regions drawn by the transitions, the projection
+    (Eq. 27) equal to the checked encoding (Eq. 18), the subspace draw's spread Lambda, a zero
+    move leaving the pose alone, and the centres ranked as starting poses."""
+    prior = VQPCAPrior(n_regions=6, n_dims=3, random_state=0).fit(walk)
+    rng = np.random.default_rng(0)
+    # Eq. 24: from region 2, the next region's frequencies are a_2j.
+    s = prior.sample_regions(np.full(20000, 2), rng)
+    freq = np.bincount(s, minlength=6) / len(s)
+    np.testing.assert_allclose(freq, prior.transmat_[2], atol=0.015)
+    X = walk[:50]
+    regions = prior.assign(X)
+    z = prior.project(X, regions)
+    np.testing.assert_allclose(z, prior.encode(X, regions), rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(prior.displace(X, regions, np.zeros_like(z)), X)
+    # Moving by z_new - z lands where reconstruction with the template puts it, in the subspace.
+    z_new = z + 0.1
+    moved = prior.displace(X, regions, z_new - z)
+    np.testing.assert_allclose(prior.project(moved, regions), z_new, atol=1e-12)
+    # Eq. 23 / step 3c: the draw's covariance is scale * Lambda.
+    n = 20000
+    draws = prior.sample_subspace(np.zeros((n, 3)), np.full(n, 1), rng, scale=0.25)
+    expected = 0.25 * prior.subspace_cov_[1]
+    scale = np.sqrt(np.outer(np.diag(expected), np.diag(expected)))
+    assert np.abs((np.cov(draws.T) - expected) / scale).max() < 0.05
+    typical = prior.typical_poses(3)
+    order = np.argsort(-prior.region_weights_, kind="stable")[:3]
+    np.testing.assert_array_equal(typical[:, prior.dofs_], prior.centers_[order])
+    assert typical.shape == (3, 25) and np.all(typical[:, list(GLOBAL_DOFS)] == 0.0)

@@ -1,7 +1,7 @@
 """Rust kernels against the slow NumPy reference (hybridtrack._reference), to 1e-9."""
 
 import numpy as np
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, strategies as st
 
 from hybridtrack import _reference as ref
 from hybridtrack.body import N_DOF, BodyDimensions, forward_kinematics
@@ -26,7 +26,6 @@ def _query_points(x, seed, count=300):
     return np.vstack([near, far])
 
 
-@settings(max_examples=40, deadline=None)
 @given(poses, bodies)
 def test_forward_kinematics_matches_reference(x, body):
     kin = forward_kinematics(x, body)
@@ -36,7 +35,6 @@ def test_forward_kinematics_matches_reference(x, body):
     np.testing.assert_allclose(kin.joints, joints, rtol=0, atol=1e-9)
 
 
-@settings(max_examples=60, deadline=None)
 @given(poses, seeds)
 def test_nearest_points_match_reference(x, seed):
     pts = _query_points(x, seed)
@@ -58,7 +56,6 @@ def test_nearest_points_match_reference(x, seed):
     np.testing.assert_allclose(got.normals[away], n[away], rtol=0, atol=1e-9)
 
 
-@settings(max_examples=60, deadline=None)
 @given(poses, seeds, st.floats(0.0, 0.95), st.floats(5.0, 200.0))
 def test_distance_term_matches_reference(x, seed, epsilon, truncation):
     rng = np.random.default_rng(seed)

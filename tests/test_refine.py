@@ -3,7 +3,7 @@ iteration with the NumPy reference, bad input, and a recorded case where refinem
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, strategies as st
 
 from hybridtrack import _reference as ref
 from hybridtrack.body import N_DOF, BodyDimensions, JointLimits, joint_positions
@@ -142,7 +142,6 @@ def test_a_body_facing_the_wrong_way_is_not_recovered():
     assert np.linalg.norm(joint_positions(fixed.poses, BODY)[5] - joint_positions(x, BODY)[5]) < 10.0
 
 
-@settings(max_examples=25, deadline=None)
 @given(st.integers(0, 2**32 - 1), st.floats(0.0, 30.0), st.floats(0.0, 100.0), st.floats(0.0, 6.0))
 def test_property_never_worse_and_within_limits(seed, deg, mm, heading):
     rng = np.random.default_rng(seed)

@@ -8,7 +8,7 @@ from dataclasses import asdict
 import cv2
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 import hybridtrack.mocap
@@ -263,7 +263,6 @@ def _round_cone_sdf(points: np.ndarray, p: RoundCone, n: int = 1001) -> np.ndarr
     return d.min(axis=1)
 
 
-@settings(max_examples=30, deadline=None)
 @given(
     seed=st.integers(0, 2**31 - 1),
     ra=st.floats(20.0, 90.0),

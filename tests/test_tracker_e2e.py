@@ -10,7 +10,7 @@ import pytest
 from hybridtrack.api import make_tracker, track_sequence
 from hybridtrack.body import BodyDimensions
 from hybridtrack.cli import main as cli_main
-from hybridtrack.errors import HybridTrackError, InputDataError, ModelFileError
+from hybridtrack.errors import HybridTrackError, InputDataError
 from hybridtrack.evaluate import load_track
 
 N_FRAMES = 24
@@ -69,11 +69,14 @@ def test_one_and_two_threads_give_identical_tracks(walk, tmp_path):
 
 
 def test_two_trackers_in_two_python_threads_match_their_solo_runs(walk):
+    from hybridtrack.pipeline import track
     from hybridtrack.sequence import Sequence
 
     def run(seed, sink):
         tr = make_tracker(walk["prior"], "hybrid", threads=1, seed=seed)
-        sink[seed] = tr.run(Sequence.open(walk["seq"]), stop=6).poses
+        result, summary = track(Sequence.open(walk["seq"]), tr, stop=6)
+        assert summary is None
+        sink[seed] = result.poses
 
     solo, both = {}, {}
     for s in (1, 2):
@@ -211,6 +214,20 @@ def test_fast_punches_hybrid_against_icp(tmp_path):
     print("worst frame (mm):", worst, "RMSE (mm):", rmse)
     assert max(worst.values()) < 40.0
     assert abs(rmse["hybrid"] - rmse["icp"]) < 8.0 and abs(rmse["hybrid-eq28"] - rmse["hybrid"]) < 8.0
+
+
+def test_the_summary_returned_is_the_one_written(walk, tmp_path):
+    from hybridtrack.tracker import TrackerConfig
+
+    summary = track_sequence(walk["seq"], walk["prior"], tmp_path / "out", method="icp", stop=3, seed=5)
+    written = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert json.loads(json.dumps(summary)) == written
+    # The saved config makes the same tracker config again.
+    cfg = TrackerConfig.from_dict(written["config"])
+    assert cfg.filter.method == "icp" and cfg.seed == 5 and cfg.to_dict() == make_tracker(
+        walk["prior"], "icp", seed=5).config.to_dict()
+    with pytest.raises(InputDataError, match="magic"):
+        TrackerConfig.from_dict({"filter": {"magic": 1}})
 
 
 def test_one_frame_observed_directly_equals_the_streamed_one(walk):

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from .body import BodyDimensions
-from .errors import InputDataError, ModelFileError
+from .errors import ModelFileError
 
 
 def load_prior(path):

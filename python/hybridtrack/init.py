@@ -17,7 +17,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from .body import GLOBAL_DOFS, N_DOF, BodyDimensions, JointLimits, standing_height
-from .geometry import LikelihoodConfig
 
 
 @dataclass(frozen=True)

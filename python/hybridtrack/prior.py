@@ -20,12 +20,12 @@ is joint angles; its global terms are not learned from ~100 frames.
 **EM** (Section IV): initialisation (random centres from the data, ``Sigma_i = I``,
 ``a_ij = 1/M``; as every direction is an eigenvector of ``I``, the first partition is by plain
 distance to the centres); E-step: scaled forward-backward with ``b_j = N(x; r_j, Sigma_j)``
-(Eqs 1-7); M-step: partition by reconstruction distance (Eqs 8-10), centroids and covariances
-(Eqs 12-13) with ``reg * I`` added so that a region of few frames is never singular, bases
-(Eq 14), transitions (Eqs 15-17). An empty region is re-seeded at the worst-reconstructed frame.
+(Eqs. 1-7); M-step: partition by reconstruction distance (Eqs. 8-10), centroids and covariances
+(Eqs. 12-13) with ``reg * I`` added so that a region of few frames is never singular, bases
+(Eq. 14), transitions (Eqs. 15-17). An empty region is re-seeded at the worst-reconstructed frame.
 
 **The objective that never worsens** is the average reconstruction error
-``E = 1/T sum_t min_i d(x_t, r_i)`` (Eq 9). Partitioning minimises it for fixed centres and
+``E = 1/T sum_t min_i d(x_t, r_i)`` (Eq. 9). Partitioning minimises it for fixed centres and
 bases; for a fixed partition, the mean and the leading eigenvectors minimise each region's
 residual (PCA; adding ``reg * I`` to ``Sigma_i`` leaves its eigenvectors unchanged); re-seeding
 an empty region at a frame gives that frame error 0. So ``E`` is non-increasing, and EM stops
@@ -54,7 +54,7 @@ FILE_VERSION = 1
 @dataclass
 class ConvergenceMonitor:
     """EM history: ``history`` the average reconstruction error after each iteration (rad^2,
-    Eq 9), ``log_likelihood`` the HMM log-likelihood of the E-step, ``converged``."""
+    Eq. 9), ``log_likelihood`` the HMM log-likelihood of the E-step, ``converged``."""
 
     tol: float
     max_iter: int
@@ -112,7 +112,7 @@ def log_gaussian(Y: np.ndarray, centers: np.ndarray, covariances: np.ndarray) ->
 
 
 def forward_backward(log_b: np.ndarray, transmat: np.ndarray, startprob: np.ndarray):
-    """Eqs 1-7 and 15-16 for one sequence, scaled (Rabiner's normalised recursions): ``log_b
+    """Eqs. 1-7 and 15-16 for one sequence, scaled (Rabiner's normalised recursions): ``log_b
     (T, M)`` -> ``(gamma (T, M), xi_sum (M, M) = sum_t xi_t(i, j), log p(x_1:T))``.
 
     Each frame's ``b_j`` is divided by its largest value and each ``alpha_t`` by its sum
@@ -124,26 +124,26 @@ def forward_backward(log_b: np.ndarray, transmat: np.ndarray, startprob: np.ndar
     alpha = np.empty((T, M))
     beta = np.empty((T, M))
     c = np.empty(T)
-    # Eq 3: alpha_1(j) = pi_j b_j(x_1)
+    # Eq. 3: alpha_1(j) = pi_j b_j(x_1)
     a = startprob * b[0]
     c[0] = a.sum()
     alpha[0] = a / c[0]
     for t in range(1, T):
-        # Eq 2: alpha_t(j) = b_j(x_t) sum_i alpha_{t-1}(i) a_ij
+        # Eq. 2: alpha_t(j) = b_j(x_t) sum_i alpha_{t-1}(i) a_ij
         a = b[t] * (alpha[t - 1] @ transmat)
         c[t] = a.sum()
         alpha[t] = a / c[t]
-    # Eq 6: beta_T(i) = 1
+    # Eq. 6: beta_T(i) = 1
     beta[-1] = 1.0
     for t in range(T - 2, -1, -1):
-        # Eq 5: beta_t(i) = sum_j a_ij b_j(x_{t+1}) beta_{t+1}(j)  (scaled by c_{t+1})
+        # Eq. 5: beta_t(i) = sum_j a_ij b_j(x_{t+1}) beta_{t+1}(j)  (scaled by c_{t+1})
         beta[t] = transmat @ (b[t + 1] * beta[t + 1]) / c[t + 1]
     log_p = float(np.sum(np.log(c)) + np.sum(shift))
-    # Eq 7: gamma_t(j) = alpha_t(j) beta_t(j) / p(x_1:T)  (the scaled product is already normalised)
+    # Eq. 7: gamma_t(j) = alpha_t(j) beta_t(j) / p(x_1:T)  (the scaled product is already normalised)
     gamma = alpha * beta
     xi_sum = np.zeros((M, M))
     if T > 1:
-        # Eq 16: xi_t(i, j) = alpha_t(i) a_ij b_j(x_{t+1}) beta_{t+1}(j) / p(x_1:T), summed over t
+        # Eq. 16: xi_t(i, j) = alpha_t(i) a_ij b_j(x_{t+1}) beta_{t+1}(j) / p(x_1:T), summed over t
         xi_sum = transmat * (alpha[:-1].T @ (b[1:] * beta[1:] / c[1:, None]))
     return gamma, xi_sum, log_p
 
@@ -210,7 +210,7 @@ class VQPCAPrior:
         if not hasattr(self, "centers_"):
             raise InputDataError("this VQPCAPrior is not fitted yet: call fit(X) or VQPCAPrior.load(path)")
 
-    # -- the reconstruction distance (Eqs 8-10) -------------------------------------------------
+    # -- the reconstruction distance (Eqs. 8-10) -------------------------------------------------
     @staticmethod
     def _distances(Y: np.ndarray, centers: np.ndarray, bases: np.ndarray) -> np.ndarray:
         """``d(y_t, r_i)`` ``(T, M)``: squared residual after projecting onto the subspace."""
@@ -218,19 +218,19 @@ class VQPCAPrior:
         for i in range(centers.shape[0]):
             D = Y - centers[i]
             Z = D @ bases[i]
-            # Eq 9-10: ||y - r - P z||^2 = (y - r)^T T T^T (y - r), T the trailing eigenvectors
+            # Eqs. 9-10: ||y - r - P z||^2 = (y - r)^T T T^T (y - r), T the trailing eigenvectors
             out[:, i] = np.sum(D * D, axis=1) - np.sum(Z * Z, axis=1)
         return np.maximum(out, 0.0)
 
     def _update_region(self, Yi: np.ndarray, n: int, m: int):
-        # Eq 12: r_i = mean of the region
+        # Eq. 12: r_i = mean of the region
         r = Yi.mean(axis=0)
         D = Yi - r
-        # Eq 13 (regularised): Sigma_i = 1/N_i sum (x - r)(x - r)^T + reg I
+        # Eq. 13 (regularised): Sigma_i = 1/N_i sum (x - r)(x - r)^T + reg I
         S = D.T @ D / len(Yi) + self.reg * np.eye(n)
         w, V = np.linalg.eigh(S)
         order = np.argsort(w)[::-1]
-        # Eq 14: P_i = the m leading eigenvectors
+        # Eq. 14: P_i = the m leading eigenvectors
         P = V[:, order[:m]]
         return r, S, P
 
@@ -264,11 +264,11 @@ class VQPCAPrior:
         bounds = np.cumsum([0] + lengths)
 
         for _ in range(int(self.max_iter)):
-            # E-step (Eqs 1-7, 15-16)
+            # E-step (Eqs. 1-7, 15-16)
             gamma, xi, loglik = self._e_step(Y, bounds, centers, covs, transmat, startprob)
-            # M-step: transitions, Eq 17: a_ij = sum_t xi_t(i, j) / sum_t gamma_t(i)
+            # M-step: transitions, Eq. 17: a_ij = sum_t xi_t(i, j) / sum_t gamma_t(i)
             transmat = self._transitions(xi)
-            # Partition by reconstruction distance, Eq 8
+            # Partition by reconstruction distance, Eq. 8
             labels = np.argmin(self._distances(Y, centers, bases), axis=1)
             for i in range(M):
                 members = np.flatnonzero(labels == i)
@@ -300,7 +300,7 @@ class VQPCAPrior:
         self.subspace_cov_ = np.einsum("mni,mnk,mkj->mij", bases, covs, bases)
         self.transmat_ = transmat
         self.startprob_ = startprob
-        # The share of training frames each region reconstructs best (Eq 8), e.g. to rank the
+        # The share of training frames each region reconstructs best (Eq. 8), e.g. to rank the
         # regions' centres as starting poses.
         labels = np.argmin(self._distances(Y, centers, bases), axis=1)
         self.region_weights_ = np.bincount(labels, minlength=M) / T
@@ -326,14 +326,14 @@ class VQPCAPrior:
         return gamma, xi, loglik
 
     def _transitions(self, xi_sum: np.ndarray) -> np.ndarray:
-        # Eq 17 with a pseudocount c: (sum_t xi_t(i,j) + c) / (sum_t gamma_t(i) + M c); the
+        # Eq. 17 with a pseudocount c: (sum_t xi_t(i,j) + c) / (sum_t gamma_t(i) + M c); the
         # denominator equals the row sum of the numerator, since sum_j xi_t(i, j) = gamma_t(i).
         num = xi_sum + self.transition_pseudocount
         return num / num.sum(axis=1, keepdims=True)
 
     # -- using the model ------------------------------------------------------------------------
     def assign(self, X) -> np.ndarray:
-        """Region of each pose ``X (T, 25)`` by reconstruction distance (Eqs 8-10): ``(T,)``."""
+        """Region of each pose ``X (T, 25)`` by reconstruction distance (Eqs. 8-10): ``(T,)``."""
         self._check_fitted()
         Y = _check_X(X)[:, self.dofs_]
         return np.argmin(self._distances(Y, self.centers_, self.bases_), axis=1)
@@ -347,7 +347,7 @@ class VQPCAPrior:
         return r.astype(np.int64)
 
     def encode(self, X, regions=None) -> np.ndarray:
-        """Eq 18: ``z = P_i^T (x - r_i)`` ``(T, m)`` in each pose's region (default
+        """Eq. 18: ``z = P_i^T (x - r_i)`` ``(T, m)`` in each pose's region (default
         :meth:`assign`)."""
         self._check_fitted()
         X = _check_X(X)
@@ -356,7 +356,7 @@ class VQPCAPrior:
         return np.einsum("tnm,tn->tm", self.bases_[regions], Y - self.centers_[regions])
 
     def reconstruct(self, z, regions, template=None) -> np.ndarray:
-        """Eq 19: ``x = r_i + P_i z`` as full poses ``(T, 25)``; entries not modelled come from
+        """Eq. 19: ``x = r_i + P_i z`` as full poses ``(T, 25)``; entries not modelled come from
         ``template (T, 25)`` (or ``(25,)``), else zero."""
         self._check_fitted()
         z = np.asarray(z, dtype=np.float64)
@@ -378,7 +378,7 @@ class VQPCAPrior:
         return out
 
     def reconstruction_error(self, X) -> float:
-        """Average reconstruction error ``1/T sum_t min_i d(x_t, r_i)`` (Eq 9), rad^2."""
+        """Average reconstruction error ``1/T sum_t min_i d(x_t, r_i)`` (Eq. 9), rad^2."""
         self._check_fitted()
         Y = _check_X(X)[:, self.dofs_]
         return float(np.mean(np.min(self._distances(Y, self.centers_, self.bases_), axis=1)))

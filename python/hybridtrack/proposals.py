@@ -7,7 +7,7 @@ All methods share the likelihood (Eq. 29) and the self-initialisation:
 
 * ``hybrid``: the paper's modified particle filter (Section V-A): a new region from the HMM
   transitions (step 3a), projection into that region's subspace (Eq. 27), a sample
-  ``z ~ N(z_{t-1}, Lambda)`` (step 3c), the new pose (Eq. 28, or its departure below),
+  ``z ~ N(z_{t-1}, Lambda)`` (step 3c), the new pose (Eq. 28, or its departure),
   force/moment refinement (step 4). 40 particles by default.
 * ``icp``: one particle, refinement only, each frame starting from the last estimate.
 * ``pf``: a particle filter in the full 25-D space, Gaussian diffusion, no refinement, 1000
@@ -103,11 +103,12 @@ class HybridProposal:
 
     def propose(self, X, s, history, obs, rng, model):
         prior, c = model.prior, self.config
-        # Step 3a: a new region from the transition probabilities a_{s.}.
+        # Eq. 22: the region first, then the pose given it.
+        # Step 3a (Eq. 24): a new region from the transition probabilities a_{s.}.
         s = prior.sample_regions(s, rng)
-        # Eq. 27: z_{t-1} = P^T (x_{t-1} - r)
+        # Eqs. 25 and 27: z_{t-1} = P^T (x_{t-1} - r)
         z_prev = prior.project(X, s)
-        # Step 3c: z_t ~ N(z_{t-1}, Lambda)
+        # Step 3c (Eq. 23, the images play no part): z_t ~ N(z_{t-1}, Lambda)
         z = prior.sample_subspace(z_prev, s, rng, scale=c.subspace_scale)
         if c.keep_residual:
             # Departure from Eq. 28: x_t = x_{t-1} + P (z_t - z_{t-1}), the particle keeps what
@@ -115,7 +116,7 @@ class HybridProposal:
             # degrees per angle), so the refinement starts from the last fit, not from its shadow.
             Xn = prior.displace(X, s, z - z_prev)
         else:
-            # Eq. 28: x_t = r + sum_j z_j e_j
+            # Eqs. 26 and 28: x_t = r + sum_j z_j e_j
             Xn = prior.reconstruct(z, s, template=X)
         Xn = model.dynamics.predict(Xn, history, rng)
         if c.keep_previous:

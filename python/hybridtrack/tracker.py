@@ -149,6 +149,29 @@ class TrackerConfig:
         return {k: dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v for k, v in
                 ((f.name, getattr(self, f.name)) for f in dataclasses.fields(self))}
 
+    @classmethod
+    def from_dict(cls, d: dict) -> "TrackerConfig":
+        """The config of :meth:`to_dict` (e.g. ``summary.json``'s ``"config"``), so a run can be
+        repeated; settings a file lacks keep their defaults, unknown ones are refused."""
+        base = cls()
+        unknown = set(d) - {f.name for f in dataclasses.fields(cls)}
+        if unknown:
+            raise InputDataError(f"tracker config: unknown settings {sorted(unknown)}")
+        changes = {}
+        for name, value in d.items():
+            current = getattr(base, name)
+            if dataclasses.is_dataclass(current) and isinstance(value, dict):
+                known = {f.name: getattr(current, f.name) for f in dataclasses.fields(current)}
+                extra = set(value) - set(known)
+                if extra:
+                    raise InputDataError(f"tracker config: unknown {name} settings {sorted(extra)}")
+                # JSON has no tuples: a list where the default is a tuple goes back to one.
+                value = {k: tuple(v) if isinstance(v, list) and isinstance(known[k], tuple) else v
+                         for k, v in value.items()}
+                value = dataclasses.replace(current, **value)
+            changes[name] = value
+        return dataclasses.replace(base, **changes)
+
 
 class Tracker:
     """Tracks one person, one frame per :meth:`step`.
@@ -244,7 +267,8 @@ class Tracker:
                 X, s = X[idx], s[idx]
             # Steps 3-4: the proposal (sampling, and refinement where the method refines).
             X, d, self.regions = self.proposal.propose(X, s, self.history, obs, rng, self.model)
-        # Step 5: weighting, omega ~ p(I | x) (Eq. 29).
+        # Step 5, Eqs. 20-21: the proposal is the motion model, so the weight is the likelihood
+        # alone, omega ~ p(I | x) (Eq. 29).
         self.particles, self.weights = X, Weights(self.model.log_likelihood(d))
         ess = self.weights.ess
         # The estimate: the MAP particle or the weighted mean.

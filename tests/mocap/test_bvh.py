@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from hybridtrack.body import JOINT_INDEX, forward_kinematics
@@ -158,7 +158,6 @@ def test_unknown_skeleton_naming_is_a_clear_error(tmp_path, small_bvh):
         load_motion(p)
 
 
-@settings(max_examples=30, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1))
 def test_round_trip_of_random_poses_in_limits(tmp_path_factory, seed):
     from hybridtrack.body import JointLimits

@@ -2,21 +2,21 @@
 
 from __future__ import annotations
 
-import dataclasses
-import json
 from pathlib import Path
 
 from .common import non_negative_int, parse_frames, positive_int
 
 
 def add_parser(sub):
+    from ..proposals import PROPOSALS
+
     p = sub.add_parser("track", help="track the person in a sequence folder",
                        description="Track the person in SEQ (calibration + images or videos) and write OUT/track.npz, "
                                    "track.bvh and summary.json.")
     p.add_argument("sequence", metavar="SEQ", help="sequence folder (intri.yml, extri.yml, images/ or videos/, background/)")
     p.add_argument("--model", required=True, metavar="MODEL", help="motion prior from 'hybridtrack train'")
     p.add_argument("--out", required=True, metavar="OUT", help="output folder")
-    p.add_argument("--method", choices=("hybrid", "icp", "pf", "apf"), default="hybrid")
+    p.add_argument("--method", choices=tuple(PROPOSALS), default="hybrid")
     p.add_argument("--particles", type=positive_int, default=None, help="particles (default 40 hybrid, 1000 pf, 200 apf)")
     p.add_argument("--threads", type=non_negative_int, default=0, help="worker threads (0 = one per core)")
     p.add_argument("--seed", type=int, default=0)
