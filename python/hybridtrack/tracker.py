@@ -239,58 +239,74 @@ class Tracker:
         t0 = time.perf_counter()
         frame = self._frame if frame is None else frame
         self._frame = frame + 1
-        f = self.config.filter
         rng = np.random.default_rng([self.config.seed, frame])
-        points, normals = obs
-        reinit = False
-        if len(points) == 0:
-            if self.particles is None:
-                # Nobody seen yet: no estimate for this frame (NaN); the track starts when the
-                # person appears.
-                nan = np.full(N_DOF, np.nan)
-                return FrameResult(frame=frame, pose=nan, joints=np.full((len(JOINT_NAMES), 3), np.nan),
-                                   distance=float("nan"), seconds=time.perf_counter() - t0, n_points=0,
-                                   ess=float("nan"), lost=True)
-            # Nothing seen (an empty silhouette): predict and carry on.
-            est = self.model.dynamics.predict(self.history[-1][None, :], self.history, rng, noise=False)[0]
-            self._push(est)
-            return self._result(frame, est, float("nan"), t0, 0, float("nan"), False, True)
+        if len(obs.points) == 0:
+            return self._unseen(frame, rng, t0)
         if self.particles is None:
             d = self.initialise(obs, truth=truth)
             reinit = True
-            X = self.particles
         else:
-            X, s = self.particles, self.regions
-            if self.proposal.resamples:
-                # Step 2: selection by weight.
-                idx = self.weights.resample(rng)
-                X, s = X[idx], s[idx]
+            # Step 2: selection by weight.
+            X, s = self._select(rng)
             # Steps 3-4: the proposal (sampling, and refinement where the method refines).
-            X, d, self.regions = self.proposal.propose(X, s, self.history, obs, rng, self.model)
+            X, d, s = self.proposal.propose(X, s, self.history, obs, rng, self.model)
+            self.particles, self.regions = X, s
+            reinit = False
         # Step 5, Eqs. 20-21: the proposal is the motion model, so the weight is the likelihood
         # alone, omega ~ p(I | x) (Eq. 29).
-        self.particles, self.weights = X, Weights(self.model.log_likelihood(d))
+        self.weights = Weights(self.model.log_likelihood(d))
         ess = self.weights.ess
-        # The estimate: the MAP particle or the weighted mean.
-        best = int(np.argmin(d))
-        est = X[best] if f.estimate == "map" else weighted_mean(X, self.weights.w)
-        d_est = float(d[best]) if f.estimate == "map" else float(self.model.distance(est[None, :], obs)[0])
-        # Lost-track detection: D stays high, or the weights collapse.
-        bad = d_est > f.lost_distance or (len(X) > 1 and ess < f.lost_ess * len(X))
-        self._bad_frames = self._bad_frames + 1 if bad else 0
-        lost = False
-        if self._bad_frames >= f.lost_frames and not reinit:
-            lost = True
+        est, d_est = self._estimate(d, obs)
+        lost = self._is_lost(d_est, ess) and not reinit
+        if lost:
             d = self.initialise(obs, around=est)
             reinit = True
-            X = self.particles
             best = int(np.argmin(d))
-            est, d_est = X[best], float(d[best])
+            est, d_est = self.particles[best], float(d[best])
             self._bad_frames = 0
-        if self.regions is None or len(self.regions) != len(X):
-            self.regions = self.model.assign(X)
+        if self.regions is None or len(self.regions) != len(self.particles):
+            self.regions = self.model.assign(self.particles)
         self._push(est)
-        return self._result(frame, est, d_est, t0, len(points), ess, reinit, lost)
+        return self._result(frame, est, d_est, t0, len(obs.points), ess, reinit, lost)
+
+    def _select(self, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """The particles ``(N, 25)`` and regions ``(N,)`` the proposal starts from: drawn by
+        weight (systematic resampling) when it resamples, else as they are."""
+        X, s = self.particles, self.regions
+        if self.proposal.resamples:
+            idx = self.weights.resample(rng)
+            X, s = X[idx], s[idx]
+        return X, s
+
+    def _estimate(self, d: np.ndarray, obs: Observation) -> tuple[np.ndarray, float]:
+        """The frame's pose ``(25,)`` and its D: the MAP particle or the weighted mean."""
+        best = int(np.argmin(d))
+        if self.config.filter.estimate == "map":
+            return self.particles[best], float(d[best])
+        est = weighted_mean(self.particles, self.weights.w)
+        return est, float(self.model.distance(est[None, :], obs)[0])
+
+    def _is_lost(self, d_est: float, ess: float) -> bool:
+        """Lost-track detection: D stays high for ``lost_frames`` frames, or the weights collapse."""
+        f = self.config.filter
+        n = len(self.particles)
+        bad = d_est > f.lost_distance or (n > 1 and ess < f.lost_ess * n)
+        self._bad_frames = self._bad_frames + 1 if bad else 0
+        return self._bad_frames >= f.lost_frames
+
+    def _unseen(self, frame: int, rng: np.random.Generator, t0: float) -> FrameResult:
+        """A frame without hull points (an empty silhouette)."""
+        if self.particles is None:
+            # Nobody seen yet: no estimate for this frame (NaN); the track starts when the
+            # person appears.
+            nan = np.full(N_DOF, np.nan)
+            return FrameResult(frame=frame, pose=nan, joints=np.full((len(JOINT_NAMES), 3), np.nan),
+                               distance=float("nan"), seconds=time.perf_counter() - t0, n_points=0,
+                               ess=float("nan"), lost=True)
+        # Nothing seen: predict and carry on.
+        est = self.model.dynamics.predict(self.history[-1][None, :], self.history, rng, noise=False)[0]
+        self._push(est)
+        return self._result(frame, est, float("nan"), t0, 0, float("nan"), False, True)
 
     def _push(self, est: np.ndarray) -> None:
         self.history = (self.history + [est.copy()])[-2:]
