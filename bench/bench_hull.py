@@ -27,7 +27,8 @@ import numpy as np
 from hybridtrack.body import PART_NAMES, BodyDimensions, forward_kinematics, rest_pose, standing_height
 from hybridtrack.cameras import Rig
 from hybridtrack.geometry import nearest_points
-from hybridtrack.hull import HullConfig, _crossings_all, _first_intervals, _first_intervals_rust, _prepare, visual_hull
+from hybridtrack._reference import hull_crossings_all as _crossings_all, hull_first_intervals as _first_intervals
+from hybridtrack.hull import HullConfig, _first_intervals_rust, _prepare, visual_hull
 from hybridtrack.silhouettes import BackgroundModel, SilhouetteConfig, iou
 
 SEED = 7

@@ -134,14 +134,15 @@ def test_bad_config_and_threads_are_refused():
 def test_the_rust_core_itself_never_panics_on_bad_arrays():
     """Bypassing the Python checks, the core still answers with InputDataError."""
     body = BodyDimensions().to_array()
+    LK = _core.LikelihoodConfig()
     nan_points = GOOD.copy()
     nan_points[1, 2] = np.nan
     cases = [
-        lambda: _core.distance_terms(np.zeros((2, 25)), body, nan_points, NORMALS, 0.5, 50.0, 10.0, 1),
-        lambda: _core.distance_terms(np.zeros((2, 24)), body, GOOD, NORMALS, 0.5, 50.0, 10.0, 1),
-        lambda: _core.distance_terms(np.zeros((2, 25)), body, GOOD, NORMALS[:2], 0.5, 50.0, 10.0, 1),
-        lambda: _core.distance_terms(np.zeros((2, 25)), body, GOOD, NORMALS, 1.5, 50.0, 10.0, 1),
-        lambda: _core.distance_terms(np.zeros((2, 25)), body, np.zeros((0, 3)), np.zeros((0, 3)), 0.5, 50.0, 10.0, 1),
+        lambda: _core.distance_terms(np.zeros((2, 25)), body, nan_points, NORMALS, LK, 1),
+        lambda: _core.distance_terms(np.zeros((2, 24)), body, GOOD, NORMALS, LK, 1),
+        lambda: _core.distance_terms(np.zeros((2, 25)), body, GOOD, NORMALS[:2], LK, 1),
+        lambda: _core.LikelihoodConfig(epsilon=1.5),
+        lambda: _core.distance_terms(np.zeros((2, 25)), body, np.zeros((0, 3)), np.zeros((0, 3)), LK, 1),
         lambda: _core.nearest_points(np.zeros(7), body, GOOD),
         lambda: _core.nearest_points(np.zeros(25), body[:5], GOOD),
         lambda: _core.clamp_poses(np.zeros((1, 25)), np.ones(25), np.zeros(25)),
@@ -152,3 +153,13 @@ def test_the_rust_core_itself_never_panics_on_bad_arrays():
     # An empty query is no error for nearest points: it returns empty arrays.
     r = _core.nearest_points(np.zeros(25), body, np.zeros((0, 3)))
     assert r[0].shape == (0, 3)
+
+
+def test_the_likelihood_defaults_are_the_cores():
+    """LikelihoodConfig's defaults are read from the Rust core, which checks its own fields."""
+    core = _core.LikelihoodConfig()
+    assert LikelihoodConfig() == LikelihoodConfig(core.epsilon, core.truncation, core.sigma)
+    c = LikelihoodConfig(epsilon=0.25, truncation=30.0, sigma=5.0)._as_core()
+    assert (c.epsilon, c.truncation, c.sigma) == (0.25, 30.0, 5.0)
+    with pytest.raises(TypeError):
+        _core.LikelihoodConfig(0.5)  # keywords only

@@ -189,7 +189,7 @@ def test_hole_contours_face_into_the_hole(rig):
 
 
 def test_batched_crossings_match_per_view_crossings(rig, cylinder):
-    from hybridtrack.hull import _crossings, _crossings_all
+    from hybridtrack._reference import hull_crossings as _crossings, hull_crossings_all as _crossings_all
 
     cfg = HullConfig()
     views = [_prepare(c, i, cylinder[c.name], cfg) for i, c in enumerate(rig)]
@@ -288,7 +288,7 @@ def test_every_hull_point_projects_inside_every_silhouette(rig, cylinder):
 def test_interval_sweep_agrees_with_dense_sampling_along_rays(rig, cylinder):
     """For each ray, the exact first interval's ends are where dense samples of the ray change
     from outside to inside all the other silhouettes (to the sampling step)."""
-    from hybridtrack.hull import _crossings_all, _first_intervals
+    from hybridtrack._reference import hull_crossings_all as _crossings_all, hull_first_intervals as _first_intervals
 
     cfg = HullConfig()
     views = [_prepare(c, i, cylinder[c.name], cfg) for i, c in enumerate(rig)]
@@ -326,7 +326,8 @@ def _kernel_parity(masks: dict, rig: Rig, cfg: HullConfig, need: int | None = No
     """Per source view, the Rust intervals equal the NumPy ones (same rays with an interval, ends
     to 1e-6 mm), with the targets visual_hull builds (clipped views' image frames included).
     Returns the number of rays with an interval."""
-    from hybridtrack.hull import _crossings_all, _first_intervals, _first_intervals_rust
+    from hybridtrack._reference import hull_crossings_all as _crossings_all, hull_first_intervals as _first_intervals
+    from hybridtrack.hull import _first_intervals_rust
 
     views = [v for v in (_prepare(c, i, masks[c.name], cfg) for i, c in enumerate(rig)) if v is not None]
     need = len(views) - 1 if need is None else need

@@ -15,7 +15,7 @@ def test_every_public_name_resolves():
 def test_the_stub_lists_exactly_what_the_core_exports():
     stub = Path(ht.__file__).with_name("_core.pyi")
     tree = ast.parse(stub.read_text())
-    functions = {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}
+    functions = {n.name for n in tree.body if isinstance(n, (ast.FunctionDef, ast.ClassDef))}
     names = {t.id for n in tree.body if isinstance(n, ast.AnnAssign) for t in [n.target] if not t.id.startswith("_")}
     exported = {n for n in dir(_core) if not n.startswith("_")}
     core_functions = {n for n in exported if callable(getattr(_core, n))}

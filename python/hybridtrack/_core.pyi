@@ -1,4 +1,9 @@
-"""Type stub of the compiled core (rust/src/bindings.rs). Private: use the Python API."""
+"""Type stub of the compiled core (rust/src/bindings.rs). Private: use the Python API.
+
+`.ci/run` checks it against the built module with ``python -m mypy.stubtest hybridtrack._core``
+(names, signatures, defaults and classes)."""
+
+from typing import final
 
 import numpy as np
 from numpy.typing import NDArray
@@ -6,12 +11,73 @@ from numpy.typing import NDArray
 DOF_NAMES: list[str]
 JOINT_NAMES: list[str]
 PART_NAMES: list[str]
+PART_PARENT: list[int]
+PART_DOF_SLICE: list[tuple[int, int]]
 N_BODY_PARAMS: int
+BODY_LAYOUT: list[tuple[str, int, int]]
 __version__: str
+__all__ = [
+    "BODY_LAYOUT",
+    "DOF_NAMES",
+    "JOINT_NAMES",
+    "LikelihoodConfig",
+    "N_BODY_PARAMS",
+    "PART_DOF_SLICE",
+    "PART_NAMES",
+    "PART_PARENT",
+    "RefineConfig",
+    "__version__",
+    "clamp_poses",
+    "default_body",
+    "distance_terms",
+    "forward_kinematics_batch",
+    "hull_intervals",
+    "nearest_points",
+    "refine_poses",
+    "refine_step",
+]
 
 _F = NDArray[np.float64]
-# (max_iter, tol, min_improvement, step, max_halvings, damping, plane_weight, solver, stiffness)
-_RefineArgs = tuple[int, float, float, float, int, float, float, str, float]
+
+@final
+class LikelihoodConfig:
+    """D's and the likelihood's settings (Eqs 29-31); a field left out takes the Rust default."""
+
+    def __new__(cls, *, epsilon: float | None = None, truncation: float | None = None,
+                sigma: float | None = None) -> LikelihoodConfig: ...
+    @property
+    def epsilon(self) -> float: ...
+    @property
+    def truncation(self) -> float: ...
+    @property
+    def sigma(self) -> float: ...
+
+@final
+class RefineConfig:
+    """The refinement's settings; a field left out takes the Rust default."""
+
+    def __new__(cls, *, max_iter: int | None = None, tol: float | None = None, min_improvement: float | None = None,
+                step: float | None = None, max_halvings: int | None = None, damping: float | None = None,
+                plane_weight: float | None = None, solver: str | None = None,
+                stiffness: float | None = None) -> RefineConfig: ...
+    @property
+    def max_iter(self) -> int: ...
+    @property
+    def tol(self) -> float: ...
+    @property
+    def min_improvement(self) -> float: ...
+    @property
+    def step(self) -> float: ...
+    @property
+    def max_halvings(self) -> int: ...
+    @property
+    def damping(self) -> float: ...
+    @property
+    def plane_weight(self) -> float: ...
+    @property
+    def solver(self) -> str: ...
+    @property
+    def stiffness(self) -> float: ...
 
 def forward_kinematics_batch(poses: _F, body: _F) -> tuple[_F, _F]:
     """poses (N, 25), body (38,) -> transforms (N, 10, 4, 4), joints (N, 15, 3)."""
@@ -19,7 +85,7 @@ def forward_kinematics_batch(poses: _F, body: _F) -> tuple[_F, _F]:
 def nearest_points(pose: _F, body: _F, points: _F) -> tuple[_F, _F, NDArray[np.int64], _F, NDArray[np.bool_]]:
     """pose (25,), points (S, 3) -> points (S, 3), normals (S, 3), part (S,), distance (S,), inside (S,)."""
 
-def distance_terms(poses: _F, body: _F, points: _F, normals: _F, epsilon: float, truncation: float, sigma: float,
+def distance_terms(poses: _F, body: _F, points: _F, normals: _F, likelihood: LikelihoodConfig,
                    threads: int = 0) -> _F:
     """poses (N, 25), points/normals (S, 3) -> D (N,) of Eq 30."""
 
@@ -27,14 +93,14 @@ def clamp_poses(poses: _F, lower: _F, upper: _F) -> _F:
     """poses (N, 25) clamped to [lower, upper] (Eq 41)."""
 
 def default_body() -> _F:
-    """The default body's (38,) parameter array."""
+    """The default body's (38,) parameter array (layout BODY_LAYOUT)."""
 
-def refine_poses(poses: _F, body: _F, points: _F, normals: _F, lower: _F, upper: _F, epsilon: float,
-                 truncation: float, config: _RefineArgs, threads: int = 0) -> tuple[_F, _F, NDArray[np.int64]]:
+def refine_poses(poses: _F, body: _F, points: _F, normals: _F, lower: _F, upper: _F, likelihood: LikelihoodConfig,
+                 config: RefineConfig, threads: int = 0) -> tuple[_F, _F, NDArray[np.int64]]:
     """poses (N, 25) -> refined poses (N, 25), D (N,), iterations (N,)."""
 
-def refine_step(pose: _F, body: _F, points: _F, normals: _F, lower: _F, upper: _F, epsilon: float, truncation: float,
-                config: _RefineArgs) -> _F:
+def refine_step(pose: _F, body: _F, points: _F, normals: _F, lower: _F, upper: _F, likelihood: LikelihoodConfig,
+                config: RefineConfig) -> _F:
     """One refinement iteration of pose (25,), without the line search (parity tests)."""
 
 def hull_intervals(origin: _F, directions: _F, rotations: _F, translations: _F, vertices: _F,

@@ -4,7 +4,8 @@ Each function recomputes from the conventions in :mod:`hybridtrack.body` by a di
 than the Rust code where one exists: the torso's ellipse by a dense search over the ellipse
 angle refined by Newton's method on the angle (Rust uses Eberly's root finder on the normal's
 parameter), one refinement iteration from an explicit per-point 3 x 25 Jacobian (Rust sums
-per-part moments), Euler angles back through scipy.
+per-part moments), Euler angles back through scipy. The visual hull's ray/cone intervals
+(``hull_*``) are the vectorised NumPy form of rust/src/hull.rs (also ``HullConfig(backend="numpy")``).
 """
 
 from __future__ import annotations
@@ -302,3 +303,182 @@ def sample_surface(x, body: BodyDimensions, count: int, rng: np.random.Generator
         v = rng.standard_normal((nb, 3))
         nrm[bad] = v / np.linalg.norm(v, axis=1)[:, None]
     return pts, nrm
+
+
+# --- The visual hull's ray/cone intervals (rust/src/hull.rs), in NumPy. The views are
+# hybridtrack.hull's private _View objects (camera, polygon vertices W, successors nxt, ...).
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product (hybridtrack.hull's ``_cross``)."""
+    from .hull import _cross as cross
+
+    return cross(a, b)
+
+
+def hull_inside_even_odd(point: np.ndarray, view) -> bool:
+    """Whether the normalised image point (2,) is inside view's polygons (even-odd rule)."""
+    a, b = view.W[:, :2], view.W[view.nxt, :2]
+    straddle = (a[:, 1] > point[1]) != (b[:, 1] > point[1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x_cross = a[:, 0] + (point[1] - a[:, 1]) * (b[:, 0] - a[:, 0]) / (b[:, 1] - a[:, 1])
+    return bool(np.count_nonzero(straddle & (x_cross > point[0])) % 2)
+
+
+def hull_crossings(origin_w: np.ndarray, dirs_w: np.ndarray, view):
+    """Ray parameters where the rays ``origin_w + t dirs_w`` cross the boundary of view's cone,
+    computed in camera ``j``'s frame (the readable form; :func:`hull_crossings_all` is the fast one).
+
+    Returns (ray index (E,), t (E,), initial state (bool): the rays start inside the cone)."""
+    cam = view.cam
+    o = cam.R @ origin_w + cam.T  # ray origin in camera j's frame
+    v = dirs_w @ cam.R.T  # (P, 3) directions in camera j's frame
+    # The epipolar line of each ray, in undistorted normalised homogeneous coordinates.
+    lines = np.cross(o[None, :], v)  # (P, 3)
+    side = (lines @ np.ascontiguousarray(view.W.T)) >= 0.0  # (P, M)
+    cross = side != side[:, view.nxt]
+    ray, edge = np.nonzero(cross)
+    n = view.edge_normals[edge]
+    denom = np.einsum("ij,ij->i", n, v[ray])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = -(n @ o) / denom
+    z = o[2] + t * v[ray, 2]
+    ok = np.isfinite(t) & (t > 0.0) & (t < 1e7) & (z > 0.0)
+    start_inside = bool(o[2] > 0.0 and hull_inside_even_odd(o[:2] / o[2], view))
+    return ray[ok], t[ok], start_inside
+
+
+def _wrap_pi(a: np.ndarray) -> np.ndarray:
+    """Angles to (-pi, pi]."""
+    return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
+
+
+def hull_crossings_all(origin_w: np.ndarray, dirs_w: np.ndarray, targets: list):
+    """:func:`hull_crossings` for several target views, by an angular sweep instead of testing every
+    (ray, edge) pair.
+
+    In world axes, with ``dC = C_i - C_j``, ``d`` a ray's direction and ``u`` a vertex's viewing
+    direction from camera ``j``, the side of the vertex with respect to the ray's epipolar line is
+    ``(o x v) . w = det[dC, d, u] = d . g`` with ``g = u x dC``. Both ``g`` and the part of ``d``
+    that matters lie in the plane orthogonal to ``dC``; with angles ``theta`` (of ``d``) and
+    ``phi`` (of ``g``) in that plane the side is the sign of ``cos(theta - phi)``. An edge with end
+    angles ``a, b`` therefore separates exactly the rays whose ``theta mod pi`` lies in an arc of
+    length ``|b - a|`` starting at ``a + pi/2`` (mod pi): the rays, sorted by angle, give each
+    edge's crossing rays by two binary searches. The crossing parameter is
+    ``t = -(N . dC) / (N . d)``, ``N`` the edge's plane normal. Returns (ray (E,), t (E,),
+    target slot (E,), start_inside (V,)); the same crossings as :func:`hull_crossings`, up to ties.
+    """
+    V, P = len(targets), len(dirs_w)
+    start_inside = np.zeros(V, dtype=bool)
+    centers = np.array([v.cam.center for v in targets])
+    dC = origin_w - centers  # (V, 3)
+    axes = np.array([v.cam.R[2] for v in targets])  # (V, 3) optical axes
+    for k, v in enumerate(targets):
+        o = v.cam.R @ origin_w + v.cam.T
+        inside = bool(o[2] > 0.0 and hull_inside_even_odd(o[:2] / o[2], v))
+        # A complement polygon (the image frame): the state is "outside the image", which is
+        # also where the ray starts when it starts behind the camera (not seen either).
+        start_inside[k] = (not inside) if v.complement else inside
+    # A basis (e1, e2) of the plane orthogonal to each dC.
+    c = dC / np.linalg.norm(dC, axis=1, keepdims=True)
+    helper = np.where(np.abs(c[:, :1]) < 0.9, np.array([[1.0, 0.0, 0.0]]), np.array([[0.0, 1.0, 0.0]]))
+    e1 = _cross(c, helper)
+    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+    e2 = _cross(c, e1)
+    # All target views' vertices and edges stacked; `slot` says whose they are.
+    sizes = [len(v.W) for v in targets]
+    offsets = np.cumsum([0] + sizes[:-1])
+    slot = np.repeat(np.arange(V), sizes)
+    U = np.concatenate([v.U_world for v in targets])
+    Nw = np.concatenate([v.N_world for v in targets])
+    nxt = np.concatenate([v.nxt + o for v, o in zip(targets, offsets)])
+    g = _cross(U, dC[slot])
+    phi = np.arctan2(np.sum(g * e2[slot], axis=1), np.sum(g * e1[slot], axis=1))  # (M,)
+    # Ray line angles mod pi per target, sorted within each target by the key slot * 4 + psi.
+    psi = np.mod(np.arctan2(dirs_w @ e2.T, dirs_w @ e1.T), np.pi)  # (P, V)
+    keys = (np.arange(V)[None, :] * 4.0 + psi).T.ravel()  # index k * P + p
+    order = np.argsort(keys)
+    keys_s = keys[order]
+    delta = _wrap_pi(phi[nxt] - phi)
+    lo = np.mod(phi + 0.5 * np.pi + np.minimum(delta, 0.0), np.pi)
+    hi = lo + np.abs(delta)
+    base = slot * 4.0
+    # Arc [lo, min(hi, pi)) and, when it wraps, [0, hi - pi), within the edge's own target.
+    i0 = np.searchsorted(keys_s, base + lo)
+    i1 = np.searchsorted(keys_s, base + np.minimum(hi, np.pi))
+    j0 = np.searchsorted(keys_s, base)
+    j1 = np.searchsorted(keys_s, base + np.maximum(hi - np.pi, 0.0))
+    starts = np.concatenate([i0, j0])
+    counts = np.concatenate([i1 - i0, j1 - j0])
+    total = int(counts.sum())
+    if total == 0:
+        empty = np.zeros(0, dtype=np.int64)
+        return empty, np.zeros(0), empty, start_inside
+    edges = np.arange(len(phi))
+    first = np.cumsum(counts) - counts
+    pos = np.repeat(starts - first, counts) + np.arange(total)
+    ray = order[pos] % P
+    edge = np.repeat(np.concatenate([edges, edges]), counts)
+    sl = slot[edge]
+    # Per-edge and per-(ray, target) scalars first, so that only scalars are gathered per crossing.
+    h = np.sum(Nw * dC[slot], axis=1)  # (M,) N . dC
+    z0 = np.sum(dC * axes, axis=1)  # (V,) depth of camera i's centre in camera j
+    dz = dirs_w @ axes.T  # (P, V) depth rate along each ray
+    d = dirs_w[ray]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = -h[edge] / np.sum(Nw[edge] * d, axis=1)
+    z = z0[sl] + t * dz[ray, sl]  # depth in camera j
+    ok = np.isfinite(t) & (t > 0.0) & (t < 1e7) & (z > 0.0)
+    return ray[ok], t[ok], sl[ok], start_inside
+
+
+def hull_first_intervals(n_rays: int, ray: np.ndarray, t: np.ndarray, view: np.ndarray, start_inside: np.ndarray, need: int):
+    """Sweep: for each ray, the first interval of t in at least ``need`` cones.
+
+    Crossings ``ray, t, view (E,)`` with ``view`` in ``range(V)``; ``start_inside (V,)``: whether
+    the rays start (t = 0+) inside each view's cone. Returns (t0, t1) (n_rays,), NaN where no
+    closed interval survives."""
+    n_groups = len(start_inside)
+    base = int(np.count_nonzero(start_inside))
+    t0 = np.full(n_rays, np.nan)
+    t1 = np.full(n_rays, np.nan)
+    if len(ray) == 0:
+        return t0, t1
+    init = start_inside[view].astype(np.int64)
+    # One sort by (ray, t); t < 1e7 mm, so ray * 1e8 + t keeps the rays apart.
+    order = np.argsort(ray * 1e8 + t, kind="stable")
+    ray, t, view, init = ray[order], t[order], view[order], init[order]
+    E = len(ray)
+    ray_start = np.r_[0, np.flatnonzero(np.diff(ray)) + 1]
+    group_len = np.diff(np.r_[ray_start, E])
+    # Within each (ray, view), crossings alternate enter/leave from the initial state: the rank
+    # of a crossing among its ray's crossings of the same view, from running counts per view.
+    seen = np.zeros((E + 1, n_groups), dtype=np.int32)
+    seen[np.arange(1, E + 1), view] = 1
+    seen = np.cumsum(seen, axis=0)  # seen[e + 1, g]: crossings of view g among events 0..e
+    first_of_ray = np.repeat(ray_start, group_len)
+    rank = seen[np.arange(1, E + 1), view] - seen[first_of_ray, view] - 1
+    delta = np.where((init + rank) % 2 == 0, 1, -1)
+    # Across views: count the cones the ray is in, in order of t.
+    csum = np.cumsum(delta)
+    before_group = np.repeat(np.r_[0, csum[ray_start[1:] - 1]], group_len)
+    count_after = base + csum - before_group
+    count_before = count_after - delta
+    enters = (count_before < need) & (count_after >= need)
+    leaves = (count_before >= need) & (count_after < need)
+    # First enter of each ray (rays that start inside all cones start at t = 0).
+    # (Events are sorted by ray, so a ray's first event of a kind is where the ray changes.)
+    ie = np.flatnonzero(enters)
+    ie = ie[np.r_[True, np.diff(ray[ie]) != 0]] if len(ie) else ie
+    t0[ray[ie]] = t[ie]
+    if base >= need:
+        t0[:] = 0.0
+    # First leave after that enter: leaves of a ray come after its first enter unless the ray
+    # started inside, in which case the first leave closes the interval starting at 0.
+    il = np.flatnonzero(leaves)
+    il = il[np.r_[True, np.diff(ray[il]) != 0]] if len(il) else il
+    t1[ray[il]] = t[il]
+    bad = ~(t1 >= t0)
+    t0[bad] = np.nan
+    t1[bad] = np.nan
+    return t0, t1

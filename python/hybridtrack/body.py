@@ -39,7 +39,8 @@ JOINT_NAMES: tuple[str, ...] = tuple(_core.JOINT_NAMES)
 """The 15 named joints returned by forward kinematics, in order."""
 PART_NAMES: tuple[str, ...] = tuple(_core.PART_NAMES)
 """The 10 body parts, indexed 0..9."""
-PART_PARENT: tuple[int, ...] = (-1, 0, 1, 0, 3, 0, 5, 0, 7, 0)
+PART_PARENT: tuple[int, ...] = tuple(int(p) for p in _core.PART_PARENT)
+"""The parent of each part in the kinematic tree, -1 for the root (the torso)."""
 N_DOF = len(DOF_NAMES)
 N_JOINTS = len(JOINT_NAMES)
 N_PARTS = len(PART_NAMES)
@@ -47,14 +48,16 @@ DOF_INDEX = {name: i for i, name in enumerate(DOF_NAMES)}
 JOINT_INDEX = {name: i for i, name in enumerate(JOINT_NAMES)}
 
 #: Which pose entries belong to each part: (first index, count).
-PART_DOF_SLICE: tuple[tuple[int, int], ...] = ((3, 3), (6, 3), (9, 1), (10, 3), (13, 1), (14, 3), (17, 1), (18, 3), (21, 1), (22, 3))
+PART_DOF_SLICE: tuple[tuple[int, int], ...] = tuple((int(a), int(b)) for a, b in _core.PART_DOF_SLICE)
 
 #: Pose entries of the global position and heading; the articulation is everything else.
 GLOBAL_DOFS = (0, 1, 2, 5)
 
 _ATTACH = ("r_shoulder", "l_shoulder", "r_hip", "l_hip", "neck")
-_DEFAULT_LENGTHS = (520.0, 290.0, 260.0, 290.0, 260.0, 430.0, 420.0, 430.0, 420.0, 260.0)
-_DEFAULT_RADII = (150.0, 45.0, 38.0, 45.0, 38.0, 70.0, 52.0, 70.0, 52.0, 80.0)
+#: The Rust core's flat body array: field name -> slice (rust/src/body/dims.rs, BODY_LAYOUT).
+_LAYOUT: dict[str, slice] = {name: slice(start, start + count) for name, start, count in _core.BODY_LAYOUT}
+#: The default body, defined once in Rust (``BodyDims::default``).
+_DEFAULT = {name: tuple(float(v) for v in _core.default_body()[sl]) for name, sl in _LAYOUT.items()}
 
 
 def _vec3(v, name: str) -> tuple[float, float, float]:
@@ -73,20 +76,20 @@ class BodyDimensions:
     are in the torso frame (origin at the pelvis, z up the spine, x to the subject's right).
     """
 
-    lengths: tuple[float, ...] = _DEFAULT_LENGTHS
-    radii: tuple[float, ...] = _DEFAULT_RADII
-    torso_radius_y: float = 100.0
-    r_shoulder: tuple[float, float, float] = (195.0, 0.0, 470.0)
-    l_shoulder: tuple[float, float, float] = (-195.0, 0.0, 470.0)
-    r_hip: tuple[float, float, float] = (95.0, 0.0, -20.0)
-    l_hip: tuple[float, float, float] = (-95.0, 0.0, -20.0)
-    neck: tuple[float, float, float] = (0.0, 0.0, 520.0)
+    lengths: tuple[float, ...] = _DEFAULT["lengths"]
+    radii: tuple[float, ...] = _DEFAULT["radii"]
+    torso_radius_y: float = _DEFAULT["torso_radius_y"][0]
+    r_shoulder: tuple[float, float, float] = _DEFAULT["r_shoulder"]
+    l_shoulder: tuple[float, float, float] = _DEFAULT["l_shoulder"]
+    r_hip: tuple[float, float, float] = _DEFAULT["r_hip"]
+    l_hip: tuple[float, float, float] = _DEFAULT["l_hip"]
+    neck: tuple[float, float, float] = _DEFAULT["neck"]
     #: The lower arms' surfaces run on this far past the wrists (the hand, in line with the
     #: forearm) and the lower legs' past the ankles (the heel, to the sole); the joints stay at
     #: the bones' ends. Departure from the paper's model: without them the points of hands and
     #: feet drag the limbs' end caps onto themselves (the body sank 30 mm onto its feet).
-    hand_length: float = 80.0
-    foot_height: float = 70.0
+    hand_length: float = _DEFAULT["hand_length"][0]
+    foot_height: float = _DEFAULT["foot_height"][0]
 
     def __post_init__(self) -> None:
         for name in ("lengths", "radii"):
@@ -117,21 +120,21 @@ class BodyDimensions:
         return self.lengths[index] + extra.get(index, 0.0)
 
     def to_array(self) -> np.ndarray:
-        """The flat ``(38,)`` layout the Rust core takes."""
-        out = list(self.lengths) + list(self.radii) + [self.torso_radius_y]
-        for name in _ATTACH:
-            out.extend(getattr(self, name))
-        out += [self.hand_length, self.foot_height]
-        return np.asarray(out, dtype=np.float64)
+        """The flat ``(38,)`` layout the Rust core takes (``_core.BODY_LAYOUT``)."""
+        out = np.empty(_core.N_BODY_PARAMS, dtype=np.float64)
+        for name, sl in _LAYOUT.items():
+            out[sl] = getattr(self, name)
+        return out
 
     @classmethod
     def from_array(cls, a) -> "BodyDimensions":
         a = np.asarray(a, dtype=np.float64).reshape(-1)
         if a.shape != (_core.N_BODY_PARAMS,):
             raise ModelFileError(f"body dimensions: expected {_core.N_BODY_PARAMS} numbers, got {a.shape[0]}")
-        attach = {name: tuple(a[21 + 3 * k: 24 + 3 * k]) for k, name in enumerate(_ATTACH)}
-        return cls(lengths=tuple(a[:10]), radii=tuple(a[10:20]), torso_radius_y=float(a[20]), **attach,
-                   hand_length=float(a[36]), foot_height=float(a[37]))
+        fields_ = {name: tuple(float(v) for v in a[sl]) for name, sl in _LAYOUT.items()}
+        scalars = {name: v[0] for name, v in fields_.items() if _LAYOUT[name].stop - _LAYOUT[name].start == 1
+                   and name not in ("lengths", "radii")}
+        return cls(**{**fields_, **scalars})
 
     def to_dict(self) -> dict:
         d = {

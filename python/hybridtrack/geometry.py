@@ -27,9 +27,9 @@ class LikelihoodConfig:
     ``sigma``: ``p(I | x) ~ exp(-D / sigma^2)``, in mm.
     """
 
-    epsilon: float = 0.5
-    truncation: float = 50.0
-    sigma: float = 10.0
+    epsilon: float = _core.LikelihoodConfig().epsilon
+    truncation: float = _core.LikelihoodConfig().truncation
+    sigma: float = _core.LikelihoodConfig().sigma
 
     def __post_init__(self) -> None:
         if not (0.0 <= self.epsilon < 1.0):
@@ -38,6 +38,10 @@ class LikelihoodConfig:
             raise InputDataError(f"LikelihoodConfig.truncation must be a positive distance in mm, got {self.truncation}")
         if not (np.isfinite(self.sigma) and self.sigma > 0):
             raise InputDataError(f"LikelihoodConfig.sigma must be positive, got {self.sigma}")
+
+    def _as_core(self) -> _core.LikelihoodConfig:
+        """The settings as the Rust core takes them (defaults defined there)."""
+        return _core.LikelihoodConfig(epsilon=float(self.epsilon), truncation=float(self.truncation), sigma=float(self.sigma))
 
 
 class NearestPoints(NamedTuple):
@@ -78,8 +82,7 @@ def distance_term(poses, points, normals, body: BodyDimensions | None = None,
     config = config or LikelihoodConfig()
     single = np.asarray(poses).ndim == 1
     pts, nrm = _scene(points, normals)
-    d = _core.distance_terms(_poses(poses), body.to_array(), pts, nrm, config.epsilon, config.truncation,
-                             config.sigma, as_threads(threads))
+    d = _core.distance_terms(_poses(poses), body.to_array(), pts, nrm, config._as_core(), as_threads(threads))
     return float(d[0]) if single else d
 
 
@@ -87,9 +90,6 @@ def log_likelihood(d, config: LikelihoodConfig | None = None):
     """Eq 29 up to its constant: ``log p(I | x) = -D / sigma^2``."""
     config = config or LikelihoodConfig()
     return -np.asarray(d) / config.sigma**2
-
-
-
 
 
 class SurfaceSample(NamedTuple):

@@ -10,7 +10,7 @@ about its X axis. The accumulated forces and moments are the gradient of a weigh
 squares fit; the step normalises them by the Gauss-Newton matrix of the same fit (the paper's
 open step sizes rho and lambda of Eqs 34-35, made scale-free: the same for any number of points
 and in any length unit), halves the step when D rises and clamps the pose to the joint limits
-(Eq 41). See ``rust/src/refine.rs`` for the derivation.
+(Eq 41). See ``rust/src/refine/`` (its ``mod.rs``) for the derivation.
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ from .errors import InputDataError
 from .geometry import LikelihoodConfig
 
 _SOLVERS = ("gauss_newton", "jacobi")
+_DEFAULTS = _core.RefineConfig()
 
 
 @dataclass(frozen=True)
@@ -47,17 +48,18 @@ class RefineConfig:
     tracker uses 5 so that a limb few points see keeps the sampled pose).
     """
 
-    max_iter: int = 10
-    tol: float = 0.3
-    # 1e-4: with hands and heels on the limbs, 3e-4 stops 3 of 10 perturbed starts in a shallow
-    # place (13-37 mm off) that 1e-4 gets out of (rust/src/refine.rs tests).
-    min_improvement: float = 1e-4
-    step: float = 1.0
-    max_halvings: int = 4
-    damping: float = 0.01
-    plane_weight: float = 0.99
-    solver: str = "gauss_newton"
-    stiffness: float = 0.0
+    # The defaults are the Rust core's (rust/src/refine/config.rs), read from it once.
+    # min_improvement 1e-4: with hands and heels on the limbs, 3e-4 stops 3 of 10 perturbed
+    # starts in a shallow place (13-37 mm off) that 1e-4 gets out of (rust/src/refine tests).
+    max_iter: int = _DEFAULTS.max_iter
+    tol: float = _DEFAULTS.tol
+    min_improvement: float = _DEFAULTS.min_improvement
+    step: float = _DEFAULTS.step
+    max_halvings: int = _DEFAULTS.max_halvings
+    damping: float = _DEFAULTS.damping
+    plane_weight: float = _DEFAULTS.plane_weight
+    solver: str = _DEFAULTS.solver
+    stiffness: float = _DEFAULTS.stiffness
 
     def __post_init__(self) -> None:
         def whole(name: str, lo: int, hi: int) -> None:
@@ -81,10 +83,12 @@ class RefineConfig:
         if self.solver not in _SOLVERS:
             raise InputDataError(f"RefineConfig.solver must be one of {_SOLVERS}, got {self.solver!r}")
 
-    def _as_core(self) -> tuple:
-        return (int(self.max_iter), float(self.tol), float(self.min_improvement), float(self.step),
-                int(self.max_halvings), float(self.damping), float(self.plane_weight), self.solver,
-                float(self.stiffness))
+    def _as_core(self) -> _core.RefineConfig:
+        """The settings as the Rust core takes them: one typed object, checked there too."""
+        return _core.RefineConfig(
+            max_iter=int(self.max_iter), tol=float(self.tol), min_improvement=float(self.min_improvement),
+            step=float(self.step), max_halvings=int(self.max_halvings), damping=float(self.damping),
+            plane_weight=float(self.plane_weight), solver=str(self.solver), stiffness=float(self.stiffness))
 
 
 class RefineResult(NamedTuple):
@@ -110,8 +114,8 @@ def _inputs(points, normals, body, limits, config, likelihood):
     if not isinstance(likelihood, LikelihoodConfig):
         raise InputDataError(f"likelihood: expected LikelihoodConfig, got {type(likelihood).__name__}")
     pts, nrm = as_scene(points, normals)
-    return (body.to_array(), pts, nrm, limits.lower_array, limits.upper_array, float(likelihood.epsilon),
-            float(likelihood.truncation), config._as_core())
+    return (body.to_array(), pts, nrm, limits.lower_array, limits.upper_array, likelihood._as_core(),
+            config._as_core())
 
 
 def refine(poses, points, normals, body: BodyDimensions | None = None, limits: JointLimits | None = None,

@@ -1,25 +1,31 @@
-//! The one place that knows pyo3 and numpy: converts arrays, releases the GIL around the heavy
-//! call (`py.detach`), and maps `CoreError` to `hybridtrack.errors.InputDataError`.
+//! The one place that knows pyo3 and numpy: converts arrays and settings, calls the Rust
+//! function that does the work with the GIL released (`py.detach`), converts the result back,
+//! and maps `CoreError` to `hybridtrack.errors.InputDataError` ([`to_py`], the only mapping).
 //!
-//! Python validates every input first (`hybridtrack/_validate.py`); the checks here are the
-//! cheap second line so that nothing can panic on user data.
+//! Nothing here computes: the checks live with the code they protect (a `CoreError` comes back
+//! for any bad input, never a panic), and Python validates first (`hybridtrack/_validate.py`).
+//! The settings cross as two typed objects, [`PyLikelihoodConfig`] and [`PyRefineConfig`], whose
+//! defaults are the Rust ones, and the constants of the body model (names, the parent table,
+//! the DoF layout, the body parameter layout) are exported here for `body.py` to read.
 
 use numpy::ndarray::{Array1, Array2, Array3, Array4};
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArray4, PyReadonlyArray1, PyReadonlyArray2};
+use numpy::{
+    IntoPyArray, PyArray1, PyArray2, PyArray3, PyArray4, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3,
+};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use crate::batch::map_indexed;
+use crate::body::dims::{BODY_LAYOUT, N_BODY_PARAMS};
 use crate::body::{
-    forward_kinematics, joints_from_frames, BodyDims, JointLimits, DOF_NAMES, JOINT_NAMES, N_DOF, N_JOINTS, N_PARTS,
-    PART_NAMES,
+    forward_kinematics, joints_from_frames, BodyDims, JointLimits, DOF_NAMES, DOF_SLICE, JOINT_NAMES, N_DOF, N_JOINTS,
+    N_PARTS, PARENT, PART_NAMES,
 };
-use crate::body::dims::N_BODY_PARAMS;
 use crate::error::CoreError;
-use crate::likelihood::{correspondences, distance_term, LikelihoodConfig, Scene};
+use crate::hull::Cones;
+use crate::likelihood::{correspondences, distance_terms as core_distance_terms, points_from_rows, LikelihoodConfig, Scene};
+use crate::math::Vector;
 use crate::nearest::PosedBody;
 use crate::refine::{RefineConfig, RefineProblem, Solver};
-
 
 /// `CoreError` -> `hybridtrack.errors.InputDataError` (a `ValueError`), or a plain `ValueError`
 /// if the Python package cannot be imported.
@@ -34,6 +40,17 @@ fn to_py(py: Python<'_>, e: CoreError) -> PyErr {
     }
 }
 
+/// `Result<T, CoreError>` -> `PyResult<T>`.
+trait OrPy<T> {
+    fn or_py(self, py: Python<'_>) -> PyResult<T>;
+}
+
+impl<T> OrPy<T> for crate::Result<T> {
+    fn or_py(self, py: Python<'_>) -> PyResult<T> {
+        self.map_err(|e| to_py(py, e))
+    }
+}
+
 /// Copy a 2-D float64 array (any strides) into row-major rows of `cols`.
 fn rows(py: Python<'_>, a: &PyReadonlyArray2<'_, f64>, what: &'static str, cols: usize) -> PyResult<(usize, Vec<f64>)> {
     let v = a.as_array();
@@ -43,33 +60,175 @@ fn rows(py: Python<'_>, a: &PyReadonlyArray2<'_, f64>, what: &'static str, cols:
     Ok((v.nrows(), v.iter().copied().collect()))
 }
 
-fn vec1(a: &PyReadonlyArray1<'_, f64>) -> Vec<f64> {
+fn vec1<T: numpy::Element + Copy>(a: &PyReadonlyArray1<'_, T>) -> Vec<T> {
     a.as_array().iter().copied().collect()
 }
 
 fn body_from(py: Python<'_>, body: &PyReadonlyArray1<'_, f64>) -> PyResult<BodyDims> {
-    BodyDims::from_slice(&vec1(body)).map_err(|e| to_py(py, e))
+    BodyDims::from_slice(&vec1(body)).or_py(py)
 }
 
-fn check_poses(py: Python<'_>, poses: &[f64]) -> PyResult<()> {
-    crate::error::check_finite("poses", poses).map_err(|e| to_py(py, e))
+fn limits_from(py: Python<'_>, lower: &PyReadonlyArray1<'_, f64>, upper: &PyReadonlyArray1<'_, f64>) -> PyResult<JointLimits> {
+    JointLimits::new(&vec1(lower), &vec1(upper)).or_py(py)
+}
+
+/// Scene points and normals, `(S, 3)` each, checked and with unit normals.
+fn scene_from(py: Python<'_>, points: &PyReadonlyArray2<'_, f64>, normals: &PyReadonlyArray2<'_, f64>) -> PyResult<Scene> {
+    let (_, pts) = rows(py, points, "points", 3)?;
+    let (_, nrm) = rows(py, normals, "normals", 3)?;
+    Scene::from_rows(&pts, &nrm).or_py(py)
+}
+
+/// The likelihood's settings (Eqs. 29-31) as they cross from Python; any field left out takes
+/// the Rust default. Checked when built.
+#[pyclass(name = "LikelihoodConfig", module = "hybridtrack._core", frozen)]
+#[derive(Clone)]
+struct PyLikelihoodConfig(LikelihoodConfig);
+
+#[pymethods]
+impl PyLikelihoodConfig {
+    #[new]
+    #[pyo3(signature = (*, epsilon=None, truncation=None, sigma=None))]
+    fn new(py: Python<'_>, epsilon: Option<f64>, truncation: Option<f64>, sigma: Option<f64>) -> PyResult<Self> {
+        let d = LikelihoodConfig::default();
+        let cfg = LikelihoodConfig {
+            epsilon: epsilon.unwrap_or(d.epsilon),
+            truncation: truncation.unwrap_or(d.truncation),
+            sigma: sigma.unwrap_or(d.sigma),
+        };
+        cfg.validate().or_py(py)?;
+        Ok(Self(cfg))
+    }
+
+    #[getter]
+    fn epsilon(&self) -> f64 {
+        self.0.epsilon
+    }
+
+    #[getter]
+    fn truncation(&self) -> f64 {
+        self.0.truncation
+    }
+
+    #[getter]
+    fn sigma(&self) -> f64 {
+        self.0.sigma
+    }
+}
+
+fn solver_name(s: Solver) -> &'static str {
+    match s {
+        Solver::GaussNewton => "gauss_newton",
+        Solver::Jacobi => "jacobi",
+    }
+}
+
+/// The refinement's settings as they cross from Python, one typed object; any field left out
+/// takes the Rust default ([`RefineConfig::default`]). Checked when built.
+#[pyclass(name = "RefineConfig", module = "hybridtrack._core", frozen)]
+#[derive(Clone)]
+struct PyRefineConfig(RefineConfig);
+
+#[pymethods]
+impl PyRefineConfig {
+    #[new]
+    #[pyo3(signature = (*, max_iter=None, tol=None, min_improvement=None, step=None, max_halvings=None, damping=None,
+                        plane_weight=None, solver=None, stiffness=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        max_iter: Option<usize>,
+        tol: Option<f64>,
+        min_improvement: Option<f64>,
+        step: Option<f64>,
+        max_halvings: Option<usize>,
+        damping: Option<f64>,
+        plane_weight: Option<f64>,
+        solver: Option<&str>,
+        stiffness: Option<f64>,
+    ) -> PyResult<Self> {
+        let d = RefineConfig::default();
+        let solver = match solver {
+            None => d.solver,
+            Some(name) => Solver::from_name(name).or_py(py)?,
+        };
+        let cfg = RefineConfig {
+            max_iter: max_iter.unwrap_or(d.max_iter),
+            tol: tol.unwrap_or(d.tol),
+            min_improvement: min_improvement.unwrap_or(d.min_improvement),
+            step: step.unwrap_or(d.step),
+            max_halvings: max_halvings.unwrap_or(d.max_halvings),
+            damping: damping.unwrap_or(d.damping),
+            plane_weight: plane_weight.unwrap_or(d.plane_weight),
+            solver,
+            stiffness: stiffness.unwrap_or(d.stiffness),
+        };
+        cfg.validate().or_py(py)?;
+        Ok(Self(cfg))
+    }
+
+    #[getter]
+    fn max_iter(&self) -> usize {
+        self.0.max_iter
+    }
+
+    #[getter]
+    fn tol(&self) -> f64 {
+        self.0.tol
+    }
+
+    #[getter]
+    fn min_improvement(&self) -> f64 {
+        self.0.min_improvement
+    }
+
+    #[getter]
+    fn step(&self) -> f64 {
+        self.0.step
+    }
+
+    #[getter]
+    fn max_halvings(&self) -> usize {
+        self.0.max_halvings
+    }
+
+    #[getter]
+    fn damping(&self) -> f64 {
+        self.0.damping
+    }
+
+    #[getter]
+    fn plane_weight(&self) -> f64 {
+        self.0.plane_weight
+    }
+
+    #[getter]
+    fn solver(&self) -> &'static str {
+        solver_name(self.0.solver)
+    }
+
+    #[getter]
+    fn stiffness(&self) -> f64 {
+        self.0.stiffness
+    }
 }
 
 /// Forward kinematics of `poses: (N, 25)` with `body: (38,)`.
 /// Returns `(transforms: (N, 10, 4, 4), joints: (N, 15, 3))`, world millimetres.
 #[pyfunction]
+#[allow(clippy::type_complexity)]
 fn forward_kinematics_batch<'py>(
     py: Python<'py>,
     poses: PyReadonlyArray2<'py, f64>,
     body: PyReadonlyArray1<'py, f64>,
 ) -> PyResult<(Bound<'py, PyArray4<f64>>, Bound<'py, PyArray3<f64>>)> {
     let (n, x) = rows(py, &poses, "poses", N_DOF)?;
-    check_poses(py, &x)?;
+    crate::error::check_finite("poses", &x).or_py(py)?;
     let dims = body_from(py, &body)?;
     let mut tf = Array4::<f64>::zeros((n, N_PARTS, 4, 4));
     let mut joints = Array3::<f64>::zeros((n, N_JOINTS, 3));
-    for i in 0..n {
-        let frames = forward_kinematics(&x[i * N_DOF..(i + 1) * N_DOF], &dims).map_err(|e| to_py(py, e))?;
+    for (i, pose) in x.chunks_exact(N_DOF).enumerate() {
+        let frames = forward_kinematics(pose, &dims).or_py(py)?;
         for (p, f) in frames.part.iter().enumerate() {
             for r in 0..3 {
                 for c in 0..3 {
@@ -104,22 +263,11 @@ fn nearest_points<'py>(
     Bound<'py, PyArray1<f64>>,
     Bound<'py, PyArray1<bool>>,
 )> {
-    let x = vec1(&pose);
     let dims = body_from(py, &body)?;
     let (s, pts) = rows(py, &points, "points", 3)?;
-    crate::error::check_finite("points", &pts).map_err(|e| to_py(py, e))?;
-    let frames = forward_kinematics(&x, &dims).map_err(|e| to_py(py, e))?;
-    let posed = PosedBody::new(frames, dims);
-    // Normals do not enter the nearest-point query; give the scene unit placeholders.
-    let normals = vec![1.0f64, 0.0, 0.0].repeat(s);
-    let result = py.detach(|| -> Result<_, CoreError> {
-        if s == 0 {
-            return Ok(Vec::new());
-        }
-        let scene = Scene::from_rows(&pts, &normals)?;
-        Ok(correspondences(&posed, &scene))
-    });
-    let c = result.map_err(|e| to_py(py, e))?;
+    let pts: Vec<Vector> = points_from_rows("points", &pts).or_py(py)?;
+    let posed = PosedBody::new(forward_kinematics(&vec1(&pose), &dims).or_py(py)?, dims);
+    let c = py.detach(|| correspondences(&posed, &pts));
     let mut q = Array2::<f64>::zeros((s, 3));
     let mut n = Array2::<f64>::zeros((s, 3));
     let mut part = Array1::<i64>::zeros(s);
@@ -137,49 +285,27 @@ fn nearest_points<'py>(
     Ok((q.into_pyarray(py), n.into_pyarray(py), part.into_pyarray(py), dist.into_pyarray(py), inside.into_pyarray(py)))
 }
 
-/// Scene points and normals, `(S, 3)` each, checked and with unit normals.
-fn scene_from(py: Python<'_>, points: &PyReadonlyArray2<'_, f64>, normals: &PyReadonlyArray2<'_, f64>) -> PyResult<Scene> {
-    let (_, pts) = rows(py, points, "points", 3)?;
-    let (_, nrm) = rows(py, normals, "normals", 3)?;
-    Scene::from_rows(&pts, &nrm).map_err(|e| to_py(py, e))
-}
-
-fn likelihood_config(py: Python<'_>, epsilon: f64, truncation: f64, sigma: f64) -> PyResult<LikelihoodConfig> {
-    let cfg = LikelihoodConfig { epsilon, truncation, sigma };
-    cfg.validate().map_err(|e| to_py(py, e))?;
-    Ok(cfg)
-}
-
-/// D (Eq 30) of each of `poses: (N, 25)` against `points, normals: (S, 3)`. Returns `(N,)`.
+/// D (Eq. 30) of each of `poses: (N, 25)` against `points, normals: (S, 3)`. Returns `(N,)`.
 #[pyfunction]
-#[pyo3(signature = (poses, body, points, normals, epsilon, truncation, sigma, threads=0))]
-#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (poses, body, points, normals, likelihood, threads=0))]
 fn distance_terms<'py>(
     py: Python<'py>,
     poses: PyReadonlyArray2<'py, f64>,
     body: PyReadonlyArray1<'py, f64>,
     points: PyReadonlyArray2<'py, f64>,
     normals: PyReadonlyArray2<'py, f64>,
-    epsilon: f64,
-    truncation: f64,
-    sigma: f64,
+    likelihood: PyRef<'py, PyLikelihoodConfig>,
     threads: usize,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let (n, x) = rows(py, &poses, "poses", N_DOF)?;
-    check_poses(py, &x)?;
+    let (_, x) = rows(py, &poses, "poses", N_DOF)?;
     let dims = body_from(py, &body)?;
-    let cfg = likelihood_config(py, epsilon, truncation, sigma)?;
     let scene = scene_from(py, &points, &normals)?;
-    let out = py.detach(|| {
-        map_indexed(n, threads, |i| {
-            let frames = crate::body::kinematics::forward_kinematics_unchecked(&x[i * N_DOF..(i + 1) * N_DOF], &dims);
-            distance_term(&PosedBody::new(frames, dims.clone()), &scene, &cfg)
-        })
-    });
-    Ok(Array1::from(out.map_err(|e| to_py(py, e))?).into_pyarray(py))
+    let cfg = likelihood.0;
+    let out = py.detach(|| core_distance_terms(&x, &dims, &scene, &cfg, threads)).or_py(py)?;
+    Ok(Array1::from(out).into_pyarray(py))
 }
 
-/// Clamp `poses: (N, 25)` to `[lower, upper]` (Eq 41). Returns a new `(N, 25)` array.
+/// Clamp `poses: (N, 25)` to `[lower, upper]` (Eq. 41). Returns a new `(N, 25)` array.
 #[pyfunction]
 fn clamp_poses<'py>(
     py: Python<'py>,
@@ -188,31 +314,10 @@ fn clamp_poses<'py>(
     upper: PyReadonlyArray1<'py, f64>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let (n, mut x) = rows(py, &poses, "poses", N_DOF)?;
-    check_poses(py, &x)?;
-    let limits = JointLimits::new(&vec1(&lower), &vec1(&upper)).map_err(|e| to_py(py, e))?;
-    for row in x.chunks_exact_mut(N_DOF) {
-        limits.clamp(row);
-    }
+    crate::error::check_finite("poses", &x).or_py(py)?;
+    limits_from(py, &lower, &upper)?.clamp_rows(&mut x).or_py(py)?;
     let a = Array2::from_shape_vec((n, N_DOF), x).map_err(|e| PyValueError::new_err(e.to_string()))?;
     Ok(a.into_pyarray(py))
-}
-
-/// The refinement settings as they cross from Python, in one tuple:
-/// `(max_iter, tol, min_improvement, step, max_halvings, damping, plane_weight, solver, stiffness)` with
-/// `solver` either `"gauss_newton"` or `"jacobi"`.
-type RefineArgs = (usize, f64, f64, f64, usize, f64, f64, String, f64);
-
-fn refine_config(py: Python<'_>, a: &RefineArgs) -> PyResult<RefineConfig> {
-    let solver = match a.7.as_str() {
-        "gauss_newton" => Solver::GaussNewton,
-        "jacobi" => Solver::Jacobi,
-        other => {
-            return Err(to_py(py, CoreError::Invalid { what: "refine config", reason: format!("unknown solver {other:?}; use \"gauss_newton\" or \"jacobi\"") }))
-        }
-    };
-    let cfg = RefineConfig { max_iter: a.0, tol: a.1, min_improvement: a.2, step: a.3, max_halvings: a.4, damping: a.5, plane_weight: a.6, solver, stiffness: a.8 };
-    cfg.validate().map_err(|e| to_py(py, e))?;
-    Ok(cfg)
 }
 
 /// Everything `refine_poses` and `refine_step` share, converted to plain Rust data.
@@ -224,37 +329,37 @@ struct RefineInputs {
     config: RefineConfig,
 }
 
-#[allow(clippy::too_many_arguments)]
-fn refine_inputs(
-    py: Python<'_>,
-    body: &PyReadonlyArray1<'_, f64>,
-    points: &PyReadonlyArray2<'_, f64>,
-    normals: &PyReadonlyArray2<'_, f64>,
-    lower: &PyReadonlyArray1<'_, f64>,
-    upper: &PyReadonlyArray1<'_, f64>,
-    epsilon: f64,
-    truncation: f64,
-    config: &RefineArgs,
-) -> PyResult<RefineInputs> {
-    let dims = body_from(py, body)?;
-    let likelihood = likelihood_config(py, epsilon, truncation, 1.0)?;
-    let scene = scene_from(py, points, normals)?;
-    let limits = JointLimits::new(&vec1(lower), &vec1(upper)).map_err(|e| to_py(py, e))?;
-    let config = refine_config(py, config)?;
-    Ok(RefineInputs { dims, scene, likelihood, limits, config })
-}
-
 impl RefineInputs {
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        body: &PyReadonlyArray1<'_, f64>,
+        points: &PyReadonlyArray2<'_, f64>,
+        normals: &PyReadonlyArray2<'_, f64>,
+        lower: &PyReadonlyArray1<'_, f64>,
+        upper: &PyReadonlyArray1<'_, f64>,
+        likelihood: &PyLikelihoodConfig,
+        config: &PyRefineConfig,
+    ) -> PyResult<Self> {
+        Ok(Self {
+            dims: body_from(py, body)?,
+            scene: scene_from(py, points, normals)?,
+            likelihood: likelihood.0,
+            limits: limits_from(py, lower, upper)?,
+            config: config.0,
+        })
+    }
+
     fn problem(&self) -> RefineProblem<'_> {
         RefineProblem { dims: &self.dims, scene: &self.scene, likelihood: &self.likelihood, limits: &self.limits, config: &self.config }
     }
 }
 
-/// Refine `poses: (N, 25)` against `points, normals: (S, 3)` (Eqs 32-41), with `body: (38,)`,
-/// limits `lower, upper: (25,)`, the likelihood's `epsilon, truncation` and `config` (see
-/// `RefineArgs`). Returns `(poses: (N, 25), distance: (N,), iterations: (N,) int64)`.
+/// Refine `poses: (N, 25)` against `points, normals: (S, 3)` (Eqs. 32-41), with `body: (38,)`,
+/// limits `lower, upper: (25,)`, the `likelihood`'s epsilon and truncation and `config`.
+/// Returns `(poses: (N, 25), distance: (N,), iterations: (N,) int64)`.
 #[pyfunction]
-#[pyo3(signature = (poses, body, points, normals, lower, upper, epsilon, truncation, config, threads=0))]
+#[pyo3(signature = (poses, body, points, normals, lower, upper, likelihood, config, threads=0))]
 #[allow(clippy::too_many_arguments, clippy::type_complexity)]
 fn refine_poses<'py>(
     py: Python<'py>,
@@ -264,15 +369,13 @@ fn refine_poses<'py>(
     normals: PyReadonlyArray2<'py, f64>,
     lower: PyReadonlyArray1<'py, f64>,
     upper: PyReadonlyArray1<'py, f64>,
-    epsilon: f64,
-    truncation: f64,
-    config: RefineArgs,
+    likelihood: PyRef<'py, PyLikelihoodConfig>,
+    config: PyRef<'py, PyRefineConfig>,
     threads: usize,
 ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<i64>>)> {
     let (n, x) = rows(py, &poses, "poses", N_DOF)?;
-    check_poses(py, &x)?;
-    let inputs = refine_inputs(py, &body, &points, &normals, &lower, &upper, epsilon, truncation, &config)?;
-    let out = py.detach(|| inputs.problem().refine_batch(&x, threads)).map_err(|e| to_py(py, e))?;
+    let inputs = RefineInputs::new(py, &body, &points, &normals, &lower, &upper, &likelihood, &config)?;
+    let out = py.detach(|| inputs.problem().refine_batch(&x, threads)).or_py(py)?;
     let mut refined = Array2::<f64>::zeros((n, N_DOF));
     let mut dist = Array1::<f64>::zeros(n);
     let mut iters = Array1::<i64>::zeros(n);
@@ -298,38 +401,19 @@ fn refine_step<'py>(
     normals: PyReadonlyArray2<'py, f64>,
     lower: PyReadonlyArray1<'py, f64>,
     upper: PyReadonlyArray1<'py, f64>,
-    epsilon: f64,
-    truncation: f64,
-    config: RefineArgs,
+    likelihood: PyRef<'py, PyLikelihoodConfig>,
+    config: PyRef<'py, PyRefineConfig>,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let x = vec1(&pose);
-    let inputs = refine_inputs(py, &body, &points, &normals, &lower, &upper, epsilon, truncation, &config)?;
-    let out = py.detach(|| inputs.problem().step_once(&x)).map_err(|e| to_py(py, e))?;
+    let inputs = RefineInputs::new(py, &body, &points, &normals, &lower, &upper, &likelihood, &config)?;
+    let out = py.detach(|| inputs.problem().step_once(&x)).or_py(py)?;
     Ok(Array1::from(out.to_vec()).into_pyarray(py))
 }
 
-/// The default body's flat parameter array, `(38,)`.
+/// The default body's flat parameter array, `(38,)` (layout: `BODY_LAYOUT`).
 #[pyfunction]
 fn default_body<'py>(py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
     Array1::from(BodyDims::default().to_vec()).into_pyarray(py)
-}
-
-#[pymodule]
-fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add("DOF_NAMES", DOF_NAMES.to_vec())?;
-    m.add("JOINT_NAMES", JOINT_NAMES.to_vec())?;
-    m.add("PART_NAMES", PART_NAMES.to_vec())?;
-    m.add("N_BODY_PARAMS", N_BODY_PARAMS)?;
-    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
-    m.add_function(wrap_pyfunction!(forward_kinematics_batch, m)?)?;
-    m.add_function(wrap_pyfunction!(nearest_points, m)?)?;
-    m.add_function(wrap_pyfunction!(distance_terms, m)?)?;
-    m.add_function(wrap_pyfunction!(clamp_poses, m)?)?;
-    m.add_function(wrap_pyfunction!(default_body, m)?)?;
-    m.add_function(wrap_pyfunction!(refine_poses, m)?)?;
-    m.add_function(wrap_pyfunction!(refine_step, m)?)?;
-    m.add_function(wrap_pyfunction!(hull_intervals, m)?)?;
-    Ok(())
 }
 
 /// Visual hull: the first interval of each ray `origin: (3,)` + t `directions: (P, 3)` (world mm)
@@ -345,7 +429,7 @@ fn hull_intervals<'py>(
     py: Python<'py>,
     origin: PyReadonlyArray1<'py, f64>,
     directions: PyReadonlyArray2<'py, f64>,
-    rotations: numpy::PyReadonlyArray3<'py, f64>,
+    rotations: PyReadonlyArray3<'py, f64>,
     translations: PyReadonlyArray2<'py, f64>,
     vertices: PyReadonlyArray2<'py, f64>,
     next: PyReadonlyArray1<'py, i64>,
@@ -354,64 +438,48 @@ fn hull_intervals<'py>(
     need: usize,
     threads: usize,
 ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
-    use crate::hull::{first_intervals, ConeView};
-    let shape = |what: &'static str, expected: String, got: &[usize]| to_py(py, CoreError::Shape { what, expected, got: format!("{got:?}") });
-    let o = vec1(&origin);
-    if o.len() != 3 {
-        return Err(shape("hull origin", "(3,)".into(), &[o.len()]));
-    }
-    let (p, d) = rows(py, &directions, "hull directions", 3)?;
-    let (v, t) = rows(py, &translations, "hull translations", 3)?;
+    let o = points_from_rows("hull origin", &vec1(&origin)).or_py(py)?;
+    let [o] = o[..] else {
+        return Err(to_py(py, CoreError::Shape { what: "hull origin", expected: "(3,)".into(), got: format!("{:?}", origin.as_array().shape()) }));
+    };
+    let (_, d) = rows(py, &directions, "hull directions", 3)?;
+    let dirs = points_from_rows("hull directions", &d).or_py(py)?;
     let r = rotations.as_array();
-    if r.shape() != [v, 3, 3] {
-        return Err(shape("hull rotations", format!("({v}, 3, 3)"), r.shape()));
+    if r.shape()[1..] != [3, 3] {
+        return Err(to_py(py, CoreError::Shape { what: "hull rotations", expected: "(V, 3, 3)".into(), got: format!("{:?}", r.shape()) }));
     }
     let r: Vec<f64> = r.iter().copied().collect();
-    let (m, w) = rows(py, &vertices, "hull vertices", 2)?;
-    let nx: Vec<i64> = next.as_array().iter().copied().collect();
-    let off: Vec<i64> = offsets.as_array().iter().copied().collect();
-    let comp: Vec<bool> = complement.as_array().iter().copied().collect();
-    if nx.len() != m {
-        return Err(shape("hull next", format!("({m},)"), &[nx.len()]));
-    }
-    if off.len() != v + 1 {
-        return Err(shape("hull offsets", format!("({},)", v + 1), &[off.len()]));
-    }
-    if comp.len() != v {
-        return Err(shape("hull complement", format!("({v},)"), &[comp.len()]));
-    }
-    let bad = |reason: String| to_py(py, CoreError::Invalid { what: "hull polygons", reason });
-    if off[0] != 0 || off[v] != m as i64 || off.windows(2).any(|s| s[1] < s[0]) {
-        return Err(bad(format!("offsets must rise from 0 to {m}, got {off:?}")));
-    }
-    let mut local = vec![0usize; m];
-    for j in 0..v {
-        let (a, b) = (off[j], off[j + 1]);
-        for k in a as usize..b as usize {
-            if nx[k] < a || nx[k] >= b {
-                return Err(bad(format!("view {j}: next[{k}] = {} lies outside its vertices {a}..{b}", nx[k])));
-            }
-            local[k] = (nx[k] - a) as usize;
-        }
-    }
-    let dirs: Vec<[f64; 3]> = d.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
-    let verts: Vec<[f64; 2]> = w.chunks_exact(2).map(|c| [c[0], c[1]]).collect();
-    let views: Vec<ConeView<'_>> = (0..v)
-        .map(|j| {
-            let (a, b) = (off[j] as usize, off[j + 1] as usize);
-            let rj = &r[9 * j..9 * j + 9];
-            ConeView {
-                rotation: [[rj[0], rj[1], rj[2]], [rj[3], rj[4], rj[5]], [rj[6], rj[7], rj[8]]],
-                translation: [t[3 * j], t[3 * j + 1], t[3 * j + 2]],
-                vertices: &verts[a..b],
-                next: &local[a..b],
-                complement: comp[j],
-            }
-        })
-        .collect();
-    let out = py.detach(|| first_intervals([o[0], o[1], o[2]], &dirs, &views, need, threads)).map_err(|e| to_py(py, e))?;
+    let (_, t) = rows(py, &translations, "hull translations", 3)?;
+    let (_, w) = rows(py, &vertices, "hull vertices", 2)?;
+    let cones = Cones::from_stacked(&r, &t, &w, &vec1(&next), &vec1(&offsets), &vec1(&complement)).or_py(py)?;
+    let out = py.detach(|| cones.first_intervals(&o, &dirs, need, threads)).or_py(py)?;
     let t0: Vec<f64> = out.iter().map(|x| x.map_or(f64::NAN, |i| i.t0)).collect();
     let t1: Vec<f64> = out.iter().map(|x| x.map_or(f64::NAN, |i| i.t1)).collect();
-    debug_assert_eq!(t0.len(), p);
     Ok((Array1::from(t0).into_pyarray(py), Array1::from(t1).into_pyarray(py)))
+}
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("DOF_NAMES", DOF_NAMES.to_vec())?;
+    m.add("JOINT_NAMES", JOINT_NAMES.to_vec())?;
+    m.add("PART_NAMES", PART_NAMES.to_vec())?;
+    // The parent of each part, -1 for the root (the torso).
+    m.add("PART_PARENT", PARENT.iter().map(|p| p.map_or(-1, |q| q as i64)).collect::<Vec<i64>>())?;
+    // Each part's entries of the pose vector: (first index, count).
+    m.add("PART_DOF_SLICE", DOF_SLICE.to_vec())?;
+    m.add("N_BODY_PARAMS", N_BODY_PARAMS)?;
+    // The body parameter array's fields: (name, first index, count).
+    m.add("BODY_LAYOUT", BODY_LAYOUT.to_vec())?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add_class::<PyLikelihoodConfig>()?;
+    m.add_class::<PyRefineConfig>()?;
+    m.add_function(wrap_pyfunction!(forward_kinematics_batch, m)?)?;
+    m.add_function(wrap_pyfunction!(nearest_points, m)?)?;
+    m.add_function(wrap_pyfunction!(distance_terms, m)?)?;
+    m.add_function(wrap_pyfunction!(clamp_poses, m)?)?;
+    m.add_function(wrap_pyfunction!(default_body, m)?)?;
+    m.add_function(wrap_pyfunction!(refine_poses, m)?)?;
+    m.add_function(wrap_pyfunction!(refine_step, m)?)?;
+    m.add_function(wrap_pyfunction!(hull_intervals, m)?)?;
+    Ok(())
 }

@@ -24,6 +24,7 @@ use std::f64::consts::PI;
 
 use crate::batch::map_indexed;
 use crate::error::{check_finite, CoreError, Result};
+use crate::math::{Matrix3, Vector, Vector2};
 
 /// Crossings farther than this (mm) are dropped (as in hull.py: 10 km is nowhere in a room).
 const T_MAX: f64 = 1e7;
@@ -32,12 +33,12 @@ const T_MAX: f64 = 1e7;
 /// silhouette polygons.
 #[derive(Clone, Copy, Debug)]
 pub struct ConeView<'a> {
-    /// R_cam, row-major.
-    pub rotation: [[f64; 3]; 3],
+    /// R_cam.
+    pub rotation: Matrix3,
     /// T (mm).
-    pub translation: [f64; 3],
+    pub translation: Vector,
     /// Polygon vertices `(x, y)` in undistorted normalised image coordinates, all loops stacked.
-    pub vertices: &'a [[f64; 2]],
+    pub vertices: &'a [Vector2],
     /// `next[k]`: index (into `vertices`) of vertex `k`'s successor in its loop; edge `k` is
     /// `(vertices[k], vertices[next[k]])`.
     pub next: &'a [usize],
@@ -54,21 +55,21 @@ pub struct RayInterval {
 
 /// A target view prepared once for all rays: everything in camera `j`'s frame.
 struct PreparedCone {
-    rotation: [[f64; 3]; 3],
+    rotation: Matrix3,
     /// The ray origin in camera j's frame, o = R C + T.
-    origin: [f64; 3],
+    origin: Vector,
     /// The vertices' x and y, apart (the side test streams over them).
     xs: Vec<f64>,
     ys: Vec<f64>,
     next: Vec<usize>,
     /// Edge plane normals n = a x b.
-    normals: Vec<[f64; 3]>,
+    normals: Vec<Vector>,
     /// n . o per edge.
     n_dot_o: Vec<f64>,
     start_inside: bool,
     /// A basis of the plane orthogonal to o, for the angles of the culling test.
-    e1: [f64; 3],
-    e2: [f64; 3],
+    e1: Vector,
+    e2: Vector,
     /// False when o = 0 (the ray starts at camera j's centre): no culling.
     cull: bool,
     /// Per edge, the arc of ray angles it may separate (see `EdgeArc`).
@@ -98,21 +99,6 @@ const ARC_MARGIN: f64 = 1e-6;
 /// have ill-conditioned angles: their edges (or rays) get the exact test with every ray (edge).
 const ANGLE_RELATIVE_MIN: f64 = 1e-3;
 
-#[inline]
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-}
-
-#[inline]
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-#[inline]
-fn norm(a: [f64; 3]) -> f64 {
-    dot(a, a).sqrt()
-}
-
 /// An angle to [0, pi).
 #[inline]
 fn mod_pi(a: f64) -> f64 {
@@ -126,20 +112,15 @@ fn wrap_pi(a: f64) -> f64 {
     PI - (PI - a).rem_euclid(2.0 * PI)
 }
 
-#[inline]
-fn rotate(r: &[[f64; 3]; 3], x: [f64; 3]) -> [f64; 3] {
-    [dot(r[0], x), dot(r[1], x), dot(r[2], x)]
-}
-
 /// Whether the normalised image point `p` is inside the polygons (even-odd rule, a horizontal ray
 /// towards +x; the same test as hull.py's `_inside_even_odd`).
-pub fn inside_even_odd(p: [f64; 2], vertices: &[[f64; 2]], next: &[usize]) -> bool {
+fn inside_even_odd(p: Vector2, vertices: &[Vector2], next: &[usize]) -> bool {
     let mut count = 0usize;
     for (k, a) in vertices.iter().enumerate() {
         let b = vertices[next[k]];
-        if (a[1] > p[1]) != (b[1] > p[1]) {
-            let x_cross = a[0] + (p[1] - a[1]) * (b[0] - a[0]) / (b[1] - a[1]);
-            if x_cross > p[0] {
+        if (a.y > p.y) != (b.y > p.y) {
+            let x_cross = a.x + (p.y - a.y) * (b.x - a.x) / (b.y - a.y);
+            if x_cross > p.x {
                 count += 1;
             }
         }
@@ -147,13 +128,17 @@ pub fn inside_even_odd(p: [f64; 2], vertices: &[[f64; 2]], next: &[usize]) -> bo
     count % 2 == 1
 }
 
-fn validate(origin: [f64; 3], dirs: &[[f64; 3]], views: &[ConeView<'_>]) -> Result<()> {
-    check_finite("hull ray origin", &origin)?;
-    check_finite("hull ray directions", dirs.as_flattened())?;
+fn validate(origin: &Vector, dirs: &[Vector], views: &[ConeView<'_>]) -> Result<()> {
+    check_finite("hull ray origin", origin.as_slice())?;
+    if let Some(p) = dirs.iter().position(|d| !d.iter().all(|v| v.is_finite())) {
+        return Err(CoreError::Invalid { what: "hull ray directions", reason: format!("direction {p} is not finite") });
+    }
     for (j, v) in views.iter().enumerate() {
-        check_finite("hull view rotation", v.rotation.as_flattened())?;
-        check_finite("hull view translation", &v.translation)?;
-        check_finite("hull view polygon vertices", v.vertices.as_flattened())?;
+        check_finite("hull view rotation", v.rotation.as_slice())?;
+        check_finite("hull view translation", v.translation.as_slice())?;
+        if let Some(k) = v.vertices.iter().position(|w| !(w.x.is_finite() && w.y.is_finite())) {
+            return Err(CoreError::Invalid { what: "hull view polygon vertices", reason: format!("view {j}: vertex {k} is not finite") });
+        }
         if v.next.len() != v.vertices.len() {
             return Err(CoreError::Shape {
                 what: "hull view polygon successors",
@@ -171,42 +156,40 @@ fn validate(origin: [f64; 3], dirs: &[[f64; 3]], views: &[ConeView<'_>]) -> Resu
     Ok(())
 }
 
-fn prepare(origin: [f64; 3], v: &ConeView<'_>) -> PreparedCone {
-    let o = rotate(&v.rotation, origin);
-    let o = [o[0] + v.translation[0], o[1] + v.translation[1], o[2] + v.translation[2]];
-    let normals: Vec<[f64; 3]> = (0..v.vertices.len())
+fn prepare(origin: &Vector, v: &ConeView<'_>) -> PreparedCone {
+    let o = v.rotation * origin + v.translation;
+    let normals: Vec<Vector> = (0..v.vertices.len())
         .map(|k| {
             let (a, b) = (v.vertices[k], v.vertices[v.next[k]]);
-            cross([a[0], a[1], 1.0], [b[0], b[1], 1.0])
+            Vector::new(a.x, a.y, 1.0).cross(&Vector::new(b.x, b.y, 1.0))
         })
         .collect();
-    let n_dot_o = normals.iter().map(|n| dot(*n, o)).collect();
-    let inside = o[2] > 0.0 && inside_even_odd([o[0] / o[2], o[1] / o[2]], v.vertices, v.next);
+    let n_dot_o = normals.iter().map(|n| n.dot(&o)).collect();
+    let inside = o.z > 0.0 && inside_even_odd(Vector2::new(o.x / o.z, o.y / o.z), v.vertices, v.next);
     // A complement polygon: the state is "outside the image", which is also where the ray starts
     // when it starts behind the camera (not seen either).
     let start_inside = if v.complement { !inside } else { inside };
     // The culling runs (see `Chunk`).
-    let on = norm(o);
+    let on = o.norm();
     let cull = on > 0.0;
     let (e1, e2) = if cull {
-        let c = [o[0] / on, o[1] / on, o[2] / on];
-        let helper = if c[0].abs() < 0.9 { [1.0, 0.0, 0.0] } else { [0.0, 1.0, 0.0] };
-        let e1 = cross(c, helper);
-        let n1 = norm(e1);
-        let e1 = [e1[0] / n1, e1[1] / n1, e1[2] / n1];
-        (e1, cross(c, e1))
+        let c = o / on;
+        let helper = if c.x.abs() < 0.9 { Vector::x() } else { Vector::y() };
+        let e1 = c.cross(&helper);
+        let e1 = e1 / e1.norm();
+        (e1, c.cross(&e1))
     } else {
-        ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+        (Vector::x(), Vector::y())
     };
     let m = v.vertices.len();
     let mut phi = vec![0.0; m];
     let mut ill = vec![!cull; m];
     if cull {
         for (k, w) in v.vertices.iter().enumerate() {
-            let w3 = [w[0], w[1], 1.0];
-            let g = cross(w3, o);
-            phi[k] = dot(g, e2).atan2(dot(g, e1));
-            ill[k] = norm(g) < ANGLE_RELATIVE_MIN * norm(w3) * on; // inputs are finite
+            let w3 = Vector::new(w.x, w.y, 1.0);
+            let g = w3.cross(&o);
+            phi[k] = g.dot(&e2).atan2(g.dot(&e1));
+            ill[k] = g.norm() < ANGLE_RELATIVE_MIN * w3.norm() * on; // inputs are finite
         }
     }
     let arcs = (0..m)
@@ -221,8 +204,8 @@ fn prepare(origin: [f64; 3], v: &ConeView<'_>) -> PreparedCone {
     PreparedCone {
         rotation: v.rotation,
         origin: o,
-        xs: v.vertices.iter().map(|w| w[0]).collect(),
-        ys: v.vertices.iter().map(|w| w[1]).collect(),
+        xs: v.vertices.iter().map(|w| w.x).collect(),
+        ys: v.vertices.iter().map(|w| w.y).collect(),
         next: v.next.to_vec(),
         normals,
         n_dot_o,
@@ -237,16 +220,16 @@ fn prepare(origin: [f64; 3], v: &ConeView<'_>) -> PreparedCone {
 /// The crossings `(ray p, t)` of every ray `dirs[p]` (world axes) with cone `j`'s boundary, in
 /// no particular order: every edge whose ends lie on different sides of the ray's epipolar line, found
 /// by testing each edge against the rays whose angle lies in its arc (see `EdgeArc`).
-fn gather_crossings(c: &PreparedCone, dirs: &[[f64; 3]]) -> Vec<(u32, f64)> {
+fn gather_crossings(c: &PreparedCone, dirs: &[Vector]) -> Vec<(u32, f64)> {
     let mut found = Vec::new();
-    let vs: Vec<[f64; 3]> = dirs.iter().map(|d| rotate(&c.rotation, *d)).collect();
+    let vs: Vec<Vector> = dirs.iter().map(|d| c.rotation * d).collect();
     // The rays' epipolar lines in view j (undistorted normalised homogeneous coordinates).
-    let ls: Vec<[f64; 3]> = vs.iter().map(|v| cross(c.origin, *v)).collect();
+    let ls: Vec<Vector> = vs.iter().map(|v| c.origin.cross(v)).collect();
     let mut sorted: Vec<(f64, usize)> = Vec::with_capacity(dirs.len());
     let mut ill_rays = Vec::new();
     for (p, v) in vs.iter().enumerate() {
-        let (a1, a2) = (dot(*v, c.e1), dot(*v, c.e2));
-        if c.cull && a1.hypot(a2) >= ANGLE_RELATIVE_MIN * norm(*v) {
+        let (a1, a2) = (v.dot(&c.e1), v.dot(&c.e2));
+        if c.cull && a1.hypot(a2) >= ANGLE_RELATIVE_MIN * v.norm() {
             sorted.push((mod_pi(a2.atan2(a1)), p));
         } else {
             ill_rays.push(p);
@@ -255,12 +238,12 @@ fn gather_crossings(c: &PreparedCone, dirs: &[[f64; 3]]) -> Vec<(u32, f64)> {
     sorted.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
     let thetas: Vec<f64> = sorted.iter().map(|x| x.0).collect();
     let mut test = |p: usize, k: usize| {
-        let (l, n) = (ls[p], c.next[k]);
-        if (l[0] * c.xs[k] + l[1] * c.ys[k] + l[2] >= 0.0) != (l[0] * c.xs[n] + l[1] * c.ys[n] + l[2] >= 0.0) {
-            let v = vs[p];
+        let (l, n) = (&ls[p], c.next[k]);
+        if (l.x * c.xs[k] + l.y * c.ys[k] + l.z >= 0.0) != (l.x * c.xs[n] + l.y * c.ys[n] + l.z >= 0.0) {
+            let v = &vs[p];
             // t = -(n . o) / (n . v): where the ray meets the plane through camera j and edge k.
-            let t = -c.n_dot_o[k] / dot(c.normals[k], v);
-            let z = c.origin[2] + t * v[2]; // depth in camera j
+            let t = -c.n_dot_o[k] / c.normals[k].dot(v);
+            let z = c.origin.z + t * v.z; // depth in camera j
             if t.is_finite() && t > 0.0 && t < T_MAX && z > 0.0 {
                 found.push((p as u32, t));
             }
@@ -294,7 +277,8 @@ fn gather_crossings(c: &PreparedCone, dirs: &[[f64; 3]]) -> Vec<(u32, f64)> {
                 test(p, k);
             }
         }
-    }    found
+    }
+    found
 }
 
 /// The first interval of the sorted crossings in at least `need` cones (hull.py's
@@ -332,8 +316,8 @@ fn sweep(crossings: &[(f64, u32)], start_inside: &[bool], state: &mut Vec<bool>,
 /// `views`' cones, or `None`. `threads`: workers over the target views (0 = one per core, 1 =
 /// this thread); the result is the same for any number.
 pub fn first_intervals(
-    origin: [f64; 3],
-    dirs: &[[f64; 3]],
+    origin: &Vector,
+    dirs: &[Vector],
     views: &[ConeView<'_>],
     need: usize,
     threads: usize,
@@ -372,14 +356,114 @@ pub fn first_intervals(
         .collect())
 }
 
+/// The target views of one source view as they cross from Python: every view's polygon loops
+/// stacked into one vertex array, with per-view `offsets` and successor indices `next` into the
+/// stacked array. Checked and converted to per-view indices once ([`Cones::from_stacked`]).
+#[derive(Clone, Debug)]
+pub struct Cones {
+    rotations: Vec<Matrix3>,
+    translations: Vec<Vector>,
+    vertices: Vec<Vector2>,
+    /// Successors, as indices within their own view's vertices.
+    next: Vec<usize>,
+    offsets: Vec<usize>,
+    complement: Vec<bool>,
+}
+
+impl Cones {
+    /// `rotations: (V, 3, 3)` and `translations: (V, 3)` row-major (X_cam = R X_world + T, mm),
+    /// `vertices: (M, 2)` row-major (undistorted normalised), `next: (M,)` successor indices into
+    /// `vertices` within the view's own range, `offsets: (V + 1,)` rising from 0 to M, and
+    /// `complement: (V,)`.
+    pub fn from_stacked(
+        rotations: &[f64],
+        translations: &[f64],
+        vertices: &[f64],
+        next: &[i64],
+        offsets: &[i64],
+        complement: &[bool],
+    ) -> Result<Self> {
+        let shape = |what: &'static str, expected: String, got: usize| Err(CoreError::Shape { what, expected, got: format!("{got} values") });
+        let v = complement.len();
+        if rotations.len() != 9 * v {
+            return shape("hull rotations", format!("({v}, 3, 3), one per view"), rotations.len());
+        }
+        if translations.len() != 3 * v {
+            return shape("hull translations", format!("({v}, 3), one per view"), translations.len());
+        }
+        if vertices.len() % 2 != 0 {
+            return shape("hull vertices", "(M, 2)".into(), vertices.len());
+        }
+        let m = vertices.len() / 2;
+        if next.len() != m {
+            return shape("hull next", format!("({m},), one per vertex"), next.len());
+        }
+        if offsets.len() != v + 1 {
+            return shape("hull offsets", format!("({},)", v + 1), offsets.len());
+        }
+        check_finite("hull rotations", rotations)?;
+        check_finite("hull translations", translations)?;
+        check_finite("hull vertices", vertices)?;
+        let bad = |reason: String| Err(CoreError::Invalid { what: "hull polygons", reason });
+        if offsets[0] != 0 || offsets[v] != m as i64 || offsets.windows(2).any(|s| s[1] < s[0]) {
+            return bad(format!("offsets must rise from 0 to {m}, got {offsets:?}"));
+        }
+        let mut local = vec![0usize; m];
+        for j in 0..v {
+            let (a, b) = (offsets[j], offsets[j + 1]);
+            for k in a as usize..b as usize {
+                if next[k] < a || next[k] >= b {
+                    return bad(format!("view {j}: next[{k}] = {} lies outside its vertices {a}..{b}", next[k]));
+                }
+                local[k] = (next[k] - a) as usize;
+            }
+        }
+        Ok(Self {
+            rotations: rotations.chunks_exact(9).map(Matrix3::from_row_slice).collect(),
+            translations: translations.chunks_exact(3).map(Vector::from_row_slice).collect(),
+            vertices: vertices.chunks_exact(2).map(Vector2::from_row_slice).collect(),
+            next: local,
+            offsets: offsets.iter().map(|&o| o as usize).collect(),
+            complement: complement.to_vec(),
+        })
+    }
+
+    /// The views, borrowing their polygons.
+    pub fn views(&self) -> Vec<ConeView<'_>> {
+        (0..self.complement.len())
+            .map(|j| {
+                let (a, b) = (self.offsets[j], self.offsets[j + 1]);
+                ConeView {
+                    rotation: self.rotations[j],
+                    translation: self.translations[j],
+                    vertices: &self.vertices[a..b],
+                    next: &self.next[a..b],
+                    complement: self.complement[j],
+                }
+            })
+            .collect()
+    }
+
+    /// [`first_intervals`] of the rays `origin + t dirs[p]` against these cones.
+    pub fn first_intervals(&self, origin: &Vector, dirs: &[Vector], need: usize, threads: usize) -> Result<Vec<Option<RayInterval>>> {
+        first_intervals(origin, dirs, &self.views(), need, threads)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    const I3: [[f64; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    fn i3() -> Matrix3 {
+        Matrix3::identity()
+    }
 
-    fn square(h: f64) -> (Vec<[f64; 2]>, Vec<usize>) {
-        (vec![[-h, -h], [h, -h], [h, h], [-h, h]], vec![1, 2, 3, 0])
+    fn v3(x: f64, y: f64, z: f64) -> Vector {
+        Vector::new(x, y, z)
+    }
+
+    fn square(h: f64) -> (Vec<Vector2>, Vec<usize>) {
+        (vec![Vector2::new(-h, -h), Vector2::new(h, -h), Vector2::new(h, h), Vector2::new(-h, h)], vec![1, 2, 3, 0])
     }
 
     /// Camera j at the world origin looking along +z, a square cone of half-width 0.1: the ray
@@ -387,12 +471,12 @@ mod tests {
     #[test]
     fn one_cone_gives_its_interval() {
         let (v, n) = square(0.1);
-        let view = ConeView { rotation: I3, translation: [0.0; 3], vertices: &v, next: &n, complement: false };
-        let out = first_intervals([-500.0, 0.0, 1500.0], &[[1.0, 0.0, 0.0]], &[view], 1, 1).unwrap();
+        let view = ConeView { rotation: i3(), translation: Vector::zeros(), vertices: &v, next: &n, complement: false };
+        let out = first_intervals(&v3(-500.0, 0.0, 1500.0), &[v3(1.0, 0.0, 0.0)], &[view], 1, 1).unwrap();
         let iv = out[0].unwrap();
         assert!((iv.t0 - 350.0).abs() < 1e-9 && (iv.t1 - 650.0).abs() < 1e-9, "{iv:?}");
         // A ray that misses the cone, and one pointing away.
-        let out = first_intervals([-500.0, 400.0, 1500.0], &[[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]], &[view], 1, 1).unwrap();
+        let out = first_intervals(&v3(-500.0, 400.0, 1500.0), &[v3(1.0, 0.0, 0.0), v3(-1.0, 0.0, 0.0)], &[view], 1, 1).unwrap();
         assert_eq!(out, vec![None, None]);
     }
 
@@ -400,48 +484,50 @@ mod tests {
     fn complement_starts_inside_and_two_cones_intersect() {
         let (v, n) = square(0.1);
         let (w, m) = square(0.05);
-        let a = ConeView { rotation: I3, translation: [0.0; 3], vertices: &v, next: &n, complement: false };
+        let a = ConeView { rotation: i3(), translation: Vector::zeros(), vertices: &v, next: &n, complement: false };
         // The same camera shifted by 100 mm along x, with a narrower square: x in [50, 150] * z/1500.
-        let b = ConeView { rotation: I3, translation: [-100.0, 0.0, 0.0], vertices: &w, next: &m, complement: false };
-        let out = first_intervals([-500.0, 0.0, 1500.0], &[[1.0, 0.0, 0.0]], &[a, b], 2, 1).unwrap();
+        let b = ConeView { rotation: i3(), translation: v3(-100.0, 0.0, 0.0), vertices: &w, next: &m, complement: false };
+        let out = first_intervals(&v3(-500.0, 0.0, 1500.0), &[v3(1.0, 0.0, 0.0)], &[a, b], 2, 1).unwrap();
         let iv = out[0].unwrap();
         // b: x - 100 in [-75, 75] -> x in [25, 175] -> t in [525, 675]; a: t in [350, 650].
         assert!((iv.t0 - 525.0).abs() < 1e-9 && (iv.t1 - 650.0).abs() < 1e-9, "{iv:?}");
         // With need = 1 the first interval is a's.
-        let iv = first_intervals([-500.0, 0.0, 1500.0], &[[1.0, 0.0, 0.0]], &[a, b], 1, 1).unwrap()[0].unwrap();
+        let iv = first_intervals(&v3(-500.0, 0.0, 1500.0), &[v3(1.0, 0.0, 0.0)], &[a, b], 1, 1).unwrap()[0].unwrap();
         assert!((iv.t0 - 350.0).abs() < 1e-9 && (iv.t1 - 675.0).abs() < 1e-9, "{iv:?}");
         // A complement of a's square: the ray starts outside it (counted as inside) and leaves at 350.
         let c = ConeView { complement: true, ..a };
-        let iv = first_intervals([-500.0, 0.0, 1500.0], &[[1.0, 0.0, 0.0]], &[c], 1, 1).unwrap()[0].unwrap();
+        let iv = first_intervals(&v3(-500.0, 0.0, 1500.0), &[v3(1.0, 0.0, 0.0)], &[c], 1, 1).unwrap()[0].unwrap();
         assert!(iv.t0 == 0.0 && (iv.t1 - 350.0).abs() < 1e-9, "{iv:?}");
     }
 
     #[test]
     fn any_thread_count_gives_the_same_result() {
         let (v, n) = square(0.1);
-        let view = ConeView { rotation: I3, translation: [0.0; 3], vertices: &v, next: &n, complement: false };
-        let dirs: Vec<[f64; 3]> = (0..200).map(|i| {
-            let a = i as f64 * 0.01;
-            [a.cos(), 0.3 * a.sin(), 0.1 * (a * 3.0).sin()]
-        }).collect();
-        let one = first_intervals([-500.0, 0.0, 1500.0], &dirs, &[view], 1, 1).unwrap();
+        let view = ConeView { rotation: i3(), translation: Vector::zeros(), vertices: &v, next: &n, complement: false };
+        let dirs: Vec<Vector> = (0..200)
+            .map(|i| {
+                let a = i as f64 * 0.01;
+                v3(a.cos(), 0.3 * a.sin(), 0.1 * (a * 3.0).sin())
+            })
+            .collect();
+        let one = first_intervals(&v3(-500.0, 0.0, 1500.0), &dirs, &[view], 1, 1).unwrap();
         assert!(one.iter().filter(|x| x.is_some()).count() > 10);
         for threads in [0, 2, 3] {
-            assert_eq!(first_intervals([-500.0, 0.0, 1500.0], &dirs, &[view], 1, threads).unwrap(), one);
+            assert_eq!(first_intervals(&v3(-500.0, 0.0, 1500.0), &dirs, &[view], 1, threads).unwrap(), one);
         }
     }
 
     /// Every (ray, edge) pair, no culling: the crossings `ray_crossings` must give.
-    fn brute_crossings(d: [f64; 3], cones: &[PreparedCone]) -> Vec<(f64, u32)> {
+    fn brute_crossings(d: &Vector, cones: &[PreparedCone]) -> Vec<(f64, u32)> {
         let mut out = Vec::new();
         for (j, c) in cones.iter().enumerate() {
-            let v = rotate(&c.rotation, d);
-            let l = cross(c.origin, v);
+            let v = c.rotation * d;
+            let l = c.origin.cross(&v);
             for k in 0..c.xs.len() {
                 let n = c.next[k];
-                if (l[0] * c.xs[k] + l[1] * c.ys[k] + l[2] >= 0.0) != (l[0] * c.xs[n] + l[1] * c.ys[n] + l[2] >= 0.0) {
-                    let t = -c.n_dot_o[k] / dot(c.normals[k], v);
-                    let z = c.origin[2] + t * v[2];
+                if (l.x * c.xs[k] + l.y * c.ys[k] + l.z >= 0.0) != (l.x * c.xs[n] + l.y * c.ys[n] + l.z >= 0.0) {
+                    let t = -c.n_dot_o[k] / c.normals[k].dot(&v);
+                    let z = c.origin.z + t * v.z;
                     if t.is_finite() && t > 0.0 && t < T_MAX && z > 0.0 {
                         out.push((t, j as u32));
                     }
@@ -452,10 +538,10 @@ mod tests {
         out
     }
 
-    fn rot(ax: f64, ay: f64) -> [[f64; 3]; 3] {
+    fn rot(ax: f64, ay: f64) -> Matrix3 {
         let (sx, cx, sy, cy) = (ax.sin(), ax.cos(), ay.sin(), ay.cos());
         // Ry(ay) Rx(ax)
-        [[cy, sy * sx, sy * cx], [0.0, cx, -sx], [-sy, cy * sx, cy * cx]]
+        Matrix3::new(cy, sy * sx, sy * cx, 0.0, cx, -sx, -sy, cy * sx, cy * cx)
     }
 
     const CULL_CASES: u32 = 64;
@@ -471,34 +557,33 @@ mod tests {
             ox in -1500.0f64..1500.0, oy in -1500.0f64..1500.0, oz in -500.0f64..2500.0,
         ) {
             let m = radii.len();
-            let mut verts: Vec<[f64; 2]> = radii.iter().enumerate().map(|(i, r)| {
+            let mut verts: Vec<Vector2> = radii.iter().enumerate().map(|(i, r)| {
                 let a = i as f64 * std::f64::consts::TAU / m as f64;
-                [r * a.cos(), r * a.sin()]
+                Vector2::new(r * a.cos(), r * a.sin())
             }).collect();
             let mut next: Vec<usize> = (0..m).map(|k| (k + 1) % m).collect();
             for i in 0..7 {
                 let a = -(i as f64) * std::f64::consts::TAU / 7.0;
-                verts.push([0.02 * a.cos(), 0.02 * a.sin()]);
+                verts.push(Vector2::new(0.02 * a.cos(), 0.02 * a.sin()));
                 next.push(m + (i + 1) % 7);
             }
-            let view = ConeView { rotation: rot(ax, ay), translation: [tx, 30.0, tz], vertices: &verts, next: &next, complement: false };
-            let origin = [ox, oy, oz];
-            let cone = prepare(origin, &view);
+            let view = ConeView { rotation: rot(ax, ay), translation: v3(tx, 30.0, tz), vertices: &verts, next: &next, complement: false };
+            let origin = v3(ox, oy, oz);
+            let cone = prepare(&origin, &view);
             // Rays aimed at points inside the cone (a vertex's direction at half its radius,
             // depths 1-3 m) and, every third, anywhere.
             let r = view.rotation;
-            let dirs: Vec<[f64; 3]> = (0..400).map(|i| {
+            let dirs: Vec<Vector> = (0..400).map(|i| {
                 if i % 3 == 2 {
                     let a = i as f64 * 0.0157;
                     let b = (i as f64 * 0.61).sin();
-                    return [a.cos() * b.cos(), a.sin() * b.cos(), b.sin()];
+                    return v3(a.cos() * b.cos(), a.sin() * b.cos(), b.sin());
                 }
                 let w = verts[i % m];
                 let depth = 1000.0 + 2000.0 * ((i as f64 * 0.37).sin() * 0.5 + 0.5);
-                let x_cam = [0.5 * w[0] * depth - tx, 0.5 * w[1] * depth - 30.0, depth - tz];
+                let x_cam = v3(0.5 * w.x * depth - tx, 0.5 * w.y * depth - 30.0, depth - tz);
                 // X_world = R^T (X_cam - T), direction from the origin.
-                let x = [0, 1, 2].map(|c| r[0][c] * x_cam[0] + r[1][c] * x_cam[1] + r[2][c] * x_cam[2]);
-                [x[0] - ox, x[1] - oy, x[2] - oz]
+                r.tr_mul(&x_cam) - origin
             }).collect();
             let mut lists = vec![Vec::new(); dirs.len()];
             for (p, t) in gather_crossings(&cone, &dirs) {
@@ -507,7 +592,7 @@ mod tests {
             let mut total = 0;
             for (d, found) in dirs.iter().zip(lists.iter_mut()) {
                 found.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-                let want = brute_crossings(*d, std::slice::from_ref(&cone));
+                let want = brute_crossings(d, std::slice::from_ref(&cone));
                 total += want.len();
                 proptest::prop_assert_eq!(&*found, &want);
             }
@@ -519,13 +604,26 @@ mod tests {
     fn bad_inputs_are_errors_not_panics() {
         let (v, _) = square(0.1);
         let bad_next = vec![1, 2, 3, 4];
-        let view = ConeView { rotation: I3, translation: [0.0; 3], vertices: &v, next: &bad_next, complement: false };
-        assert!(first_intervals([0.0; 3], &[[1.0, 0.0, 0.0]], &[view], 1, 1).is_err());
+        let view = ConeView { rotation: i3(), translation: Vector::zeros(), vertices: &v, next: &bad_next, complement: false };
+        assert!(first_intervals(&Vector::zeros(), &[v3(1.0, 0.0, 0.0)], &[view], 1, 1).is_err());
         let short = vec![1, 2, 0];
         let view = ConeView { next: &short, ..view };
-        assert!(first_intervals([0.0; 3], &[[1.0, 0.0, 0.0]], &[view], 1, 1).is_err());
+        assert!(first_intervals(&Vector::zeros(), &[v3(1.0, 0.0, 0.0)], &[view], 1, 1).is_err());
         let (v, n) = square(0.1);
-        let view = ConeView { rotation: I3, translation: [0.0; 3], vertices: &v, next: &n, complement: false };
-        assert!(first_intervals([f64::NAN, 0.0, 0.0], &[[1.0, 0.0, 0.0]], &[view], 1, 1).is_err());
+        let view = ConeView { rotation: i3(), translation: Vector::zeros(), vertices: &v, next: &n, complement: false };
+        assert!(first_intervals(&v3(f64::NAN, 0.0, 0.0), &[v3(1.0, 0.0, 0.0)], &[view], 1, 1).is_err());
+        // The stacked form: offsets that do not cover the vertices, a successor in another
+        // view's range, and shapes that do not match.
+        let r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0].repeat(2);
+        let t = [0.0; 6];
+        let w: Vec<f64> = v.iter().chain(&v).flat_map(|p| [p.x, p.y]).collect();
+        let good_next = [1, 2, 3, 0, 5, 6, 7, 4];
+        let cones = Cones::from_stacked(&r, &t, &w, &good_next, &[0, 4, 8], &[false, true]).unwrap();
+        assert_eq!(cones.views().len(), 2);
+        assert_eq!(cones.views()[1].next, &[1, 2, 3, 0]);
+        assert!(Cones::from_stacked(&r, &t, &w, &good_next, &[0, 4, 7], &[false, true]).is_err());
+        assert!(Cones::from_stacked(&r, &t, &w, &[1, 2, 3, 4, 5, 6, 7, 4], &[0, 4, 8], &[false, true]).is_err());
+        assert!(Cones::from_stacked(&r[..9], &t, &w, &good_next, &[0, 4, 8], &[false, true]).is_err());
+        assert!(Cones::from_stacked(&r, &t, &w[..15], &good_next, &[0, 4, 8], &[false, true]).is_err());
     }
 }

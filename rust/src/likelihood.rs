@@ -1,8 +1,11 @@
 //! The distance term D (Eqs 30-31) and the likelihood (Eq 29).
 
-use crate::error::{CoreError, Result};
-use crate::nearest::{project_point_body, BodyProjection, PosedBody};
+use crate::batch::map_indexed;
+use crate::body::kinematics::forward_kinematics_unchecked;
+use crate::body::{BodyDims, N_DOF};
+use crate::error::{check_finite, CoreError, Result};
 use crate::math::Vector;
+use crate::nearest::{project_point_body, BodyProjection, PosedBody};
 
 /// Parameters of the distance term and likelihood.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -43,12 +46,6 @@ impl LikelihoodConfig {
         let u = m_d * distance;
         (u * u).min(self.truncation * self.truncation)
     }
-
-    /// Eq. 29 without its constant: log p(I | x) = -D / sigma^2.
-    #[inline]
-    pub fn log_likelihood(&self, d: f64) -> f64 {
-        -d / (self.sigma * self.sigma)
-    }
 }
 
 /// Scene points with unit normals, checked once.
@@ -72,14 +69,13 @@ impl Scene {
         if points.is_empty() {
             return Err(CoreError::Invalid { what: "scene points", reason: "there are no points (S = 0)".into() });
         }
-        crate::error::check_finite("scene points", points)?;
-        crate::error::check_finite("scene normals", normals)?;
-        let pts = points.chunks_exact(3).map(|c| Vector::new(c[0], c[1], c[2])).collect();
+        let pts = points_from_rows("scene points", points)?;
+        check_finite("scene normals", normals)?;
         let mut nrm = Vec::with_capacity(normals.len() / 3);
         for (i, c) in normals.chunks_exact(3).enumerate() {
             let n = Vector::new(c[0], c[1], c[2]);
             let len = n.norm();
-            if !(len > 1e-12) {
+            if len.partial_cmp(&1e-12) != Some(std::cmp::Ordering::Greater) {
                 return Err(CoreError::Invalid { what: "scene normals", reason: format!("normal {i} has zero length") });
             }
             nrm.push(n / len);
@@ -96,9 +92,18 @@ impl Scene {
     }
 }
 
-/// Nearest model points for every scene point.
-pub fn correspondences(body: &PosedBody, scene: &Scene) -> Vec<BodyProjection> {
-    scene.points.iter().map(|p| project_point_body(body, p)).collect()
+/// Points from row-major `(S, 3)` values (any S, also 0), which must be finite.
+pub fn points_from_rows(what: &'static str, rows: &[f64]) -> Result<Vec<Vector>> {
+    if rows.len() % 3 != 0 {
+        return Err(CoreError::Shape { what, expected: "(S, 3) values".into(), got: format!("{} values", rows.len()) });
+    }
+    check_finite(what, rows)?;
+    Ok(rows.chunks_exact(3).map(|c| Vector::new(c[0], c[1], c[2])).collect())
+}
+
+/// The nearest model point of each of `points` (no normals needed).
+pub fn correspondences(body: &PosedBody, points: &[Vector]) -> Vec<BodyProjection> {
+    points.iter().map(|p| project_point_body(body, p)).collect()
 }
 
 /// Eq. 30: D = (1/S) sum_i d(p_i, p'_i), summed in point order.
@@ -106,7 +111,22 @@ pub fn distance_term(body: &PosedBody, scene: &Scene, cfg: &LikelihoodConfig) ->
     let mut sum = 0.0;
     for (p, n) in scene.points.iter().zip(&scene.normals) {
         let c = project_point_body(body, p);
+        // Eq. 31
         sum += cfg.point_distance(c.projection.distance, n, &c.projection.normal);
     }
     sum / scene.len() as f64
+}
+
+/// D (Eq. 30) of each of `poses: (N, 25)` (row-major), in parallel over the poses on `threads`
+/// workers (0 = one per core), identical for any thread count.
+pub fn distance_terms(poses: &[f64], dims: &BodyDims, scene: &Scene, cfg: &LikelihoodConfig, threads: usize) -> Result<Vec<f64>> {
+    cfg.validate()?;
+    if poses.len() % N_DOF != 0 {
+        return Err(CoreError::Shape { what: "poses", expected: format!("(N, {N_DOF})"), got: format!("{} values", poses.len()) });
+    }
+    check_finite("poses", poses)?;
+    map_indexed(poses.len() / N_DOF, threads, |i| {
+        let frames = forward_kinematics_unchecked(&poses[i * N_DOF..(i + 1) * N_DOF], dims);
+        distance_term(&PosedBody::new(frames, dims.clone()), scene, cfg)
+    })
 }

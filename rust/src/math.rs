@@ -1,7 +1,8 @@
 //! Scalar, vector and rotation types shared by the whole crate.
 //!
-//! The crate uses nalgebra's types as re-exported by parry3d-f64, so that a `Vector`
-//! here is the very type parry's queries take.
+//! The crate uses nalgebra's types by nalgebra's own name, at the very version parry3d-f64 uses
+//! (Cargo.toml pins both; a test in `nearest::cylinder` hands these types to parry's queries),
+//! so that a `Vector` here is the type parry's queries take.
 //!
 //! **Rotation convention** (the one used everywhere in hybridtrack): a joint's three angles
 //! `(theta_x, theta_y, theta_z)`, in radians, give
@@ -12,12 +13,13 @@
 //! intrinsic Z, Y', X''); scipy calls this `Rotation.from_euler("xyz", ...)`. A 1-DoF joint
 //! (elbow, knee) uses `Rx(theta_x)` alone.
 
-pub use parry3d_f64::na;
+pub use nalgebra as na;
 
 pub type Real = f64;
 pub type Vector = na::Vector3<Real>;
 pub type Point = na::Point3<Real>;
 pub type Matrix3 = na::Matrix3<Real>;
+pub type Vector2 = na::Vector2<Real>;
 
 /// A rigid transform `X_parent = R * X_local + t`, kept as a rotation matrix and a translation
 /// (cheaper to compose and apply than a quaternion isometry in the hot loop).
@@ -141,7 +143,7 @@ mod tests {
 
     #[test]
     fn euler_round_trip_picks_the_nearest_solution() {
-        for &(a, b, c) in &[(0.3, -0.2, 1.1), (2.9, 1.2, -3.0), (-1.0, 0.0, 0.5), (0.2, 1.5707963, 0.4)] {
+        for &(a, b, c) in &[(0.3, -0.2, 1.1), (2.9, 1.2, -3.0), (-1.0, 0.0, 0.5), (0.2, std::f64::consts::FRAC_PI_2 - 3e-8, 0.4)] {
             let r = euler_xyz(a, b, c);
             let e = euler_xyz_from_matrix(&r, [a + 0.01, b - 0.01, c + 0.01]);
             assert!((euler_xyz(e[0], e[1], e[2]) - r).norm() < 1e-7);

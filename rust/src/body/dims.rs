@@ -17,6 +17,21 @@ pub const ATTACH_NECK: usize = 4;
 /// attachment points (5 x 3), hand length and foot height (2).
 pub const N_BODY_PARAMS: usize = N_PARTS + N_PARTS + 1 + 3 * N_ATTACH + 2;
 
+/// The flat parameter array's fields in order: `(name, first index, count)`, the names those of
+/// Python's `BodyDimensions` (which reads this table).
+pub const BODY_LAYOUT: [(&str, usize, usize); 10] = [
+    ("lengths", 0, N_PARTS),
+    ("radii", N_PARTS, N_PARTS),
+    ("torso_radius_y", 2 * N_PARTS, 1),
+    ("r_shoulder", 2 * N_PARTS + 1 + 3 * ATTACH_R_SHOULDER, 3),
+    ("l_shoulder", 2 * N_PARTS + 1 + 3 * ATTACH_L_SHOULDER, 3),
+    ("r_hip", 2 * N_PARTS + 1 + 3 * ATTACH_R_HIP, 3),
+    ("l_hip", 2 * N_PARTS + 1 + 3 * ATTACH_L_HIP, 3),
+    ("neck", 2 * N_PARTS + 1 + 3 * ATTACH_NECK, 3),
+    ("hand_length", 2 * N_PARTS + 1 + 3 * N_ATTACH, 1),
+    ("foot_height", 2 * N_PARTS + 2 + 3 * N_ATTACH, 1),
+];
+
 /// Body dimensions in millimetres.
 ///
 /// `radius[TORSO]` is the torso's semi-axis along its local x (half the width, left to right)
@@ -117,7 +132,8 @@ impl BodyDims {
 }
 
 impl Default for BodyDims {
-    /// An adult of about 1.75 m; the same numbers as `BodyDimensions()` in Python.
+    /// An adult of about 1.75 m; Python's `BodyDimensions()` defaults are these numbers
+    /// (`_core.default_body()`).
     fn default() -> Self {
         let length = [520.0, 290.0, 260.0, 290.0, 260.0, 430.0, 420.0, 430.0, 420.0, 260.0];
         let radius = [150.0, 45.0, 38.0, 45.0, 38.0, 70.0, 52.0, 70.0, 52.0, 80.0];
@@ -135,5 +151,27 @@ impl Default for BodyDims {
             hand_length: 80.0,
             foot_height: 70.0,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_layout_table_tiles_the_array_in_order() {
+        let mut next = 0;
+        for (_, start, count) in BODY_LAYOUT {
+            assert_eq!(start, next);
+            next += count;
+        }
+        assert_eq!(next, N_BODY_PARAMS);
+        let d = BodyDims::default();
+        let v = d.to_vec();
+        let field = |name: &str| BODY_LAYOUT.iter().find(|f| f.0 == name).map(|f| &v[f.1..f.1 + f.2]).unwrap();
+        assert_eq!(field("radii"), &d.radius);
+        assert_eq!(field("l_hip"), d.attach[ATTACH_L_HIP].as_slice());
+        assert_eq!(field("foot_height"), &[d.foot_height]);
+        assert_eq!(BodyDims::from_slice(&v).unwrap(), d);
     }
 }

@@ -101,8 +101,8 @@ mod tests {
         fn parts_keep_their_lengths_and_stay_joined(pose in pose_strategy()) {
             let dims = BodyDims::default();
             let frames = forward_kinematics(&pose, &dims).unwrap();
-            for p in 1..N_PARTS {
-                let parent = PARENT[p].unwrap();
+            for (p, parent) in PARENT.iter().enumerate().skip(1) {
+                let parent = parent.unwrap();
                 // The child's base is where the parent says it is attached.
                 let expected = frames.part[parent].apply(&dims.offset_in_parent(p));
                 prop_assert!((frames.part[p].translation - expected).norm() < 1e-9);

@@ -42,6 +42,17 @@ impl JointLimits {
         }
     }
 
+    /// Eq. 41 for every row of `poses: (N, 25)`, row-major.
+    pub fn clamp_rows(&self, poses: &mut [f64]) -> Result<()> {
+        if poses.len() % N_DOF != 0 {
+            return Err(CoreError::Shape { what: "poses", expected: format!("(N, {N_DOF})"), got: format!("{} values", poses.len()) });
+        }
+        for row in poses.chunks_exact_mut(N_DOF) {
+            self.clamp(row);
+        }
+        Ok(())
+    }
+
     pub fn contains(&self, pose: &[f64]) -> bool {
         pose.iter().enumerate().all(|(i, v)| *v >= self.lower[i] && *v <= self.upper[i])
     }
