@@ -138,3 +138,21 @@ def test_limits_follow_biomechanics_and_reject_bad_tables():
     with pytest.raises(ModelFileError, match="r_shoulder_rx"):
         JointLimits(lower=(0.0,) * 6 + (2.0,) + (0.0,) * 18, upper=(1.0,) * 25)
     assert JointLimits.from_dict(limits.to_dict()) == limits
+
+
+def test_the_constants_are_the_cores():
+    """The parent table, the DoF layout, the body array's layout and the default body are
+    defined once, in Rust, and read from it."""
+    from hybridtrack import _core
+    from hybridtrack.body import PART_DOF_SLICE, PART_PARENT
+
+    assert list(PART_PARENT) == list(_core.PART_PARENT) and PART_PARENT[0] == -1
+    assert [tuple(s) for s in _core.PART_DOF_SLICE] == list(PART_DOF_SLICE)
+    np.testing.assert_array_equal(BodyDimensions().to_array(), _core.default_body())
+    layout = {name: (start, count) for name, start, count in _core.BODY_LAYOUT}
+    assert sum(c for _, c in layout.values()) == _core.N_BODY_PARAMS
+    b = BodyDimensions().scaled(1.1)
+    a = b.to_array()
+    assert tuple(a[slice(layout["radii"][0], sum(layout["radii"]))]) == b.radii
+    assert a[layout["foot_height"][0]] == b.foot_height
+    assert BodyDimensions.from_array(a) == b

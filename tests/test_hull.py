@@ -416,3 +416,33 @@ def test_rust_kernel_matches_numpy_on_random_poses():
         assert len(hp) > 100
 
     check()
+
+
+def test_the_core_rejects_malformed_polygons_with_input_errors():
+    """hull_intervals bypassing hull.py: bad offsets, a successor in another view, bad shapes."""
+    from hybridtrack import _core
+    from hybridtrack.errors import InputDataError
+
+    sq = np.array([[-0.1, -0.1], [0.1, -0.1], [0.1, 0.1], [-0.1, 0.1]])
+    rot = np.stack([np.eye(3)] * 2)
+    tr = np.zeros((2, 3))
+    verts = np.concatenate([sq, sq])
+    nxt = np.array([1, 2, 3, 0, 5, 6, 7, 4], dtype=np.int64)
+    off = np.array([0, 4, 8], dtype=np.int64)
+    comp = np.array([False, False])
+    origin, dirs = np.array([-500.0, 0.0, 1500.0]), np.array([[1.0, 0.0, 0.0]])
+    t0, t1 = _core.hull_intervals(origin, dirs, rot, tr, verts, nxt, off, comp, 2)
+    np.testing.assert_allclose([t0[0], t1[0]], [350.0, 650.0], atol=1e-9)
+    bad = [
+        dict(offsets=np.array([0, 4, 7], dtype=np.int64)),
+        dict(next=np.array([1, 2, 3, 4, 5, 6, 7, 4], dtype=np.int64)),
+        dict(rotations=rot[:1]),
+        dict(complement=comp[:1]),
+        dict(origin=np.zeros(2)),
+    ]
+    for b in bad:
+        args = dict(origin=origin, directions=dirs, rotations=rot, translations=tr, vertices=verts, next=nxt,
+                    offsets=off, complement=comp, need=2)
+        args.update(b)
+        with pytest.raises(InputDataError):
+            _core.hull_intervals(**args)

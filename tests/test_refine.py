@@ -1,6 +1,8 @@
 """Force/moment refinement (Eqs 32-41): convergence, monotone D, limits, threads, parity of one
 iteration with the NumPy reference, bad input, and a recorded case where refinement alone fails."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
@@ -216,3 +218,22 @@ def test_converges_for_few_and_many_points(count, bound):
     err = mean_joint_error(refine(starts, pts, nrm, BODY, LIMITS).poses, x)
     print(f"S = {count}: median mean joint error {np.median(err):.2f} mm")
     assert np.median(err) < bound
+
+
+def test_the_config_defaults_are_the_cores_and_cross_as_one_object():
+    """RefineConfig's defaults are read from the Rust core; the settings cross as one typed
+    object that the core checks again (no positional tuple to keep in sync)."""
+    from hybridtrack import _core
+
+    core = _core.RefineConfig()
+    names = [f.name for f in dataclasses.fields(RefineConfig)]
+    assert RefineConfig() == RefineConfig(**{n: getattr(core, n) for n in names})
+    cfg = RefineConfig(max_iter=7, tol=0.5, min_improvement=2e-4, step=0.5, max_halvings=3, damping=0.1,
+                       plane_weight=0.5, solver="jacobi", stiffness=2.0)
+    crossed = cfg._as_core()
+    assert {n: getattr(crossed, n) for n in names} == dataclasses.asdict(cfg)
+    for bad in ({"step": 5.0}, {"solver": "newton"}, {"plane_weight": -0.1}, {"tol": float("nan")}):
+        with pytest.raises(InputDataError):
+            _core.RefineConfig(**bad)
+    with pytest.raises(TypeError):
+        _core.RefineConfig(10)  # keywords only

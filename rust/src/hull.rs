@@ -15,7 +15,7 @@
 //!
 //! The crossings are exactly those of the brute-force test of every (ray, edge) pair, but each
 //! edge is only tested against the rays whose angle about the epipole lies in the edge's arc
-//! (`EdgeArc`, widened by a margin far above rounding; hull.py's `_crossings_all` uses the same
+//! (`EdgeArc`, widened by a margin far above rounding; _reference.py's `hull_crossings_all` uses the same
 //! angles, without the exact test). Target views may run on several threads; their crossings are
 //! merged in view order and sorted per ray by (t, view), so results are identical for any thread
 //! count.
@@ -82,7 +82,7 @@ struct PreparedCone {
 /// (orthogonal to `o`). With `theta` and `phi` the angles of `v` and `g` in the plane orthogonal
 /// to `o`, that is the sign of `cos(theta - phi)`, which flips at `theta = phi + pi/2 (mod pi)`:
 /// edge `(a, b)` separates the rays whose `theta (mod pi)` lies in the arc from `phi_a + pi/2`
-/// spanning `wrap(phi_b - phi_a)` (the angular sweep of hull.py's `_crossings_all`). Here it only
+/// spanning `wrap(phi_b - phi_a)` (the angular sweep of _reference.py's `hull_crossings_all`). Here it only
 /// *culls*: the rays in the arc (widened by `ARC_MARGIN`) get the exact side test, so the
 /// crossings are the brute-force ones.
 #[derive(Clone, Copy, Debug)]
@@ -281,8 +281,8 @@ fn gather_crossings(c: &PreparedCone, dirs: &[Vector]) -> Vec<(u32, f64)> {
     found
 }
 
-/// The first interval of the sorted crossings in at least `need` cones (hull.py's
-/// `_first_intervals` for one ray).
+/// The first interval of the sorted crossings in at least `need` cones (_reference.py's
+/// `hull_first_intervals` for one ray).
 fn sweep(crossings: &[(f64, u32)], start_inside: &[bool], state: &mut Vec<bool>, need: usize) -> Option<RayInterval> {
     state.clear();
     state.extend_from_slice(start_inside);

@@ -1,5 +1,5 @@
 //! hybridtrack's Rust core: the body model's geometry and kinematics, nearest points, the
-//! likelihood (Eqs 29-31) and force/moment refinement (Eqs 32-41), for many particles in
+//! distance term D (Eqs. 30-31) and force/moment refinement (Eqs. 32-41), for many particles in
 //! parallel; and the visual hull's ray/cone intervals.
 //!
 //! Everything here is plain Rust on slices and nalgebra types returning `Result<_, CoreError>`;

@@ -1,4 +1,5 @@
-//! The distance term D (Eqs 30-31) and the likelihood (Eq 29).
+//! The distance term D (Eqs. 30-31), of all the scene points for one pose or many. The
+//! likelihood of Eq. 29, `exp(-D / sigma^2)`, is taken from it in Python (`geometry.log_likelihood`).
 
 use crate::batch::map_indexed;
 use crate::body::kinematics::forward_kinematics_unchecked;
@@ -14,7 +15,7 @@ pub struct LikelihoodConfig {
     pub epsilon: f64,
     /// Truncation of the robust function: rho(u^2) = min(u^2, truncation^2), in mm.
     pub truncation: f64,
-    /// sigma of Eq 29, in mm: p(I | x) is proportional to exp(-D / sigma^2).
+    /// sigma of Eq. 29, in mm: p(I | x) is proportional to exp(-D / sigma^2).
     pub sigma: f64,
 }
 
@@ -114,6 +115,7 @@ pub fn distance_term(body: &PosedBody, scene: &Scene, cfg: &LikelihoodConfig) ->
         // Eq. 31
         sum += cfg.point_distance(c.projection.distance, n, &c.projection.normal);
     }
+    // Eq. 30
     sum / scene.len() as f64
 }
 

@@ -64,15 +64,3 @@ pub const JOINT_NAMES: [&str; N_JOINTS] = [
 pub const fn points_down(part: usize) -> bool {
     !matches!(part, TORSO | HEAD)
 }
-
-/// Is `ancestor` on the path from `part` to the root (a part counts as its own ancestor)?
-pub fn is_ancestor(ancestor: usize, part: usize) -> bool {
-    let mut p = Some(part);
-    while let Some(q) = p {
-        if q == ancestor {
-            return true;
-        }
-        p = PARENT[q];
-    }
-    false
-}

@@ -1,4 +1,4 @@
-//! Joint limits and the clamp of Eq 41: `x_lb <= x + dx <= x_ub`.
+//! Joint limits and the clamp of Eq. 41: `x_lb <= x + dx <= x_ub`.
 
 use crate::error::{check_len, CoreError, Result};
 
@@ -28,11 +28,6 @@ impl JointLimits {
         l.copy_from_slice(lower);
         u.copy_from_slice(upper);
         Ok(Self { lower: l, upper: u })
-    }
-
-    /// No limits at all.
-    pub fn unbounded() -> Self {
-        Self { lower: [f64::NEG_INFINITY; N_DOF], upper: [f64::INFINITY; N_DOF] }
     }
 
     // Eq. 41: x_lb <= x <= x_ub

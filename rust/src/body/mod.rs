@@ -1,5 +1,5 @@
 //! The 10-part cylinder body model of the paper (Section II): parts, the 25-DoF layout, body
-//! dimensions, joint limits (Eq 41) and forward kinematics.
+//! dimensions, joint limits (Eq. 41) and forward kinematics.
 //!
 //! Frames: world is right-handed, millimetres, z up. In the rest pose (all 25 values zero) the
 //! person stands upright at the world origin facing +y, the subject's right towards +x, arms

@@ -104,6 +104,7 @@ impl PosedBody {
     }
 
     /// Projection onto one part, in world coordinates.
+    #[cfg(test)]
     pub fn project_point_part(&self, part: usize, p_world: &Vector) -> SurfaceProjection {
         let f = self.frame(part);
         let local = self.project_local_point_part(part, &f.apply_inverse(p_world));

@@ -102,7 +102,7 @@ pub enum StopReason {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RefineOutcome {
     pub pose: [f64; N_DOF],
-    /// D (Eq 30) of `pose`.
+    /// D (Eq. 30) of `pose`.
     pub distance: f64,
     pub iterations: usize,
     pub stop: StopReason,

@@ -1,27 +1,27 @@
-//! Local optimisation by simulated physical forces and moments (paper Section V-B, Eqs 32-41).
+//! Local optimisation by simulated physical forces and moments (paper Section V-B, Eqs. 32-41).
 //!
 //! One iteration, for one pose:
 //! 1. correspondences: every scene point `p_i` is assigned to its nearest model point `p'_i`
 //!    (on part `k(i)`, with model normal `n_p'`);
-//! 2. a force per point (Eq 32), `F_i = rho(m_F |p_i p'_i|) a_i` with `m_F = cos(n_p, n_p')`
+//! 2. a force per point (Eq. 32), `F_i = rho(m_F |p_i p'_i|) a_i` with `m_F = cos(n_p, n_p')`
 //!    and `a_i` the unit vector from `p'_i` to `p_i`; `rho(u) = u` up to the truncation of the
 //!    likelihood and 0 beyond (outliers pull on nothing), so `F_i = m_F (p_i - p'_i)`;
 //!    *departure from the paper*: a point whose normal faces away from the model's
 //!    (`m_F <= 0`) exerts no force either, since a negative `m_F` would push the model away.
-//!    The truncation applies to `m_F |p p'|` as Eq 32 says, not to D's `m_d |p p'|`: a point
+//!    The truncation applies to `m_F |p p'|` as Eq. 32 says, not to D's `m_d |p p'|`: a point
 //!    D already counts as an outlier can still pull when its normals are far from aligned.
 //!    Measured, cutting those too gave a better median (1.0 against 1.4 mm) but fewer starts
 //!    converged within 10 iterations (90 % against 97 %), since a far-off limb loses its pull;
-//! 3. its moment about every joint `c_j` it acts through (Eq 33), `M_ij = L_ij x F_i` with
+//! 3. its moment about every joint `c_j` it acts through (Eq. 33), `M_ij = L_ij x F_i` with
 //!    `L_ij = p'_i - c_j` (the paper writes `F x L` with `L` pointing from the force to the
 //!    centre, the same vector);
-//! 4. hierarchical accumulation (Eqs 38-40): the torso's translation takes `sum F_i` and its
+//! 4. hierarchical accumulation (Eqs. 38-40): the torso's translation takes `sum F_i` and its
 //!    rotation `sum M_i0` over every point; a joint `j` takes the moments of the points on its
 //!    part and on all its descendants; a 1-DoF joint (elbow, knee) keeps only the component
 //!    about its X axis;
-//! 5. the update `dx` (Eqs 34-37) and the clamp to the joint limits (Eq 41).
+//! 5. the update `dx` (Eqs. 34-37) and the clamp to the joint limits (Eq. 41).
 //!
-//! **Step sizes** (the paper's `rho`, `lambda` and per-(part, ancestor) weights of Eqs 34-40,
+//! **Step sizes** (the paper's `rho`, `lambda` and per-(part, ancestor) weights of Eqs. 34-40,
 //! left open there). With `F_i = w_i (p_i - p'_i)`, the summed forces and moments are exactly
 //! the gradient of `E = 1/2 sum_i w_i |p_i - p'_i|^2` with respect to the torso translation and
 //! to an infinitesimal world-frame rotation vector `omega_j` of every joint (a point on part k

@@ -15,7 +15,7 @@ fn block_of(col: usize) -> usize {
     (0..N_PARTS).find(|&j| col >= DOF_SLICE[j].0 && col < DOF_SLICE[j].0 + DOF_SLICE[j].1).unwrap_or(TORSO)
 }
 
-/// The normalised step `delta` (Eqs 34-37 with `rho`, `lambda` as described in the module
+/// The normalised step `delta` (Eqs. 34-37 with `rho`, `lambda` as described in the module
 /// docs) and the RMS displacement of the correspondences it predicts, in mm.
 pub(super) fn solve(frames: &BodyFrames, stats: &[PartStats; N_PARTS], cfg: &RefineConfig, pull: Option<Pull<'_>>) -> Option<(GVector, f64)> {
     let (h, mut g, w_total) = accumulate(frames, stats, cfg.plane_weight);
@@ -48,6 +48,7 @@ pub(super) fn solve(frames: &BodyFrames, stats: &[PartStats; N_PARTS], cfg: &Ref
             a[(i, i)] = 1.0;
         }
     }
+    // Eq. 34, Eq. 35, Eq. 36, Eq. 37: the update, its step sizes the Gauss-Newton normalisation.
     let delta = na::Cholesky::new(a)?.solve(&g);
     if !delta.iter().all(|v| v.is_finite()) {
         return None;
@@ -57,7 +58,7 @@ pub(super) fn solve(frames: &BodyFrames, stats: &[PartStats; N_PARTS], cfg: &Ref
 }
 
 
-/// `x + alpha delta` in pose coordinates, clamped (Eq 41).
+/// `x + alpha delta` in pose coordinates, clamped (Eq. 41).
 pub(super) fn apply_step(pose: &[f64; N_DOF], frames: &BodyFrames, delta: &GVector, alpha: f64, limits: &JointLimits) -> [f64; N_DOF] {
     let mut out = *pose;
     for r in 0..3 {

@@ -48,7 +48,7 @@ impl PartStats {
 /// The hint of a point not yet assigned to any part.
 pub(super) const NO_HINT: u8 = u8::MAX;
 
-/// Correspondences of every scene point at `body`, D (Eq 30) and the per-part force sums.
+/// Correspondences of every scene point at `body`, D (Eq. 30) and the per-part force sums.
 /// `hints` holds each point's previous part, [`NO_HINT`] at first (speed only: the result does
 /// not depend on it).
 pub(super) fn evaluate(body: &PosedBody, scene: &Scene, lk: &LikelihoodConfig, hints: &mut [u8], stats: &mut [PartStats; N_PARTS]) -> f64 {
@@ -102,7 +102,7 @@ fn dof_axes(frames: &BodyFrames, part: usize) -> (usize, usize, Matrix3) {
     }
 }
 
-/// Eqs 38-40: the gradient `g` (summed forces, and moments about each joint of the points on
+/// Eqs. 38-40: the gradient `g` (summed forces, and moments about each joint of the points on
 /// it and its descendants) and the Gauss-Newton matrix `H` in the generalised coordinates
 /// (torso translation, one rotation vector per 3-DoF joint, one angle per 1-DoF joint).
 pub(super) fn accumulate(frames: &BodyFrames, stats: &[PartStats; N_PARTS], plane_weight: f64) -> (HMatrix, GVector, f64) {
@@ -139,7 +139,7 @@ pub(super) fn accumulate(frames: &BodyFrames, stats: &[PartStats; N_PARTS], plan
             let (start1, n1, a1) = axes[j1];
             // Lever arms about joint j1 are q + o1.
             let o1 = c_k - frames.part[j1].translation;
-            // Eqs. 39-40: moment about joint j1, sum (q + o1) x F, projected on its DoF axes.
+            // Eq. 39, Eq. 40: moment about joint j1, sum (q + o1) x F, projected on its DoF axes.
             let m = st.tq + o1.cross(&st.f);
             let gm = a1.transpose() * m;
             for r in 0..n1 {
