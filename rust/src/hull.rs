@@ -113,7 +113,7 @@ fn wrap_pi(a: f64) -> f64 {
 }
 
 /// Whether the normalised image point `p` is inside the polygons (even-odd rule, a horizontal ray
-/// towards +x; the same test as hull.py's `_inside_even_odd`).
+/// towards +x; the same test as _reference.py's `hull_inside_even_odd`).
 fn inside_even_odd(p: Vector2, vertices: &[Vector2], next: &[usize]) -> bool {
     let mut count = 0usize;
     for (k, a) in vertices.iter().enumerate() {
