@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import NamedTuple
 
@@ -56,8 +56,16 @@ GLOBAL_DOFS = (0, 1, 2, 5)
 _ATTACH = ("r_shoulder", "l_shoulder", "r_hip", "l_hip", "neck")
 #: The Rust core's flat body array: field name -> slice (rust/src/body/dims.rs, BODY_LAYOUT).
 _LAYOUT: dict[str, slice] = {name: slice(start, start + count) for name, start, count in _core.BODY_LAYOUT}
+
+
+def _fields(a: np.ndarray) -> dict:
+    """The flat array's fields by name: a float for a one-entry field, else a tuple."""
+    out = {name: tuple(float(v) for v in a[sl]) for name, sl in _LAYOUT.items()}
+    return {name: v[0] if len(v) == 1 else v for name, v in out.items()}
+
+
 #: The default body, defined once in Rust (``BodyDims::default``).
-_DEFAULT = {name: tuple(float(v) for v in _core.default_body()[sl]) for name, sl in _LAYOUT.items()}
+_DEFAULT = _fields(_core.default_body())
 
 
 def _vec3(v, name: str) -> tuple[float, float, float]:
@@ -78,7 +86,7 @@ class BodyDimensions:
 
     lengths: tuple[float, ...] = _DEFAULT["lengths"]
     radii: tuple[float, ...] = _DEFAULT["radii"]
-    torso_radius_y: float = _DEFAULT["torso_radius_y"][0]
+    torso_radius_y: float = _DEFAULT["torso_radius_y"]
     r_shoulder: tuple[float, float, float] = _DEFAULT["r_shoulder"]
     l_shoulder: tuple[float, float, float] = _DEFAULT["l_shoulder"]
     r_hip: tuple[float, float, float] = _DEFAULT["r_hip"]
@@ -88,8 +96,8 @@ class BodyDimensions:
     #: forearm) and the lower legs' past the ankles (the heel, to the sole); the joints stay at
     #: the bones' ends. Departure from the paper's model: without them the points of hands and
     #: feet drag the limbs' end caps onto themselves (the body sank 30 mm onto its feet).
-    hand_length: float = _DEFAULT["hand_length"][0]
-    foot_height: float = _DEFAULT["foot_height"][0]
+    hand_length: float = _DEFAULT["hand_length"]
+    foot_height: float = _DEFAULT["foot_height"]
 
     def __post_init__(self) -> None:
         for name in ("lengths", "radii"):
@@ -131,10 +139,7 @@ class BodyDimensions:
         a = np.asarray(a, dtype=np.float64).reshape(-1)
         if a.shape != (_core.N_BODY_PARAMS,):
             raise ModelFileError(f"body dimensions: expected {_core.N_BODY_PARAMS} numbers, got {a.shape[0]}")
-        fields_ = {name: tuple(float(v) for v in a[sl]) for name, sl in _LAYOUT.items()}
-        scalars = {name: v[0] for name, v in fields_.items() if _LAYOUT[name].stop - _LAYOUT[name].start == 1
-                   and name not in ("lengths", "radii")}
-        return cls(**{**fields_, **scalars})
+        return cls(**_fields(a))
 
     def to_dict(self) -> dict:
         d = {
