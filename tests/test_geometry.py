@@ -58,7 +58,7 @@ def test_d_is_zero_on_the_model_and_grows_with_displacement(x, seed):
     # only be as far as the push), and strictly so overall.
     ds = [distance_term(x, s.points + delta * s.normals, s.normals, config=cfg) for delta in (0.0, 2.0, 5.0, 10.0)]
     assert all(b > a for a, b in zip(ds, ds[1:]))
-    # Eq 31: d <= ((1 + epsilon) * push)^2 for every point.
+    # Eq. 31: d <= ((1 + epsilon) * push)^2 for every point.
     assert ds[1] <= ((1 + cfg.epsilon) * 2.0) ** 2 + 1e-9
 
 
@@ -68,7 +68,7 @@ def test_d_follows_eqs_30_31_on_a_hand_made_case():
     p = np.array([[300.0, 0.0, 300.0], [300.0, 0.0, 300.0], [0.0, 0.0, 5000.0]])
     n = np.array([[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
     cfg = LikelihoodConfig(epsilon=0.5, truncation=70.0)
-    # Eq 31: aligned -> ((1 - 0.5) * 60)^2; opposed -> ((1 + 0.5) * 60)^2 = 8100 > 70^2 -> truncated;
+    # Eq. 31: aligned -> ((1 - 0.5) * 60)^2; opposed -> ((1 + 0.5) * 60)^2 = 8100 > 70^2 -> truncated;
     # far away -> truncated.
     expected = ((0.5 * 60.0) ** 2 + 70.0**2 + 70.0**2) / 3
     assert distance_term(x, p, n, config=cfg) == pytest.approx(expected)

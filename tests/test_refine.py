@@ -1,4 +1,4 @@
-"""Force/moment refinement (Eqs 32-41): convergence, monotone D, limits, threads, parity of one
+"""Force/moment refinement (Eqs. 32-41): convergence, monotone D, limits, threads, parity of one
 iteration with the NumPy reference, bad input, and a recorded case where refinement alone fails."""
 
 import dataclasses

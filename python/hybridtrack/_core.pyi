@@ -41,7 +41,7 @@ _F = NDArray[np.float64]
 
 @final
 class LikelihoodConfig:
-    """D's and the likelihood's settings (Eqs 29-31); a field left out takes the Rust default."""
+    """D's and the likelihood's settings (Eqs. 29-31); a field left out takes the Rust default."""
 
     def __new__(cls, *, epsilon: float | None = None, truncation: float | None = None,
                 sigma: float | None = None) -> LikelihoodConfig: ...
@@ -87,10 +87,10 @@ def nearest_points(pose: _F, body: _F, points: _F) -> tuple[_F, _F, NDArray[np.i
 
 def distance_terms(poses: _F, body: _F, points: _F, normals: _F, likelihood: LikelihoodConfig,
                    threads: int = 0) -> _F:
-    """poses (N, 25), points/normals (S, 3) -> D (N,) of Eq 30."""
+    """poses (N, 25), points/normals (S, 3) -> D (N,) of Eq. 30."""
 
 def clamp_poses(poses: _F, lower: _F, upper: _F) -> _F:
-    """poses (N, 25) clamped to [lower, upper] (Eq 41)."""
+    """poses (N, 25) clamped to [lower, upper] (Eq. 41)."""
 
 def default_body() -> _F:
     """The default body's (38,) parameter array (layout BODY_LAYOUT)."""

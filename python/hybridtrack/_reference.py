@@ -168,7 +168,7 @@ def nearest_points(x, points, body: BodyDimensions):
 
 
 def distance_term(x, points, normals, body: BodyDimensions, epsilon=0.5, truncation=50.0) -> float:
-    """D of Eqs 30-31 for one pose."""
+    """D of Eqs. 30-31 for one pose."""
     nrm = np.asarray(normals, dtype=float)
     nrm = nrm / np.linalg.norm(nrm, axis=1)[:, None]
     _, n_model, _, dist, _ = nearest_points(x, points, body)
@@ -195,7 +195,7 @@ def _euler_near(Rm, near):
 
 def refine_step(x, points, normals, body: BodyDimensions, limits: JointLimits, epsilon=0.5, truncation=50.0,
                 step=1.0, damping=0.01, plane_weight=0.99, solver="gauss_newton") -> np.ndarray:
-    """One force/moment iteration (Eqs 32-41) of ``x: (25,)`` without the line search, from an
+    """One force/moment iteration (Eqs. 32-41) of ``x: (25,)`` without the line search, from an
     explicit Jacobian: the twin of ``hybridtrack.refine.refine_step``. (``epsilon`` only enters
     D, i.e. the line search, so it does not change this step.)"""
     lo, hi = limits.lower_array, limits.upper_array
@@ -225,7 +225,7 @@ def refine_step(x, points, normals, body: BodyDimensions, limits: JointLimits, e
             J[sel, :, start:start + 3] = -_skew(lever)  # d p' / d omega = omega x L
         else:
             J[sel, :, start] = np.cross(R[j][:, 0][None], lever)
-    # Gradient = summed forces and moments (Eqs 38-40); H blends point-to-point and -plane.
+    # Gradient = summed forces and moments (Eqs. 38-40); H blends point-to-point and -plane.
     g = np.einsum("s,sik,si->k", w, J, r)
     JtJ = np.einsum("s,sik,sil->kl", w, J, J)
     Jn = np.einsum("sik,si->sk", J, n_m)

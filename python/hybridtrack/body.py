@@ -224,7 +224,7 @@ _DEFAULT_LIMITS = {
 
 @dataclass(frozen=True)
 class JointLimits:
-    """Lower and upper bounds of each pose entry (Eq 41); infinite where a DoF is free."""
+    """Lower and upper bounds of each pose entry (Eq. 41); infinite where a DoF is free."""
 
     lower: tuple[float, ...] = field(default_factory=lambda: tuple(_DEFAULT_LIMITS[n][0] for n in DOF_NAMES))
     upper: tuple[float, ...] = field(default_factory=lambda: tuple(_DEFAULT_LIMITS[n][1] for n in DOF_NAMES))
@@ -249,7 +249,7 @@ class JointLimits:
         return np.asarray(self.upper)
 
     def clamp(self, poses) -> np.ndarray:
-        """Eq 41: clamp ``poses: (25,)`` or ``(N, 25)`` into the limits."""
+        """Eq. 41: clamp ``poses: (25,)`` or ``(N, 25)`` into the limits."""
         p = np.asarray(poses)
         single = p.ndim == 1
         p2 = as_float_array(p.reshape(1, -1) if single else p, "poses", (-1, N_DOF))

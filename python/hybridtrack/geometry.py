@@ -1,4 +1,4 @@
-"""Nearest points on the body model and the distance term D / likelihood (Eqs 29-31).
+"""Nearest points on the body model and the distance term D / likelihood (Eqs. 29-31).
 
 All the work happens in the Rust core with the GIL released; this module checks inputs and
 names the results.
@@ -19,7 +19,7 @@ from .errors import InputDataError
 
 @dataclass(frozen=True)
 class LikelihoodConfig:
-    """Parameters of D (Eqs 30-31) and the likelihood (Eq 29).
+    """Parameters of D (Eqs. 30-31) and the likelihood (Eq. 29).
 
     ``epsilon``: normal modulation ``m_d = 1 - epsilon * cos(n_p, n_p')``, in [0, 1).
     ``truncation``: the truncated quadratic ``rho(u^2) = min(u^2, truncation^2)``, in mm; a
@@ -74,7 +74,7 @@ def nearest_points(pose, points, body: BodyDimensions | None = None) -> NearestP
 
 def distance_term(poses, points, normals, body: BodyDimensions | None = None,
                   config: LikelihoodConfig | None = None, threads: int = 0) -> np.ndarray | float:
-    """D (Eq 30) of ``poses: (25,)`` or ``(N, 25)`` against ``points, normals: (S, 3)``.
+    """D (Eq. 30) of ``poses: (25,)`` or ``(N, 25)`` against ``points, normals: (S, 3)``.
 
     Returns a float for one pose, ``(N,)`` for many. Identical for any ``threads``.
     """
@@ -87,7 +87,7 @@ def distance_term(poses, points, normals, body: BodyDimensions | None = None,
 
 
 def log_likelihood(d, config: LikelihoodConfig | None = None):
-    """Eq 29 up to its constant: ``log p(I | x) = -D / sigma^2``."""
+    """Eq. 29 up to its constant: ``log p(I | x) = -D / sigma^2``."""
     config = config or LikelihoodConfig()
     return -np.asarray(d) / config.sigma**2
 

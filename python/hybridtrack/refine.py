@@ -1,16 +1,16 @@
 """Local optimisation of poses by simulated physical forces and moments (paper Section V-B,
-Eqs 32-41), in the Rust core with the GIL released.
+Eqs. 32-41), in the Rust core with the GIL released.
 
 Every scene point pulls on its nearest model point with a force ``F = m_F (p - p')``
-(Eq 32, ``m_F = cos(n_p, n_p')``; points beyond the likelihood's truncation, or whose normals
-face away from the model's, exert none). Its moment about every joint it acts through (Eq 33)
-is accumulated up the body tree (Eqs 38-40): the torso's translation and rotation take every
+(Eq. 32, ``m_F = cos(n_p, n_p')``; points beyond the likelihood's truncation, or whose normals
+face away from the model's, exert none). Its moment about every joint it acts through (Eq. 33)
+is accumulated up the body tree (Eqs. 38-40): the torso's translation and rotation take every
 point, a joint the points on its part and its descendants, an elbow or knee only the component
 about its X axis. The accumulated forces and moments are the gradient of a weighted least
 squares fit; the step normalises them by the Gauss-Newton matrix of the same fit (the paper's
-open step sizes rho and lambda of Eqs 34-35, made scale-free: the same for any number of points
+open step sizes rho and lambda of Eqs. 34-35, made scale-free: the same for any number of points
 and in any length unit), halves the step when D rises and clamps the pose to the joint limits
-(Eq 41). See ``rust/src/refine/`` (its ``mod.rs``) for the derivation.
+(Eq. 41). See ``rust/src/refine/`` (its ``mod.rs``) for the derivation.
 """
 
 from __future__ import annotations
@@ -92,7 +92,7 @@ class RefineConfig:
 
 
 class RefineResult(NamedTuple):
-    """Refined ``poses (N, 25)`` (or ``(25,)`` for one pose), their ``distance`` D (Eq 30),
+    """Refined ``poses (N, 25)`` (or ``(25,)`` for one pose), their ``distance`` D (Eq. 30),
     ``(N,)`` or a float, and the ``iterations (N,)`` (or an int) each used."""
 
     poses: np.ndarray
