@@ -189,7 +189,7 @@ def test_hole_contours_face_into_the_hole(rig):
 
 
 def test_batched_crossings_match_per_view_crossings(rig, cylinder):
-    from hybridtrack.hull import _crossings, _crossings_all
+    from hybridtrack._reference import hull_crossings as _crossings, hull_crossings_all as _crossings_all
 
     cfg = HullConfig()
     views = [_prepare(c, i, cylinder[c.name], cfg) for i, c in enumerate(rig)]
@@ -288,7 +288,7 @@ def test_every_hull_point_projects_inside_every_silhouette(rig, cylinder):
 def test_interval_sweep_agrees_with_dense_sampling_along_rays(rig, cylinder):
     """For each ray, the exact first interval's ends are where dense samples of the ray change
     from outside to inside all the other silhouettes (to the sampling step)."""
-    from hybridtrack.hull import _crossings_all, _first_intervals
+    from hybridtrack._reference import hull_crossings_all as _crossings_all, hull_first_intervals as _first_intervals
 
     cfg = HullConfig()
     views = [_prepare(c, i, cylinder[c.name], cfg) for i, c in enumerate(rig)]
@@ -326,7 +326,8 @@ def _kernel_parity(masks: dict, rig: Rig, cfg: HullConfig, need: int | None = No
     """Per source view, the Rust intervals equal the NumPy ones (same rays with an interval, ends
     to 1e-6 mm), with the targets visual_hull builds (clipped views' image frames included).
     Returns the number of rays with an interval."""
-    from hybridtrack.hull import _crossings_all, _first_intervals, _first_intervals_rust
+    from hybridtrack._reference import hull_crossings_all as _crossings_all, hull_first_intervals as _first_intervals
+    from hybridtrack.hull import _first_intervals_rust
 
     views = [v for v in (_prepare(c, i, masks[c.name], cfg) for i, c in enumerate(rig)) if v is not None]
     need = len(views) - 1 if need is None else need
@@ -414,3 +415,33 @@ def test_rust_kernel_matches_numpy_on_random_poses():
         assert len(hp) > 100
 
     check()
+
+
+def test_the_core_rejects_malformed_polygons_with_input_errors():
+    """hull_intervals bypassing hull.py: bad offsets, a successor in another view, bad shapes."""
+    from hybridtrack import _core
+    from hybridtrack.errors import InputDataError
+
+    sq = np.array([[-0.1, -0.1], [0.1, -0.1], [0.1, 0.1], [-0.1, 0.1]])
+    rot = np.stack([np.eye(3)] * 2)
+    tr = np.zeros((2, 3))
+    verts = np.concatenate([sq, sq])
+    nxt = np.array([1, 2, 3, 0, 5, 6, 7, 4], dtype=np.int64)
+    off = np.array([0, 4, 8], dtype=np.int64)
+    comp = np.array([False, False])
+    origin, dirs = np.array([-500.0, 0.0, 1500.0]), np.array([[1.0, 0.0, 0.0]])
+    t0, t1 = _core.hull_intervals(origin, dirs, rot, tr, verts, nxt, off, comp, 2)
+    np.testing.assert_allclose([t0[0], t1[0]], [350.0, 650.0], atol=1e-9)
+    bad = [
+        dict(offsets=np.array([0, 4, 7], dtype=np.int64)),
+        dict(next=np.array([1, 2, 3, 4, 5, 6, 7, 4], dtype=np.int64)),
+        dict(rotations=rot[:1]),
+        dict(complement=comp[:1]),
+        dict(origin=np.zeros(2)),
+    ]
+    for b in bad:
+        args = dict(origin=origin, directions=dirs, rotations=rot, translations=tr, vertices=verts, next=nxt,
+                    offsets=off, complement=comp, need=2)
+        args.update(b)
+        with pytest.raises(InputDataError):
+            _core.hull_intervals(**args)

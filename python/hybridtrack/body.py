@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import NamedTuple
 
@@ -39,7 +39,8 @@ JOINT_NAMES: tuple[str, ...] = tuple(_core.JOINT_NAMES)
 """The 15 named joints returned by forward kinematics, in order."""
 PART_NAMES: tuple[str, ...] = tuple(_core.PART_NAMES)
 """The 10 body parts, indexed 0..9."""
-PART_PARENT: tuple[int, ...] = (-1, 0, 1, 0, 3, 0, 5, 0, 7, 0)
+PART_PARENT: tuple[int, ...] = tuple(int(p) for p in _core.PART_PARENT)
+"""The parent of each part in the kinematic tree, -1 for the root (the torso)."""
 N_DOF = len(DOF_NAMES)
 N_JOINTS = len(JOINT_NAMES)
 N_PARTS = len(PART_NAMES)
@@ -47,14 +48,24 @@ DOF_INDEX = {name: i for i, name in enumerate(DOF_NAMES)}
 JOINT_INDEX = {name: i for i, name in enumerate(JOINT_NAMES)}
 
 #: Which pose entries belong to each part: (first index, count).
-PART_DOF_SLICE: tuple[tuple[int, int], ...] = ((3, 3), (6, 3), (9, 1), (10, 3), (13, 1), (14, 3), (17, 1), (18, 3), (21, 1), (22, 3))
+PART_DOF_SLICE: tuple[tuple[int, int], ...] = tuple((int(a), int(b)) for a, b in _core.PART_DOF_SLICE)
 
 #: Pose entries of the global position and heading; the articulation is everything else.
 GLOBAL_DOFS = (0, 1, 2, 5)
 
 _ATTACH = ("r_shoulder", "l_shoulder", "r_hip", "l_hip", "neck")
-_DEFAULT_LENGTHS = (520.0, 290.0, 260.0, 290.0, 260.0, 430.0, 420.0, 430.0, 420.0, 260.0)
-_DEFAULT_RADII = (150.0, 45.0, 38.0, 45.0, 38.0, 70.0, 52.0, 70.0, 52.0, 80.0)
+#: The Rust core's flat body array: field name -> slice (rust/src/body/dims.rs, BODY_LAYOUT).
+_LAYOUT: dict[str, slice] = {name: slice(start, start + count) for name, start, count in _core.BODY_LAYOUT}
+
+
+def _fields(a: np.ndarray) -> dict:
+    """The flat array's fields by name: a float for a one-entry field, else a tuple."""
+    out = {name: tuple(float(v) for v in a[sl]) for name, sl in _LAYOUT.items()}
+    return {name: v[0] if len(v) == 1 else v for name, v in out.items()}
+
+
+#: The default body, defined once in Rust (``BodyDims::default``).
+_DEFAULT = _fields(_core.default_body())
 
 
 def _vec3(v, name: str) -> tuple[float, float, float]:
@@ -73,20 +84,20 @@ class BodyDimensions:
     are in the torso frame (origin at the pelvis, z up the spine, x to the subject's right).
     """
 
-    lengths: tuple[float, ...] = _DEFAULT_LENGTHS
-    radii: tuple[float, ...] = _DEFAULT_RADII
-    torso_radius_y: float = 100.0
-    r_shoulder: tuple[float, float, float] = (195.0, 0.0, 470.0)
-    l_shoulder: tuple[float, float, float] = (-195.0, 0.0, 470.0)
-    r_hip: tuple[float, float, float] = (95.0, 0.0, -20.0)
-    l_hip: tuple[float, float, float] = (-95.0, 0.0, -20.0)
-    neck: tuple[float, float, float] = (0.0, 0.0, 520.0)
+    lengths: tuple[float, ...] = _DEFAULT["lengths"]
+    radii: tuple[float, ...] = _DEFAULT["radii"]
+    torso_radius_y: float = _DEFAULT["torso_radius_y"]
+    r_shoulder: tuple[float, float, float] = _DEFAULT["r_shoulder"]
+    l_shoulder: tuple[float, float, float] = _DEFAULT["l_shoulder"]
+    r_hip: tuple[float, float, float] = _DEFAULT["r_hip"]
+    l_hip: tuple[float, float, float] = _DEFAULT["l_hip"]
+    neck: tuple[float, float, float] = _DEFAULT["neck"]
     #: The lower arms' surfaces run on this far past the wrists (the hand, in line with the
     #: forearm) and the lower legs' past the ankles (the heel, to the sole); the joints stay at
     #: the bones' ends. Departure from the paper's model: without them the points of hands and
     #: feet drag the limbs' end caps onto themselves (the body sank 30 mm onto its feet).
-    hand_length: float = 80.0
-    foot_height: float = 70.0
+    hand_length: float = _DEFAULT["hand_length"]
+    foot_height: float = _DEFAULT["foot_height"]
 
     def __post_init__(self) -> None:
         for name in ("lengths", "radii"):
@@ -117,21 +128,18 @@ class BodyDimensions:
         return self.lengths[index] + extra.get(index, 0.0)
 
     def to_array(self) -> np.ndarray:
-        """The flat ``(38,)`` layout the Rust core takes."""
-        out = list(self.lengths) + list(self.radii) + [self.torso_radius_y]
-        for name in _ATTACH:
-            out.extend(getattr(self, name))
-        out += [self.hand_length, self.foot_height]
-        return np.asarray(out, dtype=np.float64)
+        """The flat ``(38,)`` layout the Rust core takes (``_core.BODY_LAYOUT``)."""
+        out = np.empty(_core.N_BODY_PARAMS, dtype=np.float64)
+        for name, sl in _LAYOUT.items():
+            out[sl] = getattr(self, name)
+        return out
 
     @classmethod
     def from_array(cls, a) -> "BodyDimensions":
         a = np.asarray(a, dtype=np.float64).reshape(-1)
         if a.shape != (_core.N_BODY_PARAMS,):
             raise ModelFileError(f"body dimensions: expected {_core.N_BODY_PARAMS} numbers, got {a.shape[0]}")
-        attach = {name: tuple(a[21 + 3 * k: 24 + 3 * k]) for k, name in enumerate(_ATTACH)}
-        return cls(lengths=tuple(a[:10]), radii=tuple(a[10:20]), torso_radius_y=float(a[20]), **attach,
-                   hand_length=float(a[36]), foot_height=float(a[37]))
+        return cls(**_fields(a))
 
     def to_dict(self) -> dict:
         d = {
@@ -216,7 +224,7 @@ _DEFAULT_LIMITS = {
 
 @dataclass(frozen=True)
 class JointLimits:
-    """Lower and upper bounds of each pose entry (Eq 41); infinite where a DoF is free."""
+    """Lower and upper bounds of each pose entry (Eq. 41); infinite where a DoF is free."""
 
     lower: tuple[float, ...] = field(default_factory=lambda: tuple(_DEFAULT_LIMITS[n][0] for n in DOF_NAMES))
     upper: tuple[float, ...] = field(default_factory=lambda: tuple(_DEFAULT_LIMITS[n][1] for n in DOF_NAMES))
@@ -241,7 +249,7 @@ class JointLimits:
         return np.asarray(self.upper)
 
     def clamp(self, poses) -> np.ndarray:
-        """Eq 41: clamp ``poses: (25,)`` or ``(N, 25)`` into the limits."""
+        """Eq. 41: clamp ``poses: (25,)`` or ``(N, 25)`` into the limits."""
         p = np.asarray(poses)
         single = p.ndim == 1
         p2 = as_float_array(p.reshape(1, -1) if single else p, "poses", (-1, N_DOF))

@@ -1,4 +1,4 @@
-//! Joint limits and the clamp of Eq 41: `x_lb <= x + dx <= x_ub`.
+//! Joint limits and the clamp of Eq. 41: `x_lb <= x + dx <= x_ub`.
 
 use crate::error::{check_len, CoreError, Result};
 
@@ -30,16 +30,22 @@ impl JointLimits {
         Ok(Self { lower: l, upper: u })
     }
 
-    /// No limits at all.
-    pub fn unbounded() -> Self {
-        Self { lower: [f64::NEG_INFINITY; N_DOF], upper: [f64::INFINITY; N_DOF] }
-    }
-
     // Eq. 41: x_lb <= x <= x_ub
     pub fn clamp(&self, pose: &mut [f64]) {
         for (i, v) in pose.iter_mut().enumerate().take(N_DOF) {
             *v = v.clamp(self.lower[i], self.upper[i]);
         }
+    }
+
+    /// Eq. 41 for every row of `poses: (N, 25)`, row-major.
+    pub fn clamp_rows(&self, poses: &mut [f64]) -> Result<()> {
+        if poses.len() % N_DOF != 0 {
+            return Err(CoreError::Shape { what: "poses", expected: format!("(N, {N_DOF})"), got: format!("{} values", poses.len()) });
+        }
+        for row in poses.chunks_exact_mut(N_DOF) {
+            self.clamp(row);
+        }
+        Ok(())
     }
 
     pub fn contains(&self, pose: &[f64]) -> bool {
