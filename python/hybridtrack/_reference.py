@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from ._arrays import cross_rows as _cross
 from .body import N_DOF, N_PARTS, PART_DOF_SLICE, PART_PARENT, BodyDimensions, JointLimits
 
 _DOWN = (False, True, True, True, True, True, True, True, True, False)  # limbs hang along -z
@@ -307,13 +308,6 @@ def sample_surface(x, body: BodyDimensions, count: int, rng: np.random.Generator
 
 # --- The visual hull's ray/cone intervals (rust/src/hull.rs), in NumPy. The views are
 # hybridtrack.hull's private _View objects (camera, polygon vertices W, successors nxt, ...).
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise cross product (hybridtrack.hull's ``_cross``)."""
-    from .hull import _cross as cross
-
-    return cross(a, b)
 
 
 def hull_inside_even_odd(point: np.ndarray, view) -> bool:

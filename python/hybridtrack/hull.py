@@ -55,6 +55,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from . import _core
+from ._arrays import cross_rows as _cross
 from .cameras import Camera, Rig
 from .errors import InputDataError
 
@@ -286,14 +287,6 @@ def _prepare(cam: Camera, index: int, mask: np.ndarray, config: HullConfig) -> _
     if touches and config.beyond_image == "unknown":
         view.frame = _image_frame(cam, w, h)
     return view
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise cross product of (N, 3) and (N, 3) or (3,) arrays (np.cross costs ~20 us of
-    overhead per call, which adds up over the ~50 calls per frame)."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 def _first_intervals_rust(origin_w: np.ndarray, dirs_w: np.ndarray, targets: list[_View], need: int):
