@@ -36,6 +36,20 @@ def test_no_surface_sample_is_closer_than_the_nearest_point(x, q, seed):
     assert np.all(r.distance <= brute + 1e-9)
 
 
+def test_a_point_inside_the_torso_a_rounding_error_off_its_major_axis_projects_to_the_side():
+    """Regression (found by the property above): a torso tilt of 4e-195 rad put an interior
+    point 1e-193 mm off the ellipse's major axis, Newton's start landed on F's pole, and the
+    NaN sent the point to the base cap 100.2 mm away instead of the side 99.4 mm away."""
+    x = np.zeros(25)
+    x[3], x[4] = 4.09967171e-195, 0.125
+    q = np.array([[0.0, 0.0, 101.0]])
+    r = nearest_points(x, q)
+    s = sample_surface(x, 3000, rng=0, visible_only=False).points
+    assert np.isfinite(r.points).all()
+    assert r.distance[0] <= np.min(np.linalg.norm(s - q, axis=1)) + 1e-9
+    assert r.points[0, 2] > 50.0  # on the lateral face, not the base cap at the pelvis
+
+
 @given(poses(), points(n_max=30), st.floats(-np.pi, np.pi), st.lists(st.floats(-1000, 1000), min_size=3, max_size=3))
 def test_distances_are_unchanged_by_a_rigid_motion_of_pose_and_points(x, q, heading, shift):
     q = q + x[:3]

@@ -23,9 +23,13 @@ pub fn closest_point_on_ellipse(a: f64, b: f64, x: f64, y: f64) -> (f64, f64) {
 fn closest_first_quadrant(a: f64, b: f64, x0: f64, y0: f64) -> (f64, f64) {
     let a2 = a * a;
     let b2 = b * b;
-    if y0 > 0.0 {
+    // A `y0` below the rounding of `b^2` (e.g. 1e-193) makes the start `t0 = b y0 - b^2` round
+    // to `-b^2`, where `F` has its pole: Newton would return NaN. Such a point is on the major
+    // axis to machine precision, and the axis case below is its limit.
+    let t_start = (a * x0 - a2).max(b * y0 - b2);
+    if y0 > 0.0 && t_start + b2 > 0.0 {
         if x0 > 0.0 {
-            let mut t = (a * x0 - a2).max(b * y0 - b2);
+            let mut t = t_start;
             for _ in 0..64 {
                 // Two divisions per step instead of five: they dominate the cost.
                 let ia = 1.0 / (t + a2);
@@ -89,6 +93,19 @@ mod tests {
             prop_assert!(((qx / a).powi(2) + (qy / b).powi(2) - 1.0).abs() < 1e-9);
             let d = ((qx - x).powi(2) + (qy - y).powi(2)).sqrt();
             prop_assert!(d <= brute(a, b, x, y) + 1e-6);
+        }
+    }
+
+    #[test]
+    fn a_point_a_rounding_error_off_the_major_axis_is_the_axis_case() {
+        // Inside the evolute, y0 = 1e-193: the nearest point leaves the axis (finite, on the
+        // ellipse), exactly as for y0 = 0.
+        for (a, b) in [(150.0, 100.0), (125.0, 90.0)] {
+            let (qx, qy) = closest_point_on_ellipse(a, b, 10.0, 1e-193);
+            assert_eq!((qx, qy), closest_point_on_ellipse(a, b, 10.0, 0.0));
+            assert!(((qx / a).powi(2) + (qy / b).powi(2) - 1.0).abs() < 1e-12);
+            let (_, qy) = closest_point_on_ellipse(a, b, 10.0, -1e-193);
+            assert!(qy < 0.0);
         }
     }
 
