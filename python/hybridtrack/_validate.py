@@ -7,6 +7,11 @@ import numpy as np
 from .errors import InputDataError
 
 
+#: Larger magnitudes are no millimetres or radians of a person: refused, since squaring them
+#: in the kernels overflows (found by ``bench/fuzz.py``: NaN nearest points at 1e308 mm).
+MAX_ABS = 1e9
+
+
 def as_float_array(value, name: str, shape: tuple, *, allow_empty: bool = False) -> np.ndarray:
     """Return ``value`` as a C-contiguous float64 array of ``shape`` (``-1`` = any length).
 
@@ -26,6 +31,10 @@ def as_float_array(value, name: str, shape: tuple, *, allow_empty: bool = False)
     if not np.all(np.isfinite(arr)):
         bad = np.argwhere(~np.isfinite(arr))[0]
         raise InputDataError(f"{name}: value at index {tuple(int(i) for i in bad)} is {arr[tuple(bad)]}; all values must be finite")
+    if arr.size and np.abs(arr).max() > MAX_ABS:
+        bad = np.unravel_index(int(np.argmax(np.abs(arr))), arr.shape)
+        raise InputDataError(f"{name}: value at index {tuple(int(i) for i in bad)} is {arr[bad]:.3g}; "
+                             f"magnitudes above {MAX_ABS:.0e} (mm or rad) are refused")
     return np.ascontiguousarray(arr)
 
 

@@ -136,7 +136,10 @@ class BodyDimensions:
 
     @classmethod
     def from_array(cls, a) -> "BodyDimensions":
-        a = np.asarray(a, dtype=np.float64).reshape(-1)
+        a = np.asarray(a)
+        if a.dtype.kind not in "iuf":
+            raise ModelFileError(f"body dimensions: expected {_core.N_BODY_PARAMS} real numbers, got dtype {a.dtype}")
+        a = a.astype(np.float64).reshape(-1)
         if a.shape != (_core.N_BODY_PARAMS,):
             raise ModelFileError(f"body dimensions: expected {_core.N_BODY_PARAMS} numbers, got {a.shape[0]}")
         return cls(**_fields(a))
@@ -163,9 +166,12 @@ class BodyDimensions:
             for name in ("hand_length", "foot_height"):
                 if name in d:
                     kwargs[name] = float(d[name])
-        except (KeyError, TypeError, ValueError) as exc:
+        except (KeyError, TypeError, ValueError, OverflowError) as exc:
             raise ModelFileError(f"{source}: missing or malformed entry {exc}") from None
-        return cls(**kwargs)
+        try:
+            return cls(**kwargs)
+        except (ModelFileError, TypeError, ValueError, OverflowError) as exc:  # name the file
+            raise ModelFileError(f"{source}: {exc}" if source not in str(exc) else str(exc)) from None
 
     def save(self, path) -> None:
         Path(path).write_text(json.dumps(self.to_dict(), indent=2))

@@ -66,8 +66,11 @@ def check_rotation(R, where: str, tol: float = 1e-6) -> np.ndarray:
     """Return ``R`` as a read-only (3, 3) float64 array, or raise :class:`CalibrationError` if it is
     not a proper rotation (orthonormal to ``tol``, determinant +1)."""
     R = _matrix(R, "R", (3, 3), where)
-    err = float(np.abs(R @ R.T - np.eye(3)).max())
-    det = float(np.linalg.det(R))
+    if np.abs(R).max() > 2.0:  # no entry of a rotation exceeds 1 (and R R^T would overflow)
+        err, det = float(np.abs(R).max()), float("nan")
+    else:
+        err = float(np.abs(R @ R.T - np.eye(3)).max())
+        det = float(np.linalg.det(R))
     if err > tol or abs(det - 1.0) > tol:
         raise CalibrationError(
             f"{where}: R is no rotation (|R R^T - I|max = {err:.3g}, det = {det:.6g}); "
@@ -272,7 +275,10 @@ def _read_names(fs: cv2.FileStorage, path: Path) -> list[str]:
     for i in range(node.size()):
         item = node.at(i)
         if item.isString():
-            names.append(item.string())
+            try:
+                names.append(item.string())
+            except UnicodeDecodeError:
+                raise CalibrationError(f"{path}: entry {i} of 'names' is not UTF-8 text") from None
         elif item.isInt() or item.isReal():
             v = item.real()
             names.append(str(int(v)) if float(v).is_integer() else str(v))
@@ -288,30 +294,68 @@ def _open_fs(path: Path) -> cv2.FileStorage:
         raise CalibrationError(f"{path}: calibration file not found")
     try:
         fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
-    except cv2.error as exc:
+    except (cv2.error, SystemError) as exc:  # OpenCV's parser fails with either on damaged files
         raise CalibrationError(f"{path}: cannot parse as OpenCV FileStorage YAML ({str(exc).strip()})") from None
     if not fs.isOpened():
         raise CalibrationError(f"{path}: cannot open as OpenCV FileStorage YAML")
+    if not fs.root().isMap():
+        fs.release()
+        raise CalibrationError(f"{path}: not a YAML map of names, K_<name>, dist_<name>, ... (is it a calibration file?)")
     return fs
 
 
+def _metres_to_mm(t_m: np.ndarray, where: str) -> np.ndarray:
+    with np.errstate(over="ignore"):
+        t_mm = t_m * MM_PER_M
+    if not np.all(np.isfinite(t_mm)):
+        raise CalibrationError(f"{where}: translation {t_m.tolist()} m is too large")
+    return t_mm
+
+
+def _node_numbers(node, key: str, path: Path) -> np.ndarray:
+    vals = []
+    for i in range(node.size()):
+        item = node.at(i)
+        if not (item.isReal() or item.isInt()):
+            raise CalibrationError(f"{path}: {key}: entry {i} is not a number")
+        vals.append(item.real())
+    return np.array(vals, dtype=np.float64)
+
+
 def _node_mat(fs: cv2.FileStorage, key: str, path: Path) -> np.ndarray | None:
+    """``key`` as an array: an ``!!opencv-matrix`` (rows, cols, data) or a plain list of numbers.
+
+    Read entry by entry rather than with ``FileNode.mat()``, which frees memory twice (and
+    aborts the process) on a matrix with negative ``cols`` (found by ``bench/fuzz.py``).
+    """
     node = fs.getNode(key)
     if node.empty():
         return None
-    m = node.mat()
-    if m is None:
-        if node.isSeq():
-            return np.array([node.at(i).real() for i in range(node.size())], dtype=np.float64)
-        raise CalibrationError(f"{path}: {key} is not a matrix")
-    return np.asarray(m, dtype=np.float64)
+    if node.isSeq():
+        return _node_numbers(node, key, path)
+    if node.isReal() or node.isInt():
+        return np.array([node.real()])
+    if node.isMap():
+        rows, cols, data = node.getNode("rows"), node.getNode("cols"), node.getNode("data")
+        if rows.empty() or cols.empty() or data.empty() or not data.isSeq():
+            raise CalibrationError(f"{path}: {key} is not a matrix (expected rows, cols and data)")
+        r, c = rows.real(), cols.real()
+        vals = _node_numbers(data, key, path)
+        if not (math.isfinite(r) and math.isfinite(c) and r == int(r) and c == int(c) and r >= 1 and c >= 1
+                and int(r) * int(c) == vals.size):
+            raise CalibrationError(f"{path}: {key} says rows {r:g} x cols {c:g} but holds {vals.size} numbers")
+        return vals.reshape(int(r), int(c))
+    raise CalibrationError(f"{path}: {key} is not a matrix")
 
 
 def _node_int(fs: cv2.FileStorage, key: str) -> int | None:
     node = fs.getNode(key)
     if node.empty():
         return None
-    return int(round(node.real()))
+    v = node.real()
+    if not (math.isfinite(v) and v == int(v)):
+        return -1  # not a whole number: Camera refuses the size, naming the camera
+    return int(v)
 
 
 def _rotation_from(rvec: np.ndarray | None, rot: np.ndarray | None, where: str) -> np.ndarray:
@@ -332,42 +376,58 @@ def load_easymocap(folder, names: list[str] | None = None) -> "Rig":
     """Read ``folder/intri.yml`` + ``folder/extri.yml`` (EasyMocap / ZJU-MoCap layout, metres)."""
     folder = Path(folder)
     ipath, epath = folder / "intri.yml", folder / "extri.yml"
-    fi, fe = _open_fs(ipath), _open_fs(epath)
+    fi = _open_fs(ipath)
     try:
-        all_names = _read_names(fi, ipath)
-        enode = fe.getNode("names")
-        if not enode.empty():
-            missing = [n for n in all_names if n not in _read_names(fe, epath)]
-            if missing:
-                raise CalibrationError(f"{epath}: cameras {missing} listed in {ipath.name} are missing from {epath.name}")
-        if names is not None:
-            unknown = [n for n in names if n not in all_names]
-            if unknown:
-                raise CalibrationError(f"{ipath}: cameras {unknown} are not calibrated (calibrated: {all_names})")
-            all_names = list(names)
-        cams = []
-        for n in all_names:
-            where = f"camera {n!r} ({folder})"
-            K = _node_mat(fi, f"K_{n}", ipath)
-            if K is None:
-                raise CalibrationError(f"{ipath}: camera {n!r} is named but K_{n} is missing")
-            dist = _node_mat(fi, f"dist_{n}", ipath)
-            if dist is None:
-                dist = _node_mat(fi, f"D_{n}", ipath)
-            if dist is None:
-                raise CalibrationError(f"{ipath}: camera {n!r} is named but dist_{n} is missing")
-            rvec, rot = _node_mat(fe, f"R_{n}", epath), _node_mat(fe, f"Rot_{n}", epath)
-            T = _node_mat(fe, f"T_{n}", epath)
-            if T is None or (rvec is None and rot is None):
-                raise CalibrationError(f"{epath}: camera {n!r} is named but {'T' if T is None else 'R/Rot'}_{n} is missing")
-            R = _rotation_from(rvec, rot, where)
-            w, h = _node_int(fi, f"W_{n}"), _node_int(fi, f"H_{n}")
-            size = (w, h) if w is not None and h is not None else None
-            T_mm = _matrix(T, "T", (3,), where) * MM_PER_M
-            cams.append(Camera(n, K=_matrix(K, "K", (3, 3), where), dist=_distortion(dist, where), R=R, T=T_mm, size=size))
+        fe = _open_fs(epath)
+    except CalibrationError:
+        fi.release()
+        raise
+    try:
+        return _read_easymocap(folder, names, ipath, epath, fi, fe)
+    except (cv2.error, SystemError, UnicodeDecodeError) as exc:  # a damaged file OpenCV half-parsed
+        msg = str(exc).strip().splitlines()[-1] if str(exc).strip() else type(exc).__name__
+        raise CalibrationError(f"{ipath} / {epath.name}: damaged calibration ({msg})") from None
     finally:
         fi.release()
         fe.release()
+
+
+def _read_easymocap(folder: Path, names, ipath: Path, epath: Path, fi, fe) -> "Rig":
+    """The cameras of an opened intri/extri pair (see :func:`load_easymocap`)."""
+    all_names = _read_names(fi, ipath)
+    enode = fe.getNode("names")
+    if not enode.empty():
+        missing = [n for n in all_names if n not in _read_names(fe, epath)]
+        if missing:
+            raise CalibrationError(f"{epath}: cameras {missing} listed in {ipath.name} are missing from {epath.name}")
+    if names is not None:
+        unknown = [n for n in names if n not in all_names]
+        if unknown:
+            raise CalibrationError(f"{ipath}: cameras {unknown} are not calibrated (calibrated: {all_names})")
+        all_names = list(names)
+    cams = []
+    for n in all_names:
+        where = f"camera {n!r} ({folder})"
+        K = _node_mat(fi, f"K_{n}", ipath)
+        if K is None:
+            raise CalibrationError(f"{ipath}: camera {n!r} is named but K_{n} is missing")
+        dist = _node_mat(fi, f"dist_{n}", ipath)
+        if dist is None:
+            dist = _node_mat(fi, f"D_{n}", ipath)
+        if dist is None:
+            raise CalibrationError(f"{ipath}: camera {n!r} is named but dist_{n} is missing")
+        rvec, rot = _node_mat(fe, f"R_{n}", epath), _node_mat(fe, f"Rot_{n}", epath)
+        T = _node_mat(fe, f"T_{n}", epath)
+        if T is None or (rvec is None and rot is None):
+            raise CalibrationError(f"{epath}: camera {n!r} is named but {'T' if T is None else 'R/Rot'}_{n} is missing")
+        R = _rotation_from(rvec, rot, where)
+        w, h = _node_int(fi, f"W_{n}"), _node_int(fi, f"H_{n}")
+        size = (w, h) if w is not None and h is not None else None
+        T_mm = _metres_to_mm(_matrix(T, "T", (3,), where), f"{epath}: camera {n!r}")
+        try:
+            cams.append(Camera(n, K=_matrix(K, "K", (3, 3), where), dist=_distortion(dist, where), R=R, T=T_mm, size=size))
+        except CalibrationError as exc:
+            raise CalibrationError(f"{ipath}: {exc}" if str(folder) not in str(exc) else str(exc)) from None
     return Rig(tuple(cams))
 
 
@@ -392,7 +452,11 @@ def load_toml(path, names: list[str] | None = None) -> "Rig":
     path = Path(path)
     if not path.is_file():
         raise CalibrationError(f"{path}: calibration file not found")
-    data = _toml_loads(path.read_text(encoding="utf-8"), path)
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise CalibrationError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start}); TOML files are UTF-8") from None
+    data = _toml_loads(text, path)
     cams = []
     for key, table in data.items():
         if not isinstance(table, dict) or "matrix" not in table:
@@ -408,9 +472,13 @@ def load_toml(path, names: list[str] | None = None) -> "Rig":
         if size is not None:
             size = tuple(_matrix(size, "size", (2,), where).tolist())
         R = check_rotation(cv2.Rodrigues(_matrix(table["rotation"], "rotation", (3, 1), where))[0], where)
-        cams.append(Camera(name, K=_matrix(table["matrix"], "matrix", (3, 3), where),
-                           dist=_distortion(table["distortions"], where), R=R,
-                           T=_matrix(table["translation"], "translation", (3,), where) * MM_PER_M, size=size))
+        try:
+            cams.append(Camera(name, K=_matrix(table["matrix"], "matrix", (3, 3), where),
+                               dist=_distortion(table["distortions"], where), R=R,
+                               T=_metres_to_mm(_matrix(table["translation"], "translation", (3,), where), where),
+                               size=size))
+        except CalibrationError as exc:
+            raise CalibrationError(f"{path}: {exc}" if str(path) not in str(exc) else str(exc)) from None
     if not cams:
         raise CalibrationError(f"{path}: no camera tables (with 'matrix') found")
     rig = Rig(tuple(cams))

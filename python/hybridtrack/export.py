@@ -76,8 +76,8 @@ class TrackData:
         joints = np.asarray(self.joints, dtype=np.float64)
         if joints.ndim != 3 or joints.shape[1:] != (len(self.joint_names), 3) or joints.shape[0] == 0:
             raise InputDataError(f"joints must be (T, {len(self.joint_names)}, 3) with T >= 1, got {joints.shape}")
-        if np.any(np.isinf(joints)):
-            raise InputDataError("joints contain infinite values")
+        if np.any(np.isinf(joints)) or np.nanmax(np.abs(joints), initial=0.0) > 1e9:
+            raise InputDataError("joints contain infinite values or values over 1e9 mm")
         frames = np.asarray(self.frames)
         if frames.shape != (joints.shape[0],) or frames.dtype.kind not in "iu":
             raise InputDataError(f"frames must be ({joints.shape[0]},) whole numbers, got {frames.shape} {frames.dtype}")
@@ -91,7 +91,7 @@ class TrackData:
         object.__setattr__(self, "fps", fps)
         if self.poses is not None:
             poses = np.asarray(self.poses, dtype=np.float64)
-            if poses.shape != (joints.shape[0], N_DOF) or np.any(np.isinf(poses)):
+            if poses.shape != (joints.shape[0], N_DOF) or np.any(np.isinf(poses)) or np.nanmax(np.abs(poses), initial=0.0) > 1e9:
                 raise InputDataError(f"poses must be ({joints.shape[0]}, {N_DOF}) without infinities, got {poses.shape}")
             object.__setattr__(self, "poses", poses)
 
@@ -308,6 +308,8 @@ def read_trc(path) -> dict:
         raise InputDataError(f"{path}: a frame line is not numbers ({exc})") from None
     if data.ndim != 2 or data.shape[1] != 2 + 3 * n_markers:
         raise InputDataError(f"{path}: frame lines must have {2 + 3 * n_markers} columns")
+    if np.any(np.isinf(data)) or np.nanmax(np.abs(data), initial=0.0) > 1e12:
+        raise InputDataError(f"{path}: values must be finite numbers (or NaN for a missing marker)")
     joints = data[:, 2:].reshape(n_frames, n_markers, 3) * _check_units(units) @ Z_UP_TO_Y_UP
     return {"names": names, "fps": fps, "units": units, "frames": data[:, 0].astype(np.int64) - 1,
             "times": data[:, 1], "joints": joints}

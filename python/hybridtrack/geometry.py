@@ -81,6 +81,8 @@ def distance_term(poses, points, normals, body: BodyDimensions | None = None,
     body = body or BodyDimensions()
     config = config or LikelihoodConfig()
     single = np.asarray(poses).ndim == 1
+    if normals is None:
+        raise InputDataError("normals: D needs the scene's normals (S, 3), got None")
     pts, nrm = _scene(points, normals)
     d = _core.distance_terms(_poses(poses), body.to_array(), pts, nrm, config._as_core(), as_threads(threads))
     return float(d[0]) if single else d

@@ -453,28 +453,36 @@ class VQPCAPrior:
 
     @classmethod
     def load(cls, path) -> "VQPCAPrior":
+        """Read a model written by :meth:`save`. Never unpickles: a file that is not an ``.npz``
+        of numeric arrays is refused with a :class:`ModelFileError` naming it."""
         path = Path(path)
-        try:
-            with np.load(path, allow_pickle=False) as f:
-                arrays = {k: f[k] for k in f.files}
-        except FileNotFoundError:
-            raise ModelFileError(f"{path}: model file not found") from None
-        except (OSError, ValueError) as exc:
-            raise ModelFileError(f"{path}: not a readable .npz model file ({exc})") from None
+        arrays = _read_model_arrays(path)
         try:
             meta = json.loads(str(arrays["meta"]))
-        except (KeyError, json.JSONDecodeError) as exc:
+        except (KeyError, ValueError) as exc:
             raise ModelFileError(f"{path}: no readable metadata ({exc}); not a hybridtrack prior") from None
-        if meta.get("format") != FILE_FORMAT:
-            raise ModelFileError(f"{path}: format {meta.get('format')!r}, expected {FILE_FORMAT!r}")
+        if not isinstance(meta, dict) or meta.get("format") != FILE_FORMAT:
+            got = meta.get("format") if isinstance(meta, dict) else type(meta).__name__
+            raise ModelFileError(f"{path}: format {got!r}, expected {FILE_FORMAT!r}")
         if meta.get("version") != FILE_VERSION:
             raise ModelFileError(f"{path}: model file version {meta.get('version')!r}; this hybridtrack reads version "
                                  f"{FILE_VERSION}: retrain with `hybridtrack train`")
+        names = ("dofs", "centers", "covariances", "bases", "subspace_cov", "transmat", "startprob", "region_weights")
+        for k in names:
+            if k not in arrays:
+                raise ModelFileError(f"{path}: missing entry {k!r}")
+            if arrays[k].dtype.kind not in ("iu" if k == "dofs" else "f") or arrays[k].ndim == 0:
+                raise ModelFileError(f"{path}: array {k} has dtype {arrays[k].dtype} and shape {arrays[k].shape}, "
+                                     f"expected {'whole numbers' if k == 'dofs' else 'floating point'}")
+        dofs = arrays["dofs"].astype(np.int64)
+        if dofs.ndim != 1 or dofs.size == 0 or np.any(dofs < 0) or np.any(dofs >= N_DOF) or len(set(dofs.tolist())) != dofs.size:
+            raise ModelFileError(f"{path}: dofs {arrays['dofs'].tolist()!r} are not distinct pose indices 0..{N_DOF - 1}")
         try:
             p = meta["params"]
-            obj = cls(n_regions=p["n_regions"], n_dims=p["n_dims"], max_iter=p["max_iter"], tol=p["tol"], reg=p["reg"],
-                      transition_pseudocount=p["transition_pseudocount"], dofs=tuple(int(d) for d in arrays["dofs"]))
-            obj.dofs_ = arrays["dofs"].astype(np.int64)
+            obj = cls(n_regions=int(p["n_regions"]), n_dims=int(p["n_dims"]), max_iter=int(p["max_iter"]), tol=float(p["tol"]),
+                      reg=float(p["reg"]), transition_pseudocount=float(p["transition_pseudocount"]),
+                      dofs=tuple(int(d) for d in dofs))
+            obj.dofs_ = dofs
             obj.centers_ = arrays["centers"]
             obj.covariances_ = arrays["covariances"]
             obj.bases_ = arrays["bases"]
@@ -483,20 +491,63 @@ class VQPCAPrior:
             obj.startprob_ = arrays["startprob"]
             obj.region_weights_ = arrays["region_weights"]
             mon = meta["monitor"]
-            obj.monitor_ = ConvergenceMonitor(tol=mon["tol"], max_iter=mon["max_iter"], history=list(mon["history"]),
-                                              log_likelihood=list(mon["log_likelihood"]), converged=bool(mon["converged"]))
+            obj.monitor_ = ConvergenceMonitor(tol=float(mon["tol"]), max_iter=int(mon["max_iter"]),
+                                              history=[float(v) for v in mon["history"]],
+                                              log_likelihood=[float(v) for v in mon["log_likelihood"]],
+                                              converged=bool(mon["converged"]))
             obj.body = None if meta["body"] is None else BodyDimensions.from_dict(meta["body"], source=str(path))
-            obj.clip_names = list(meta["clip_names"])
+            obj.clip_names = [str(c) for c in meta["clip_names"]]
         except KeyError as exc:
             raise ModelFileError(f"{path}: missing entry {exc}") from None
+        except (TypeError, ValueError, AttributeError, OverflowError) as exc:
+            raise ModelFileError(f"{path}: malformed metadata ({type(exc).__name__}: {exc})") from None
+        if obj.centers_.ndim != 2 or obj.bases_.ndim != 3:
+            raise ModelFileError(f"{path}: centers must be (M, n) and bases (M, n, m), got {obj.centers_.shape}, {obj.bases_.shape}")
         M, n, m = obj.centers_.shape[0], len(obj.dofs_), obj.bases_.shape[-1]
         shapes = {"centers": (M, n), "covariances": (M, n, n), "bases": (M, n, m), "subspace_cov": (M, m, m),
                   "transmat": (M, M), "startprob": (M,), "region_weights": (M,)}
         for k, shp in shapes.items():
-            if arrays[k].shape != shp or not np.all(np.isfinite(arrays[k])):
-                raise ModelFileError(f"{path}: array {k} has shape {arrays[k].shape}, expected {shp} (finite)")
+            if arrays[k].shape != shp or not np.all(np.isfinite(arrays[k])) or np.abs(arrays[k]).max(initial=0.0) > 1e6:
+                raise ModelFileError(f"{path}: array {k} has shape {arrays[k].shape}, expected {shp} "
+                                     "(finite, magnitudes up to 1e6: radians and their squares)")
+        if M < 1 or m < 1:
+            raise ModelFileError(f"{path}: {M} regions of {m} dimensions; a model has at least one of each")
+        for k, rows in (("transmat", obj.transmat_), ("startprob", obj.startprob_[None]), ("region_weights", obj.region_weights_[None])):
+            if np.any(rows < 0) or np.any(np.abs(rows.sum(axis=1) - 1.0) > 1e-6):
+                raise ModelFileError(f"{path}: {k} must hold probabilities (>= 0, each row summing to 1)")
+        for k in ("covariances", "subspace_cov"):
+            S = arrays[k]
+            if np.any(np.abs(S - np.swapaxes(S, 1, 2)) > 1e-9 * (1.0 + np.abs(S).max())) or np.any(np.linalg.eigvalsh(S) <= 0):
+                raise ModelFileError(f"{path}: {k} must be symmetric positive definite matrices")
         obj.n_features_in_ = N_DOF
         return obj
+
+
+def _read_model_arrays(path: Path) -> dict:
+    """The arrays of the ``.npz`` at ``path``, with ``allow_pickle=False``: a text file, a
+    pickle or a damaged archive is a :class:`ModelFileError` that says what the file is."""
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(64)
+    except FileNotFoundError:
+        raise ModelFileError(f"{path}: model file not found") from None
+    except OSError as exc:
+        raise ModelFileError(f"{path}: cannot read the model file ({exc})") from None
+    if not head.startswith(b"PK\x03\x04"):
+        what = "an empty file" if not head else (
+            "a text file" if all(32 <= b < 127 or b in (9, 10, 13) for b in head) else "not a zip archive")
+        raise ModelFileError(f"{path}: {what}, not a readable model: a model is the .npz archive that "
+                             f"'hybridtrack train' writes (make one with 'hybridtrack train MOTION --out model.npz')")
+    try:
+        with np.load(path, allow_pickle=False) as f:
+            return {k: f[k] for k in f.files}
+    except ValueError as exc:
+        if "pickle" in str(exc):
+            raise ModelFileError(f"{path}: holds Python objects, not numeric arrays; a model is never unpickled "
+                                 "(retrain with 'hybridtrack train')") from None
+        raise ModelFileError(f"{path}: damaged model archive ({exc})") from None
+    except Exception as exc:  # BadZipFile, EOFError, zlib.error, OSError: all mean a damaged archive
+        raise ModelFileError(f"{path}: damaged model archive ({type(exc).__name__}: {exc})") from None
 
 
 def select_n_regions(X, candidates=(5, 10, 20, 40, 80), *, threshold: float | None = None, lengths=None,

@@ -113,6 +113,8 @@ def _inputs(points, normals, body, limits, config, likelihood):
         raise InputDataError(f"config: expected RefineConfig, got {type(config).__name__}")
     if not isinstance(likelihood, LikelihoodConfig):
         raise InputDataError(f"likelihood: expected LikelihoodConfig, got {type(likelihood).__name__}")
+    if normals is None:
+        raise InputDataError("normals: the refinement needs the scene's normals (S, 3), got None")
     pts, nrm = as_scene(points, normals)
     return (body.to_array(), pts, nrm, limits.lower_array, limits.upper_array, likelihood._as_core(),
             config._as_core())

@@ -47,12 +47,24 @@ class GroundTruth:
     def load(cls, path) -> "GroundTruth":
         path = Path(path)
         try:
+            with open(path, "rb") as fh:
+                if fh.read(4) != b"PK\x03\x04":
+                    raise SequenceError(f"{path}: not an .npz archive (ground truth is joints (T, 15, 3) mm in an .npz)")
             with np.load(path, allow_pickle=False) as z:
                 data = {k: z[k] for k in z.files}
-        except (OSError, ValueError) as exc:
-            raise SequenceError(f"{path}: cannot read ground truth ({exc})") from None
+        except SequenceError:
+            raise
+        except Exception as exc:  # OSError, BadZipFile, EOFError, zlib.error, a pickle: never unpickled
+            raise SequenceError(f"{path}: cannot read ground truth ({type(exc).__name__}: {exc})") from None
         if "joints" not in data:
             raise SequenceError(f"{path}: no 'joints' array (expected joints (T, 15, 3) in mm)")
+        for key in ("joints", "fps", "frames", "poses"):
+            if key in data and data[key].dtype.kind not in "iuf":
+                raise SequenceError(f"{path}: {key} has dtype {data[key].dtype}, expected numbers")
+        if "fps" in data and data["fps"].size != 1:
+            raise SequenceError(f"{path}: fps must be one number, got shape {data['fps'].shape}")
+        if "joint_names" in data and data["joint_names"].ndim != 1:
+            raise SequenceError(f"{path}: joint_names must be a list of {len(JOINT_NAMES)} names")
         joints = np.asarray(data["joints"], dtype=np.float64)
         if joints.ndim != 3 or joints.shape[1:] != (len(JOINT_NAMES), 3):
             raise SequenceError(f"{path}: joints has shape {joints.shape}, expected (T, {len(JOINT_NAMES)}, 3)")
@@ -61,7 +73,7 @@ class GroundTruth:
         names = tuple(str(n) for n in data.get("joint_names", JOINT_NAMES))
         if names != JOINT_NAMES:
             raise SequenceError(f"{path}: joint_names {list(names)} differ from the project's {list(JOINT_NAMES)}")
-        fps = float(data["fps"]) if "fps" in data else DEFAULT_FPS
+        fps = float(data["fps"].reshape(-1)[0]) if "fps" in data else DEFAULT_FPS
         if not (np.isfinite(fps) and fps > 0):
             raise SequenceError(f"{path}: fps must be a positive number, got {fps}")
         frames = np.asarray(data["frames"]) if "frames" in data else np.arange(len(joints))

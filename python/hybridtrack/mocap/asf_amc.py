@@ -202,15 +202,18 @@ def read_asf(path) -> AsfSkeleton:
                     if req not in cur:
                         raise MocapFormatError(f"{path}, line {cur['line']}: bone block has no {req!r}")
                 d = np.asarray(cur["direction"])
-                norm = float(np.linalg.norm(d))
-                if norm < 1e-12:
-                    raise MocapFormatError(f"{path}, line {cur['line']}: bone {cur['name']} has a zero direction")
+                with np.errstate(over="ignore"):
+                    norm = float(np.linalg.norm(d))
+                if norm < 1e-12 or not math.isfinite(norm):
+                    raise MocapFormatError(f"{path}, line {cur['line']}: bone {cur['name']} has a zero (or overflowing) direction")
                 bones[cur["name"]] = AsfBone(cur["name"], d / norm, cur["length"], np.asarray(cur["axis"]),
                                              cur["axis_order"], cur["dof"], line=cur["line"])
                 cur = None
             elif cur is None:
                 raise MocapFormatError(f"{path}, line {n}: {key!r} outside a begin/end block")
             elif key == "name":
+                if len(parts) != 2:
+                    raise MocapFormatError(f"{path}, line {n}: name needs one word, found {len(parts) - 1}")
                 cur["name"] = parts[1]
             elif key == "id":
                 pass
@@ -219,6 +222,8 @@ def read_asf(path) -> AsfSkeleton:
                 if len(cur["direction"]) != 3:
                     raise MocapFormatError(f"{path}, line {n}: direction needs 3 numbers")
             elif key == "length":
+                if len(parts) != 2:
+                    raise MocapFormatError(f"{path}, line {n}: length needs one number")
                 cur["length"] = _floats(path, n, parts[1:2], "length")[0]
             elif key == "axis":
                 if len(parts) != 5 or sorted(parts[4].upper()) != ["X", "Y", "Z"]:
@@ -346,15 +351,19 @@ def amc_joints_world(motion: AmcMotion) -> tuple[np.ndarray, dict]:
     missing = sorted({b for b, _ in ACCLAIM_JOINTS.values() if b != "root" and b not in sk.bones} - {"rhand", "lhand", "rtoes", "ltoes"})
     if missing:
         raise MocapFormatError(f"{sk.path}: the skeleton lacks bones {missing} that the 15 joints are taken from")
-    _, start, end = motion.global_frames()
-    s = sk.mm_per_unit
+    with np.errstate(over="ignore", invalid="ignore"):  # huge lengths or offsets: refused below
+        _, start, end = motion.global_frames()
+        s = sk.mm_per_unit
 
-    def point(key):
-        bone, where = ACCLAIM_JOINTS[key]
-        return (start if where == "start" else end)[bone] * s @ Y_UP_TO_Z_UP.T
+        def point(key):
+            bone, where = ACCLAIM_JOINTS[key]
+            return (start if where == "start" else end)[bone] * s @ Y_UP_TO_Z_UP.T
 
-    joints = np.stack([point(n) for n in JOINT_NAMES], axis=1)
-    extras = {k: point(k) for k in ("r_hand", "l_hand", "r_toe", "l_toe") if ACCLAIM_JOINTS[k][0] in sk.bones}
+        joints = np.stack([point(n) for n in JOINT_NAMES], axis=1)
+        extras = {k: point(k) for k in ("r_hand", "l_hand", "r_toe", "l_toe") if ACCLAIM_JOINTS[k][0] in sk.bones}
+    if not (np.all(np.isfinite(joints)) and all(np.all(np.isfinite(v)) for v in extras.values())):
+        raise MocapFormatError(f"{motion.path}: joint positions overflow (lengths or translations of {sk.path} "
+                               "or this motion are too large)")
     return joints, extras
 
 

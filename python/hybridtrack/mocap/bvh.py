@@ -169,7 +169,7 @@ def _parse_joint(tok: _Tokens, joints: list[BvhJoint], parent: int, line: int, n
     if tok.peek() == "CHANNELS":
         tok.next("CHANNELS")
         count_tok, cline = tok.next("the channel count")
-        if not count_tok.isdigit():
+        if not (count_tok.isascii() and count_tok.isdigit()):
             raise tok.error(f"joint {name}: channel count {count_tok!r} is not a whole number", cline)
         chans = []
         for _ in range(int(count_tok)):
@@ -343,9 +343,19 @@ def guess_units_to_mm(leg_length: float) -> float:
 
 def bvh_joints_world(motion: BvhMotion, mm_per_unit: float | None = None) -> tuple[np.ndarray, dict, float]:
     """The 15 named joints ``(T, 15, 3)`` and the extras, world mm z up, and the scale used."""
+    scheme = BVH_SCHEMES[detect_scheme(motion)]
+    if motion.n_frames == 0:
+        raise MocapFormatError(f"{motion.path}: the MOTION section has no frames")
+    with np.errstate(over="ignore", invalid="ignore"):  # huge offsets: refused below
+        joints, extras, scale = _joints_world(motion, scheme, mm_per_unit)
+    if not (np.all(np.isfinite(joints)) and all(np.all(np.isfinite(v)) for v in extras.values())):
+        raise MocapFormatError(f"{motion.path}: joint positions overflow (OFFSET or position values too large)")
+    return joints, extras, scale
+
+
+def _joints_world(motion: BvhMotion, scheme: dict, mm_per_unit: float | None):
     from ..body import JOINT_NAMES
 
-    scheme = BVH_SCHEMES[detect_scheme(motion)]
     G = motion.global_transforms()
     pos = G[:, :, :3, 3]
     ends = motion.end_sites(G)
