@@ -321,6 +321,10 @@ class Seeds:
         from hybridtrack.export import TrackData, write_trc
 
         write_trc(work / "seed.trc", TrackData(joints, np.arange(10), 60.0))
+        from hybridtrack.mocap import write_bvh
+
+        write_bvh(work / "seed_written.bvh", clip.poses[:5], clip.body, 60.0)   # End Sites, 3-channel joints
+        self.bvh_written = (work / "seed_written.bvh").read_bytes()
         self.trc = (work / "seed.trc").read_bytes()
         self.have_mocap = (MOCAP / "walking").is_dir()
         if self.have_mocap:
@@ -367,6 +371,7 @@ def targets(seeds: Seeds) -> list[Target]:
             _finite(v, "extras")
 
     text_target("bvh", "bvh", ".bvh", read_bvh_joints, check_joints, True)
+    text_target("bvh-written", "bvh_written", ".bvh", read_bvh_joints, check_joints)
 
     def read_asf_amc(p):
         sk = read_asf(p)
@@ -521,6 +526,71 @@ def targets(seeds: Seeds) -> list[Target]:
 
     for name, (fn, args) in kernels.items():
         kernel_target(name, fn, args)
+
+    # The private core itself, bypassing the Python checks: Rust must re-check and never panic
+    # (a PanicException is a BaseException, so it counts as a crash). pyo3's own argument
+    # conversion may raise TypeError here (a float32 where float64 is declared): allowed for
+    # the private module only.
+    from hybridtrack import _core
+    from hybridtrack.body import JointLimits
+
+    lim = JointLimits()
+    lower, upper = np.clip(lim.lower_array, -1e6, 1e6), np.clip(lim.upper_array, -1e6, 1e6)
+    square = np.array([[-0.2, -0.2], [0.2, -0.2], [0.2, 0.2], [-0.2, 0.2]])
+    cam = s.rig[0]
+    core = {
+        "fk": (lambda a: _core.forward_kinematics_batch(a["poses"], a["body"]),
+               {"poses": s.poses[:3], "body": s.body.to_array()}),
+        "nearest": (lambda a: _core.nearest_points(a["pose"], a["body"], a["points"]),
+                    {"pose": pose, "body": s.body.to_array(), "points": scene}),
+        "distance": (lambda a: _core.distance_terms(a["poses"], a["body"], a["points"], a["normals"], float(a["eps"]),
+                                                    float(a["trunc"]), float(a["sigma"]), int(a["threads"])),
+                     {"poses": s.poses[:2], "body": s.body.to_array(), "points": scene, "normals": normals,
+                      "eps": 0.5, "trunc": 50.0, "sigma": 10.0, "threads": 1}),
+        "refine": (lambda a: _core.refine_poses(a["poses"], a["body"], a["points"], a["normals"], a["lower"], a["upper"],
+                                                float(a["eps"]), float(a["trunc"]),
+                                                (int(a["iters"]), 1e-6, 1e-9, float(a["step"]), 4, 1e-3, 0.0, "gauss_newton", 5e-3),
+                                                1),
+                   {"poses": s.poses[:2], "body": s.body.to_array(), "points": scene, "normals": normals,
+                    "lower": lower, "upper": upper, "eps": 0.5, "trunc": 50.0, "iters": 3, "step": 1.0}),
+        "hull": (lambda a: _core.hull_intervals(a["origin"], a["dirs"], a["R"], a["T"], a["vertices"],
+                                                np.asarray(a["next"]).astype(np.int64) if np.asarray(a["next"]).dtype.kind in "iu" else a["next"],
+                                                np.asarray(a["offsets"]).astype(np.int64) if np.asarray(a["offsets"]).dtype.kind in "iu" else a["offsets"],
+                                                a["complement"], int(a["need"]), 1),
+                 {"origin": cam.center, "dirs": rng.normal(size=(8, 3)), "R": np.asarray(cam.R)[None],
+                  "T": np.asarray(cam.T)[None], "vertices": square, "next": np.array([1, 2, 3, 0]),
+                  "offsets": np.array([0, 4]), "complement": np.array([False]), "need": 1}),
+    }
+
+    def core_target(name, fn, args):
+        keys = sorted(args)
+
+        def write(d: Path, ops):
+            a = dict(args)
+            for f, kind in ops:
+                k = keys[_at(len(keys), f)]
+                v = np.asarray(a[k])
+                if kind == "int-out-of-range":
+                    a[k] = np.full(v.shape, 10 ** 6, dtype=np.int64) if v.dtype.kind in "iu" else v
+                elif kind == "negative-int":
+                    a[k] = -np.ones(v.shape, dtype=np.int64) if v.dtype.kind in "iu" else v
+                else:
+                    a[k] = mutate_array(v, kind) if v.ndim else (mutate_array(v, kind) if kind in ("nan", "inf", "huge", "negative", "zero") else v)
+                    if not v.ndim and kind in ("nan", "inf", "huge", "negative", "zero") and k not in ("eps", "trunc", "sigma", "step"):
+                        a[k] = v  # whole-number scalars stay whole numbers
+            return a
+
+        def read(a):
+            try:
+                return fn(a)
+            except (TypeError, ValueError, OverflowError) as exc:
+                raise HybridTrackError(f"core refused: {exc}") from None
+
+        out.append(Target(f"core-{name}", st.lists(st.tuples(frac, st.sampled_from(
+            ARRAY_KINDS + ["int-out-of-range", "negative-int"])), min_size=1, max_size=2), write, read))
+
+    for name, (fn, args) in core.items():
+        core_target(name, fn, args)
     return out
 
 
@@ -548,10 +618,21 @@ class Outcome:
         return sum(n for (t, k), n in self.counts.items() if k not in ("ok", "error"))
 
 
+def _drop_tracebacks(exc: BaseException | None) -> None:
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        seen.add(id(exc))
+        exc.__traceback__ = None
+        exc = exc.__cause__ or exc.__context__
+
+
 def run_one(target: Target, work: Path, ops, limit: float) -> tuple[str, str]:
     """Run one input: ('ok' | 'error' | 'unnamed' | 'crash' | 'wrong' | 'timeout', detail)."""
     d = Path(tempfile.mkdtemp(dir=work))
     where = None
+    leaks: list[str] = []
+    hook = sys.unraisablehook
+    sys.unraisablehook = lambda u: leaks.append(f"{type(u.exc_value).__name__}: {u.exc_value}")
     if _TRACE:  # FUZZ_TRACE=FILE: each input's mutations, written before it runs (for native crashes)
         with open(_TRACE, "a") as fh:
             fh.write(f"{target.name} {ops!r}\n")
@@ -566,10 +647,16 @@ def run_one(target: Target, work: Path, ops, limit: float) -> tuple[str, str]:
             where = target.write(d, ops)
             result = target.read(where)
             target.check(result)
+            del result     # an unclosed file warns when its last reference goes
+        if leaks:
+            return "leak", leaks[0][:160]
         return "ok", ""
     except Timeout:
         return "timeout", f"over {limit} s"
     except HybridTrackError as exc:
+        _drop_tracebacks(exc)   # frees the frames, and an unclosed file in them warns now
+        if leaks:
+            return "leak", leaks[0][:160]
         if isinstance(where, Path) and where.name not in str(exc) and where.parent.name not in str(exc):
             return "unnamed", f"{type(exc).__name__}: {str(exc)[:160]}"
         return "error", ""
@@ -584,6 +671,7 @@ def run_one(target: Target, work: Path, ops, limit: float) -> tuple[str, str]:
         return "crash", f"{type(exc).__name__} at {where_}: {str(exc)[:160]}"
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
+        sys.unraisablehook = hook
         faulthandler.cancel_dump_traceback_later()
         for p in sorted(d.rglob("*"), reverse=True):
             p.unlink() if p.is_file() else p.rmdir()
@@ -618,6 +706,11 @@ def run_all(n_per_target: int, work: Path, only=None, limit: float = 5.0, echo=p
         if t.needs_mocap and not seeds.have_mocap:
             echo(f"{t.name}: skipped (no real mocap at {MOCAP})")
             continue
+        if t.name != "model-as-text":
+            kind, detail = run_one(t, work, ([], []) if t.strategy in (npz_ops, json_ops) else
+                                   (("intri", []) if t.name == "easymocap-yml" else []), limit)
+            if kind != "ok":
+                raise RuntimeError(f"the unmutated seed of {t.name} does not read: {kind} {detail}")
         fuzz(t, n_per_target, work, outcome, limit)
         c = {k: v for (name, k), v in outcome.counts.items() if name == t.name}
         echo(f"{t.name:18s} {sum(c.values()):6d} inputs  " + "  ".join(f"{k} {v}" for k, v in sorted(c.items()))

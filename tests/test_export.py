@@ -157,3 +157,18 @@ def test_every_format_is_written(tmp_path, clip):
         p = export_run(tmp_path / "out", to)
         assert p.suffix == suffix and p.stat().st_size > 0
     assert write_csv(tmp_path / "a.csv", track).exists() and write_c3d(tmp_path / "a.c3d", track).exists()
+
+
+def test_cli_export(tmp_path, clip, capsys):
+    from hybridtrack.cli import main
+
+    joints = _run_folder(tmp_path / "out", clip)
+    assert main(["export", str(tmp_path / "out"), "--to", "trc", "--units", "m"]) == 0
+    assert "track.trc" in capsys.readouterr().out
+    np.testing.assert_allclose(read_trc(tmp_path / "out" / "track.trc")["joints"], joints, atol=1e-3)
+    assert main(["export", str(tmp_path / "out"), "--to", "c3d", "--out", str(tmp_path / "a.c3d")]) == 0
+    assert read_c3d(tmp_path / "a.c3d")["names"] == list(JOINT_NAMES)
+    assert main(["export", str(tmp_path / "nothing"), "--to", "csv"]) == 2
+    assert "no such folder" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["export", str(tmp_path / "out"), "--to", "fbx"])

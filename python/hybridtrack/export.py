@@ -117,7 +117,8 @@ def _load_npz(path: Path) -> dict:
     if magic != b"PK\x03\x04":
         raise InputDataError(f"{path}: not an .npz archive (it does not start like a zip file)")
     try:
-        with np.load(path, allow_pickle=False) as f:
+        # np.load on a path leaves the file open when the archive is damaged: own the handle.
+        with open(path, "rb") as fh, np.load(fh, allow_pickle=False) as f:
             return {k: f[k] for k in f.files}
     except ValueError as exc:
         if "pickle" in str(exc):

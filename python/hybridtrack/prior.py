@@ -539,7 +539,8 @@ def _read_model_arrays(path: Path) -> dict:
         raise ModelFileError(f"{path}: {what}, not a readable model: a model is the .npz archive that "
                              f"'hybridtrack train' writes (make one with 'hybridtrack train MOTION --out model.npz')")
     try:
-        with np.load(path, allow_pickle=False) as f:
+        # np.load on a path leaves the file open when the archive is damaged: own the handle.
+        with open(path, "rb") as fh, np.load(fh, allow_pickle=False) as f:
             return {k: f[k] for k in f.files}
     except ValueError as exc:
         if "pickle" in str(exc):

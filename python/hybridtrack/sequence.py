@@ -50,7 +50,7 @@ class GroundTruth:
             with open(path, "rb") as fh:
                 if fh.read(4) != b"PK\x03\x04":
                     raise SequenceError(f"{path}: not an .npz archive (ground truth is joints (T, 15, 3) mm in an .npz)")
-            with np.load(path, allow_pickle=False) as z:
+            with open(path, "rb") as fh, np.load(fh, allow_pickle=False) as z:   # closed even if damaged
                 data = {k: z[k] for k in z.files}
         except SequenceError:
             raise

@@ -879,7 +879,7 @@ def render_sequence(clip: MocapClip, out_dir, rig=None, config: SynthConfig | No
     if out.exists() and not out.is_dir():
         raise InputDataError(f"{out}: exists and is not a folder")
     if out.is_dir() and any(out.iterdir()) and not overwrite:
-        raise InputDataError(f"{out}: the folder is not empty; choose another or allow overwriting")
+        raise InputDataError(f"{out}: the folder is not empty; choose another, or pass --overwrite (overwrite=True)")
     start = time.perf_counter()
     scale = body_scale(joints)
     renderer = Renderer(rig, config, scale=scale)

@@ -96,18 +96,27 @@ def run(args) -> int:
         raise InputDataError(f"--background-frames must be >= 0, got {args.background_frames}")
     config = SynthConfig(size=args.size, n_cameras=args.cameras, noise=args.noise, seed=args.seed,
                          n_background=args.background_frames, write_masks=args.masks)
-    clip = load_clip(args.motion, args.skeleton, args.fps, args.frames, args.seed)
+    skeleton = args.skeleton
+    if skeleton is None and Path(args.motion).suffix.lower() == ".amc" and Path(args.motion).is_file():
+        from ..mocap import find_skeleton
+
+        skeleton = str(find_skeleton(args.motion))   # recorded in synth.json, not null
+    clip = load_clip(args.motion, skeleton, args.fps, args.frames, args.seed)
     offset = [0.0, 0.0, 0.0]
     if not args.no_center:
         clip, off = center_clip(clip)
         offset = [round(float(v), 3) + 0.0 for v in off]  # + 0.0: no "-0.0" in synth.json
-    info = {"motion": args.motion, "skeleton": args.skeleton, "fps": args.fps,
+    info = {"motion": args.motion, "skeleton": skeleton, "fps": args.fps,
             "frames": None if args.frames is None else list(args.frames), "offset_mm": offset}
     start = time.perf_counter()
 
     def progress(done: int, total: int) -> None:
-        if not args.quiet and (done == total or done % 25 == 0):
-            print(f"\rsynth: frame {done}/{total}", end="\n" if done == total else "", file=sys.stderr, flush=True)
+        if args.quiet:
+            return
+        elapsed = time.perf_counter() - start
+        eta = elapsed / max(done, 1) * (total - done)
+        print(f"\rsynth: frame {done}/{total}, {elapsed:.0f} s elapsed, ETA {eta:.0f} s  ",
+              end="\n" if done == total else "", file=sys.stderr, flush=True)
 
     out = render_sequence(clip, args.out, config=config, overwrite=args.overwrite, progress=progress,
                           info=info)
