@@ -462,6 +462,15 @@ def targets(seeds: Seeds) -> list[Target]:
 
     out.append(Target("track-npz", npz_ops, write_track, use_track))
 
+    from hybridtrack.evaluate import evaluate_track, load_track
+
+    def use_track_evaluate(p):   # what 'hybridtrack evaluate OUT' reads
+        return evaluate_track(load_track(p.parent), {"joints": s.gt["joints"], "frames": np.arange(3, 13),
+                                                     "poses": s.gt["poses"]})
+
+    out.append(Target("evaluate-track-npz", npz_ops, write_track, use_track_evaluate,
+                      lambda m: _finite([m.mpjpe_mm, m.rmse_mm], "metrics")))
+
     def write_summary(d: Path, ops):
         write_npz(d / "track.npz", s.track)
         p = d / "summary.json"

@@ -24,7 +24,7 @@ _spec.loader.exec_module(fuzz)
 
 PER_TARGET = 20
 NAMES = ["bvh", "bvh-written", "asf", "asf-hdm05", "amc", "easymocap-yml", "pose2sim-toml", "model-npz", "model-as-text", "body-json",
-         "ground-truth-npz", "track-npz", "summary-json", "frames-jsonl", "trc", "rust-fk", "rust-nearest",
+         "ground-truth-npz", "track-npz", "evaluate-track-npz", "summary-json", "frames-jsonl", "trc", "rust-fk", "rust-nearest",
          "rust-distance", "rust-refine", "core-fk", "core-nearest", "core-distance", "core-refine", "core-hull"]
 
 

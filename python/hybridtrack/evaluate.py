@@ -104,16 +104,12 @@ def compute_metrics(joints, gt_joints, poses=None, gt_poses=None, frame_ids=None
 
 
 def load_track(out_dir) -> dict:
-    """A track folder's ``track.npz`` (or, for an interrupted run, its ``frames.jsonl``)."""
-    out_dir = Path(out_dir)
-    npz = out_dir / "track.npz"
-    if npz.exists():
-        with np.load(npz, allow_pickle=False) as f:
-            return {k: f[k] for k in f.files}
-    jsonl = out_dir / "frames.jsonl"
-    if jsonl.exists():
-        return frames_from_jsonl(jsonl)
-    raise InputDataError(f"{out_dir}: no track.npz or frames.jsonl here; is this the --out folder of 'hybridtrack track'?")
+    """A track folder's ``track.npz`` (or, for an interrupted run, its ``frames.jsonl``),
+    checked (:func:`hybridtrack.export.read_track_arrays`): a damaged or foreign file is an
+    :class:`InputDataError` naming it."""
+    from .export import read_track_arrays
+
+    return read_track_arrays(out_dir)[0]
 
 
 def frames_from_jsonl(path) -> dict:

@@ -141,13 +141,17 @@ def _rows_from_jsonl(path: Path) -> dict:
         raise InputDataError(f"{path}: not UTF-8 text; frames.jsonl is one JSON object per line") from None
     rows = []
     lines = text.splitlines()
+
+    def num(v):
+        return np.nan if v is None else float(v)
+
     for n, line in enumerate(lines, 1):
         if not line.strip():
             continue
         try:
             row = json.loads(line)
             rows.append((int(row["frame"]), np.asarray(row["joints"], dtype=np.float64),
-                         np.asarray(row["pose"], dtype=np.float64)))
+                         np.asarray(row["pose"], dtype=np.float64), num(row.get("distance")), num(row.get("seconds"))))
         except (ValueError, KeyError, TypeError, OverflowError) as exc:
             if n == len(lines):  # the last line of an interrupted run may be cut short
                 break
@@ -156,7 +160,9 @@ def _rows_from_jsonl(path: Path) -> dict:
         raise InputDataError(f"{path}: no finished frame")
     try:
         return {"frames": np.array([r[0] for r in rows], dtype=np.int64), "joints": np.stack([r[1] for r in rows]),
-                "pose": np.stack([r[2] for r in rows])}
+                "pose": np.stack([r[2] for r in rows]), "distance": np.array([r[3] for r in rows]),
+                "seconds": np.array([r[4] for r in rows]), "joint_names": np.array(JOINT_NAMES),
+                "dof_names": np.array(DOF_NAMES)}
     except ValueError as exc:
         raise InputDataError(f"{path}: frame records of different shapes ({exc})") from None
 
@@ -192,13 +198,11 @@ def _fps_from_summary(out_dir: Path) -> tuple[float | None, BodyDimensions | Non
     return (fps if fps is not None and math.isfinite(fps) and fps > 0 else None), body
 
 
-def read_track(out_dir, fps: float | None = None) -> TrackData:
-    """Read the run in ``out_dir``: ``track.npz`` (or the ``frames.jsonl`` of an interrupted run).
-
-    The frame rate is ``fps`` if given, else the run's own (``track.npz`` or ``summary.json``
-    ``fps``, or the sequence's ``ground_truth.npz``); a run that records none needs ``fps``.
-    Raises :class:`InputDataError` naming the file and what is wrong.
-    """
+def read_track_arrays(out_dir) -> tuple[dict, Path]:
+    """The arrays of the run in ``out_dir`` (``track.npz``, else ``frames.jsonl``), checked:
+    ``joints (T, 15, 3)`` numbers (NaN allowed, no infinities), ``frames (T,)`` increasing
+    whole numbers, ``pose (T, 25)`` when present, the project's joint and DoF names. Returns
+    the arrays and the file read. Raises :class:`InputDataError` naming the file."""
     out_dir = Path(out_dir)
     npz, jsonl = out_dir / "track.npz", out_dir / "frames.jsonl"
     if npz.is_file():
@@ -212,6 +216,42 @@ def read_track(out_dir, fps: float | None = None) -> TrackData:
     for key in ("joints", "frames"):
         if key not in data:
             raise InputDataError(f"{source}: no {key!r} array")
+    if "joint_names" in data:
+        names = tuple(str(n) for n in np.asarray(data["joint_names"]).reshape(-1))
+        if names != JOINT_NAMES:
+            raise InputDataError(f"{source}: joint_names {list(names)[:16]} are not the project's {list(JOINT_NAMES)}")
+    if "dof_names" in data and "pose" in data:
+        dofs = tuple(str(n) for n in np.asarray(data["dof_names"]).reshape(-1))
+        if dofs != DOF_NAMES:
+            raise InputDataError(f"{source}: dof_names are not the project's {N_DOF} DoF names")
+    for key in ("joints", "frames", "pose", "distance", "seconds"):
+        if key in data and np.asarray(data[key]).dtype.kind not in "iuf":
+            raise InputDataError(f"{source}: {key} has dtype {np.asarray(data[key]).dtype}, expected numbers")
+    frames = np.asarray(data["frames"])
+    if frames.dtype.kind == "f":
+        if not np.all(np.isfinite(frames)) or np.any(frames != np.round(frames)) or np.any(np.abs(frames) > 2**53):
+            raise InputDataError(f"{source}: frames are not whole numbers")
+        data["frames"] = frames.astype(np.int64)
+    try:   # shapes, ranges and order, as TrackData checks them
+        TrackData(joints=data["joints"], frames=data["frames"], fps=1.0, poses=data.get("pose"))
+    except InputDataError as exc:
+        raise InputDataError(f"{source}: {exc}") from None
+    T = len(data["frames"])
+    for key in ("distance", "seconds"):
+        if key in data and np.asarray(data[key]).shape != (T,):
+            raise InputDataError(f"{source}: {key} has shape {np.asarray(data[key]).shape}, expected ({T},)")
+    return data, source
+
+
+def read_track(out_dir, fps: float | None = None) -> TrackData:
+    """Read the run in ``out_dir``: ``track.npz`` (or the ``frames.jsonl`` of an interrupted run).
+
+    The frame rate is ``fps`` if given, else the run's own (``track.npz`` or ``summary.json``
+    ``fps``, or the sequence's ``ground_truth.npz``); a run that records none needs ``fps``.
+    Raises :class:`InputDataError` naming the file and what is wrong.
+    """
+    out_dir = Path(out_dir)
+    data, source = read_track_arrays(out_dir)
     run_fps, body = _fps_from_summary(out_dir)
     if "fps" in data:
         try:
@@ -221,24 +261,8 @@ def read_track(out_dir, fps: float | None = None) -> TrackData:
     rate = fps if fps is not None else run_fps
     if rate is None:
         raise InputDataError(f"{out_dir}: the run records no frame rate; give it (--fps)")
-    if "joint_names" in data:
-        names = tuple(str(n) for n in np.asarray(data["joint_names"]).reshape(-1))
-        if names != JOINT_NAMES:
-            raise InputDataError(f"{source}: joint_names {list(names)[:16]} are not the project's {list(JOINT_NAMES)}")
-    if "dof_names" in data and "pose" in data:
-        dofs = tuple(str(n) for n in np.asarray(data["dof_names"]).reshape(-1))
-        if dofs != DOF_NAMES:
-            raise InputDataError(f"{source}: dof_names are not the project's {N_DOF} DoF names")
-    for key in ("joints", "frames", "pose"):
-        if key in data and np.asarray(data[key]).dtype.kind not in "iuf":
-            raise InputDataError(f"{source}: {key} has dtype {np.asarray(data[key]).dtype}, expected numbers")
-    frames = np.asarray(data["frames"])
-    if frames.dtype.kind == "f":
-        if not np.all(np.isfinite(frames)) or np.any(frames != np.round(frames)) or np.any(np.abs(frames) > 2**53):
-            raise InputDataError(f"{source}: frames are not whole numbers")
-        frames = frames.astype(np.int64)
     try:
-        return TrackData(joints=data["joints"], frames=frames, fps=rate, poses=data.get("pose"), body=body)
+        return TrackData(joints=data["joints"], frames=data["frames"], fps=rate, poses=data.get("pose"), body=body)
     except InputDataError as exc:
         raise InputDataError(f"{source}: {exc}") from None
 
@@ -423,5 +447,5 @@ def export_run(out_dir, to: str, path=None, *, fps: float | None = None, units: 
     return export_track(track, to, path, units=units)
 
 
-__all__ = ["FORMATS", "TrackData", "read_track", "write_trc", "read_trc", "write_c3d", "read_c3d", "write_csv",
+__all__ = ["FORMATS", "TrackData", "read_track", "read_track_arrays", "write_trc", "read_trc", "write_c3d", "read_c3d", "write_csv",
            "write_track_bvh", "export_track", "export_run", "Z_UP_TO_Y_UP"]
