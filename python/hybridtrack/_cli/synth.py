@@ -113,9 +113,11 @@ def run(args) -> int:
     def progress(done: int, total: int) -> None:
         if args.quiet:
             return
+        # The same line as track's: done/total, frames/s over the wall clock, the time left.
         elapsed = time.perf_counter() - start
-        eta = elapsed / max(done, 1) * (total - done)
-        print(f"\rsynth: frame {done}/{total}, {elapsed:.0f} s elapsed, ETA {eta:.0f} s  ",
+        rate = done / max(elapsed, 1e-9)
+        left = int(round((total - done) / max(rate, 1e-9)))
+        print(f"\rsynth: frame {done}/{total}, {rate:.1f} frames/s, ETA {left // 60}:{left % 60:02d}  ",
               end="\n" if done == total else "", file=sys.stderr, flush=True)
 
     out = render_sequence(clip, args.out, config=config, overwrite=args.overwrite, progress=progress,
