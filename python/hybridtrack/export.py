@@ -38,7 +38,6 @@ from __future__ import annotations
 import json
 import math
 import warnings
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -124,12 +123,8 @@ def _load_npz(path: Path) -> dict:
         if "pickle" in str(exc):
             raise InputDataError(f"{path}: holds Python objects; a track holds numeric arrays only") from None
         raise InputDataError(f"{path}: corrupt .npz ({exc})") from None
-    except (OSError, EOFError, zipfile.BadZipFile, zipfile.LargeZipFile, KeyError, NotImplementedError) as exc:
+    except Exception as exc:  # OSError, EOFError, BadZipFile, zlib.error: a damaged archive
         raise InputDataError(f"{path}: corrupt .npz ({type(exc).__name__}: {exc})") from None
-    except Exception as exc:  # zlib.error and the like from a damaged member
-        if type(exc).__module__ in ("zlib", "zipfile"):
-            raise InputDataError(f"{path}: corrupt .npz ({type(exc).__name__}: {exc})") from None
-        raise
 
 
 def _rows_from_jsonl(path: Path) -> dict:
