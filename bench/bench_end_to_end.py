@@ -70,7 +70,8 @@ def main(argv=None):
                  f"{t_sil / n * 1e3:.1f} ms, hull {t_hull / n * 1e3:.1f} ms ({np.mean(points):.0f} points)")
     out = {}
     for threads in (1, 2):
-        s = track_sequence(seq, prior, work / f"run_{threads}", method="hybrid", threads=threads, seed=0)
+        s = track_sequence(seq, prior, work / f"run_{threads}", method="hybrid", threads=threads, seed=0,
+                           overwrite=True)   # the bench's own work folder
         t = s["timing"]
         steady = (s["frames_done"] - 1) / max(t["wall_seconds"] - t["first_frame_seconds"], 1e-9)
         out[threads] = steady

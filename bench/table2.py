@@ -95,7 +95,8 @@ def prepare(motion, work, regions=20, dims=3, force=False):
 def track(seq, prior, method, seed, out, threads=0, particles=None, stop=None):
     from hybridtrack.api import track_sequence
 
-    s = track_sequence(seq, prior, out, method=method, particles=particles, threads=threads, seed=seed, stop=stop)
+    s = track_sequence(seq, prior, out, method=method, particles=particles, threads=threads, seed=seed, stop=stop,
+                       overwrite=True)   # the bench's own work folder
     return {"seconds": s["timing"]["seconds_per_frame_mean"], "tracking_seconds": s["timing"]["tracking_seconds_mean"],
             "front_end_seconds": s["timing"]["front_end_seconds_mean"], **s["metrics"],
             "reinitialisations": s.get("reinitialisations", 0)}

@@ -222,10 +222,11 @@ def test_the_summary_returned_is_the_one_written(walk, tmp_path):
     summary = track_sequence(walk["seq"], walk["prior"], tmp_path / "out", method="icp", stop=3, seed=5)
     written = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert json.loads(json.dumps(summary)) == written
-    # The saved config makes the same tracker config again.
+    # The saved config makes the same tracker config again, with the particles actually used
+    # (not None for "the method's default").
     cfg = TrackerConfig.from_dict(written["config"])
     assert cfg.filter.method == "icp" and cfg.seed == 5 and cfg.to_dict() == make_tracker(
-        walk["prior"], "icp", seed=5).config.to_dict()
+        walk["prior"], "icp", particles=1, seed=5).config.to_dict()
     with pytest.raises(InputDataError, match="magic"):
         TrackerConfig.from_dict({"filter": {"magic": 1}})
 

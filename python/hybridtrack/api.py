@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from .body import BodyDimensions
-from .errors import ModelFileError
+from .errors import InputDataError, ModelFileError
 
 
 def load_prior(path):
@@ -34,19 +34,55 @@ def make_tracker(prior, method="hybrid", particles=None, threads=0, seed=0, body
     return Tracker(cfg, prior=prior, body=body)
 
 
+def check_frames(start: int, stop: int | None, n_frames: int) -> tuple[int, int]:
+    """The range ``start:stop`` (``stop`` None: to the end) of a sequence of ``n_frames``, as
+    tracked: ``stop`` past the end is cut to it; a range that starts past the end is an error
+    that shows the range as given."""
+    typed = f"{start}:{'' if stop is None else stop}"
+    if start < 0 or (stop is not None and stop <= start):
+        raise InputDataError(f"--frames {typed}: expected 0 <= A < B")
+    if start >= n_frames:
+        raise InputDataError(f"--frames {typed}: the sequence has {n_frames} frames (0:{n_frames}); "
+                             f"A must be below {n_frames}")
+    return start, n_frames if stop is None else min(stop, n_frames)
+
+
 def track_sequence(sequence, model, out, method="hybrid", particles=None, threads=0, seed=0, start=0, stop=None,
                    body=None, init_from_ground_truth=False, overlays=None, plots=False, progress=False,
-                   config=None) -> dict:
-    """Track a sequence folder and write ``out``; returns the summary (also in summary.json)."""
+                   config=None, resume=False, overwrite=False, export=()) -> dict:
+    """Track a sequence folder and write ``out``; returns the summary (also in summary.json).
+
+    An ``out`` that holds a run is refused unless ``resume`` (continue it after its last
+    finished frame, with the results of an uninterrupted run) or ``overwrite`` (replace every
+    output of the old run). ``export``: formats of :mod:`hybridtrack.export` to write as well
+    (``("trc", "c3d")``). Nothing is written when the arguments are wrong."""
     from .evaluate import plot_joint_angles
+    from .export import FORMATS, export_run
     from .pipeline import track, write_overlays
+    from .rundir import prepare_out_dir
     from .sequence import Sequence
 
+    unknown = [f for f in export if f not in FORMATS]
+    if unknown:
+        raise InputDataError(f"--export {','.join(export)}: unknown format {unknown[0]!r}; choose from {', '.join(FORMATS)}")
     seq = sequence if hasattr(sequence, "read_frame") else Sequence.open(sequence)
+    check_frames(start, stop, seq.n_frames)
     prior = model if hasattr(model, "assign") else load_prior(model)
     tracker = make_tracker(prior, method, particles, threads, seed, body, config=config)
+    mode = prepare_out_dir(out, resume=resume, overwrite=overwrite)
+    first, end = check_frames(start, stop, seq.n_frames)
+    run_info = {
+        "model": None if hasattr(model, "assign") else str(Path(model).resolve()),
+        "body_file": None if body is None or not isinstance(body, (str, Path)) else str(Path(body).resolve()),
+        "frames": {"start": first, "stop": end, "requested": f"{start}:{'' if stop is None else stop}"},
+        "method": method, "particles": int(tracker.proposal.n_particles), "seed": int(seed), "threads": int(threads),
+        "init_from_ground_truth": bool(init_from_ground_truth), "out_mode": mode,
+    }
     result, summary = track(seq, tracker, out_dir=out, start=start, stop=stop,
-                            init_from_ground_truth=init_from_ground_truth, progress=progress)
+                            init_from_ground_truth=init_from_ground_truth, progress=progress,
+                            resume=mode == "resume", run_info=run_info)
+    for fmt in export:
+        export_run(out, fmt)
     if overlays or plots:
         arrays = result.to_arrays()
         gt = seq.ground_truth
@@ -63,9 +99,9 @@ def track_sequence(sequence, model, out, method="hybrid", particles=None, thread
 def comparison_table(rows: list[dict]) -> str:
     """A table like the paper's Table II from rows of method, particles, seconds, metrics.
 
-    ``s/frame``: front end + tracking per frame; ``wall fps``: frames over the run's wall clock
-    (higher, since the next frame's front end overlaps the tracking; the first frame's global
-    search included)."""
+    ``s/frame`` and ``wall fps``: the run's one definition, frames over the wall clock from the
+    start of the first frame to the end of the last (the first frame's global search included);
+    ``s/frame`` is its inverse."""
     head = f"{'method':<8} {'particles':>9} {'s/frame':>8} {'wall fps':>8} {'MPJPE mm':>9} {'RMSE mm':>8} {'angle deg':>9} {'>100mm':>7}"
     lines = [head, "-" * len(head)]
     for r in rows:
@@ -101,13 +137,14 @@ def run_demo(out="demo_out", n_frames=60, motion="walk", threads=0, seed=0, meth
     echo(f"[demo] rendered 7 cameras x {size[0]}x{size[1]} -> {seq_dir}")
     rows = []
     for method in methods:
-        summary = track_sequence(seq_dir, prior, out / method, method=method, threads=threads, seed=seed)
+        summary = track_sequence(seq_dir, prior, out / method, method=method, threads=threads, seed=seed,
+                                 overwrite=True)   # the demo's own folder: a second demo replaces it
         rows.append({"method": method, "particles": PROPOSALS[method]().n_particles,
-                     "seconds": summary["timing"]["seconds_per_frame_mean"],
-                     "wall_fps": summary["timing"]["frames_per_second_wall"], "metrics": summary.get("metrics", {})})
+                     "seconds": summary["timing"]["seconds_per_frame"],
+                     "wall_fps": summary["timing"]["frames_per_second"], "metrics": summary.get("metrics", {})})
         m = summary.get("metrics", {})
         echo(f"[demo] {method}: RMSE {m.get('rmse_mm', float('nan')):.1f} mm, "
-             f"{summary['timing']['seconds_per_frame_mean']:.3f} s/frame")
+             f"{summary['timing']['frames_per_second']:.1f} frames/s")
     table = comparison_table(rows)
     (out / "comparison.txt").write_text(table + "\n")
     echo("")

@@ -134,16 +134,36 @@ def _jsonable(v):
     return v
 
 
-class TrackWriter:
-    """Writes a run's outputs into ``out_dir`` as frames finish."""
+def frame_from_json(row: dict) -> FrameResult:
+    """A :class:`FrameResult` from its ``frames.jsonl`` line (NaN was written as null)."""
+    def num(v):
+        return float("nan") if v is None else float(v)
 
-    def __init__(self, out_dir, tracker, extra_config: dict | None = None):
+    return FrameResult(frame=int(row["frame"]), pose=np.array(row["pose"], dtype=np.float64),
+                       joints=np.array(row["joints"], dtype=np.float64), distance=num(row["distance"]),
+                       seconds=num(row["seconds"]), n_points=int(row["n_points"]), ess=num(row["ess"]),
+                       reinitialised=bool(row.get("reinitialised", False)), lost=bool(row.get("lost", False)),
+                       timings=dict(row.get("timings") or {}))
+
+
+class TrackWriter:
+    """Writes a run's outputs into ``out_dir`` as frames finish. ``kept``: the lines of an
+    interrupted run's ``frames.jsonl`` that a resumed run keeps (the file is rewritten with them,
+    then appended to)."""
+
+    def __init__(self, out_dir, tracker, extra_config: dict | None = None, kept: list[str] = ()):
         self.out = Path(out_dir)
         self.out.mkdir(parents=True, exist_ok=True)
         self.tracker = tracker
         self.extra = extra_config or {}
         self.started = time.time()
+        self.loop_started: float | None = None   # perf_counter when the first frame began
+        self.loop_seconds = 0.0
+        self.session_frames = 0
         self._jsonl = open(self.out / "frames.jsonl", "w")
+        for line in kept:
+            self._jsonl.write(line.rstrip("\n") + "\n")
+        self._jsonl.flush()
 
     def write(self, r) -> None:
         self._jsonl.write(json.dumps(_jsonable(r.to_json())) + "\n")
@@ -154,36 +174,49 @@ class TrackWriter:
         return the summary written to ``summary.json``."""
         self._jsonl.close()
         tr = TrackResult(results)
+        config = _jsonable(self.tracker.config.to_dict())
+        # The particles actually used, not None for "the method's default".
+        config["filter"]["n_particles"] = int(self.tracker.proposal.n_particles)
         summary = {
             "hybridtrack": __version__,
-            "config": _jsonable(self.tracker.config.to_dict()),
+            "config": config,
             "body": self.tracker.body.to_dict(),
             "frames_done": len(results),
             "complete": bool(complete),
             **_jsonable(self.extra),
         }
+        fps = float(getattr(sequence, "fps", 60.0) or 60.0) if sequence is not None else 60.0
         if sequence is not None:
             summary["sequence"] = str(Path(getattr(sequence, "folder", "")).resolve())
             summary["frames_total"] = int(sequence.n_frames)
+            summary["fps"] = fps
         if len(results):
             arrays = tr.to_arrays()
+            arrays["fps"] = np.array(fps)
             np.savez(self.out / "track.npz", **arrays)
             secs = tr.seconds
             front = np.array([r.timings.get("front_end", 0.0) for r in results])
+            wall = self.loop_seconds
+            n = max(self.session_frames, 0)
             summary["timing"] = {
+                # The one frames/s of a run (README, "Speed"): frames tracked in this session over
+                # the wall clock from the start of its first frame to the end of its last (the
+                # first frame's global search included, the background model's learning not).
+                # The progress bar and the final line show the same figure.
+                "frames_per_second": float(n / wall) if n and wall > 0 else float("nan"),
+                "seconds_per_frame": float(wall / n) if n else float("nan"),
+                "wall_seconds": float(wall),
+                "frames_this_session": int(n),
+                "frames_per_second_wall": float(n / wall) if n and wall > 0 else float("nan"),  # older name
+                # Per-frame work, front end + tracking of each frame: more than the wall time per
+                # frame, since the next frame's front end runs while this one is tracked.
                 "seconds_per_frame_mean": float(secs.mean()),
                 "seconds_per_frame_median": float(np.median(secs)),
                 "front_end_seconds_mean": float(front.mean()),
                 "tracking_seconds_mean": float((secs - front).mean()),
-                "frames_per_second": float(1.0 / max(secs.mean(), 1e-12)),
                 "first_frame_seconds": float(secs[0]),
-                # Wall clock of the whole run, first (initialisation) frame included; with the
-                # front end prefetching, this is less than the sum of the per-frame times.
-                "wall_seconds": float(time.time() - self.started),
-                "frames_per_second_wall": float(len(results) / max(time.time() - self.started, 1e-12)),
             }
             summary["reinitialisations"] = int(arrays["reinitialised"].sum()) - 1
-            fps = float(getattr(sequence, "fps", 60.0) or 60.0) if sequence is not None else 60.0
             try:
                 from .mocap import write_bvh
 
@@ -207,28 +240,58 @@ class TrackWriter:
 
 
 def track(sequence, tracker, out_dir=None, start: int = 0, stop: int | None = None,
-          init_from_ground_truth: bool = False, progress: bool = False, front_end=None):
+          init_from_ground_truth: bool = False, progress: bool = False, front_end=None,
+          resume: bool = False, run_info: dict | None = None):
     """Track ``sequence`` (a :class:`hybridtrack.sequence.Sequence`, or an iterable of
     ``(frame_index, Observation)`` or ``(frame_index, Observation, front_end_seconds)``) with
     ``tracker``; returns ``(TrackResult, summary)``, the summary ``None`` without ``out_dir``.
 
-    With ``out_dir``, each frame is written as it finishes (``frames.jsonl``) and the outputs
-    are completed at the end, or on an interruption (``summary["complete"]`` says which)."""
-    writer = TrackWriter(out_dir, tracker) if out_dir is not None else None
+    With ``out_dir``, each frame is written as it finishes (``frames.jsonl``, then the filter's
+    state in ``state.npz``, see :mod:`hybridtrack.checkpoint`) and the outputs are completed at
+    the end, or on an interruption (``summary["complete"]`` says which). ``resume``: continue
+    the interrupted run in ``out_dir`` after its last finished frame; the results are those of
+    an uninterrupted run. ``run_info``: what else the summary records (model path, frame range).
+    """
+    from .checkpoint import load_checkpoint, restore_tracker, save_checkpoint
+
+    is_sequence = hasattr(sequence, "read_frame")
+    run_key = _run_key(tracker, start, stop, init_from_ground_truth, run_info)
     results: list[FrameResult] = []
+    kept: list[str] = []
+    first = start
+    if resume and out_dir is not None and (Path(out_dir) / "frames.jsonl").exists():
+        state = load_checkpoint(out_dir, run_key)
+        lines = [l for l in (Path(out_dir) / "frames.jsonl").read_text().splitlines() if l.strip()]
+        n_done = int(state["frames_done"])
+        if len(lines) < n_done:
+            raise InputDataError(f"{out_dir}: frames.jsonl has {len(lines)} frames, the checkpoint {n_done}; "
+                                 "use --overwrite to start again")
+        kept = lines[:n_done]          # a line after the checkpoint (killed in between) is done again
+        results = [frame_from_json(json.loads(l)) for l in kept]
+        restore_tracker(tracker, state)
+        first = int(state["frame"]) + 1
+    writer = TrackWriter(out_dir, tracker, extra_config=run_info, kept=kept) if out_dir is not None else None
+    if writer is not None and kept:
+        writer.extra = {**(run_info or {}), "resumed_at_frame": first}
     complete = False
     truth = None
     summary = None
-    is_sequence = hasattr(sequence, "read_frame")
     try:
         if is_sequence:
-            fe = front_end or FrontEnd(sequence, tracker.config.silhouettes, tracker.config.hull)
+            end = sequence.n_frames if stop is None else min(stop, sequence.n_frames)
             gt = sequence.ground_truth
-            items = fe.observations(start, stop)
-            total = min(stop or sequence.n_frames, sequence.n_frames) - start
+            total = end - start
+            if first < end:
+                fe = front_end or FrontEnd(sequence, tracker.config.silhouettes, tracker.config.hull)
+                items = fe.observations(first, end)
+            else:
+                items = iter(())
         else:
             gt, items, total = None, iter(sequence), None
-        bar = _Progress(total, enabled=progress)
+        bar = _Progress(total, enabled=progress, done=len(results))
+        t0 = time.perf_counter()
+        if writer:
+            writer.loop_started = t0
         for frame, obs, front_seconds in _with_front_time(items):
             if init_from_ground_truth and tracker.particles is None:
                 truth = _truth_pose(gt, frame)
@@ -238,6 +301,9 @@ def track(sequence, tracker, out_dir=None, start: int = 0, stop: int | None = No
             results.append(r)
             if writer:
                 writer.write(r)
+                save_checkpoint(out_dir, tracker, frame, len(results), run_key)
+                writer.session_frames += 1
+                writer.loop_seconds = time.perf_counter() - t0
             bar.update(r)
         bar.close()
         complete = True
@@ -245,6 +311,18 @@ def track(sequence, tracker, out_dir=None, start: int = 0, stop: int | None = No
         if writer:
             summary = writer.close(results, sequence if is_sequence else None, complete=complete)
     return TrackResult(results), summary
+
+
+def _run_key(tracker, start, stop, init_from_ground_truth, run_info) -> dict:
+    """What makes two runs the same run (a resume must match it); the thread count is left out,
+    since results are identical for any number of threads."""
+    config = _jsonable(tracker.config.to_dict())
+    config.pop("threads", None)
+    key = {"config": config, "body": tracker.body.to_dict(), "start": int(start),
+           "stop": None if stop is None else int(stop), "init_from_ground_truth": bool(init_from_ground_truth)}
+    if run_info and run_info.get("model") is not None:
+        key["model"] = run_info["model"]
+    return json.loads(json.dumps(key))
 
 
 def _with_front_time(items):
@@ -264,28 +342,43 @@ def _truth_pose(gt, frame):
 
 
 class _Progress:
-    """A one-line progress bar on stderr when it is a terminal."""
+    """A one-line progress bar on stderr (when it is a terminal, or ``stream`` is given):
+    frames done of the total, frames/s (the run's one definition: frames over the wall clock
+    since the first frame began), the time left at that rate, and the frame's D (Eq. 30: the
+    mean truncated squared distance, mm^2, of the hull points to the fitted model; lower fits
+    better, 2500 is the truncation)."""
 
-    def __init__(self, total, enabled: bool):
-        self.total, self.n, self.t0 = total, 0, time.perf_counter()
-        self.enabled = enabled and sys.stderr.isatty()
+    def __init__(self, total, enabled: bool, done: int = 0, stream=None):
+        self.total, self.n, self.done0, self.t0 = total, 0, done, time.perf_counter()
+        self.stream = stream or sys.stderr
+        self.enabled = enabled and (stream is not None or sys.stderr.isatty())
+
+    def line(self, r: FrameResult) -> str:
+        rate = self.n / max(time.perf_counter() - self.t0, 1e-9)
+        done = self.done0 + self.n
+        d = "D n/a" if not np.isfinite(r.distance) else f"D {r.distance:.0f} mm^2"
+        if self.total:
+            left = max(self.total - done, 0) / max(rate, 1e-9)
+            filled = int(30 * done / self.total)
+            bar = "#" * filled + "." * (30 - filled)
+            return (f"[{bar}] {done}/{self.total} frames, {rate:.1f} frames/s, ETA {_clock(left)}, "
+                    f"fit {d}  ")
+        return f"{done} frames, {rate:.1f} frames/s, fit {d}  "
 
     def update(self, r: FrameResult) -> None:
         self.n += 1
-        if not self.enabled:
-            return
-        rate = self.n / max(time.perf_counter() - self.t0, 1e-9)
-        if self.total:
-            done = int(30 * self.n / self.total)
-            bar = "#" * done + "." * (30 - done)
-            sys.stderr.write(f"\r[{bar}] {self.n}/{self.total} frames, {rate:.1f} fps, D={r.distance:.1f}  ")
-        else:
-            sys.stderr.write(f"\r{self.n} frames, {rate:.1f} fps, D={r.distance:.1f}  ")
-        sys.stderr.flush()
+        if self.enabled:
+            self.stream.write("\r" + self.line(r))
+            self.stream.flush()
 
     def close(self) -> None:
-        if self.enabled:
-            sys.stderr.write("\n")
+        if self.enabled and self.n:
+            self.stream.write("\n")
+
+
+def _clock(seconds: float) -> str:
+    seconds = int(round(seconds))
+    return f"{seconds // 3600}:{seconds // 60 % 60:02d}:{seconds % 60:02d}" if seconds >= 3600 else f"{seconds // 60}:{seconds % 60:02d}"
 
 
 def draw_skeleton(image, pixels, color, thickness=2):
@@ -302,9 +395,30 @@ def draw_skeleton(image, pixels, color, thickness=2):
     return image
 
 
+#: Overlay colours (BGR) and the tile width overlays are drawn at.
+ESTIMATE_BGR, TRUTH_BGR = (0, 200, 0), (0, 0, 255)
+OVERLAY_TILE_WIDTH = 320
+
+
+def _legend(width: int, height: int, with_truth: bool) -> np.ndarray:
+    """A panel saying which colour is which."""
+    import cv2
+
+    panel = np.full((height, width, 3), 32, np.uint8)
+    rows = [(ESTIMATE_BGR, "estimate (track)")] + ([(TRUTH_BGR, "ground truth")] if with_truth else [])
+    scale = max(0.35, min(0.6, width / 600))
+    for k, (color, text) in enumerate(rows):
+        y = int(height * (k + 1) / (len(rows) + 1))
+        cv2.line(panel, (10, y), (40, y), color, 3, cv2.LINE_AA)
+        cv2.putText(panel, text, (48, y + 5), cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1, cv2.LINE_AA)
+    return panel
+
+
 def write_overlays(sequence, track: dict, out_dir, every: int = 10, gt=None) -> list[Path]:
     """The estimate (green) and the ground truth (red) drawn over every camera's image, tiled
-    into one PNG per chosen frame, like the paper's Fig 5."""
+    into one PNG per chosen frame, like the paper's Fig 5, with a legend (in the grid's spare
+    cell, else in a strip below). Tiles are drawn at :data:`OVERLAY_TILE_WIDTH` pixels wide
+    (7 cameras at 640 x 480: 1280 x 480, 0.8 MB), not at full size (3.6 MB)."""
     import cv2
 
     out = Path(out_dir)
@@ -316,24 +430,39 @@ def write_overlays(sequence, track: dict, out_dir, every: int = 10, gt=None) -> 
     written = []
     for k in range(0, len(frames), max(1, every)):
         f = int(frames[k])
+        if not np.all(np.isfinite(track["joints"][k])):
+            continue   # no estimate in this frame (nobody seen yet)
         frame = sequence.read_frame(f, on_error="skip")
         tiles = []
         for name, img in frame.images.items():
             cam = sequence.rig[name]
-            canvas = img.copy()
+            h0, w0 = img.shape[:2]
+            s = min(1.0, OVERLAY_TILE_WIDTH / w0)
+            canvas = cv2.resize(img, (max(1, round(w0 * s)), max(1, round(h0 * s))), interpolation=cv2.INTER_AREA)
+            if canvas.ndim == 2:
+                canvas = cv2.cvtColor(canvas, cv2.COLOR_GRAY2BGR)
             if f in gt_lookup:
-                draw_skeleton(canvas, cam.project(np.asarray(gt.joints)[gt_lookup[f]]), (0, 0, 255))
-            draw_skeleton(canvas, cam.project(track["joints"][k]), (0, 200, 0))
-            cv2.putText(canvas, f"{name} frame {f}", (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1)
+                draw_skeleton(canvas, cam.project(np.asarray(gt.joints)[gt_lookup[f]]) * s, TRUTH_BGR)
+            draw_skeleton(canvas, cam.project(track["joints"][k]) * s, ESTIMATE_BGR)
+            cv2.putText(canvas, f"{name} frame {f}", (6, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 255, 255), 1,
+                        cv2.LINE_AA)
             tiles.append(canvas)
         if not tiles:
             continue
         cols = min(4, len(tiles))
+        rows = (len(tiles) + cols - 1) // cols
         h, w = tiles[0].shape[:2]
-        grid = np.zeros((h * ((len(tiles) + cols - 1) // cols), w * cols, 3), np.uint8)
+        legend_in_grid = rows * cols > len(tiles)
+        grid = np.zeros((h * rows + (0 if legend_in_grid else 40), w * cols, 3), np.uint8)
         for i, t in enumerate(tiles):
             r, c = divmod(i, cols)
             grid[r * h:(r + 1) * h, c * w:(c + 1) * w] = cv2.resize(t, (w, h))
+        with_truth = f in gt_lookup
+        if legend_in_grid:   # the spare cells hold the legend instead of staying black
+            r, c = divmod(len(tiles), cols)
+            grid[r * h:(r + 1) * h, c * w:] = _legend(w * (cols - c), h, with_truth)
+        else:
+            grid[h * rows:] = _legend(w * cols, 40, with_truth)
         path = out / f"{f:06d}.png"
         cv2.imwrite(str(path), grid)
         written.append(path)

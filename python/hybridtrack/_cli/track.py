@@ -7,25 +7,55 @@ from pathlib import Path
 from .common import non_negative_int, parse_frames, positive_int
 
 
+def _formats(text: str) -> tuple[str, ...]:
+    import argparse
+
+    from ..export import FORMATS
+
+    names = tuple(f.strip().lower() for f in text.split(",") if f.strip())
+    bad = [f for f in names if f not in FORMATS]
+    if bad or not names:
+        raise argparse.ArgumentTypeError(f"expected formats among {', '.join(FORMATS)} separated by commas, got {text!r}")
+    return names
+
+
 def add_parser(sub):
     from ..proposals import PROPOSALS
+    from ..tracker import DEFAULT_PARTICLES
 
     p = sub.add_parser("track", help="track the person in a sequence folder",
                        description="Track the person in SEQ (calibration + images or videos) and write OUT/track.npz, "
-                                   "track.bvh and summary.json.")
+                                   "track.bvh, frames.jsonl (frame by frame) and summary.json. The progress line shows "
+                                   "frames/s (frames over the wall clock since the first frame began), the time left, "
+                                   "and the fit D of the frame (Eq. 30: mean truncated squared distance of the hull "
+                                   "points to the model, mm^2; lower is better).")
     p.add_argument("sequence", metavar="SEQ", help="sequence folder (intri.yml, extri.yml, images/ or videos/, background/)")
     p.add_argument("--model", required=True, metavar="MODEL", help="motion prior from 'hybridtrack train'")
     p.add_argument("--out", required=True, metavar="OUT", help="output folder")
-    p.add_argument("--method", choices=tuple(PROPOSALS), default="hybrid")
-    p.add_argument("--particles", type=positive_int, default=None, help="particles (default 40 hybrid, 1000 pf, 200 apf)")
-    p.add_argument("--threads", type=non_negative_int, default=0, help="worker threads (0 = one per core)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--frames", type=parse_frames, default=(0, None), metavar="A:B")
+    p.add_argument("--method", choices=tuple(PROPOSALS), default="hybrid",
+                   help="hybrid: the paper's filter (prior subspaces + refinement); icp: refinement only; "
+                        "pf, apf: full-space particle filters, plain and annealed (default: hybrid)")
+    defaults = ", ".join(f"{n} {c}" for n, c in DEFAULT_PARTICLES.items())
+    p.add_argument("--particles", type=positive_int, default=None, help=f"particles (default: {defaults})")
+    p.add_argument("--threads", type=non_negative_int, default=0,
+                   help="worker threads (default: 0 = one per core; results are the same for any number)")
+    p.add_argument("--seed", type=int, default=0,
+                   help="seed of the filter's random numbers: the same seed gives the same track (default: 0)")
+    p.add_argument("--frames", type=parse_frames, default=(0, None), metavar="A:B",
+                   help="track frames A up to, not including, B; 'A:' to the end (default: all)")
     p.add_argument("--body", metavar="FILE", help="body dimensions JSON overriding the model's")
     p.add_argument("--init-from-ground-truth", action="store_true",
                    help="start from SEQ/ground_truth.npz's first pose (experiments only)")
     p.add_argument("--overlays", type=positive_int, metavar="EVERY", help="write an overlay PNG every EVERY frames")
     p.add_argument("--plots", action="store_true", help="write joint-angle plots against the ground truth")
+    p.add_argument("--export", type=_formats, default=(), metavar="FMT[,FMT]",
+                   help="also write OUT/track.<fmt> for each of trc, c3d, csv, bvh (see 'hybridtrack export')")
+    again = p.add_mutually_exclusive_group()
+    again.add_argument("--resume", action="store_true",
+                       help="continue the interrupted run in OUT after its last finished frame (same settings; "
+                            "the results equal an uninterrupted run's)")
+    again.add_argument("--overwrite", action="store_true",
+                       help="replace the run in OUT (its track files, overlays and plots are removed first)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
 
@@ -37,11 +67,14 @@ def run(args) -> int:
     summary = track_sequence(
         args.sequence, args.model, args.out, method=args.method, particles=args.particles, threads=args.threads,
         seed=args.seed, start=start, stop=stop, body=args.body, init_from_ground_truth=args.init_from_ground_truth,
-        overlays=args.overlays, plots=args.plots, progress=not args.quiet,
+        overlays=args.overlays, plots=args.plots, progress=not args.quiet, resume=args.resume,
+        overwrite=args.overwrite, export=args.export,
     )
     t = summary.get("timing", {})
-    print(f"tracked {summary['frames_done']} frames with {args.method}: "
-          f"{t.get('seconds_per_frame_mean', float('nan')):.3f} s/frame ({t.get('frames_per_second', float('nan')):.1f} fps)")
+    resumed = f" (resumed at frame {summary['resumed_at_frame']})" if "resumed_at_frame" in summary else ""
+    print(f"tracked {summary['frames_done']} frames with {args.method}{resumed}: "
+          f"{t.get('frames_per_second', float('nan')):.1f} frames/s ({t.get('seconds_per_frame', float('nan')):.3f} s/frame, "
+          f"wall clock)")
     if "metrics" in summary:
         m = summary["metrics"]
         print(f"mean joint error {m['mpjpe_mm']:.1f} mm, RMSE {m['rmse_mm']:.1f} mm, frames over 100 mm: {m['frames_over_100mm']}")
