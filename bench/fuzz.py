@@ -552,14 +552,15 @@ def targets(seeds: Seeds) -> list[Target]:
                {"poses": s.poses[:3], "body": s.body.to_array()}),
         "nearest": (lambda a: _core.nearest_points(a["pose"], a["body"], a["points"]),
                     {"pose": pose, "body": s.body.to_array(), "points": scene}),
-        "distance": (lambda a: _core.distance_terms(a["poses"], a["body"], a["points"], a["normals"], float(a["eps"]),
-                                                    float(a["trunc"]), float(a["sigma"]), int(a["threads"])),
+        "distance": (lambda a: _core.distance_terms(a["poses"], a["body"], a["points"], a["normals"],
+                                                    _core.LikelihoodConfig(epsilon=float(a["eps"]), truncation=float(a["trunc"]),
+                                                                           sigma=float(a["sigma"])), int(a["threads"])),
                      {"poses": s.poses[:2], "body": s.body.to_array(), "points": scene, "normals": normals,
                       "eps": 0.5, "trunc": 50.0, "sigma": 10.0, "threads": 1}),
         "refine": (lambda a: _core.refine_poses(a["poses"], a["body"], a["points"], a["normals"], a["lower"], a["upper"],
-                                                float(a["eps"]), float(a["trunc"]),
-                                                (int(a["iters"]), 1e-6, 1e-9, float(a["step"]), 4, 1e-3, 0.0, "gauss_newton", 5e-3),
-                                                1),
+                                                _core.LikelihoodConfig(epsilon=float(a["eps"]), truncation=float(a["trunc"])),
+                                                _core.RefineConfig(max_iter=int(a["iters"]), step=float(a["step"]),
+                                                                   stiffness=5e-3), 1),
                    {"poses": s.poses[:2], "body": s.body.to_array(), "points": scene, "normals": normals,
                     "lower": lower, "upper": upper, "eps": 0.5, "trunc": 50.0, "iters": 3, "step": 1.0}),
         "hull": (lambda a: _core.hull_intervals(a["origin"], a["dirs"], a["R"], a["T"], a["vertices"],
@@ -706,6 +707,16 @@ def fuzz(target: Target, n: int, work: Path, outcome: Outcome, limit: float = 5.
     outcome.seconds[target.name] += time.perf_counter() - t0
 
 
+def check_seed(target: Target, work: Path, limit: float = 5.0) -> None:
+    """The unmutated seed must read correctly: else every mutation's error would say nothing."""
+    if target.name == "model-as-text":   # a text file as the model: its seed is refused, as it must be
+        return
+    ops = ([], []) if target.strategy in (npz_ops, json_ops) else (("intri", []) if target.name == "easymocap-yml" else [])
+    kind, detail = run_one(target, work, ops, limit)
+    if kind != "ok":
+        raise RuntimeError(f"the unmutated seed of {target.name} does not read: {kind} {detail}")
+
+
 def run_all(n_per_target: int, work: Path, only=None, limit: float = 5.0, echo=print) -> Outcome:
     seeds = Seeds(work)
     outcome = Outcome()
@@ -715,11 +726,7 @@ def run_all(n_per_target: int, work: Path, only=None, limit: float = 5.0, echo=p
         if t.needs_mocap and not seeds.have_mocap:
             echo(f"{t.name}: skipped (no real mocap at {MOCAP})")
             continue
-        if t.name != "model-as-text":
-            kind, detail = run_one(t, work, ([], []) if t.strategy in (npz_ops, json_ops) else
-                                   (("intri", []) if t.name == "easymocap-yml" else []), limit)
-            if kind != "ok":
-                raise RuntimeError(f"the unmutated seed of {t.name} does not read: {kind} {detail}")
+        check_seed(t, work, limit)
         fuzz(t, n_per_target, work, outcome, limit)
         c = {k: v for (name, k), v in outcome.counts.items() if name == t.name}
         echo(f"{t.name:18s} {sum(c.values()):6d} inputs  " + "  ".join(f"{k} {v}" for k, v in sorted(c.items()))

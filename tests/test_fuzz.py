@@ -48,6 +48,7 @@ def test_reader_gives_own_error_or_correct_result(harness, name):
         if os.environ.get("CI") == "true":
             pytest.fail(msg)
         pytest.skip(msg)
+    fuzz.check_seed(target, work)        # the seed itself reads: the errors below are the mutations'
     outcome = fuzz.Outcome()
     fuzz.fuzz(target, PER_TARGET, work, outcome, limit=5.0)
     assert outcome.total >= PER_TARGET // 2          # Hypothesis may merge a few duplicates
