@@ -32,6 +32,10 @@ class ModelFileError(InputDataError):
     """A motion-prior model or body file that is missing, corrupt or of another version."""
 
 
+class MissingDependencyError(HybridTrackError, ImportError):
+    """An optional dependency that a feature needs is not installed; the message says what to install."""
+
+
 __all__ = [
     "HybridTrackError",
     "InputDataError",
@@ -39,4 +43,5 @@ __all__ = [
     "SequenceError",
     "MocapFormatError",
     "ModelFileError",
+    "MissingDependencyError",
 ]
