@@ -41,7 +41,7 @@ import numpy as np
 from .errors import HybridTrackError, InputDataError, MissingDependencyError
 
 #: What to type when Ray is missing.
-INSTALL_HINT = "pip install 'hybridtrack[cluster]'  (or: pip install 'ray>=2.61')"
+INSTALL_HINT = "pip install 'hybridtrack[cluster]'  (or: pip install 'ray[client]>=2.61')"
 
 #: Columns a manifest may have; ``sequence`` is required, an empty cell takes the default.
 MANIFEST_COLUMNS = ("sequence", "name", "model", "body", "frames", "method", "particles", "seed")
@@ -351,8 +351,9 @@ def track_take(take: Take, threads: int = 1, report: Callable[..., None] | None 
     ``{"files": {relative path: bytes}, "error": message or "", "pid": int}``. Bad input is
     returned as the error (with the files the failed run left, as ``track`` leaves them).
 
-    ``report(event, **values)`` hears ``("started", pid=, frames_total=)`` and then
-    ``("frames", frames_done=, elapsed=)`` every :data:`REPORT_SECONDS` while the take runs."""
+    ``report(event, **values)`` hears ``("started", pid=)``, then ``("frames", frames_done=,
+    elapsed=, frames_total=)`` once the sequence is open and every :data:`REPORT_SECONDS` while
+    the take runs."""
     from .api import track_sequence
     from .sequence import Sequence
 
@@ -364,6 +365,7 @@ def track_take(take: Take, threads: int = 1, report: Callable[..., None] | None 
     out = scratch / take.name
     t0 = time.perf_counter()
     stop_watch = threading.Event()
+    total = None
 
     def watch() -> None:
         # frames.jsonl gets one line per finished frame (TrackWriter flushes each).
@@ -373,16 +375,18 @@ def track_take(take: Take, threads: int = 1, report: Callable[..., None] | None 
                     done = sum(1 for _ in f)
             except OSError:
                 done = 0
-            report("frames", frames_done=done, elapsed=time.perf_counter() - t0)
+            report("frames", frames_done=done, elapsed=time.perf_counter() - t0, frames_total=total)
 
     watcher = threading.Thread(target=watch, name="hybridtrack-batch-report", daemon=True)
     error = ""
     try:
         try:
+            report("started", pid=pid)
             seq = Sequence.open(take.sequence)
             start, stop = take.frames
             stop = seq.n_frames if stop is None else min(stop, seq.n_frames)
-            report("started", pid=pid, frames_total=max(stop - start, 0))
+            total = max(stop - start, 0)
+            report("frames", frames_done=0, elapsed=time.perf_counter() - t0, frames_total=total)
             watcher.start()
             track_sequence(seq, take.model, out, **take.track_arguments(threads))
         except HybridTrackError as exc:
@@ -406,14 +410,14 @@ class _Board:
     def __init__(self):
         self.takes: dict[str, dict] = {}
 
-    def started(self, name: str, pid: int, node: str, frames_total: int | None) -> None:
+    def started(self, name: str, pid: int, node: str) -> None:
         attempt = self.takes.get(name, {}).get("attempt", 0) + 1
         self.takes[name] = {"attempt": attempt, "pid": pid, "node": node, "frames_done": 0,
-                            "frames_total": frames_total, "elapsed": 0.0}
+                            "frames_total": None, "elapsed": 0.0}
 
-    def frames(self, name: str, frames_done: int, elapsed: float) -> None:
+    def frames(self, name: str, frames_done: int, elapsed: float, frames_total: int | None) -> None:
         if name in self.takes:
-            self.takes[name].update(frames_done=frames_done, elapsed=elapsed)
+            self.takes[name].update(frames_done=frames_done, elapsed=elapsed, frames_total=frames_total)
 
     def snapshot(self) -> dict:
         return self.takes
@@ -427,9 +431,9 @@ def _ray_task(take: Take, threads: int, board) -> dict:
 
     def report(event, **values):
         if event == "started":
-            board.started.remote(take.name, values["pid"], node, values["frames_total"])
+            board.started.remote(take.name, values["pid"], node)
         else:
-            board.frames.remote(take.name, values["frames_done"], values["elapsed"])
+            board.frames.remote(take.name, values["frames_done"], values["elapsed"], values["frames_total"])
 
     return track_take(take, threads, report)
 
