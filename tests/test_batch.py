@@ -209,6 +209,28 @@ def test_a_take_whose_worker_keeps_dying_fails_after_its_retries(takes, cluster,
     assert _csv(tmp_path / "out")["long"]["status"] == "failed"
 
 
+@needs_ray
+def test_an_interrupted_batch_keeps_its_finished_takes_and_resume_does_the_rest(takes, cluster, tmp_path):
+    out = tmp_path / "out"
+
+    def ctrl_c_after_the_first_take(progress):
+        if progress.done >= 1:
+            raise KeyboardInterrupt
+
+    batch = [_take(takes, "take2"), _take(takes, "long")]
+    with pytest.raises(KeyboardInterrupt):
+        run_batch(batch, out, BatchConfig(threads_per_take=THREADS, poll_seconds=0.05), on_progress=ctrl_c_after_the_first_take)
+    status = {name: r["status"] for name, r in _csv(out).items()}
+    # Which take finishes first depends on when each worker started; the 24-frame take is usually last.
+    assert sorted(status.values()) == ["done", "interrupted"], status
+    for name, st in status.items():
+        assert take_is_complete(out / name) == (st == "done")
+    report = run_batch(batch, out, BatchConfig(threads_per_take=THREADS, resume=True, poll_seconds=0.05))
+    assert {r.take.name: r.status for r in report.rows} == {n: "skipped" if st == "done" else "done" for n, st in status.items()}
+    for name in status:
+        assert_same_outputs(out / name, takes["serial"][name])
+
+
 # -- without Ray ----------------------------------------------------------------------------------
 def test_batch_without_ray_prints_the_install_hint(takes, tmp_path, monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "ray", None)  # import ray now raises ImportError

@@ -38,7 +38,7 @@ from typing import Callable, Mapping
 
 import numpy as np
 
-from .errors import HybridTrackError, InputDataError, MissingDependencyError
+from .errors import ClusterError, HybridTrackError, InputDataError, MissingDependencyError
 
 #: What to type when Ray is missing.
 INSTALL_HINT = "pip install 'hybridtrack[cluster]'  (or: pip install 'ray[client]>=2.61')"
@@ -408,7 +408,13 @@ class _Board:
     pid and node, frames done and total, seconds since it started."""
 
     def __init__(self):
+        import hybridtrack
+
         self.takes: dict[str, dict] = {}
+        self.version = hybridtrack.__version__
+
+    def hybridtrack_version(self) -> str:
+        return self.version
 
     def started(self, name: str, pid: int, node: str) -> None:
         attempt = self.takes.get(name, {}).get("attempt", 0) + 1
@@ -446,6 +452,42 @@ def import_ray():
     except ImportError:
         raise MissingDependencyError(f"batch runs on Ray, which is not installed: {INSTALL_HINT}") from None
     return ray
+
+
+def _first_line(exc: BaseException) -> str:
+    """What went wrong, in one line: a wrapped Python error's last line if there is one (Ray
+    puts the remote traceback in its message), else the first."""
+    import re
+
+    lines = [ln.strip() for ln in re.sub(r"\x1b\[[0-9;]*m", "", str(exc)).splitlines() if ln.strip()]
+    if not lines:
+        return type(exc).__name__
+    errors = [ln for ln in lines if re.match(r"^[A-Za-z_][\w.]*(Error|Exception|Interrupt)\b", ln)]
+    return errors[-1] if errors else lines[0]
+
+
+def _check_reachable(address: str, timeout: float = 5.0) -> None:
+    """Fail fast, with a clear message, when nothing listens at ``HOST:PORT`` (Ray itself would
+    keep retrying for minutes)."""
+    import socket
+
+    hostport = address.split("://", 1)[-1]
+    if address == "auto" or ":" not in hostport:
+        return
+    host, _, port = hostport.rpartition(":")
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()
+    except ValueError:
+        raise ClusterError(f"--address {address}: expected auto, HOST:PORT or ray://HOST:PORT") from None
+    except OSError as exc:
+        raise ClusterError(f"cannot join the Ray cluster at {address}: nothing answers there ({exc}); start one with "
+                           "'ray start --head' on that machine") from None
+
+
+def _version() -> str:
+    import hybridtrack
+
+    return hybridtrack.__version__
 
 
 def _row_from_outputs(row: TakeRow, files: Mapping[str, bytes]) -> None:
@@ -566,10 +608,11 @@ def run_batch(takes: list[Take], out, config: BatchConfig | None = None,
         if config.address is None:
             ray.init(address="local", num_cpus=config.cpus or os.cpu_count() or 1, **options)
         else:
+            _check_reachable(config.address)
             try:
                 ray.init(address=config.address, **options)
-            except (ConnectionError, RuntimeError, ValueError) as exc:
-                raise InputDataError(f"cannot join the Ray cluster at {config.address}: {exc}") from None
+            except Exception as exc:  # Ray raises ConnectionError, RuntimeError, AuthenticationError, ...
+                raise ClusterError(f"cannot join the Ray cluster at {config.address}: {_first_line(exc)}") from None
     from ray.exceptions import RayError
 
     pending: dict = {}
@@ -578,7 +621,15 @@ def run_batch(takes: list[Take], out, config: BatchConfig | None = None,
         if config.threads_per_take > cpus:
             raise InputDataError(f"--threads-per-take {config.threads_per_take} is more than the cluster's {cpus:g} CPUs: "
                                  "no take could ever start")
-        board = ray.remote(num_cpus=0)(_Board).remote()
+        try:  # the first worker to start shows whether the cluster can run hybridtrack at all
+            board = ray.remote(num_cpus=0)(_Board).remote()
+            version = ray.get(board.hybridtrack_version.remote())
+        except (RayError, ImportError) as exc:
+            raise ClusterError(f"the Ray workers cannot run hybridtrack ({_first_line(exc)}): install this hybridtrack "
+                               f"({_version()}) and its dependencies on every node of the cluster") from None
+        if version != _version():
+            raise ClusterError(f"the Ray workers run hybridtrack {version}, this driver {_version()}: install the same "
+                               "version on every node (the outputs would not be those of this 'track')")
         task = ray.remote(_ray_task).options(num_cpus=config.threads_per_take, max_retries=config.max_retries,
                                              retry_exceptions=False)
         for row in todo:
@@ -596,8 +647,7 @@ def run_batch(takes: list[Take], out, config: BatchConfig | None = None,
                     result = ray.get(ref)
                 except RayError as exc:
                     row.status = "failed"
-                    first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-                    row.error = f"{type(exc).__name__} after {row.attempts} attempts: {first}"
+                    row.error = f"{type(exc).__name__} after {row.attempts} attempts: {_first_line(exc)}"
                 else:
                     if result["files"]:
                         _install(out, row.take.name, result["files"])

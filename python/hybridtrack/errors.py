@@ -36,6 +36,10 @@ class MissingDependencyError(HybridTrackError, ImportError):
     """An optional dependency that a feature needs is not installed; the message says what to install."""
 
 
+class ClusterError(HybridTrackError):
+    """A Ray cluster that cannot be joined, or whose workers cannot run hybridtrack."""
+
+
 __all__ = [
     "HybridTrackError",
     "InputDataError",
@@ -44,4 +48,5 @@ __all__ = [
     "MocapFormatError",
     "ModelFileError",
     "MissingDependencyError",
+    "ClusterError",
 ]
