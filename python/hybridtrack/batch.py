@@ -368,13 +368,17 @@ def track_take(take: Take, threads: int = 1, report: Callable[..., None] | None 
     total = None
 
     def watch() -> None:
-        # frames.jsonl gets one line per finished frame (TrackWriter flushes each).
+        # frames.jsonl gets one line per finished frame (TrackWriter flushes each): count the
+        # new lines since the last look.
+        done = offset = 0
         while not stop_watch.wait(REPORT_SECONDS):
             try:
                 with open(out / "frames.jsonl", "rb") as f:
-                    done = sum(1 for _ in f)
+                    f.seek(offset)
+                    chunk = f.read()
             except OSError:
-                done = 0
+                chunk = b""
+            done, offset = done + chunk.count(b"\n"), offset + len(chunk)
             report("frames", frames_done=done, elapsed=time.perf_counter() - t0, frames_total=total)
 
     watcher = threading.Thread(target=watch, name="hybridtrack-batch-report", daemon=True)
