@@ -36,13 +36,14 @@ needs_ray = pytest.mark.skipif(ray is None and os.environ.get("CI") != "true",
 
 PARTICLES = 10
 THREADS = 1
+SHORT, LONG = 8, 16  # frames of the short takes and of the one a worker is killed in
 TIMING_KEYS = ("seconds", "timings")
 
 
 @pytest.fixture(scope="module")
 def takes(tmp_path_factory):
-    """A model, three 10-frame takes, one 24-frame take and a damaged take, with each good
-    take's serial ``track`` outputs."""
+    """A model, three short takes, a long one and a damaged take, with each good take's serial
+    ``track`` outputs."""
     from hybridtrack.body import BodyDimensions
     from hybridtrack.cameras import Rig
     from hybridtrack.mocap import procedural
@@ -56,8 +57,8 @@ def takes(tmp_path_factory):
     prior.body = body
     prior.save(root / "model.npz")
     seqs = {}
-    for k, n in enumerate((10, 10, 10, 24)):
-        name = f"take{k}" if n == 10 else "long"
+    for k, n in enumerate((SHORT, SHORT, SHORT, LONG)):
+        name = f"take{k}" if n == SHORT else "long"
         clip = procedural.generate("walk", n, fps=60.0, seed=5 + k, body=body)
         seqs[name] = render_sequence(clip, root / "takes" / name, rig=Rig.default(4, (160, 120)),
                                      config=SynthConfig(seed=3 + k))
@@ -140,13 +141,13 @@ def test_batch_matches_serial_track_and_a_damaged_take_fails_alone(takes, cluste
     assert rows["damaged"]["status"] == "failed" and "K_C2 is missing" in rows["damaged"]["error"]
     for name in ("take0", "take1"):
         r, s = rows[name], json.loads((out / name / "summary.json").read_text())
-        assert r["status"] == "done" and r["error"] == "" and int(r["frames"]) == 10 and r["attempts"] == "1"
+        assert r["status"] == "done" and r["error"] == "" and int(r["frames"]) == SHORT and r["attempts"] == "1"
         with np.load(out / name / "track.npz") as z:
             assert float(r["mean_D"]) == pytest.approx(z["distance"].mean(), abs=1e-3)
         assert float(r["mpjpe_mm"]) == pytest.approx(s["metrics"]["mpjpe_mm"], abs=0.01)
         assert int(r["reinitialisations"]) == s["reinitialisations"]
     md = (out / "batch.md").read_text()
-    assert "| take0 | done | 10 |" in md and "| damaged | failed |" in md
+    assert f"| take0 | done | {SHORT} |" in md and "| damaged | failed |" in md
     assert "damaged:" in captured.err and "intri.yml" in captured.err and "K_C2" in captured.err
 
 
@@ -170,7 +171,7 @@ def test_resume_runs_only_the_unfinished_takes(takes, cluster, tmp_path):
     for name in ("take1", "take2"):
         assert take_is_complete(out / name)
         assert_same_outputs(out / name, takes["serial"][name])
-    assert _csv(out)["take0"]["frames"] == "10"  # the skipped take keeps its row
+    assert _csv(out)["take0"]["frames"] == str(SHORT)  # the skipped take keeps its row
 
 
 @needs_ray
@@ -210,6 +211,27 @@ def test_a_take_whose_worker_keeps_dying_fails_after_its_retries(takes, cluster,
 
 
 @needs_ray
+def test_a_manifest_take_runs_with_its_own_arguments(takes, cluster, tmp_path):
+    import dataclasses
+
+    from hybridtrack.body import BodyDimensions
+
+    body = dataclasses.replace(BodyDimensions(), foot_height=BodyDimensions().foot_height + 20.0)
+    body.save(tmp_path / "body.json")
+    manifest = tmp_path / "takes.csv"
+    manifest.write_text(f"sequence,name,frames,method,seed,body\n{takes['seqs']['take2']},short,2:8,icp,3,body.json\n")
+    serial = tmp_path / "serial"
+    track_sequence(takes["seqs"]["take2"], takes["model"], serial, method="icp", particles=PARTICLES, threads=THREADS,
+                   seed=3, start=2, stop=8, body=tmp_path / "body.json")
+    report = run_batch(collect_takes([manifest], model=takes["model"], particles=PARTICLES), tmp_path / "out",
+                       BatchConfig(threads_per_take=THREADS, poll_seconds=0.05))
+    assert [(r.take.name, r.status, r.frames) for r in report.rows] == [("short", "done", 6)]
+    assert_same_outputs(tmp_path / "out" / "short", serial)
+    summary = json.loads((tmp_path / "out" / "short" / "summary.json").read_text())
+    assert summary["body"]["foot_height"] == pytest.approx(body.foot_height) and summary["config"]["seed"] == 3
+
+
+@needs_ray
 def test_an_interrupted_batch_keeps_its_finished_takes_and_resume_does_the_rest(takes, cluster, tmp_path):
     out = tmp_path / "out"
 
@@ -221,7 +243,7 @@ def test_an_interrupted_batch_keeps_its_finished_takes_and_resume_does_the_rest(
     with pytest.raises(KeyboardInterrupt):
         run_batch(batch, out, BatchConfig(threads_per_take=THREADS, poll_seconds=0.05), on_progress=ctrl_c_after_the_first_take)
     status = {name: r["status"] for name, r in _csv(out).items()}
-    # Which take finishes first depends on when each worker started; the 24-frame take is usually last.
+    # Which take finishes first depends on when each worker started; the long take is usually last.
     assert sorted(status.values()) == ["done", "interrupted"], status
     for name, st in status.items():
         assert take_is_complete(out / name) == (st == "done")
