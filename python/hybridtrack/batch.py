@@ -46,8 +46,6 @@ INSTALL_HINT = "pip install 'hybridtrack[cluster]'  (or: pip install 'ray[client
 #: Columns a manifest may have; ``sequence`` is required, an empty cell takes the default.
 MANIFEST_COLUMNS = ("sequence", "name", "model", "body", "frames", "method", "particles", "seed")
 
-METHODS = ("hybrid", "icp", "pf", "apf")
-
 #: The per-take columns of ``batch.csv`` and ``batch.md``.
 TABLE_COLUMNS = ("take", "status", "frames", "seconds", "frames_per_s", "mean_D", "reinitialisations",
                  "attempts", "mpjpe_mm", "rmse_mm", "angle_rmse_deg", "frames_over_100mm", "error")
@@ -262,8 +260,10 @@ def read_manifest(path, defaults: Take) -> list[Take]:
         if row.get("frames"):
             take = replace(take, frames=_parse_frames(row["frames"], where))
         if row.get("method"):
-            if row["method"] not in METHODS:
-                raise InputDataError(f"{where}: method {row['method']!r} is not one of {', '.join(METHODS)}")
+            from .proposals import PROPOSALS
+
+            if row["method"] not in PROPOSALS:
+                raise InputDataError(f"{where}: method {row['method']!r} is not one of {', '.join(PROPOSALS)}")
             take = replace(take, method=row["method"])
         for key in ("particles", "seed"):
             if row.get(key):

@@ -9,6 +9,8 @@ from .common import non_negative_int, parse_frames, positive_int
 
 
 def add_parser(sub):
+    from ..proposals import PROPOSALS
+
     p = sub.add_parser(
         "batch", help="track many takes at once on a Ray cluster (a local one by default)",
         description="Track every take in TAKES as 'hybridtrack track' would, in parallel on Ray, writing DIR/<take>/ "
@@ -18,7 +20,7 @@ def add_parser(sub):
                         "sequence and any of name, model, body, frames, method, particles, seed (one take per row)")
     p.add_argument("--model", metavar="MODEL", help="motion prior from 'hybridtrack train' (a manifest row may give its own)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder: DIR/<take>/ per take, DIR/batch.csv, DIR/batch.md")
-    p.add_argument("--method", choices=("hybrid", "icp", "pf", "apf"), default="hybrid")
+    p.add_argument("--method", choices=tuple(PROPOSALS), default="hybrid")
     p.add_argument("--particles", type=positive_int, default=None, help="particles (default 40 hybrid, 1000 pf, 200 apf)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--frames", type=parse_frames, default=(0, None), metavar="A:B", help="frame range of every take")
