@@ -157,6 +157,9 @@ def main(argv=None):
         f"(measured alone) + {(w1 - s1 - ray_start) / N_TAKES:.2f} s per take (driver imports, tasks, outputs "
         "handed back and written)",
         f"2 workers against 1: {w1 / best['batch, 2 workers'][0]:.2f}x",
+        f"load average {os.getloadavg()[0]:.2f} at the end on {os.cpu_count()} cores"
+        + (": the machine was busy with other work, so the wall clocks (and takes/hour) say as much about it as "
+           "about this bench; Ray's workers run at a lower priority (a higher nice) than the serial runs" if load > (os.cpu_count() or 1) else ""),
     ]
     text = "\n".join(lines)
     print(text)
