@@ -299,7 +299,7 @@ def collect_takes(specs, model=None, method: str = "hybrid", particles: int | No
             takes.append(replace(defaults, name=p.resolve().name, sequence=str(p.resolve())))
         elif p.is_file():
             takes.extend(read_manifest(p, defaults))
-        elif glob.has_magic(spec):
+        elif any(c in spec for c in "*?["):
             matches = sorted(m for m in glob.glob(spec) if Path(m).is_dir())
             if not matches:
                 raise InputDataError(f"{spec}: the pattern matches no sequence folder")
