@@ -292,3 +292,44 @@ def test_the_filter_s_sampling_methods(walk):
     order = np.argsort(-prior.region_weights_, kind="stable")[:3]
     np.testing.assert_array_equal(typical[:, prior.dofs_], prior.centers_[order])
     assert typical.shape == (3, 25) and np.all(typical[:, list(GLOBAL_DOFS)] == 0.0)
+
+
+# The known HMM the EM test draws from: 4 regions, sticky but unequal rows, two forbidden moves.
+KNOWN_TRANSMAT = np.array([[0.85, 0.10, 0.05, 0.00],
+                           [0.05, 0.75, 0.15, 0.05],
+                           [0.00, 0.10, 0.80, 0.10],
+                           [0.20, 0.00, 0.10, 0.70]])
+# Tolerance on every a_ij: with ~2,000 frames per region the sampling error of a transition
+# frequency is at most ~0.01 (sd), so 0.04 is 4 sd; a uniform matrix (0.25) misses by > 0.4.
+TRANSMAT_TOLERANCE = 0.04
+
+
+def test_em_recovers_a_known_transition_matrix():
+    """Sequences drawn from a known HMM (regions = separated Gaussians in the modelled entries,
+    moves by KNOWN_TRANSMAT): EM's a_ij, matched to the true regions by their centres, equal the
+    known matrix within TRANSMAT_TOLERANCE; so the transitions are learnt, not left uniform."""
+    rng = np.random.default_rng(5)
+    M, n = 4, len(DEFAULT_DOFS)
+    means = rng.normal(0.0, 0.6, (M, n))
+    seqs, lengths = [], []
+    for _ in range(8):
+        T = 1000
+        s = np.empty(T, dtype=int)
+        s[0] = rng.integers(M)
+        for t in range(1, T):
+            s[t] = rng.choice(M, p=KNOWN_TRANSMAT[s[t - 1]])
+        X = np.zeros((T, 25))
+        X[:, list(DEFAULT_DOFS)] = means[s] + rng.normal(0.0, 0.05, (T, n))
+        seqs.append(X)
+        lengths.append(T)
+    prior = VQPCAPrior(n_regions=M, n_dims=3, random_state=0).fit(np.concatenate(seqs), lengths=lengths)
+    # The learnt region of each true one: the nearest centre (a permutation when EM found them).
+    match = np.array([int(np.argmin(np.linalg.norm(prior.centers_ - mu, axis=1))) for mu in means])
+    assert sorted(match) == list(range(M))
+    learnt = prior.transmat_[np.ix_(match, match)]
+    print("learnt a_ij:\n", learnt.round(3))
+    np.testing.assert_allclose(learnt, KNOWN_TRANSMAT, atol=TRANSMAT_TOLERANCE)
+    # Drawing the next region follows the learnt matrix (what the tracker's step 3a uses).
+    draws = prior.sample_regions(np.full(20000, match[3]), np.random.default_rng(1))
+    freq = np.bincount(draws, minlength=M)[match] / 20000
+    np.testing.assert_allclose(freq, KNOWN_TRANSMAT[3], atol=0.015)

@@ -68,7 +68,10 @@ def test_every_method_is_a_proposal_configured_from_the_flat_filter_config():
            "pf_sigma_translation": 15.0, "pf_sigma_angle": 0.06, "apf_layers": 5, "apf_alpha": 0.5,
            "lost_distance": 600.0, "lost_ess": 0.0, "lost_frames": 3, "icp_iterations": 30}
     assert FilterConfig(**old) == FilterConfig(method="pf", n_particles=300)
-    assert dataclasses.asdict(FilterConfig(**old)) == old
+    new = dataclasses.asdict(FilterConfig(**old))
+    assert {k: v for k, v in new.items() if k in old} == old
+    # Settings added since (the gate of issue 12) take their defaults.
+    assert {k: new[k] for k in set(new) - set(old)} == {k: getattr(HybridConfig(), k) for k in set(new) - set(old)}
 
 
 class _StandStill:

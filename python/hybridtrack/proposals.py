@@ -26,6 +26,7 @@ import numpy as np
 from .body import N_DOF
 from .frames import Observation
 from .model import TrackingModel
+from .errors import InputDataError
 from .weights import Weights
 
 
@@ -62,6 +63,25 @@ class HybridConfig:
     subspace_scale: float = 0.25
     keep_residual: bool = True
     keep_previous: bool = True
+    #: Particle 0 (the last estimate, predicted) is refined first, with icp's iterations, so the
+    #: filter always holds what refinement alone would give; ``None``: refined with the others.
+    anchor_iterations: int | None = None
+    #: Sample only when the refined particle 0's D exceeds ``gate`` times the median D of the last
+    #: ``gate_window`` estimates (refinement alone is then failing); otherwise particle 0 is the
+    #: frame's estimate and the set. ``None``: sample every frame (the paper). Needs
+    #: ``anchor_iterations``.
+    gate: float | None = None
+    gate_window: int = 15
+
+    def __post_init__(self) -> None:
+        if self.gate is not None and (self.anchor_iterations is None or not self.keep_previous):
+            raise InputDataError("HybridConfig: gate needs anchor_iterations and keep_previous")
+        if self.gate is not None and not self.gate > 0:
+            raise InputDataError(f"HybridConfig: gate must be > 0, got {self.gate}")
+        if self.anchor_iterations is not None and self.anchor_iterations < 1:
+            raise InputDataError(f"HybridConfig: anchor_iterations must be >= 1, got {self.anchor_iterations}")
+        if self.gate_window < 1:
+            raise InputDataError(f"HybridConfig: gate_window must be >= 1, got {self.gate_window}")
 
 
 @dataclass(frozen=True)
@@ -90,7 +110,57 @@ class AnnealingConfig:
     diffusion: DiffusionConfig = DiffusionConfig()
 
 
-class HybridProposal:
+class _Anchored:
+    """What hybrid and its ablations share: the selected set brought back to ``n_particles``
+    (after a frame that kept only particle 0), particle 0 continuing the last estimate, and the
+    gate that samples only when refinement alone fails (:class:`HybridConfig`)."""
+
+    config: HybridConfig
+    n_particles: int
+
+    def reset(self) -> None:
+        """Forget the recent estimates' D (a new track)."""
+        self._recent: list[float] = []
+
+    def _sample(self, X, s, history, rng, model) -> tuple[np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+    def propose(self, X, s, history, obs, rng, model):
+        c, n = self.config, self.n_particles
+        if not hasattr(self, "_recent"):
+            self.reset()
+        if len(X) < n:
+            # The last frame kept particle 0 alone: its copies start the sampling.
+            idx = np.arange(n) % len(X)
+            X, s = X[idx], s[idx]
+        if c.anchor_iterations is None:
+            Xn, s = self._sample(X, s, history, rng, model)
+            if c.keep_previous:
+                # Departure from the paper: particle 0 continues the last estimate unperturbed.
+                Xn[0] = model.dynamics.predict(history[-1][None, :], history, rng, noise=False)[0]
+                s[0] = model.assign(Xn[:1])[0]
+            # Step 4: refinement.
+            X, d = model.refine(model.limits.clamp(Xn), obs)
+            return X, d, s
+        # Particle 0: refinement alone from the predicted last estimate (what icp does).
+        x0 = model.dynamics.predict(history[-1][None, :], history, rng, noise=False)
+        x0, d0 = model.refine(model.limits.clamp(x0), obs, c.anchor_iterations)
+        recent = self._recent[-c.gate_window:]
+        if c.gate is not None and recent and d0[0] <= c.gate * float(np.median(recent)):
+            # Refinement alone explains the frame as well as the recent ones: no sampling.
+            self._recent = recent + [float(d0[0])]
+            return x0, d0, model.assign(x0)
+        Xn, s = self._sample(X, s, history, rng, model)
+        # Step 4: refinement of the sampled particles.
+        Xr, dr = model.refine(model.limits.clamp(Xn[1:]), obs)
+        X, d = np.vstack([x0, Xr]), np.r_[d0, dr]
+        s = s.copy()
+        s[0] = model.assign(x0)[0]
+        self._recent = recent + [float(d.min())]
+        return X, d, s
+
+
+class HybridProposal(_Anchored):
     """The paper's steps 3a-4: sample in the prior's subspaces, then refine."""
 
     name: ClassVar[str] = "hybrid"
@@ -100,8 +170,9 @@ class HybridProposal:
 
     def __init__(self, config: HybridConfig = HybridConfig(), n_particles: int | None = None):
         self.config, self.n_particles = config, n_particles or self.default_particles
+        self.reset()
 
-    def propose(self, X, s, history, obs, rng, model):
+    def _sample(self, X, s, history, rng, model):
         prior, c = model.prior, self.config
         # Eq. 22: the region first, then the pose given it.
         # Step 3a (Eq. 24): a new region from the transition probabilities a_{s.}.
@@ -118,14 +189,7 @@ class HybridProposal:
         else:
             # Eqs. 26 and 28: x_t = r + sum_j z_j e_j
             Xn = prior.reconstruct(z, s, template=X)
-        Xn = model.dynamics.predict(Xn, history, rng)
-        if c.keep_previous:
-            # Departure from the paper: particle 0 continues the last estimate unperturbed.
-            Xn[0] = model.dynamics.predict(history[-1][None, :], history, rng, noise=False)[0]
-            s[0] = model.assign(Xn[:1])[0]
-        # Step 4: refinement.
-        X, d = model.refine(model.limits.clamp(Xn), obs)
-        return X, d, s
+        return model.dynamics.predict(Xn, history, rng), s
 
 
 class IcpProposal:
@@ -197,8 +261,28 @@ class AnnealedProposal:
         return X, d, s
 
 
+class DiffusedRefineProposal(_Anchored):
+    """Ablation of hybrid without the prior's subspaces: the selected particles diffused in the
+    full space (``pf``'s Gaussian, after the global prediction), then refined; particle 0 and
+    the gate as in hybrid (``config``). Not a ``--method``: the robustness bench's "hybrid
+    without subspace sampling"."""
+
+    name: ClassVar[str] = "hybrid-diffused"
+    default_particles: ClassVar[int] = 40
+    resamples = True
+    needs_prior = False
+
+    def __init__(self, config: HybridConfig = HybridConfig(), n_particles: int | None = None,
+                 diffusion: DiffusionConfig = DiffusionConfig()):
+        self.config, self.n_particles, self.diffusion = config, n_particles or self.default_particles, diffusion
+        self.reset()
+
+    def _sample(self, X, s, history, rng, model):
+        return diffuse(X, history, rng, model, self.diffusion), model.assign(X)
+
+
 #: The methods by name (``--method``), in the order the CLI lists them.
 PROPOSALS: dict[str, type] = {cls.name: cls for cls in (HybridProposal, IcpProposal, DiffusionProposal, AnnealedProposal)}
 
 __all__ = ["Proposal", "HybridConfig", "IcpConfig", "DiffusionConfig", "AnnealingConfig", "HybridProposal",
-           "IcpProposal", "DiffusionProposal", "AnnealedProposal", "PROPOSALS", "diffuse"]
+           "IcpProposal", "DiffusionProposal", "AnnealedProposal", "DiffusedRefineProposal", "PROPOSALS", "diffuse"]

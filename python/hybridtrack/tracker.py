@@ -53,7 +53,8 @@ class FilterConfig:
     ``method``: a name in :data:`hybridtrack.proposals.PROPOSALS`. ``estimate``: the MAP
     particle or the weighted mean. ``translation_sigma``, ``heading_sigma``,
     ``velocity_damping``: :class:`hybridtrack.model.DynamicsConfig`. ``subspace_scale``,
-    ``keep_residual``, ``keep_previous``: :class:`hybridtrack.proposals.HybridConfig`.
+    ``keep_residual``, ``keep_previous``, ``anchor_iterations``, ``gate``, ``gate_window``:
+    :class:`hybridtrack.proposals.HybridConfig`.
     ``pf_sigma_*``: :class:`hybridtrack.proposals.DiffusionConfig` of the full-space baselines;
     ``apf_layers``, ``apf_alpha``: :class:`hybridtrack.proposals.AnnealingConfig`;
     ``icp_iterations``: :class:`hybridtrack.proposals.IcpConfig`. ``lost_distance`` (mm^2): a
@@ -70,6 +71,9 @@ class FilterConfig:
     heading_sigma: float = DynamicsConfig.heading_sigma
     velocity_damping: float = DynamicsConfig.velocity_damping
     keep_previous: bool = HybridConfig.keep_previous
+    anchor_iterations: int | None = HybridConfig.anchor_iterations
+    gate: float | None = HybridConfig.gate
+    gate_window: int = HybridConfig.gate_window
     pf_sigma_translation: float = DiffusionConfig.sigma_translation
     pf_sigma_angle: float = DiffusionConfig.sigma_angle
     apf_layers: int = AnnealingConfig.layers
@@ -98,7 +102,8 @@ class FilterConfig:
         """The proposal of :attr:`method`, with its config taken from these settings."""
         diffusion = DiffusionConfig(self.pf_sigma_translation, self.pf_sigma_angle)
         configs = {
-            HybridProposal: lambda: HybridConfig(self.subspace_scale, self.keep_residual, self.keep_previous),
+            HybridProposal: lambda: HybridConfig(self.subspace_scale, self.keep_residual, self.keep_previous,
+                                                 self.anchor_iterations, self.gate, self.gate_window),
             IcpProposal: lambda: IcpConfig(self.icp_iterations),
             DiffusionProposal: lambda: diffusion,
             AnnealedProposal: lambda: AnnealingConfig(self.apf_layers, self.apf_alpha, diffusion),
@@ -220,6 +225,8 @@ class Tracker:
             best, d = global_search(obs.points, obs.normals, self.body, self.limits, self.prior,
                                     lambda X: self.model.refine(X, obs, it),
                                     self.config.init, around=around, keep=min(n, 8))
+        if hasattr(self.proposal, "reset"):
+            self.proposal.reset()  # a new track: the proposal forgets the old one
         reps = int(np.ceil(n / len(best)))
         self.particles = np.repeat(best, reps, axis=0)[:n].copy()
         d = np.repeat(np.asarray(d, dtype=np.float64), reps)[:n].copy()
