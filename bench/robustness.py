@@ -58,8 +58,8 @@ DATA = (ROOT / ".." / "shared" / "data" / "mocap").resolve()
 MOTIONS = {
     "walking": {"train": [("walking/35_01.amc", "walking/35.asf", None)],
                 "test": ("walking/07_05.amc", "walking/07.asf", (200, 440))},
-    "jogging": {"train": [("jogging/HDM_dg_jogLeftCircle4StepsRstart_00%d_120.amc" % k, "jogging/HDM_dg.asf", None)
-                          for k in (1, 2, 3)],
+    "jogging": {"train": [("jogging/HDM_dg_jogLeftCircle4StepsRstart_%03d_120.amc" % k, "jogging/HDM_dg.asf", None)
+                          for k in (8, 9, 10)],
                 "test": ("jogging/HDM_bd_jogLeftCircle4StepsRstart_002_120.amc", "jogging/HDM_bd.asf", (0, 240))},
     "punches": {"train": [("boxing/dataset-1_punch_normal_001.bvh", None, None)],
                 "test": ("boxing/135_06.amc", "boxing/135.asf", (1560, 1800))},
@@ -276,23 +276,26 @@ def observations(motion: str, test, work: Path, n_frames: int) -> dict:
 
 
 # -- tracking -------------------------------------------------------------------------------------
-def make(method: str, prior, body, seed: int, threads: int):
+def make(method: str, prior, body, seed: int, threads: int, overrides: dict | None = None):
+    """The tracker of ``method``; ``overrides``: FilterConfig settings for hybrid and its
+    ablations (``--hybrid``, to compare variants)."""
     from hybridtrack.api import make_tracker
     from hybridtrack.proposals import DiffusedRefineProposal
     from hybridtrack.tracker import Tracker
 
+    kw = overrides or {}
     if method == "hybrid-uniform":
-        return make_tracker(uniform_transitions(prior), "hybrid", threads=threads, seed=seed, body=body)
+        return make_tracker(uniform_transitions(prior), "hybrid", threads=threads, seed=seed, body=body, **kw)
     if method == "hybrid-diffused":
-        tr = make_tracker(prior, "hybrid", threads=threads, seed=seed, body=body)
-        return Tracker(tr.config, prior=prior, body=body, proposal=DiffusedRefineProposal())
-    return make_tracker(prior, method, threads=threads, seed=seed, body=body)
+        tr = make_tracker(prior, "hybrid", threads=threads, seed=seed, body=body, **kw)
+        return Tracker(tr.config, prior=prior, body=body, proposal=DiffusedRefineProposal(tr.proposal.config))
+    return make_tracker(prior, method, threads=threads, seed=seed, body=body, **(kw if method == "hybrid" else {}))
 
 
-def run(method, prior, body, items, gt, seed, threads):
+def run(method, prior, body, items, gt, seed, threads, overrides=None):
     from hybridtrack.pipeline import track
 
-    tracker = make(method, prior, body, seed, threads)
+    tracker = make(method, prior, body, seed, threads, overrides)
     # The tracker's frame numbers are the items' positions, so that each frame's random numbers
     # depend on (seed, step), whatever the frame rate.
     result, _ = track([(k, obs) for k, (_, obs) in enumerate(items)], tracker)
@@ -346,7 +349,9 @@ def write_report(results: dict, out: Path, tag: str = "robustness") -> None:
     head = "| motion | condition | " + " | ".join(methods) + " | ok | hybrid/icp time |"
     lines += [head, "|" + "---|" * (len(methods) + 4)]
     summary = {c: {m: [] for m in methods} for c in CONDITIONS}
-    for key, res in runs.items():
+    order = {c: i for i, c in enumerate(CONDITIONS)}
+    for key, res in sorted(runs.items(), key=lambda kv: (list(MOTIONS).index(kv[0].split("|")[0]),
+                                                         order[kv[0].split("|")[1]])):
         motion, cond = key.split("|")
         t = targets(res) if "hybrid" in res and "icp" in res else None
         cells = [(_cell(res[m]) if m in res else "") for m in methods]
@@ -382,6 +387,9 @@ def main(argv=None):
     ap.add_argument("--work", default=str(ROOT / "bench" / "work" / "robustness"))
     ap.add_argument("--out", default=str(ROOT / "bench" / "results"))
     ap.add_argument("--tag", default="robustness", help="result file name (robustness.md/.json)")
+    ap.add_argument("--hybrid", default="{}", help="FilterConfig overrides (JSON) for hybrid and its ablations")
+    ap.add_argument("--merge", default="", help="comma-separated result JSONs (runs of other methods) to merge "
+                    "into --tag's report, instead of running")
     ap.add_argument("--quick", action="store_true", help="one seed, hybrid and icp: a smoke run")
     args = ap.parse_args(argv)
     if not DATA.exists():
@@ -389,11 +397,24 @@ def main(argv=None):
     work, out = Path(args.work), Path(args.out)
     work.mkdir(parents=True, exist_ok=True)
     out.mkdir(parents=True, exist_ok=True)
+    if args.merge:
+        parts = [json.loads(Path(p).read_text()) for p in args.merge.split(",")]
+        merged = {**parts[0], "runs": {}, "seeds": {}, "splits": {}}
+        merged["args"] = " + ".join(p["args"] for p in parts)
+        for p in parts:
+            merged["seeds"].update(p["seeds"])
+            merged["splits"].update(p["splits"])
+            for k, v in p["runs"].items():
+                merged["runs"].setdefault(k, {}).update(v)
+        (out / f"{args.tag}.json").write_text(json.dumps(merged, indent=1))
+        write_report(merged, out, args.tag)
+        return
     if args.quick:
         args.seeds = 1
         if args.methods == ",".join(METHODS):
             args.methods = "hybrid,icp"
     methods = args.methods.split(",")
+    overrides = json.loads(args.hybrid)
     conditions = args.conditions.split(",")
     unknown = [m for m in methods if m not in METHODS] + [c for c in conditions if c not in CONDITIONS]
     if unknown:
@@ -416,7 +437,7 @@ def main(argv=None):
             items = obs[cond]
             res = {}
             for m in methods:
-                rows = [run(m, prior, test.body, items, test.joints, s, args.threads) for s in range(seeds[m])]
+                rows = [run(m, prior, test.body, items, test.joints, s, args.threads, overrides) for s in range(seeds[m])]
                 res[m] = {**summarise(rows), "per_seed": rows}
             results["runs"][f"{motion}|{cond}"] = res
             log(f"{motion:8s} {cond:15s} " + "  ".join(f"{m} {res[m]['mpjpe'][0]:.1f}/{res[m]['worst'][0]:.0f}/"

@@ -70,8 +70,9 @@ def test_every_method_is_a_proposal_configured_from_the_flat_filter_config():
     assert FilterConfig(**old) == FilterConfig(method="pf", n_particles=300)
     new = dataclasses.asdict(FilterConfig(**old))
     assert {k: v for k, v in new.items() if k in old} == old
-    # Settings added since (the gate of issue 12) take their defaults.
-    assert {k: new[k] for k in set(new) - set(old)} == {k: getattr(HybridConfig(), k) for k in set(new) - set(old)}
+    # Settings added since (issue 12) take their defaults.
+    assert set(new) - set(old) == {"anchor_iterations", "gate", "gate_window", "lost_ratio", "reinit_if_better"}
+    assert {k: new[k] for k in set(new) - set(old)} == {k: getattr(FilterConfig(), k) for k in set(new) - set(old)}
 
 
 class _StandStill:
@@ -151,8 +152,10 @@ def test_an_empty_frame_is_predicted_not_fatal():
 @pytest.mark.parametrize("method,overrides", [
     ("hybrid", {}),
     ("hybrid", {"keep_residual": False, "keep_previous": False, "estimate": "mean"}),
+    ("hybrid", {"gate": None}),  # the anchored particle 0, sampling every frame
+    ("hybrid", {"gate": None, "anchor_iterations": None}),  # the paper's: every particle sampled
     ("apf", {"apf_layers": 3}),
-    ("icp", {"lost_distance": -1.0, "lost_frames": 1}),  # lost every frame: re-initialised
+    ("icp", {"lost_distance": -1.0, "lost_ratio": 0.0, "lost_frames": 1, "reinit_if_better": False}),  # lost every frame: re-initialised
 ])
 def test_every_proposal_gives_the_same_track_for_any_thread_count(method, overrides):
     from hybridtrack.prior import VQPCAPrior

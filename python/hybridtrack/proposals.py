@@ -63,19 +63,19 @@ class HybridConfig:
     subspace_scale: float = 0.25
     keep_residual: bool = True
     keep_previous: bool = True
-    #: Particle 0 (the last estimate, predicted) is refined first, with icp's iterations, so the
-    #: filter always holds what refinement alone would give; ``None``: refined with the others.
-    anchor_iterations: int | None = None
-    #: Sample only when the refined particle 0's D exceeds ``gate`` times the median D of the last
-    #: ``gate_window`` estimates (refinement alone is then failing); otherwise particle 0 is the
-    #: frame's estimate and the set. ``None``: sample every frame (the paper). Needs
-    #: ``anchor_iterations``.
-    gate: float | None = None
+    #: With ``keep_previous``: particle 0 (the last estimate, predicted) is refined first, with
+    #: icp's iterations, so the filter always holds what refinement alone gives (the robustness
+    #: bench: the hybrid filter no longer trails icp by 1-2 mm on easy motion); ``None``: refined
+    #: with the others, as the paper's particles.
+    anchor_iterations: int | None = 30
+    #: With ``anchor_iterations``: sample only when the refined particle 0's D exceeds ``gate``
+    #: times the median D of the last ``gate_window`` frames' estimates (refinement alone is then
+    #: failing); otherwise particle 0 alone is the frame's estimate and particle set. ``None``:
+    #: sample every frame (the paper). 1.1: see the README's robustness section.
+    gate: float | None = 1.1
     gate_window: int = 15
 
     def __post_init__(self) -> None:
-        if self.gate is not None and (self.anchor_iterations is None or not self.keep_previous):
-            raise InputDataError("HybridConfig: gate needs anchor_iterations and keep_previous")
         if self.gate is not None and not self.gate > 0:
             raise InputDataError(f"HybridConfig: gate must be > 0, got {self.gate}")
         if self.anchor_iterations is not None and self.anchor_iterations < 1:
@@ -133,7 +133,7 @@ class _Anchored:
             # The last frame kept particle 0 alone: its copies start the sampling.
             idx = np.arange(n) % len(X)
             X, s = X[idx], s[idx]
-        if c.anchor_iterations is None:
+        if c.anchor_iterations is None or not c.keep_previous:
             Xn, s = self._sample(X, s, history, rng, model)
             if c.keep_previous:
                 # Departure from the paper: particle 0 continues the last estimate unperturbed.

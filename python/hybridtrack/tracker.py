@@ -58,8 +58,12 @@ class FilterConfig:
     ``pf_sigma_*``: :class:`hybridtrack.proposals.DiffusionConfig` of the full-space baselines;
     ``apf_layers``, ``apf_alpha``: :class:`hybridtrack.proposals.AnnealingConfig`;
     ``icp_iterations``: :class:`hybridtrack.proposals.IcpConfig`. ``lost_distance`` (mm^2): a
-    best D above this for ``lost_frames`` frames in a row, or an effective sample size below
-    ``lost_ess`` of the particles, marks the track lost and re-initialises it.
+    best D above this and above ``lost_ratio`` times the D of the last initialisation (0, the
+    default: off; the robustness bench found re-initialisations rescue drifting tracks on three
+    cameras, where no pose fits better than ~600 mm^2) for ``lost_frames`` frames in a row,
+    or an effective sample size below ``lost_ess`` of the particles, marks the track lost and
+    re-initialises it; with ``reinit_if_better`` the global search's pose replaces the track
+    only if its D is lower (else the track goes on: a search is not a better answer by itself).
     """
 
     method: str = "hybrid"
@@ -81,6 +85,8 @@ class FilterConfig:
     lost_distance: float = 600.0
     lost_ess: float = 0.0
     lost_frames: int = 3
+    lost_ratio: float = 0.0
+    reinit_if_better: bool = True
     icp_iterations: int = IcpConfig.iterations
 
     def __post_init__(self) -> None:
@@ -211,6 +217,7 @@ class Tracker:
         self.history: list[np.ndarray] = []       # the last two estimates
         self._bad_frames = 0
         self._frame = 0
+        self._d_init = 0.0  # D of the last initialisation's best pose
 
     # -- initialisation ----------------------------------------------------------------------
     def initialise(self, obs: Observation, around=None, truth=None) -> np.ndarray:
@@ -233,6 +240,7 @@ class Tracker:
         self.weights = Weights(self.model.log_likelihood(d))
         self.regions = self.model.assign(self.particles)
         self.history = [best[0].copy()]
+        self._d_init = float(np.min(d))
         return d
 
     # -- one frame -----------------------------------------------------------------------------
@@ -266,11 +274,19 @@ class Tracker:
         est, d_est = self._estimate(d, obs)
         lost = self._is_lost(d_est, ess) and not reinit
         if lost:
+            kept = (self.particles, self.regions, self.weights, self.history, self._d_init,
+                    getattr(self.proposal, "_recent", None))
             d = self.initialise(obs, around=est)
-            reinit = True
             best = int(np.argmin(d))
-            est, d_est = self.particles[best], float(d[best])
             self._bad_frames = 0
+            if self.config.filter.reinit_if_better and not d[best] < d_est:
+                # The search found no better fit than the track's own: the track goes on.
+                self.particles, self.regions, self.weights, self.history, self._d_init, recent = kept
+                if recent is not None:
+                    self.proposal._recent = recent
+            else:
+                reinit = True
+                est, d_est = self.particles[best], float(d[best])
         if self.regions is None or len(self.regions) != len(self.particles):
             self.regions = self.model.assign(self.particles)
         self._push(est)
@@ -297,7 +313,7 @@ class Tracker:
         """Lost-track detection: D stays high for ``lost_frames`` frames, or the weights collapse."""
         f = self.config.filter
         n = len(self.particles)
-        bad = d_est > f.lost_distance or (n > 1 and ess < f.lost_ess * n)
+        bad = d_est > max(f.lost_distance, f.lost_ratio * self._d_init) or (n > 1 and ess < f.lost_ess * n)
         self._bad_frames = self._bad_frames + 1 if bad else 0
         return self._bad_frames >= f.lost_frames
 
