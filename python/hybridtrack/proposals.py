@@ -8,7 +8,9 @@ All methods share the likelihood (Eq. 29) and the self-initialisation:
 * ``hybrid``: the paper's modified particle filter (Section V-A): a new region from the HMM
   transitions (step 3a), projection into that region's subspace (Eq. 27), a sample
   ``z ~ N(z_{t-1}, Lambda)`` (step 3c), the new pose (Eq. 28, or its departure),
-  force/moment refinement (step 4). 40 particles by default.
+  force/moment refinement (step 4). 40 particles by default. Particle 0 is the last estimate
+  refined as ``icp`` would; the others are sampled only in frames where its D rises above the
+  recent frames' (the gate of :class:`HybridConfig`).
 * ``icp``: one particle, refinement only, each frame starting from the last estimate.
 * ``pf``: a particle filter in the full 25-D space, Gaussian diffusion, no refinement, 1000
   particles by default.

@@ -8,9 +8,11 @@ filter knows frames, not files: :func:`hybridtrack.pipeline.track` runs it over 
 writes the outputs.
 
 Departure from the paper (one line each, where it happens): one particle of the hybrid filter
-continues the last estimate itself (``keep_previous``), so that a good track is never lost to an
-unlucky draw; and a lost track (D or the effective sample size collapsing) is re-initialised
-by the global search of :mod:`hybridtrack.init`.
+continues the last estimate itself (``keep_previous``), refined first as refinement alone would
+(``anchor_iterations``), and the others are sampled only when its D says refinement alone is
+failing (``gate``; see :class:`hybridtrack.proposals.HybridConfig`); and a lost track (D or the
+effective sample size collapsing) is re-initialised by the global search of
+:mod:`hybridtrack.init`, whose pose replaces the track only if it fits better.
 """
 
 from __future__ import annotations
