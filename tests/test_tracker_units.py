@@ -176,3 +176,31 @@ def test_every_proposal_gives_the_same_track_for_any_thread_count(method, overri
         assert ra.distance == rb.distance and ra.reinitialised == rb.reinitialised
     if method == "icp":
         assert all(r.reinitialised for r in a)
+
+
+def test_the_gate_samples_only_when_refinement_alone_fits_worse():
+    """Hybrid's particle 0 is refined as icp would; the other particles are sampled only when its
+    D rises over gate x the recent frames' median (HybridConfig): on a steady walk the set
+    shrinks to particle 0; an arm the refinement cannot follow opens the gate again."""
+    from hybridtrack.body import DOF_NAMES
+    from hybridtrack.prior import VQPCAPrior
+
+    poses = _walk(60)
+    prior = VQPCAPrior(n_regions=4, n_dims=2, random_state=0).fit(poses)
+    obs = [Observation(*sample_surface(x, 400, rng=f)[:2]) for f, x in enumerate(poses[:6])]
+    cfg = TrackerConfig(filter=FilterConfig(n_particles=6, gate=1.5), seed=3)
+    hybrid = Tracker(cfg, prior=prior)
+    sizes = []
+    for f, o in enumerate(obs):
+        h = hybrid.step(o, f, truth=poses[0])
+        sizes.append(len(hybrid.particles))
+        if f >= 2 and sizes[-1] == 1:
+            # Shut: the estimate is the anchor (icp's refinement of the predicted last estimate).
+            assert h.distance <= 1.5 * np.median(hybrid.proposal._recent[:-1])
+    assert sizes[1] == 6 and 1 in sizes[2:]
+    # The right forearm swung up 1.2 rad between two frames: refinement alone fits it worse, and
+    # the gate opens (all particles sampled and refined).
+    jump = poses[6].copy()
+    jump[DOF_NAMES.index("r_shoulder_rx")] += 1.2
+    hybrid.step(Observation(*sample_surface(jump, 400, rng=6)[:2]), 6)
+    assert len(hybrid.particles) == 6
