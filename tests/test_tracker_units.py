@@ -68,7 +68,11 @@ def test_every_method_is_a_proposal_configured_from_the_flat_filter_config():
            "pf_sigma_translation": 15.0, "pf_sigma_angle": 0.06, "apf_layers": 5, "apf_alpha": 0.5,
            "lost_distance": 600.0, "lost_ess": 0.0, "lost_frames": 3, "icp_iterations": 30}
     assert FilterConfig(**old) == FilterConfig(method="pf", n_particles=300)
-    assert dataclasses.asdict(FilterConfig(**old)) == old
+    new = dataclasses.asdict(FilterConfig(**old))
+    assert {k: v for k, v in new.items() if k in old} == old
+    # Settings added since (issue 12) take their defaults.
+    assert set(new) - set(old) == {"anchor_iterations", "gate", "gate_window", "lost_ratio", "reinit_if_better"}
+    assert {k: new[k] for k in set(new) - set(old)} == {k: getattr(FilterConfig(), k) for k in set(new) - set(old)}
 
 
 class _StandStill:
@@ -148,8 +152,10 @@ def test_an_empty_frame_is_predicted_not_fatal():
 @pytest.mark.parametrize("method,overrides", [
     ("hybrid", {}),
     ("hybrid", {"keep_residual": False, "keep_previous": False, "estimate": "mean"}),
+    ("hybrid", {"gate": None}),  # the anchored particle 0, sampling every frame
+    ("hybrid", {"gate": None, "anchor_iterations": None}),  # the paper's: every particle sampled
     ("apf", {"apf_layers": 3}),
-    ("icp", {"lost_distance": -1.0, "lost_frames": 1}),  # lost every frame: re-initialised
+    ("icp", {"lost_distance": -1.0, "lost_ratio": 0.0, "lost_frames": 1, "reinit_if_better": False}),  # lost every frame: re-initialised
 ])
 def test_every_proposal_gives_the_same_track_for_any_thread_count(method, overrides):
     from hybridtrack.prior import VQPCAPrior
@@ -170,3 +176,31 @@ def test_every_proposal_gives_the_same_track_for_any_thread_count(method, overri
         assert ra.distance == rb.distance and ra.reinitialised == rb.reinitialised
     if method == "icp":
         assert all(r.reinitialised for r in a)
+
+
+def test_the_gate_samples_only_when_refinement_alone_fits_worse():
+    """Hybrid's particle 0 is refined as icp would; the other particles are sampled only when its
+    D rises over gate x the recent frames' median (HybridConfig): on a steady walk the set
+    shrinks to particle 0; an arm the refinement cannot follow opens the gate again."""
+    from hybridtrack.body import DOF_NAMES
+    from hybridtrack.prior import VQPCAPrior
+
+    poses = _walk(60)
+    prior = VQPCAPrior(n_regions=4, n_dims=2, random_state=0).fit(poses)
+    obs = [Observation(*sample_surface(x, 400, rng=f)[:2]) for f, x in enumerate(poses[:6])]
+    cfg = TrackerConfig(filter=FilterConfig(n_particles=6, gate=1.5), seed=3)
+    hybrid = Tracker(cfg, prior=prior)
+    sizes = []
+    for f, o in enumerate(obs):
+        h = hybrid.step(o, f, truth=poses[0])
+        sizes.append(len(hybrid.particles))
+        if f >= 2 and sizes[-1] == 1:
+            # Shut: the estimate is the anchor (icp's refinement of the predicted last estimate).
+            assert h.distance <= 1.5 * np.median(hybrid.proposal._recent[:-1])
+    assert sizes[1] == 6 and 1 in sizes[2:]
+    # The right forearm swung up 1.2 rad between two frames: refinement alone fits it worse, and
+    # the gate opens (all particles sampled and refined).
+    jump = poses[6].copy()
+    jump[DOF_NAMES.index("r_shoulder_rx")] += 1.2
+    hybrid.step(Observation(*sample_surface(jump, 400, rng=6)[:2]), 6)
+    assert len(hybrid.particles) == 6

@@ -8,9 +8,11 @@ filter knows frames, not files: :func:`hybridtrack.pipeline.track` runs it over 
 writes the outputs.
 
 Departure from the paper (one line each, where it happens): one particle of the hybrid filter
-continues the last estimate itself (``keep_previous``), so that a good track is never lost to an
-unlucky draw; and a lost track (D or the effective sample size collapsing) is re-initialised
-by the global search of :mod:`hybridtrack.init`.
+continues the last estimate itself (``keep_previous``), refined first as refinement alone would
+(``anchor_iterations``), and the others are sampled only when its D says refinement alone is
+failing (``gate``; see :class:`hybridtrack.proposals.HybridConfig`); and a lost track (D or the
+effective sample size collapsing) is re-initialised by the global search of
+:mod:`hybridtrack.init`, whose pose replaces the track only if it fits better.
 """
 
 from __future__ import annotations
@@ -53,12 +55,17 @@ class FilterConfig:
     ``method``: a name in :data:`hybridtrack.proposals.PROPOSALS`. ``estimate``: the MAP
     particle or the weighted mean. ``translation_sigma``, ``heading_sigma``,
     ``velocity_damping``: :class:`hybridtrack.model.DynamicsConfig`. ``subspace_scale``,
-    ``keep_residual``, ``keep_previous``: :class:`hybridtrack.proposals.HybridConfig`.
+    ``keep_residual``, ``keep_previous``, ``anchor_iterations``, ``gate``, ``gate_window``:
+    :class:`hybridtrack.proposals.HybridConfig`.
     ``pf_sigma_*``: :class:`hybridtrack.proposals.DiffusionConfig` of the full-space baselines;
     ``apf_layers``, ``apf_alpha``: :class:`hybridtrack.proposals.AnnealingConfig`;
     ``icp_iterations``: :class:`hybridtrack.proposals.IcpConfig`. ``lost_distance`` (mm^2): a
-    best D above this for ``lost_frames`` frames in a row, or an effective sample size below
-    ``lost_ess`` of the particles, marks the track lost and re-initialises it.
+    best D above this and above ``lost_ratio`` times the D of the last initialisation (0, the
+    default: off; the robustness bench found re-initialisations rescue drifting tracks on three
+    cameras, where no pose fits better than ~600 mm^2) for ``lost_frames`` frames in a row,
+    or an effective sample size below ``lost_ess`` of the particles, marks the track lost and
+    re-initialises it; with ``reinit_if_better`` the global search's pose replaces the track
+    only if its D is lower (else the track goes on: a search is not a better answer by itself).
     """
 
     method: str = "hybrid"
@@ -70,6 +77,9 @@ class FilterConfig:
     heading_sigma: float = DynamicsConfig.heading_sigma
     velocity_damping: float = DynamicsConfig.velocity_damping
     keep_previous: bool = HybridConfig.keep_previous
+    anchor_iterations: int | None = HybridConfig.anchor_iterations
+    gate: float | None = HybridConfig.gate
+    gate_window: int = HybridConfig.gate_window
     pf_sigma_translation: float = DiffusionConfig.sigma_translation
     pf_sigma_angle: float = DiffusionConfig.sigma_angle
     apf_layers: int = AnnealingConfig.layers
@@ -77,6 +87,8 @@ class FilterConfig:
     lost_distance: float = 600.0
     lost_ess: float = 0.0
     lost_frames: int = 3
+    lost_ratio: float = 0.0
+    reinit_if_better: bool = True
     icp_iterations: int = IcpConfig.iterations
 
     def __post_init__(self) -> None:
@@ -98,7 +110,8 @@ class FilterConfig:
         """The proposal of :attr:`method`, with its config taken from these settings."""
         diffusion = DiffusionConfig(self.pf_sigma_translation, self.pf_sigma_angle)
         configs = {
-            HybridProposal: lambda: HybridConfig(self.subspace_scale, self.keep_residual, self.keep_previous),
+            HybridProposal: lambda: HybridConfig(self.subspace_scale, self.keep_residual, self.keep_previous,
+                                                 self.anchor_iterations, self.gate, self.gate_window),
             IcpProposal: lambda: IcpConfig(self.icp_iterations),
             DiffusionProposal: lambda: diffusion,
             AnnealedProposal: lambda: AnnealingConfig(self.apf_layers, self.apf_alpha, diffusion),
@@ -206,6 +219,7 @@ class Tracker:
         self.history: list[np.ndarray] = []       # the last two estimates
         self._bad_frames = 0
         self._frame = 0
+        self._d_init = 0.0  # D of the last initialisation's best pose
 
     # -- initialisation ----------------------------------------------------------------------
     def initialise(self, obs: Observation, around=None, truth=None) -> np.ndarray:
@@ -220,12 +234,15 @@ class Tracker:
             best, d = global_search(obs.points, obs.normals, self.body, self.limits, self.prior,
                                     lambda X: self.model.refine(X, obs, it),
                                     self.config.init, around=around, keep=min(n, 8))
+        if hasattr(self.proposal, "reset"):
+            self.proposal.reset()  # a new track: the proposal forgets the old one
         reps = int(np.ceil(n / len(best)))
         self.particles = np.repeat(best, reps, axis=0)[:n].copy()
         d = np.repeat(np.asarray(d, dtype=np.float64), reps)[:n].copy()
         self.weights = Weights(self.model.log_likelihood(d))
         self.regions = self.model.assign(self.particles)
         self.history = [best[0].copy()]
+        self._d_init = float(np.min(d))
         return d
 
     # -- one frame -----------------------------------------------------------------------------
@@ -259,11 +276,19 @@ class Tracker:
         est, d_est = self._estimate(d, obs)
         lost = self._is_lost(d_est, ess) and not reinit
         if lost:
+            kept = (self.particles, self.regions, self.weights, self.history, self._d_init,
+                    getattr(self.proposal, "_recent", None))
             d = self.initialise(obs, around=est)
-            reinit = True
             best = int(np.argmin(d))
-            est, d_est = self.particles[best], float(d[best])
             self._bad_frames = 0
+            if self.config.filter.reinit_if_better and not d[best] < d_est:
+                # The search found no better fit than the track's own: the track goes on.
+                self.particles, self.regions, self.weights, self.history, self._d_init, recent = kept
+                if recent is not None:
+                    self.proposal._recent = recent
+            else:
+                reinit = True
+                est, d_est = self.particles[best], float(d[best])
         if self.regions is None or len(self.regions) != len(self.particles):
             self.regions = self.model.assign(self.particles)
         self._push(est)
@@ -290,7 +315,7 @@ class Tracker:
         """Lost-track detection: D stays high for ``lost_frames`` frames, or the weights collapse."""
         f = self.config.filter
         n = len(self.particles)
-        bad = d_est > f.lost_distance or (n > 1 and ess < f.lost_ess * n)
+        bad = d_est > max(f.lost_distance, f.lost_ratio * self._d_init) or (n > 1 and ess < f.lost_ess * n)
         self._bad_frames = self._bad_frames + 1 if bad else 0
         return self._bad_frames >= f.lost_frames
 
