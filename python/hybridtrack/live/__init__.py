@@ -24,17 +24,18 @@ from .server import PoseServer
 from .sources import CaptureSource, FolderSource, Packet, PlaybackSource, Source
 
 
-def open_source(spec: str, name: str, fps: float | None = None) -> Source:
-    """A source for ``spec``: an existing folder -> :class:`FolderSource`; anything else (a camera
-    index such as ``0``, a video file, a URL) -> :class:`CaptureSource`."""
+def open_source(spec: str, name: str, fps: float | None = None, folder_timeout: float | None = None) -> Source:
+    """A source for ``spec``: an existing folder -> :class:`FolderSource` (ending after
+    ``folder_timeout`` seconds without a new frame, if given); anything else (a camera index
+    such as ``0``, a video file, a URL) -> :class:`CaptureSource` (``fps``: a file's rate)."""
     if isinstance(spec, str) and Path(spec).is_dir():
-        return FolderSource(name, spec)
+        return FolderSource(name, spec, stop_after=folder_timeout)
     return CaptureSource(name, spec, fps=fps)
 
 
-def open_sources(specs, rig, fps: float | None = None) -> list[Source]:
+def open_sources(specs, rig, fps: float | None = None, folder_timeout: float | None = None) -> list[Source]:
     """One source per ``spec``: ``NAME=SPEC`` names the camera of the calibration ``rig``, a bare
-    ``SPEC`` is the rig's next camera in order. Refuses unknown names and a rig too small."""
+    ``SPEC`` is the rig's next camera in order. Refuses a rig too small for the sources."""
     sources: list[Source] = []
     try:
         for i, spec in enumerate(specs):
@@ -46,7 +47,7 @@ def open_sources(specs, rig, fps: float | None = None) -> list[Source]:
                     raise InputDataError(f"source {i + 1} ({spec!r}): the calibration has only {len(rig)} cameras "
                                          f"({list(rig.names)}); name it as NAME=SOURCE")
                 name = rig.names[i]
-            sources.append(open_source(spec, name, fps))
+            sources.append(open_source(spec, name, fps, folder_timeout))
     except BaseException:
         for s in sources:
             s._close()

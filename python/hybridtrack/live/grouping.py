@@ -1,7 +1,7 @@
 """Packets into instants, with bounded memory and the newest instant first.
 
-An *instant* is one moment seen by several cameras. Packets join an instant by timestamp (within
-``tolerance`` of the instant's first packet, one packet per camera) or by frame index. An
+An *instant* is one moment seen by several cameras. Packets join an instant by timestamp (the
+nearest instant within ``tolerance`` of the mean of its stamps, one packet per camera) or by frame index. An
 instant is *ready* when every camera that is delivering has given its image, or when it has
 waited ``wait`` seconds since its first packet and has at least ``min_cameras``; a camera that
 has sent nothing for ``stall`` seconds (stalled, or dead) is not waited for. :meth:`take`
@@ -25,7 +25,7 @@ from .sources import Packet
 @dataclass
 class Instant:
     """One moment: ``images`` camera -> BGR image, with each camera's ``timestamps`` and
-    ``arrivals``; ``key`` orders instants (the first packet's timestamp, or the index);
+    ``arrivals``; ``key`` orders instants (the mean of its timestamps, or the index);
     ``frame`` is the frame number given to the tracker (set when it is taken)."""
 
     key: float
@@ -84,7 +84,7 @@ class InstantGrouper:
         self.counts = GroupCounts()
         self._cond = threading.Condition()
         self._open: list[Instant] = []  # ordered by key
-        self._last_key = -math.inf
+        self._last_key = -math.inf  # the newest instant taken or dropped
         self._last_frame = -1
         self._origin: float | None = None
         self._started = clock()
@@ -127,6 +127,11 @@ class InstantGrouper:
                 self.counts.max_open = max(self.counts.max_open, len(self._open))
             inst.images[p.camera] = p.image
             inst.timestamps[p.camera] = p.timestamp
+            if self.by == "timestamp":
+                # The instant's time is the mean of its cameras' stamps: a jittered first packet
+                # does not pull the window off the others.
+                inst.key = float(np.mean(list(inst.timestamps.values())))
+                self._open.sort(key=lambda i: i.key)
             inst.arrivals[p.camera] = p.arrival
             inst.indices[p.camera] = p.index
             self._cond.notify_all()
@@ -159,6 +164,8 @@ class InstantGrouper:
                 if c not in self._closed and now - self._seen.get(c, self._started) <= self.stall}
 
     def _discard(self, inst: Instant) -> None:
+        # A packet for it that comes later is late, not the start of a new instant.
+        self._last_key = max(self._last_key, inst.key)
         if len(inst.images) >= self.min_cameras:
             self.counts.dropped += 1
         else:
@@ -166,13 +173,12 @@ class InstantGrouper:
 
     def _newest_ready(self, now: float) -> int | None:
         expected = self._expected(now)
-        closed = len([c for c in self.cameras if c not in self._closed]) < self.min_cameras
         for k in range(len(self._open) - 1, -1, -1):
             inst = self._open[k]
             n = len(inst.images)
             if n < self.min_cameras:
                 continue
-            if expected <= set(inst.images) or now - inst.first_arrival >= self.wait or closed:
+            if expected <= set(inst.images) or now - inst.first_arrival >= self.wait:
                 return k
         return None
 

@@ -216,12 +216,15 @@ class LiveRun:
                                       c.max_open, c.fps)
         self.stats = LiveStats(self.grouper, self.sources, c.window)
         self.results: list = []
+        self.cameras_used: list[tuple[str, ...]] = []  # per tracked instant
         self.tracked_stamps: list[float] = []
         self._phase = "background"
         self._bg_frames: dict[str, list] = {n: [] for n in names}
         self._bg_count: dict[str, int] = dict.fromkeys(names, 0)
         self._stop = threading.Event()
         self._obs: queue.Queue = queue.Queue(maxsize=1)
+        # The front end picks the next instant only once the tracker has taken the last one.
+        self._credit = threading.Semaphore(1)
         self._error: BaseException | None = None
         self.ended = "running"
 
@@ -286,8 +289,11 @@ class LiveRun:
     def _front(self, front_end: LiveFrontEnd) -> None:
         try:
             while not self._stop.is_set():
+                if not self._credit.acquire(timeout=0.1):
+                    continue
                 inst = self.grouper.take(timeout=0.1)
                 if inst is None:
+                    self._credit.release()
                     if self.grouper.finished:
                         break
                     continue
@@ -371,6 +377,7 @@ class LiveRun:
             while True:
                 try:
                     item = self._obs.get(timeout=0.1)
+                    self._credit.release()
                     break
                 except queue.Empty:
                     if self._stop.is_set():
@@ -412,6 +419,7 @@ class LiveRun:
             r.timings["latency"] = latency
             r.seconds += fe_seconds
             self.results.append(r)
+            self.cameras_used.append(used)
             self.tracked_stamps.append(inst.key if self.config.group_by == "timestamp" else min(inst.timestamps.values()))
             self.stats.latencies.append(latency)
             self.stats.recent.append(latency)

@@ -1,0 +1,352 @@
+"""Live tracking without cameras: simulated cameras play a tiny rendered walk in real time.
+
+Grouping is tested on its own with a fake clock (deterministic); the live runs use real threads
+and check what must hold whatever the machine's load: the grouping, a stalled and a dead camera,
+drops under overload, and that the tracked frames equal offline tracking of the same frames.
+"""
+
+import json
+import threading
+import time
+import urllib.request
+
+import numpy as np
+import pytest
+
+from hybridtrack.errors import HybridTrackError, InputDataError, SequenceError
+from hybridtrack.live import (
+    CaptureSource,
+    InstantGrouper,
+    LiveConfig,
+    LiveRun,
+    Packet,
+    PlaybackSource,
+    PoseServer,
+    hello_record,
+    open_sources,
+    run_live,
+)
+
+N_FRAMES = 30
+FPS = 30.0
+IMG = np.zeros((2, 2, 3), np.uint8)
+
+
+@pytest.fixture(scope="module")
+def walk(tmp_path_factory):
+    from hybridtrack.body import BodyDimensions
+    from hybridtrack.cameras import Rig
+    from hybridtrack.mocap import procedural
+    from hybridtrack.prior import VQPCAPrior
+    from hybridtrack.sequence import Sequence
+    from hybridtrack.silhouettes import BackgroundModel
+    from hybridtrack.synth import SynthConfig, render_sequence
+    from hybridtrack.tracker import TrackerConfig
+
+    root = tmp_path_factory.mktemp("live")
+    body = BodyDimensions()
+    train = procedural.generate("walk", 120, fps=FPS, seed=11, body=body)
+    test = procedural.generate("walk", N_FRAMES, fps=FPS, seed=12, body=body)
+    prior = VQPCAPrior(n_regions=8, n_dims=3, random_state=0).fit(train.poses)
+    prior.body = body
+    prior.save(root / "model.npz")
+    render_sequence(test, root / "seq", rig=Rig.default(4, (160, 120)), config=SynthConfig(seed=3, n_background=8))
+    seq = Sequence.open(root / "seq")
+    background = BackgroundModel.from_sequence(seq, TrackerConfig().silhouettes)
+    return {"root": root, "seq": seq, "prior": prior, "test": test, "background": background}
+
+
+def _tracker(walk, threads=1):
+    from hybridtrack.api import make_tracker
+
+    return make_tracker(walk["prior"], "hybrid", particles=8, threads=threads, seed=0)
+
+
+def _playback(walk, speed=1.0, **per_camera):
+    seq = walk["seq"]
+    return [PlaybackSource.from_sequence(seq, n, speed=speed, seed=5, **{"jitter": 0.002, **per_camera.get(n, {})})
+            for n in seq.camera_names]
+
+
+# --- grouping, with a fake clock ---------------------------------------------------------------
+
+class FakeClock:
+    def __init__(self):
+        self.now = 0.0
+
+    def __call__(self):
+        return self.now
+
+
+def _packet(cam, index, stamp, clock):
+    clock.now = max(clock.now, stamp)
+    return Packet(cam, index, stamp, clock.now, IMG)
+
+
+def test_jittered_timestamps_group_into_the_right_instants():
+    clock = FakeClock()
+    cams = ("A", "B", "C", "D")
+    g = InstantGrouper(cams, by="timestamp", tolerance=0.5 / FPS, wait=0.067, fps=FPS, clock=clock)
+    rng = np.random.default_rng(0)
+    # 4 ms jitter: a camera's frame k may come after another's frame k + 1 would be due... not quite,
+    # but the packets of neighbouring frames do interleave across cameras.
+    packets = sorted((k / FPS + rng.normal(0, 0.004), cam, k) for k in range(40) for cam in cams)
+    taken = []
+    for stamp, cam, k in packets:
+        g.put(_packet(cam, None, stamp, clock))
+        inst = g.take(timeout=0)
+        if inst is not None:
+            taken.append(inst)
+    assert [i.frame for i in taken] == list(range(40))
+    for inst in taken:
+        assert set(inst.cameras) == set(cams)
+        # Every packet of the instant is of one frame: their stamps round to it.
+        assert {round(t * FPS) for t in inst.timestamps.values()} == {inst.frame}
+    assert g.counts.dropped == 0 and g.counts.formed == 40 and g.counts.late == 0
+
+
+def test_a_missing_camera_is_waited_for_then_left_out_and_its_late_frame_refused():
+    clock = FakeClock()
+    g = InstantGrouper(("A", "B", "C"), by="index", wait=0.067, stall=0.25, clock=clock)
+    for k in range(3):
+        for cam in "ABC":
+            g.put(_packet(cam, k, k / FPS, clock))
+        assert g.take(timeout=0).frame == k
+    clock.now = 3 / FPS
+    g.put(_packet("A", 3, clock.now, clock))
+    g.put(_packet("B", 3, clock.now, clock))
+    assert g.take(timeout=0) is None  # C was heard 33 ms ago: wait for it
+    clock.now += 0.07
+    inst = g.take(timeout=0)
+    assert inst.frame == 3 and inst.cameras == ("A", "B")
+    g.put(_packet("C", 3, clock.now, clock))
+    assert g.counts.late == 1
+    # C silent for longer than `stall`: it is no longer waited for.
+    clock.now += 0.3
+    g.put(_packet("A", 4, clock.now, clock))
+    g.put(_packet("B", 4, clock.now, clock))
+    assert g.take(timeout=0).frame == 4
+    # A dead camera: closed, never waited for; fewer than two cameras alive ends the grouper.
+    g.close_camera("B")
+    g.put(_packet("A", 5, clock.now, clock))
+    assert g.take(timeout=0) is None and not g.finished  # C may come back
+    g.close_camera("C")
+    assert g.take(timeout=0) is None and g.finished
+
+
+def test_held_instants_are_bounded_and_the_newest_is_taken():
+    clock = FakeClock()
+    g = InstantGrouper(("A", "B"), by="index", max_open=5, clock=clock)
+    for k in range(100):
+        for cam in "AB":
+            g.put(_packet(cam, k, k / FPS, clock))
+        assert g.open_instants() <= 5
+    inst = g.take(timeout=0)
+    assert inst.frame == 99
+    assert g.counts.dropped == 99 and g.counts.formed == 100 and g.counts.max_open == 5
+    assert g.open_instants() == 0
+
+
+def test_grouper_refuses_bad_settings():
+    with pytest.raises(InputDataError):
+        InstantGrouper(("A", "B"), by="name")
+    with pytest.raises(InputDataError):
+        LiveConfig(min_cameras=1)
+    with pytest.raises(InputDataError):
+        LiveConfig(group_by="camera")
+
+
+# --- live runs on the rendered walk ----------------------------------------------------------------
+
+def _offline(walk, frames, threads=2):
+    """Offline tracking of exactly ``frames`` with the pipeline's own front end."""
+    from hybridtrack.pipeline import FrontEnd, track
+
+    tracker = _tracker(walk, threads)
+    fe = FrontEnd(walk["seq"], tracker.config.silhouettes, tracker.config.hull)
+    result, _ = track([(int(f), fe.observe_index(int(f))[0]) for f in frames], tracker)
+    return result
+
+
+def test_live_at_2x_equals_offline_on_the_tracked_frames_and_streams_them(walk, tmp_path):
+    from hybridtrack.evaluate import load_track
+
+    lines = []
+    with PoseServer("127.0.0.1", 0, hello_record(FPS)) as server:
+        ready = threading.Event()
+
+        def client():
+            with urllib.request.urlopen(server.url + "/poses", timeout=20) as resp:
+                lines.append(json.loads(resp.readline()))
+                ready.set()
+                for raw in resp:
+                    lines.append(json.loads(raw))
+
+        reader = threading.Thread(target=client, daemon=True)
+        reader.start()
+        assert ready.wait(10)
+        summary = run_live(_playback(walk, speed=2.0), walk["seq"].rig, _tracker(walk), out_dir=tmp_path / "out",
+                           config=LiveConfig(fps=2 * FPS), background=walk["background"], server=server)
+        with urllib.request.urlopen(server.url + "/latest", timeout=5) as resp:
+            latest = json.loads(resp.read())
+        with urllib.request.urlopen(server.url + "/stats", timeout=5) as resp:
+            assert resp.status == 200
+    reader.join(10)
+    assert not reader.is_alive()
+    live = summary["live"]
+    t = load_track(tmp_path / "out")
+    frames = t["frames"]
+    assert live["ended"] == "sources ended" and summary["complete"]
+    assert len(frames) == live["instants_tracked"] >= 3 and np.all(np.diff(frames) > 0)
+    assert live["instants_formed"] == N_FRAMES
+    assert live["dropped"] + live["incomplete"] + len(frames) == N_FRAMES
+    print(f"2x: tracked {len(frames)} of {N_FRAMES}: frames {frames.tolist()}")
+    offline = _offline(walk, frames)
+    np.testing.assert_array_equal(offline.poses, t["pose"])
+    np.testing.assert_array_equal(offline.joints, t["joints"])
+    # The stream: hello, then one line per tracked frame, in order, the same joints.
+    assert lines[0]["type"] == "hello" and len(lines[0]["joint_names"]) == 15 and lines[0]["units"] == "mm"
+    poses = lines[1:]
+    assert [p["frame"] for p in poses] == frames.tolist() and latest == poses[-1]
+    np.testing.assert_allclose(np.array([p["joints"] for p in poses], dtype=float), t["joints"])
+    assert all(len(p["cameras"]) == 4 and p["latency_ms"] > 0 for p in poses)
+    for name in ("track.npz", "track.bvh", "summary.json", "frames.jsonl"):
+        assert (tmp_path / "out" / name).exists()
+    assert len((tmp_path / "out" / "frames.jsonl").read_text().splitlines()) == len(frames)
+
+
+class SlowTracker:
+    """The tracker with 60 ms more work per frame: overload at 60 frames/s in."""
+
+    def __init__(self, tracker, extra=0.06):
+        self.tracker, self.extra = tracker, extra
+        self.config = tracker.config
+
+    def step(self, obs, frame):
+        time.sleep(self.extra)
+        return self.tracker.step(obs, frame)
+
+
+def test_overload_drops_whole_instants_and_latency_does_not_grow(walk):
+    slow = SlowTracker(_tracker(walk))
+    run = LiveRun(_playback(walk, speed=2.0, **{n: {"loop": True, "duration": 1.5} for n in walk["seq"].camera_names}),
+                  walk["seq"].rig, slow, LiveConfig(fps=2 * FPS, max_open=4), background=walk["background"])
+    summary = run.run()
+    live = summary["live"]
+    frames = [r.frame for r in run.results]
+    assert live["dropped"] > 0 and live["max_open_instants"] <= 4
+    assert live["dropped"] + live["incomplete"] + len(frames) == live["instants_formed"] >= 80
+    assert all(len(c) == 4 for c in run.cameras_used) and np.all(np.diff(frames) > 0)
+    # Bounded: a frame waits at most for the previous frame's work and its own (the front end
+    # of one overlaps the tracking of the other), plus scheduling slack; nothing accumulates.
+    lat = np.array([r.timings["latency"] for r in run.results])
+    work = np.array([r.seconds for r in run.results]) + slow.extra
+    print(f"overload: tracked {len(frames)} of {live['instants_formed']}, latency max {lat[1:].max():.3f} s")
+    assert np.all(lat[1:] < work[1:] + work[:-1] + 0.15)
+
+
+def test_a_camera_that_stalls_for_a_second_does_not_stop_the_others(walk):
+    sources = _playback(walk, C2={"stall": (5, 1.0), "loop": True, "duration": 1.6},
+                        **{n: {"loop": True, "duration": 1.6} for n in ("C1", "C3", "C4")})
+    run = LiveRun(sources, walk["seq"].rig, _tracker(walk), LiveConfig(fps=FPS), background=walk["background"])
+    summary = run.run()
+    stamps = np.array(run.tracked_stamps) - min(run.tracked_stamps) + 0.0
+    frames = np.array([r.frame for r in run.results])
+    n_cams = np.array([len(c) for c in run.cameras_used])
+    during = (frames > 8) & (frames < 5 + 28)  # C2 is silent for frames 5..34
+    after = frames >= 37
+    print(f"stall: frames {frames.tolist()} cameras {n_cams.tolist()}")
+    assert during.sum() >= 2 and np.all(n_cams[during] == 3)
+    assert after.any() and n_cams[after].max() == 4  # it comes back
+    assert summary["live"]["cameras"]["C1"]["frames"] >= 45
+    assert summary["live"]["cameras"]["C2"]["frames"] < summary["live"]["cameras"]["C1"]["frames"] - 20
+    assert stamps.max() > 1.0
+
+
+def test_a_source_that_dies_is_left_out_and_reported(walk, tmp_path):
+    run = LiveRun(_playback(walk, C3={"die_at": 8}), walk["seq"].rig, _tracker(walk), LiveConfig(fps=FPS),
+                  background=walk["background"], out_dir=tmp_path / "out")
+    summary = run.run()
+    live = summary["live"]
+    frames = np.array([r.frame for r in run.results])
+    n_cams = np.array([len(c) for c in run.cameras_used])
+    assert summary["complete"] and live["ended"] == "sources ended"
+    assert live["cameras"]["C3"]["error"] and "simulated failure" in live["cameras"]["C3"]["error"]
+    assert any("C3" in p for p in live["problems"])
+    assert np.all(n_cams[frames >= 8] == 3) and frames.max() >= 25
+    assert json.loads((tmp_path / "out" / "summary.json").read_text())["live"]["cameras"]["C1"]["frames"] == N_FRAMES
+
+
+def test_cli_learns_the_background_from_folders_being_written(walk, tmp_path):
+    """Another program writes frames into one folder per camera: first the empty scene, then the
+    take; the CLI learns the background from the first second and tracks the rest."""
+    import shutil
+
+    from hybridtrack.cli import main as cli_main
+    from hybridtrack.evaluate import load_track
+
+    seq, names = walk["seq"], walk["seq"].camera_names
+    dirs = {n: tmp_path / "in" / n for n in names}
+    for d in dirs.values():
+        d.mkdir(parents=True)
+    n_lead = 60  # two seconds of the empty scene at 30 frames/s
+
+    def writer():
+        bg = {n: sorted((seq.folder / "background" / n).iterdir()) for n in names}
+        t0 = time.monotonic()
+        for j in range(n_lead + N_FRAMES):
+            time.sleep(max(0.0, t0 + j / FPS - time.monotonic()))
+            for n in names:
+                src = bg[n][j % len(bg[n])] if j < n_lead else seq.folder / "images" / n / f"{j - n_lead:06d}.jpg"
+                tmp = dirs[n] / f".{j:06d}.jpg"
+                shutil.copyfile(src, tmp)
+                tmp.rename(dirs[n] / f"{j:06d}.jpg")
+
+    out = tmp_path / "out"
+    argv = ["live", *[str(dirs[n]) for n in names], "--calibration", str(seq.folder / "intri.yml"),
+            "--model", str(walk["root"] / "model.npz"), "--out", str(out), "--background", "1.0",
+            "--no-serve", "--folder-timeout", "1.0", "--particles", "8", "--threads", "1", "--quiet",
+            "--group-by", "index"]
+    w = threading.Thread(target=writer, daemon=True)
+    code = []
+    cli = threading.Thread(target=lambda: code.append(cli_main(argv)), daemon=True)
+    cli.start()
+    time.sleep(0.2)  # the folder sources are open (they skip files already there)
+    w.start()
+    w.join(20)
+    cli.join(30)
+    assert code == [0]
+    t = load_track(out)
+    summary = json.loads((out / "summary.json").read_text())
+    take = t["frames"] >= n_lead
+    print(f"folders: tracked {len(t['frames'])} instants, {take.sum()} of the take; hull points {t['n_points'].tolist()}")
+    # The learnt background is right: the empty scene after it gives no hull, the person does.
+    assert take.sum() >= 2 and (~take).sum() >= 2, summary["live"]
+    assert np.all(t["n_points"][~take] == 0) and np.all(t["n_points"][take] > 100)
+    assert np.all(np.isfinite(t["joints"][take]))
+    assert summary["live"]["ended"] == "sources ended" and (out / "track.bvh").exists()
+
+
+def test_video_file_source_plays_at_its_rate_and_bad_sources_are_refused(walk, tmp_path):
+    import cv2
+
+    seq = walk["seq"]
+    path = tmp_path / "C1.avi"
+    vw = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), FPS, (160, 120))
+    for k in range(10):
+        vw.write(seq.read_camera(k, "C1")[0])
+    vw.release()
+    got = []
+    src = CaptureSource("C1", str(path))
+    t0 = time.monotonic()
+    src.start(got.append, t0)
+    src.join(5)
+    assert src.done and src.error is None
+    assert [p.index for p in got] == list(range(10)) and got[-1].image.shape == (120, 160, 3)
+    assert got[-1].arrival - got[0].arrival == pytest.approx(9 / FPS, abs=0.05)
+    with pytest.raises(SequenceError, match="cannot open"):
+        open_sources([str(path), str(tmp_path / "missing.mp4")], seq.rig)
+    with pytest.raises(HybridTrackError, match="only 4 cameras"):
+        open_sources([str(tmp_path)] * 5, seq.rig)
+    with pytest.raises(InputDataError, match="at least 2 cameras"):
+        LiveRun(_playback(walk)[:1], seq.rig, _tracker(walk))
