@@ -58,7 +58,7 @@ class LiveConfig:
     min_cameras: int = 2
     max_open: int = 8
     background_seconds: float = 2.0
-    background_frames: int = 30
+    background_frames: int = 15
     overlap: bool = True
     report_every: float = 1.0
     window: int = 300
@@ -168,6 +168,35 @@ class LiveStats:
                 f"dropped {c.dropped} ({100 * c.dropped / max(c.formed, 1):.0f}%)  cameras {alive}/{len(self.sources)}")
 
 
+class PerCameraBackground:
+    """One :class:`hybridtrack.silhouettes.BackgroundModel` per camera, fitted in parallel: the
+    same models as one fitted on all cameras (each camera's is learnt on its own frames)."""
+
+    def __init__(self, models: dict) -> None:
+        self.models = models
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(self.models)
+
+    def segment_one(self, name: str, image):
+        if name not in self.models:
+            raise InputDataError(f"no background model for camera {name!r} (fitted: {list(self.models)})")
+        return self.models[name].segment_one(name, image)
+
+
+def fit_background(frames: dict, config=None, pool=None) -> PerCameraBackground:
+    """Learn each camera's empty scene from ``frames`` (camera -> list of BGR images), the
+    cameras on ``pool`` in parallel (OpenCV releases the GIL)."""
+    from ..silhouettes import BackgroundModel
+
+    def fit(name):
+        return name, BackgroundModel.fit([name], {name: frames[name]}, config)
+
+    names = list(frames)
+    return PerCameraBackground(dict(pool.map(fit, names) if pool else map(fit, names)))
+
+
 def _rss_kb() -> int:
     """Peak resident memory of the process so far, kB (Linux's ru_maxrss)."""
     return int(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
@@ -253,11 +282,9 @@ class LiveRun:
             self.echo(text)
 
     # -- the background ---------------------------------------------------------------------------
-    def _learn_background(self):
-        from ..silhouettes import BackgroundModel
-
+    def _learn_background(self, pool):
         self._stop.wait(self.config.background_seconds)
-        self._phase = "live"
+        self._phase = "fitting"
         frames = {n: f for n, f in self._bg_frames.items() if f}
         self._bg_frames = {}
         missing = [n for n in self.rig.names if n not in frames]
@@ -267,7 +294,14 @@ class LiveRun:
         if missing:
             self._say(f"cameras {missing} sent no background frames: left out", problem=True)
         self._check_sizes(frames)
-        return BackgroundModel.fit(list(frames), frames, self.tracker.config.silhouettes)
+        model = fit_background(frames, self.tracker.config.silhouettes, pool)
+        self._go_live()
+        return model
+
+    def _go_live(self) -> None:
+        self.stats.started = time.monotonic()
+        self.stats._last = (self.stats.started, 0, 0, 0)
+        self._phase = "live"
 
     def _check_sizes(self, frames: dict) -> None:
         """Fill in image sizes the calibration lacks; refuse images of another size."""
@@ -340,11 +374,13 @@ class LiveRun:
             if self.background is None:
                 if self.echo:
                     self.echo(f"learning the empty scene for {self.config.background_seconds:g} s: keep out of view")
-                self.background = self._learn_background()
+                t = time.monotonic()
+                self.background = self._learn_background(pool)
                 if self.echo:
-                    self.echo("background learnt: step in")
+                    self.echo(f"background learnt from {len(self.background.names)} cameras "
+                              f"(fitted in {time.monotonic() - t - self.config.background_seconds:.1f} s): step in")
             else:
-                self._phase = "live"
+                self._go_live()
                 self._check_sizes({})
             front_end = LiveFrontEnd(self.rig, self.background, self.tracker.config.hull, pool)
             if self.config.overlap:
@@ -521,5 +557,5 @@ def has_display() -> bool:
     return sys.platform != "linux" or bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
-__all__ = ["LiveConfig", "LiveFrontEnd", "LiveStats", "LiveRun", "LiveTake", "pose_record", "hello_record",
+__all__ = ["LiveConfig", "LiveFrontEnd", "PerCameraBackground", "fit_background", "LiveStats", "LiveRun", "LiveTake", "pose_record", "hello_record",
            "overlay_grid", "has_display"]
