@@ -182,9 +182,24 @@ def test_live_at_2x_equals_offline_on_the_tracked_frames_and_streams_them(walk, 
                 for raw in resp:
                     lines.append(json.loads(raw))
 
+        jpegs = []
+
+        def watcher():
+            with urllib.request.urlopen(server.url + "/overlay.mjpg", timeout=20) as resp:
+                assert resp.headers["Content-Type"].startswith("multipart/x-mixed-replace")
+                data = b""
+                while b"\xff\xd9" not in data:
+                    data += resp.read1(65536)
+                jpegs.append(data[data.index(b"\xff\xd8"):data.index(b"\xff\xd9") + 2])
+
         reader = threading.Thread(target=client, daemon=True)
         reader.start()
+        viewer = threading.Thread(target=watcher, daemon=True)
+        viewer.start()
         assert ready.wait(10)
+        deadline = time.monotonic() + 5
+        while not server.wants_overlay and time.monotonic() < deadline:
+            time.sleep(0.01)
         summary = run_live(_playback(walk, speed=2.0), walk["seq"].rig, _tracker(walk), out_dir=tmp_path / "out",
                            config=LiveConfig(fps=2 * FPS), background=walk["background"], server=server)
         with urllib.request.urlopen(server.url + "/latest", timeout=5) as resp:
@@ -192,7 +207,12 @@ def test_live_at_2x_equals_offline_on_the_tracked_frames_and_streams_them(walk, 
         with urllib.request.urlopen(server.url + "/stats", timeout=5) as resp:
             assert resp.status == 200
     reader.join(10)
-    assert not reader.is_alive()
+    viewer.join(10)
+    assert not reader.is_alive() and not viewer.is_alive()
+    import cv2
+
+    overlay = cv2.imdecode(np.frombuffer(jpegs[0], np.uint8), cv2.IMREAD_COLOR)
+    assert overlay.shape == (240, 1280, 3)  # four 160 x 120 views, each scaled to 320 wide
     live = summary["live"]
     t = load_track(tmp_path / "out")
     frames = t["frames"]

@@ -3,9 +3,11 @@
 Three kinds of thread: one per source (see :mod:`.sources`), one front end and the caller's
 (tracking). The front end takes the newest ready instant from the grouper (older ones are
 dropped), segments its cameras and builds the hull while the tracker steps the previous
-instant; one observed instant is held between them. So nothing queues: when tracking falls
-behind, whole instants are skipped and counted, and the latency stays bounded by about two
-frames' work (with ``overlap=False``: one, at half the throughput).
+instant; one observed instant is held between them, and the front end picks it just in time
+(when the tracker's remaining work equals its own, from running estimates of both). So nothing
+queues: when tracking falls behind, whole instants are skipped and counted; the latency is
+about one frame's work (front end + tracking) plus the wait for the instant, and the throughput
+one per max(front end, tracking) (with ``overlap=False``: one per front end + tracking).
 
 Before tracking, the empty scene is learnt for ``background_seconds`` (the person steps in
 afterwards), unless a fitted :class:`hybridtrack.silhouettes.BackgroundModel` is given.
@@ -56,7 +58,7 @@ class LiveConfig:
     max_latency: float = 0.067
     stall: float = 0.25
     min_cameras: int = 2
-    max_open: int = 8
+    max_open: int = 5
     background_seconds: float = 2.0
     background_frames: int = 15
     overlap: bool = True
@@ -197,6 +199,10 @@ def fit_background(frames: dict, config=None, pool=None) -> PerCameraBackground:
     return PerCameraBackground(dict(pool.map(fit, names) if pool else map(fit, names)))
 
 
+def _ema(old: float, new: float, alpha: float = 0.2) -> float:
+    return new if old == 0.0 else (1 - alpha) * old + alpha * new
+
+
 def _rss_kb() -> int:
     """Peak resident memory of the process so far, kB (Linux's ru_maxrss)."""
     return int(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
@@ -254,6 +260,7 @@ class LiveRun:
         self._obs: queue.Queue = queue.Queue(maxsize=1)
         # The front end picks the next instant only once the tracker has taken the last one.
         self._credit = threading.Semaphore(1)
+        self._fe_est = self._track_est = 0.0  # running estimates of each side's seconds per frame
         self._error: BaseException | None = None
         self.ended = "running"
 
@@ -325,6 +332,11 @@ class LiveRun:
             while not self._stop.is_set():
                 if not self._credit.acquire(timeout=0.1):
                     continue
+                # Just in time: pick the instant so that its front end ends when the tracker
+                # frees up, not earlier (a fresher instant, the same throughput).
+                delay = self._track_est - self._fe_est
+                if delay > 0 and self._stop.wait(delay):
+                    break
                 inst = self.grouper.take(timeout=0.1)
                 if inst is None:
                     self._credit.release()
@@ -336,6 +348,7 @@ class LiveRun:
                 for text in problems:
                     self._say(text, problem=True)
                 item = (inst, obs, used, t0, time.monotonic() - t0)
+                self._fe_est = _ema(self._fe_est, item[4])
                 while not self._stop.is_set():
                     try:
                         self._obs.put(item, timeout=0.1)
@@ -448,8 +461,11 @@ class LiveRun:
                     self.echo("the sources ended")
                 return
             inst, obs, used, _, fe_seconds = item
+            t_step = time.monotonic()
             r = self.tracker.step(obs, inst.frame)
             done = time.monotonic()
+            if len(self.results):  # the first (initialisation) frame is no estimate of the next
+                self._track_est = _ema(self._track_est, done - t_step)
             latency = done - inst.last_arrival
             r.timings["front_end"] = fe_seconds
             r.timings["latency"] = latency
