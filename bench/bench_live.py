@@ -74,6 +74,8 @@ def run_once(seq, prior, threads: int, seconds: float, faults: bool = False) -> 
         "threads": threads, "live": live, "work_ms": 1e3 * float(np.median(work)),
         "front_ms": 1e3 * float(np.median(front)), "track_ms": 1e3 * float(np.median(work - front)),
         "lat_med": 1e3 * float(np.median(lat)), "lat_p95": 1e3 * float(np.percentile(lat, 95)),
+        # What the live machinery adds to a frame's own work: the wait for its pick and for the tracker.
+        "over_med": 1e3 * float(np.median(lat - work)), "over_p95": 1e3 * float(np.percentile(lat - work, 95)),
         "rss_start": float(m[late][0]) if late.any() else float("nan"), "rss_end": float(m[-1]),
         "rss_slope": slope, "n_cams": [len(c) for c in run.cameras_used],
     }
@@ -91,6 +93,7 @@ def main(argv=None):
     ap.add_argument("--seconds", type=float, default=60.0, help="seconds of tracking per run (after the background)")
     ap.add_argument("--quick", action="store_true", help="20 s per run")
     ap.add_argument("--threads", default="1,2")
+    ap.add_argument("--no-faults", action="store_true", help="skip the run with a stalled and a dead camera")
     ap.add_argument("--work", default=str(ROOT / "bench" / "work" / "live"))
     ap.add_argument("--out", default=str(ROOT / "bench" / "results" / "live.txt"))
     args = ap.parse_args(argv)
@@ -114,7 +117,9 @@ def main(argv=None):
             f"p95 {r['lat_p95']:.0f} ms (target <= 67 + one frame's work {r['work_ms']:.0f} = {target:.0f} ms: "
             f"{'met' if r['lat_p95'] <= target else 'missed'}); dropped {lv['dropped']} of {lv['instants_formed']} "
             f"({100 * lv['drop_rate']:.1f} %, target <= 5 %: {'met' if lv['drop_rate'] <= 0.05 else 'missed'}); "
-            f"per frame: front end {r['front_ms']:.0f} ms, tracking {r['track_ms']:.0f} ms (median)")
+            f"per frame: front end {r['front_ms']:.0f} ms, tracking {r['track_ms']:.0f} ms (median); latency minus the "
+            f"frame's own work: median {r['over_med']:.0f} ms, p95 {r['over_p95']:.0f} ms "
+            f"(<= 67 ms: {'met' if r['over_p95'] <= 67 else 'missed'})")
         lines.append(
             f"      memory: peak RSS {lv['peak_rss_mb']:.0f} MB; RSS {r['rss_start']:.0f} -> {r['rss_end']:.0f} MB "
             f"after the first quarter, slope {r['rss_slope']:+.1f} MB/min; max instants held {lv['max_open_instants']}")
@@ -123,13 +128,15 @@ def main(argv=None):
 
     for threads in [int(t) for t in args.threads.split(",")]:
         report(run_once(seq, prior, threads, seconds), f"{threads} thread(s)")
-    r = run_once(seq, prior, 2, seconds, faults=True)
-    report(r, "2 threads, C3 stalls 2 s, C5 dies")
-    cams = r["live"]["cameras"]
-    lines.append("      frames per camera: " + ", ".join(f"{n} {c['frames']}" + (" (died)" if c["error"] else "")
-                                                    for n, c in cams.items())
-                 + f"; instants tracked with 7/6/5 cameras: {r['n_cams'].count(7)}/{r['n_cams'].count(6)}/{r['n_cams'].count(5)}")
-    print(lines[-1])
+    if not args.no_faults:
+        r = run_once(seq, prior, 2, seconds, faults=True)
+        report(r, "2 threads, C3 stalls 2 s, C5 dies")
+        cams = r["live"]["cameras"]
+        lines.append("      frames per camera: " + ", ".join(f"{n} {c['frames']}" + (" (died)" if c["error"] else "")
+                                                        for n, c in cams.items())
+                     + f"; instants tracked with 7/6/5 cameras: "
+                       f"{r['n_cams'].count(7)}/{r['n_cams'].count(6)}/{r['n_cams'].count(5)}")
+        print(lines[-1])
     lines.append("  the per-frame work is the speed issue's (another branch); with it faster, out/s rises and drops fall")
     Path(args.out).write_text("\n".join(lines) + "\n")
     print(f"written to {args.out}")

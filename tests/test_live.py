@@ -326,7 +326,7 @@ def test_cli_learns_the_background_from_folders_being_written(walk, tmp_path):
     argv = ["live", *[str(dirs[n]) for n in names], "--calibration", str(seq.folder / "intri.yml"),
             "--model", str(walk["root"] / "model.npz"), "--out", str(out), "--background", "1.0",
             "--no-serve", "--folder-timeout", "1.0", "--particles", "8", "--threads", "1", "--quiet",
-            "--group-by", "index"]
+            "--group-by", "index", "--consume"]
     w = threading.Thread(target=writer, daemon=True)
     code = []
     cli = threading.Thread(target=lambda: code.append(cli_main(argv)), daemon=True)
@@ -345,6 +345,7 @@ def test_cli_learns_the_background_from_folders_being_written(walk, tmp_path):
     assert np.all(t["n_points"][~take] == 0) and np.all(t["n_points"][take] > 100)
     assert np.all(np.isfinite(t["joints"][take]))
     assert summary["live"]["ended"] == "sources ended" and (out / "track.bvh").exists()
+    assert not any(any(d.iterdir()) for d in dirs.values())  # --consume: every frame read and deleted
 
 
 def test_video_file_source_plays_at_its_rate_and_bad_sources_are_refused(walk, tmp_path):

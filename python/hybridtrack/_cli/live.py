@@ -40,6 +40,7 @@ def add_parser(sub):
     p.add_argument("--duration", type=positive_float, metavar="SECONDS", help="stop after this long")
     p.add_argument("--folder-timeout", type=positive_float, metavar="SECONDS",
                    help="a folder source ends after this long without a new frame (default: it waits)")
+    p.add_argument("--consume", action="store_true", help="delete each frame file of a folder source once read")
     p.add_argument("--method", choices=tuple(PROPOSALS), default="hybrid")
     p.add_argument("--particles", type=positive_int, default=None, help="particles (default 40 hybrid)")
     p.add_argument("--threads", type=non_negative_int, default=0, help="worker threads (0 = one per core)")
@@ -77,7 +78,7 @@ def run(args) -> int:
     preview = args.preview and has_display()
     if args.preview and not preview and echo:
         echo("no display: no preview window (the overlay is on /overlay.mjpg)")
-    sources = open_sources(args.sources, rig, folder_timeout=args.folder_timeout)
+    sources = open_sources(args.sources, rig, folder_timeout=args.folder_timeout, consume=args.consume)
     server = None
     try:
         if not args.no_serve:

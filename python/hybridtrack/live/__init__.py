@@ -24,16 +24,19 @@ from .server import PoseServer
 from .sources import CaptureSource, FolderSource, Packet, PlaybackSource, Source
 
 
-def open_source(spec: str, name: str, fps: float | None = None, folder_timeout: float | None = None) -> Source:
+def open_source(spec: str, name: str, fps: float | None = None, folder_timeout: float | None = None,
+                consume: bool = False) -> Source:
     """A source for ``spec``: an existing folder -> :class:`FolderSource` (ending after
-    ``folder_timeout`` seconds without a new frame, if given); anything else (a camera index
-    such as ``0``, a video file, a URL) -> :class:`CaptureSource` (``fps``: a file's rate)."""
+    ``folder_timeout`` seconds without a new frame, if given; deleting what it read with
+    ``consume``); anything else (a camera index such as ``0``, a video file, a URL) ->
+    :class:`CaptureSource` (``fps``: a file's rate)."""
     if isinstance(spec, str) and Path(spec).is_dir():
-        return FolderSource(name, spec, stop_after=folder_timeout)
+        return FolderSource(name, spec, stop_after=folder_timeout, consume=consume)
     return CaptureSource(name, spec, fps=fps)
 
 
-def open_sources(specs, rig, fps: float | None = None, folder_timeout: float | None = None) -> list[Source]:
+def open_sources(specs, rig, fps: float | None = None, folder_timeout: float | None = None,
+                 consume: bool = False) -> list[Source]:
     """One source per ``spec``: ``NAME=SPEC`` names the camera of the calibration ``rig``, a bare
     ``SPEC`` is the rig's next camera in order. Refuses a rig too small for the sources."""
     sources: list[Source] = []
@@ -47,7 +50,7 @@ def open_sources(specs, rig, fps: float | None = None, folder_timeout: float | N
                     raise InputDataError(f"source {i + 1} ({spec!r}): the calibration has only {len(rig)} cameras "
                                          f"({list(rig.names)}); name it as NAME=SOURCE")
                 name = rig.names[i]
-            sources.append(open_source(spec, name, fps, folder_timeout))
+            sources.append(open_source(spec, name, fps, folder_timeout, consume))
     except BaseException:
         for s in sources:
             s._close()

@@ -146,20 +146,22 @@ class CaptureSource(Source):
 
 
 class FolderSource(Source):
-    """A folder another program writes frames into: every new image file (in name order) is a
-    frame. Files already there at the start are skipped (they are the past); names starting
-    with ``.`` or ending in ``.part`` / ``.tmp`` are still being written and wait. A file stem
-    of digits (``000123.jpg``) is the frame's index. ``stop_after``: end when no new file has
-    come for that many seconds (``None``: wait for ever)."""
+    """A folder another program writes frames into: every new image file is a frame, taken in
+    name order (so name them in the order they are written, e.g. ``000123.jpg``). Files already
+    there at the start are skipped (they are the past); names starting with ``.`` or ending in
+    ``.part`` / ``.tmp`` are still being written and wait. A file stem of digits is the frame's
+    index. ``stop_after``: end when no new file has come for that many seconds (``None``: wait
+    for ever). ``consume``: delete each file once read, so a long run's folder stays small (the
+    folder is listed every ``poll`` seconds)."""
 
-    def __init__(self, name: str, folder, poll: float = 0.005, stop_after: float | None = None) -> None:
+    def __init__(self, name: str, folder, poll: float = 0.01, stop_after: float | None = None,
+                 consume: bool = False) -> None:
         super().__init__(name)
         self.folder = Path(folder)
         if not self.folder.is_dir():
             raise SequenceError(f"camera {name!r}: {self.folder} is not a folder")
-        self.poll = poll
-        self.stop_after = stop_after
-        self._seen = set(self._listing())
+        self.poll, self.stop_after, self.consume = poll, stop_after, consume
+        self._last = max(self._listing(), default="")  # the newest name handled
 
     def _listing(self) -> list[str]:
         out = []
@@ -176,10 +178,13 @@ class FolderSource(Source):
 
         last_new = time.monotonic()
         while not self._stop.is_set():
-            new = sorted(set(self._listing()) - self._seen)
+            new = sorted(n for n in self._listing() if n > self._last)
             for n in new:
-                self._seen.add(n)
-                img = cv2.imread(str(self.folder / n), cv2.IMREAD_COLOR)
+                self._last = n
+                path = self.folder / n
+                img = cv2.imread(str(path), cv2.IMREAD_COLOR)
+                if self.consume:
+                    path.unlink(missing_ok=True)
                 if img is None:
                     continue  # an unreadable file is skipped, the camera goes on
                 stem = Path(n).stem
