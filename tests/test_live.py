@@ -64,7 +64,7 @@ def _tracker(walk, threads=1):
 
 def _playback(walk, speed=1.0, **per_camera):
     seq = walk["seq"]
-    return [PlaybackSource.from_sequence(seq, n, speed=speed, seed=5, **{"jitter": 0.002, **per_camera.get(n, {})})
+    return [PlaybackSource.from_sequence(seq, n, speed=speed, seed=5, **{"jitter": 0.002 / speed, **per_camera.get(n, {})})
             for n in seq.camera_names]
 
 
@@ -158,13 +158,14 @@ def test_grouper_refuses_bad_settings():
 
 # --- live runs on the rendered walk ----------------------------------------------------------------
 
-def _offline(walk, frames, threads=2):
-    """Offline tracking of exactly ``frames`` with the pipeline's own front end."""
+def _offline(walk, frames, take_frame, threads=2):
+    """Offline tracking of exactly ``frames`` (played frame j showed take frame
+    ``take_frame(j)``) with the pipeline's own front end."""
     from hybridtrack.pipeline import FrontEnd, track
 
     tracker = _tracker(walk, threads)
     fe = FrontEnd(walk["seq"], tracker.config.silhouettes, tracker.config.hull)
-    result, _ = track([(int(f), fe.observe_index(int(f))[0]) for f in frames], tracker)
+    result, _ = track([(int(f), fe.observe_index(take_frame(int(f)))[0]) for f in frames], tracker)
     return result
 
 
@@ -189,7 +190,10 @@ def test_live_at_2x_equals_offline_on_the_tracked_frames_and_streams_them(walk, 
                 assert resp.headers["Content-Type"].startswith("multipart/x-mixed-replace")
                 data = b""
                 while b"\xff\xd9" not in data:
-                    data += resp.read1(65536)
+                    chunk = resp.read1(65536)
+                    if not chunk:
+                        return
+                    data += chunk
                 jpegs.append(data[data.index(b"\xff\xd8"):data.index(b"\xff\xd9") + 2])
 
         reader = threading.Thread(target=client, daemon=True)
@@ -200,8 +204,11 @@ def test_live_at_2x_equals_offline_on_the_tracked_frames_and_streams_them(walk, 
         deadline = time.monotonic() + 5
         while not server.wants_overlay and time.monotonic() < deadline:
             time.sleep(0.01)
-        summary = run_live(_playback(walk, speed=2.0), walk["seq"].rig, _tracker(walk), out_dir=tmp_path / "out",
-                           config=LiveConfig(fps=2 * FPS), background=walk["background"], server=server)
+        # 1.5 s at 60 frames/s: the take played back and forth, 90 instants.
+        sources = _playback(walk, speed=2.0, **{n: {"loop": True, "duration": 1.5} for n in walk["seq"].camera_names})
+        summary = run_live(sources, walk["seq"].rig, _tracker(walk), out_dir=tmp_path / "out",
+                           config=LiveConfig(fps=2 * FPS, overlay_every=1), background=walk["background"],
+                           server=server)
         with urllib.request.urlopen(server.url + "/latest", timeout=5) as resp:
             latest = json.loads(resp.read())
         with urllib.request.urlopen(server.url + "/stats", timeout=5) as resp:
@@ -218,10 +225,10 @@ def test_live_at_2x_equals_offline_on_the_tracked_frames_and_streams_them(walk, 
     frames = t["frames"]
     assert live["ended"] == "sources ended" and summary["complete"]
     assert len(frames) == live["instants_tracked"] >= 3 and np.all(np.diff(frames) > 0)
-    assert live["instants_formed"] == N_FRAMES
-    assert live["dropped"] + live["incomplete"] + len(frames) == N_FRAMES
-    print(f"2x: tracked {len(frames)} of {N_FRAMES}: frames {frames.tolist()}")
-    offline = _offline(walk, frames)
+    assert live["instants_formed"] == 90 and live["late_packets"] == 0
+    assert live["dropped"] + live["incomplete"] + len(frames) == 90
+    print(f"2x: tracked {len(frames)} of 90: frames {frames.tolist()}")
+    offline = _offline(walk, frames, sources[0].take_frame)
     np.testing.assert_array_equal(offline.poses, t["pose"])
     np.testing.assert_array_equal(offline.joints, t["joints"])
     # The stream: hello, then one line per tracked frame, in order, the same joints.

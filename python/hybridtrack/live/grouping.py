@@ -91,6 +91,11 @@ class InstantGrouper:
         self._seen: dict[str, float] = {}
         self._closed: set[str] = set()
 
+    def begin(self) -> None:
+        """Packets start now: a camera not heard from yet is waited for during ``stall`` seconds."""
+        with self._cond:
+            self._started = self.clock()
+
     # -- the sources' side ---------------------------------------------------------------------
     def put(self, p: Packet) -> None:
         with self._cond:

@@ -126,7 +126,6 @@ class LiveStats:
         self.latencies: list[float] = []
         self.recent = collections.deque(maxlen=window)
         self.started = time.monotonic()
-        self.packets = 0
         self.problems: list[str] = []
         self._problem_counts: collections.Counter = collections.Counter()
         self._last = (self.started, 0, 0, 0)
@@ -145,7 +144,7 @@ class LiveStats:
         elapsed = max(time.monotonic() - self.started, 1e-9)
         lat = np.array(self.latencies)
         return {
-            "seconds": elapsed, "packets": self.packets, "instants_formed": c.formed, "instants_tracked": len(lat),
+            "seconds": elapsed, "packets": sum(s.frames for s in self.sources), "instants_formed": c.formed, "instants_tracked": len(lat),
             "dropped": c.dropped, "incomplete": c.incomplete, "late_packets": c.late, "max_open_instants": c.max_open,
             "drop_rate": c.dropped / max(c.formed, 1),
             "fps_in": c.formed / elapsed, "fps_out": len(lat) / elapsed,
@@ -266,7 +265,6 @@ class LiveRun:
 
     # -- packets from the sources -----------------------------------------------------------------
     def _on_packet(self, p: Packet) -> None:
-        self.stats.packets += 1
         if self._phase == "live":
             self.grouper.put(p)
         elif self._phase == "background":
@@ -308,6 +306,7 @@ class LiveRun:
     def _go_live(self) -> None:
         self.stats.started = time.monotonic()
         self.stats._last = (self.stats.started, 0, 0, 0)
+        self.grouper.begin()
         self._phase = "live"
 
     def _check_sizes(self, frames: dict) -> None:
