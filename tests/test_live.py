@@ -378,3 +378,7 @@ def test_video_file_source_plays_at_its_rate_and_bad_sources_are_refused(walk, t
         open_sources([str(tmp_path)] * 5, seq.rig)
     with pytest.raises(InputDataError, match="at least 2 cameras"):
         LiveRun(_playback(walk)[:1], seq.rig, _tracker(walk))
+    with PoseServer("127.0.0.1", 0) as taken:
+        port = int(taken.url.rsplit(":", 1)[1])
+        with pytest.raises(InputDataError, match="choose another --port"):
+            PoseServer("127.0.0.1", port)

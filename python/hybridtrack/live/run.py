@@ -291,7 +291,8 @@ class LiveRun:
         self._stop.wait(self.config.background_seconds)
         self._phase = "fitting"
         frames = {n: f for n, f in self._bg_frames.items() if f}
-        self._bg_frames = {}
+        # Emptied, not removed: a source thread may still be appending its last frame.
+        self._bg_frames = {n: [] for n in self._bg_frames}
         missing = [n for n in self.rig.names if n not in frames]
         if len(frames) < self.config.min_cameras:
             raise SequenceError(f"no frames of the empty scene from cameras {missing} in "

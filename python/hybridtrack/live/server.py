@@ -23,6 +23,8 @@ import queue
 import threading
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
+from ..errors import InputDataError
+
 _BOUNDARY = "hybridtrackframe"
 
 
@@ -99,7 +101,11 @@ class PoseServer:
         self._closing = threading.Event()
         self._pose_clients: list[queue.Queue] = []
         self._jpeg_clients: list[queue.Queue] = []
-        self._httpd = ThreadingHTTPServer((host, port), _Handler)
+        try:
+            self._httpd = ThreadingHTTPServer((host, port), _Handler)
+        except OSError as exc:
+            raise InputDataError(f"cannot serve the poses on {host}:{port} ({exc}); choose another --port "
+                                 "(0: any free one) or --no-serve") from None
         self._httpd.daemon_threads = True
         self._httpd.hub = self  # type: ignore[attr-defined]
         self._thread = threading.Thread(target=self._httpd.serve_forever, kwargs={"poll_interval": 0.1},
