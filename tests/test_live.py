@@ -383,6 +383,13 @@ def test_video_file_source_plays_at_its_rate_and_bad_sources_are_refused(walk, t
         open_sources([str(tmp_path)] * 5, seq.rig)
     with pytest.raises(InputDataError, match="at least 2 cameras"):
         LiveRun(_playback(walk)[:1], seq.rig, _tracker(walk))
+    from hybridtrack.cli import main as cli_main
+
+    held = tmp_path / "held"
+    held.mkdir()
+    (held / "frames.jsonl").write_text("")
+    assert cli_main(["live", "0", "1", "--calibration", str(seq.folder), "--model", str(walk["root"] / "model.npz"),
+                     "--out", str(held)]) == 2  # an earlier run is not replaced without --overwrite
     with PoseServer("127.0.0.1", 0) as taken:
         port = int(taken.url.rsplit(":", 1)[1])
         with pytest.raises(InputDataError, match="choose another --port"):

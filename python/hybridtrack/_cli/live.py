@@ -24,6 +24,7 @@ def add_parser(sub):
                    help="intri.yml + extri.yml folder (or either file), or a Calib.toml")
     p.add_argument("--model", required=True, metavar="MODEL", help="motion prior from 'hybridtrack train'")
     p.add_argument("--out", default="live_out", metavar="OUT", help="output folder (default live_out)")
+    p.add_argument("--overwrite", action="store_true", help="replace the run an existing OUT holds")
     p.add_argument("--background", type=float, default=2.0, metavar="SECONDS",
                    help="seconds of empty scene to learn before the person steps in (default 2)")
     p.add_argument("--max-latency", type=positive_float, default=67.0, metavar="MS",
@@ -67,8 +68,11 @@ def run(args) -> int:
     from ..errors import InputDataError
     from ..live import LiveConfig, PoseServer, has_display, hello_record, open_sources, run_live
 
+    from ..rundir import prepare_out_dir
+
     if args.background < 0:
         raise InputDataError(f"--background must be >= 0 seconds, got {args.background}")
+    prepare_out_dir(args.out, overwrite=args.overwrite)
     rig = _load_rig(args.calibration)
     tracker = make_tracker(load_prior(args.model), args.method, args.particles, args.threads, args.seed, args.body)
     config = LiveConfig(fps=args.fps, group_by=args.group_by, max_latency=args.max_latency / 1e3,
