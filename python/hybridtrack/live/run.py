@@ -497,14 +497,21 @@ class LiveRun:
             if ok:
                 self.server.publish_jpeg(buf.tobytes())
         if self.preview:
-            cv2.imshow("hybridtrack live", grid)
-            cv2.waitKey(1)
+            try:
+                cv2.imshow("hybridtrack live", grid)
+                cv2.waitKey(1)
+            except cv2.error as exc:  # an OpenCV built without a GUI (opencv-python-headless)
+                self.preview = False
+                self._say(f"no preview window: {str(exc).strip().splitlines()[-1]}", problem=True)
 
     def _close_preview(self) -> None:
         if self.preview:
             import cv2
 
-            cv2.destroyAllWindows()
+            try:
+                cv2.destroyAllWindows()
+            except cv2.error:
+                pass
 
     # -- the end --------------------------------------------------------------------------------------
     def _finish(self, writer, complete: bool) -> dict:
