@@ -53,8 +53,6 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 def load_clip(motion: str, skeleton: str | None, fps: float, frames: tuple[int, int | None] | None, seed: int):
     """The clip ``synth`` renders: loaded or generated, resampled to ``fps``, sliced to ``frames``."""
-    from ..synth import resample_clip
-
     path = Path(motion)
     if motion in PROCEDURAL and not path.exists():
         if skeleton is not None:
@@ -78,7 +76,7 @@ def load_clip(motion: str, skeleton: str | None, fps: float, frames: tuple[int, 
         except ImportError:
             raise HybridTrackError(f"{motion}: reading motion files needs hybridtrack.mocap.load_motion, "
                                    "which this installation lacks") from None
-        clip = resample_clip(load_motion(path, skeleton=skeleton), fps)
+        clip = load_motion(path, skeleton=skeleton).resample(fps)
     if frames is not None:
         a, b = frames
         n = clip.n_frames

@@ -9,7 +9,10 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputDataError
-from .common import parse_frames
+from .common import parse_frames, positive_float
+
+#: The rate ``train`` learns at unless ``--fps`` says otherwise (that of ``synth``'s sequences).
+DEFAULT_FPS = 60.0
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -23,9 +26,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, required=True, metavar="MODEL", help="model file to write (.npz)")
     p.add_argument("--regions", type=int, default=20, metavar="M", help="number of regions M (default 20)")
     p.add_argument("--dims", type=int, default=3, metavar="m", help="subspace dimension m (default 3)")
-    p.add_argument("--fps", type=float, default=None,
-                   help="resample every motion to this rate by taking every k-th frame (k = source fps / FPS, "
-                        "a whole number); procedural motion is generated at it (default 60)")
+    p.add_argument("--fps", type=positive_float, default=DEFAULT_FPS,
+                   help="frame rate the prior is learnt at: every motion file is resampled to it (linear "
+                        "interpolation, MocapClip.resample) and procedural motion is generated at it; use the "
+                        f"rate of the sequences you will track (default {DEFAULT_FPS:g})")
     p.add_argument("--source-fps", type=float, default=None,
                    help="frame rate of the motion files, for AMC files recorded at another rate than 120 Hz "
                         "(AMC does not store it; BVH does)")
@@ -38,24 +42,19 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 def load_training_clip(spec: str, skeleton: Path | None, fps: float | None, seed: int, n_frames: int,
                        source_fps: float | None = None):
-    """A clip for one MOTION argument, resampled to ``fps`` when given."""
-    from ..mocap import MocapClip, load_motion
+    """A clip for one MOTION argument, resampled to ``fps`` when given (procedural motion is
+    generated at ``fps``, 60 when None)."""
+    from ..mocap import load_motion
     from ..mocap.procedural import KINDS, generate
 
     if spec in KINDS:
-        clip = generate(spec, n_frames, fps=fps or 60.0, seed=seed)
+        clip = generate(spec, n_frames, fps=fps or DEFAULT_FPS, seed=seed)
         clip.source = f"procedural:{spec}:seed={seed}:frames={n_frames}"
         return clip
     path = Path(spec)
     clip = load_motion(path, skeleton=skeleton if path.suffix.lower() == ".amc" else None, fps=source_fps)
-    if fps is not None and abs(fps - clip.fps) > 1e-6:
-        k = clip.fps / fps
-        if abs(k - round(k)) > 1e-3 or round(k) < 1:
-            raise InputDataError(f"{path}: cannot resample {clip.fps:g} fps to {fps:g} fps by taking every k-th frame")
-        k = int(round(k))
-        clip = MocapClip(name=clip.name, fps=float(fps), joints=clip.joints[::k],
-                         extras={n: v[::k] for n, v in clip.extras.items()}, poses=clip.poses[::k],
-                         body=clip.body, source=clip.source, retarget_error=clip.retarget_error)
+    if fps is not None:
+        clip = clip.resample(fps)
     return clip
 
 
@@ -75,7 +74,7 @@ def run(args) -> int:
     prior.fit(X, lengths, body=clips[0].body, names=[c.source for c in clips])
     prior.save(args.out)
     err = prior.reconstruction_error(X)
-    print(f"trained on {X.shape[0]} frames from {len(clips)} motion(s); M={args.regions}, m={args.dims}; "
+    print(f"trained on {X.shape[0]} frames from {len(clips)} motion(s) at {args.fps:g} fps; M={args.regions}, m={args.dims}; "
           f"EM {prior.monitor_.n_iter} iterations ({'converged' if prior.monitor_.converged else 'not converged'}); "
           f"average reconstruction error {err:.3g} rad^2 (RMS {np.degrees(np.sqrt(err / len(prior.dofs_))):.2f} deg "
           f"per entry); wrote {args.out}")

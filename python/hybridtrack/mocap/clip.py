@@ -4,11 +4,13 @@ and what ``synth`` renders and ``train`` learns from.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from ..body import JOINT_INDEX, BodyDimensions, forward_kinematics
+from ..errors import InputDataError
 
 #: Extra surface landmarks the renderer uses to shape hands and feet, when a source has them.
 EXTRA_NAMES = ("r_hand", "l_hand", "r_toe", "l_toe")
@@ -45,6 +47,35 @@ class MocapClip:
             poses=None if self.poses is None else self.poses[start:stop],
             body=self.body, source=self.source, retarget_error=self.retarget_error,
         )
+
+    def resample(self, fps: float) -> "MocapClip":
+        """This clip at ``fps`` frames per second, joints and extras linearly interpolated (poses
+        too, after unwrapping their angles). The span is kept: frames at ``k / fps`` for every
+        ``k`` up to the clip's last instant. The clip itself when it already runs at ``fps``."""
+        if not (np.isfinite(fps) and fps > 0):
+            raise InputDataError(f"fps must be positive, got {fps}")
+        if not (np.isfinite(self.fps) and self.fps > 0):
+            raise InputDataError(f"clip {self.name!r}: its frame rate {self.fps} is not positive")
+        if abs(fps - self.fps) < 1e-9 * fps:
+            return self
+        T = self.n_frames
+        if T == 0:
+            raise InputDataError(f"clip {self.name!r} has no frames")
+        src = np.arange(T) / self.fps
+        n = int(math.floor(src[-1] * fps + 1e-9)) + 1
+        dst = np.arange(n) / fps
+
+        def interp(a: np.ndarray) -> np.ndarray:
+            flat = a.reshape(T, -1)
+            return np.stack([np.interp(dst, src, flat[:, c]) for c in range(flat.shape[1])], axis=1).reshape((n,) + a.shape[1:])
+
+        poses = None
+        if self.poses is not None:
+            p = np.array(self.poses, dtype=np.float64)
+            p[:, 3:] = np.unwrap(p[:, 3:], axis=0)
+            poses = interp(p)
+        return replace(self, fps=float(fps), joints=interp(np.asarray(self.joints, dtype=np.float64)),
+                       extras={k: interp(np.asarray(v, dtype=np.float64)) for k, v in self.extras.items()}, poses=poses)
 
     @classmethod
     def from_poses(cls, poses, body: BodyDimensions | None = None, fps: float = 60.0, name: str = "poses") -> "MocapClip":
