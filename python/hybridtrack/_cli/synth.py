@@ -43,6 +43,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--seed", type=non_negative_int, default=0, help="seed of the scene, clothing patches and noise (default: 0)")
     p.add_argument("--background-frames", type=int, default=20, metavar="N",
                    help="frames of the empty scene per camera (default: 20)")
+    from ..synth.builds import BUILDS
+
+    p.add_argument("--shape", default="default", metavar="NAME|FILE",
+                   help="the person's build: one of " + ", ".join(BUILDS) + ", or a JSON build file "
+                        "(fields in hybridtrack.synth.builds; default: default)")
     p.add_argument("--masks", action="store_true", help="also write the renderer's true silhouettes to SEQ/masks")
     p.add_argument("--no-center", action="store_true",
                    help="keep the motion where it is (default: centre its path in the capture volume)")
@@ -89,6 +94,7 @@ def load_clip(motion: str, skeleton: str | None, fps: float, frames: tuple[int, 
 
 def run(args) -> int:
     from ..synth import SynthConfig, center_clip, render_sequence
+    from ..synth.builds import resolve_build
 
     if args.background_frames < 0:
         raise InputDataError(f"--background-frames must be >= 0, got {args.background_frames}")
@@ -99,13 +105,15 @@ def run(args) -> int:
         from ..mocap import find_skeleton
 
         skeleton = str(find_skeleton(args.motion))   # recorded in synth.json, not null
+    build = resolve_build(args.shape)
     clip = load_clip(args.motion, skeleton, args.fps, args.frames, args.seed)
     offset = [0.0, 0.0, 0.0]
     if not args.no_center:
         clip, off = center_clip(clip)
         offset = [round(float(v), 3) + 0.0 for v in off]  # + 0.0: no "-0.0" in synth.json
     info = {"motion": args.motion, "skeleton": skeleton, "fps": args.fps,
-            "frames": None if args.frames is None else list(args.frames), "offset_mm": offset}
+            "frames": None if args.frames is None else list(args.frames), "offset_mm": offset,
+            "shape": args.shape}
     start = time.perf_counter()
 
     def progress(done: int, total: int) -> None:
@@ -119,9 +127,9 @@ def run(args) -> int:
               end="\n" if done == total else "", file=sys.stderr, flush=True)
 
     out = render_sequence(clip, args.out, config=config, overwrite=args.overwrite, progress=progress,
-                          info=info)
+                          info=info, build=build)
     secs = time.perf_counter() - start
     if not args.quiet:
-        print(f"wrote {clip.n_frames} frames x {args.cameras} cameras of {clip.name!r} to {out} "
+        print(f"wrote {clip.n_frames} frames x {args.cameras} cameras of {clip.name!r} ({build.name} build) to {out} "
               f"in {secs:.1f} s ({secs / max(clip.n_frames, 1):.2f} s per frame)")
     return 0

@@ -13,13 +13,15 @@ into a sequence folder like the ones the tracker reads (EasyMocap / ZJU-MoCap la
 The body surface is deliberately **not** the tracker's cylinder model: it is built around the
 clip's 15 joints (plus hand and toe landmarks) from rounded, tapered limbs ("round cones", the
 convex hull of two spheres), a torso of three ellipsoids (hips, waist, chest) with shoulder caps,
-a neck, a head ellipsoid, hands and feet. Each primitive is ray-cast analytically inside its
+a neck, a head ellipsoid, hands and feet; :mod:`hybridtrack.synth.builds` changes its build
+(slim, heavy, tall, a child, a skirt, ...: skeleton and surface). Each primitive is ray-cast analytically inside its
 projected bounding box, vectorised with NumPy, and a z-buffer keeps the nearest hit.
 
 Frames: world millimetres, z up; a camera maps ``X_cam = R X_world + T``; images are rendered in
 RGB and written as BGR (OpenCV's order).
 """
 
+from .builds import BUILDS, Build, apply_build, build_clip, resolve_build, stature
 from .config import NOISE_LEVELS, NoiseProfile, SynthConfig
 from .figure import body_primitives, body_scale
 from .primitives import MATERIAL_NAMES, Ellipsoid, Primitive, RoundCone
@@ -31,4 +33,5 @@ __all__ = [
     "NoiseProfile", "NOISE_LEVELS", "SynthConfig", "RoundCone", "Ellipsoid", "Primitive", "MATERIAL_NAMES", "RayHits",
     "RenderedFrame", "Renderer", "body_primitives", "body_scale", "intersect", "intersect_ellipsoid",
     "intersect_round_cone", "intersect_sphere", "center_clip", "render_sequence", "resample_clip",
+    "Build", "BUILDS", "resolve_build", "stature", "apply_build", "build_clip",
 ]

@@ -31,13 +31,16 @@ class Renderer:
     The room, the per-camera colour gains and the clothing patches are fixed by
     ``config.seed``; the sensor noise of each image is drawn from a stream keyed by
     (seed, frame, camera), so any frame can be re-rendered alone and gives the same image.
-    ``scale`` is the body's girth factor (:func:`body_scale`).
+    ``scale`` is the body's girth factor (:func:`body_scale`); ``build`` the person's build
+    (:class:`hybridtrack.synth.builds.Build`, the default figure when None; only its surface: the
+    joints given to :meth:`render_frame` are the skeleton).
     """
 
-    def __init__(self, rig, config: SynthConfig | None = None, scale: float = 1.0):
+    def __init__(self, rig, config: SynthConfig | None = None, scale: float = 1.0, build=None):
         self.config = config or SynthConfig()
         self.profile = self.config.profile
         self.scale = float(scale)
+        self.build = build
         cams = [rig[name] for name in rig.names]
         if not cams:
             raise InputDataError("synth: the rig has no cameras")
@@ -196,7 +199,7 @@ class Renderer:
     def render_frame(self, joints, extras: dict | None = None, index: int = 0) -> RenderedFrame:
         """Render ``joints (15, 3)`` (+ ``extras`` name -> (3,)) as frame ``index``."""
         joints = np.asarray(joints, dtype=np.float64)
-        prims = body_primitives(joints, extras, self.scale)
+        prims = body_primitives(joints, extras, self.scale, self.build)
         boxes_world = [_prim_box(p) for p in prims]
         corners = np.array([[lo[0] if i & 1 else hi[0], lo[1] if i & 2 else hi[1], lo[2] if i & 4 else hi[2]]
                             for lo, hi in boxes_world for i in range(8)])

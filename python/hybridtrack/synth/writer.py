@@ -16,6 +16,7 @@ from ..body import JOINT_INDEX, JOINT_NAMES, N_JOINTS
 from ..errors import InputDataError
 from ..mocap.clip import EXTRA_NAMES, MocapClip
 from .config import SynthConfig
+from .builds import build_clip, resolve_build, stature
 from .figure import body_scale
 from .renderer import Renderer
 
@@ -68,7 +69,7 @@ def _write_jpeg(path: Path, bgr: np.ndarray, quality: int) -> None:
 
 def render_sequence(clip: MocapClip, out_dir, rig=None, config: SynthConfig | None = None, *,
                     overwrite: bool = False, progress: Callable[[int, int], None] | None = None,
-                    info: dict | None = None) -> Path:
+                    info: dict | None = None, build=None) -> Path:
     """Render ``clip`` into the sequence folder ``out_dir`` (layout in the module docstring).
 
     ``rig``: a :class:`hybridtrack.cameras.Rig`; by default ``Rig.default(config.n_cameras,
@@ -76,9 +77,16 @@ def render_sequence(clip: MocapClip, out_dir, rig=None, config: SynthConfig | No
     :meth:`MocapClip.slice`, :meth:`MocapClip.resample`). An existing non-empty ``out_dir`` is
     refused unless ``overwrite``. ``progress(done, total)`` is called after each frame; ``info``
     (JSON-serialisable) is stored in ``synth.json`` under ``"motion"`` (how the clip was made).
+    ``build``: the person's build (a :class:`hybridtrack.synth.builds.Build`, a name of
+    :data:`hybridtrack.synth.builds.BUILDS` or a JSON build file; the default figure when None):
+    its skeleton is applied to the clip first (:func:`hybridtrack.synth.builds.build_clip`; the
+    ground truth is that resized skeleton's joints, its poses retargeted), then its surface drawn.
     Returns ``out_dir`` as a :class:`Path`.
     """
     config = config or SynthConfig()
+    _check_clip(clip)
+    build = resolve_build(build)
+    clip = build_clip(clip, build)
     joints = _check_clip(clip)
     if rig is None:
         from ..cameras import Rig
@@ -91,7 +99,7 @@ def render_sequence(clip: MocapClip, out_dir, rig=None, config: SynthConfig | No
         raise InputDataError(f"{out}: the folder is not empty; choose another, or pass --overwrite (overwrite=True)")
     start = time.perf_counter()
     scale = body_scale(joints)
-    renderer = Renderer(rig, config, scale=scale)
+    renderer = Renderer(rig, config, scale=scale, build=build)
     out.mkdir(parents=True, exist_ok=True)
     rig.save(out)
     for sub in ("images", "background") + (("masks",) if config.write_masks else ()):
@@ -125,6 +133,8 @@ def render_sequence(clip: MocapClip, out_dir, rig=None, config: SynthConfig | No
         "motion": info or {},
         "seed": config.seed,
         "body_scale": scale,
+        "build": build.to_dict(),
+        "stature_mm": round(stature(joints), 1),
         "cameras": renderer.names,
         "image_size": {v.name: [v.w, v.h] for v in renderer.views},
         "render_seconds": round(time.perf_counter() - start, 3),
