@@ -6,7 +6,10 @@
 pub mod body;
 pub mod cylinder;
 pub mod ellipse;
+pub mod ellipsoid;
 pub mod elliptic_cylinder;
+pub mod round_cone;
+pub mod tapered_slab;
 
 use crate::math::Vector;
 
