@@ -54,21 +54,28 @@ fn trapezoid(s: &TaperedSlab, x: f64, z: f64) -> ((f64, f64), bool, f64, (f64, f
         let (bx, bz) = c[(i + 1) % 4];
         let (dx, dz) = (bx - ax, bz - az);
         let len2 = dx * dx + dz * dz;
-        if len2 <= 0.0 {
-            continue; // a corner of a triangle: no edge
-        }
-        let len = len2.sqrt();
-        // Outward normal of a counter-clockwise edge, and the signed distance to its line.
-        let n = (dz / len, -dx / len);
+        // Outward normal of a counter-clockwise edge, and the signed distance to its line. The
+        // top and bottom edges are horizontal by construction, so their normals stay defined
+        // when they shrink to a point (a half-width of 0).
+        let n = match i {
+            1 => (0.0, 1.0),
+            3 => (0.0, -1.0),
+            _ => {
+                let len = len2.sqrt();
+                (dz / len, -dx / len)
+            }
+        };
         let signed = (x - ax) * n.0 + (z - az) * n.1;
-        if signed > 0.0 {
+        // (A query within rounding of an edge counts as on the trapezoid: outside, the core's
+        // nearest point would be the query itself and the direction to it undefined.)
+        if signed > 1e-9 * (1.0 + x.abs() + z.abs()) {
             inside = false;
         }
         if -signed < edge_d {
             edge_d = -signed;
             edge_n = n;
         }
-        let u = (((x - ax) * dx + (z - az) * dz) / len2).clamp(0.0, 1.0);
+        let u = if len2 > 0.0 { (((x - ax) * dx + (z - az) * dz) / len2).clamp(0.0, 1.0) } else { 0.0 };
         let q = (ax + u * dx, az + u * dz);
         let d2 = (x - q.0).powi(2) + (z - q.1).powi(2);
         if d2 < best_d2 {
@@ -122,7 +129,7 @@ pub fn project_local_point_tapered_slab(slab: &TaperedSlab, p_local: &Vector) ->
     let k = Vector::new(kx, slab.cy + dy.clamp(-slab.t, slab.t), kz);
     let diff = p - k;
     let dd = diff.norm();
-    let normal = diff / dd;
+    let normal = if dd > 0.0 { diff / dd } else { Vector::new(nx, 0.0, nz) };
     SurfaceProjection { point: k + normal * slab.r, normal, distance: (dd - slab.r).abs(), is_inside: dd < slab.r }
 }
 
@@ -187,8 +194,9 @@ mod tests {
         }
 
         #[test]
-        fn the_point_is_on_the_surface_and_the_normal_outward(slab in slab_strategy(), q in prop::collection::vec(-300.0..300.0f64, 3)) {
-            let p = Vector::new(q[0], q[1], q[2]);
+        fn the_point_is_on_the_surface_and_the_normal_outward(slab in slab_strategy(), q in prop::collection::vec(-300.0..300.0f64, 3), on_core: bool) {
+            // Half the queries on the core's boundary corner or centre line (degenerate directions).
+            let p = if on_core { Vector::new(q[0].signum() * slab.w0, slab.cy, slab.z0) } else { Vector::new(q[0], q[1], q[2]) };
             let got = project_local_point_tapered_slab(&slab, &p);
             // The returned point is r from the core (on the surface); a step along the normal
             // leaves the solid by that step; the query's own projection of the surface point is itself.
