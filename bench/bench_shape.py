@@ -1,0 +1,273 @@
+"""A body that fits people (issue 11): every build x walking / jogging / boxing, the prior trained
+on another actor.
+
+    nice -n 10 python bench/bench_shape.py [--quick] [--frames 40] [--builds all] [--models cylinders]
+                                           [--bodies default,skeleton,oracle] [--work bench/work/shape]
+
+For each motion a test take of one actor is resized to every build of ``hybridtrack synth
+--shape`` (the ground truth is the resized mocap skeleton's joints) and rendered by the synth
+renderer (7 cameras, 640 x 480, the wide studio rig of bench/table2.py); the hull is computed
+from the renderer's true silhouettes (the issue ruled out the silhouettes: the true masks give
+the same floor) and cached. The motion prior is trained on a *different actor's* take. Then, for
+every body model and body:
+
+* **refinement from the true pose**: each frame refined on its own from the ground-truth pose
+  (retargeted to the build's skeleton), with the tracker's refinement settings;
+* **the tracker**: hybrid, 40 particles, self-initialised (no ground truth at the start).
+
+Reported: mean joint error (MPJPE, mm), the worst frame's mean error, frames whose mean error
+exceeds 100 mm. Judged by joint error, never by D. Bodies: ``default`` (BodyDimensions()),
+``skeleton`` (the prior's, i.e. the training actor's: what ``track`` uses unless told),
+``oracle`` (the test skeleton's own lengths, from the ground truth: not available to a user,
+the floor of the model's shape alone), ``estimated`` (hybridtrack.calibrate.estimate_body on a
+self-initialised track with the prior's body: shape from the person, no ground truth; its
+dimensions against the true skeleton's are in the JSON). Results: bench/results/shape.json and shape.md.
+
+Held out: the test actors (CMU 07, HDM05 bd, CMU 135) never train the prior (CMU 35, HDM05 dg,
+Bandai Namco set 1); nothing in the model or the builds was tuned on these frames.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = (ROOT / ".." / "shared" / "data" / "mocap").resolve()
+sys.path.insert(0, str(ROOT / "python"))
+
+# motion -> test (file, skeleton, raw 120 Hz frames), train (files of another actor).
+MOTIONS = {
+    "walking": {"test": ("walking/07_05.amc", "walking/07.asf", (200, 520)),
+                "train": [("walking/35_01.amc", "walking/35.asf", (0, 358))]},
+    "jogging": {"test": ("jogging/HDM_bd_jogLeftCircle4StepsRstart_002_120.amc", "jogging/HDM_bd.asf", (0, 247)),
+                "train": [("jogging/HDM_dg_jogLeftCircle4StepsRstart_008_120.amc", "jogging/HDM_dg.asf", (0, 203)),
+                          ("jogging/HDM_dg_jogLeftCircle4StepsRstart_009_120.amc", "jogging/HDM_dg.asf", (0, 200))]},
+    "boxing": {"test": ("boxing/135_06.amc", "boxing/135.asf", (440, 1040)),
+               "train": [("boxing/dataset-1_punch_normal_001.bvh", None, (0, 224))]},
+}
+FPS = 60.0
+STUDIO = {"radius": (5000.0, 6500.0), "fill": 0.4}
+
+
+def log(*a):
+    print(*a, flush=True)
+
+
+def load(spec):
+    from hybridtrack.mocap import load_motion
+
+    path, skel, (a, b) = spec
+    clip = load_motion(DATA / path, skeleton=None if skel is None else DATA / skel)
+    return clip.slice(a, min(b, clip.n_frames)).resample(FPS)
+
+
+def observations(motion, build_name, n_frames, work, force=False):
+    """The build's ground truth and hull observations of ``n_frames`` (cached)."""
+    from hybridtrack.cameras import Rig
+    from hybridtrack.hull import visual_hull
+    from hybridtrack.synth import BUILDS, Renderer, SynthConfig, body_scale, build_clip, center_clip
+    from hybridtrack.tracker import _default_hull
+
+    cache = work / f"{motion}_{build_name}_{n_frames}.npz"
+    if cache.exists() and not force:
+        z = np.load(cache, allow_pickle=False)
+        obs = [(z[f"points_{t}"], z[f"normals_{t}"]) for t in range(int(z["n"]))]
+        return {"joints": z["joints"], "poses": z["poses"], "observations": obs, "stature": float(z["stature"])}
+    t0 = time.perf_counter()
+    clip = load(MOTIONS[motion]["test"]).slice(0, n_frames)
+    clip, _ = center_clip(clip)
+    build = BUILDS[build_name]
+    clip = build_clip(clip, build)
+    rig = Rig.default(7, (640, 480), **STUDIO)
+    renderer = Renderer(rig, SynthConfig(noise="none", seed=0), scale=body_scale(clip.joints), build=build)
+    hull_config = _default_hull()
+    obs = []
+    for t in range(clip.n_frames):
+        frame = renderer.render_frame(clip.joints[t], {k: v[t] for k, v in clip.extras.items()}, t)
+        hull = visual_hull(frame.masks, rig, hull_config)
+        obs.append((hull.points, hull.normals))
+    from hybridtrack.synth import stature
+
+    arrays = {"joints": clip.joints, "poses": clip.poses, "n": len(obs), "stature": stature(clip.joints)}
+    for t, (p, n) in enumerate(obs):
+        arrays[f"points_{t}"], arrays[f"normals_{t}"] = p, n
+    work.mkdir(parents=True, exist_ok=True)
+    np.savez(cache, **arrays)
+    log(f"  rendered {motion}/{build_name}: {clip.n_frames} frames, {np.mean([len(p) for p, _ in obs]):.0f} hull "
+        f"points per frame, {time.perf_counter() - t0:.0f} s")
+    return {"joints": clip.joints, "poses": clip.poses, "observations": obs, "stature": stature(clip.joints)}
+
+
+def train_prior(motion):
+    from hybridtrack.prior import VQPCAPrior
+
+    clips = [load(s) for s in MOTIONS[motion]["train"]]
+    X = np.concatenate([c.poses for c in clips])
+    prior = VQPCAPrior(n_regions=20, n_dims=3, random_state=0).fit(X, [c.n_frames for c in clips])
+    prior.body = clips[0].body
+    return prior
+
+
+def per_frame_errors(joints, gt):
+    return np.linalg.norm(joints - gt, axis=-1).mean(axis=-1)
+
+
+def summary(err):
+    return {"mpjpe_mm": float(err.mean()), "worst_frame_mm": float(err.max()), "frames_over_100mm": int((err > 100).sum())}
+
+
+def dims(body) -> dict:
+    """A body's main dimensions (mm): stature (sole to crown, standing), legs, arms, torso and
+    head lengths, shoulder width, the mean limb radius."""
+    from hybridtrack.body import standing_height
+
+    L = body.lengths
+    return {"stature": round(standing_height(body) + L[0] + L[9] + body.foot_height, 1),
+            "legs": round(0.5 * (L[5] + L[6] + L[7] + L[8]), 1), "arms": round(0.5 * (L[1] + L[2] + L[3] + L[4]), 1),
+            "torso": round(L[0], 1), "head": round(L[9], 1),
+            "shoulder_width": round(body.r_shoulder[0] - body.l_shoulder[0], 1),
+            "limb_radius": round(float(np.mean(body.radii[1:9])), 1)}
+
+
+class Cylinders:
+    """The paper's 10-cylinder model (hybridtrack.body / refine / tracker)."""
+
+    name = "cylinders"
+
+    def bodies(self, prior, gt_joints):
+        from hybridtrack.body import BodyDimensions
+        from hybridtrack.mocap.retarget import estimate_body
+
+        return {"default": BodyDimensions(), "skeleton": prior.body, "oracle": estimate_body(gt_joints)}
+
+    def estimate(self, prior, obs, threads):
+        """The body from the person: a self-initialised track with the prior's body, then
+        hybridtrack.calibrate.estimate_body on its poses (no ground truth)."""
+        from hybridtrack.calibrate import estimate_body
+
+        _, poses = self.track(prior, obs, prior.body, threads)
+        return estimate_body(obs, poses, prior.body, threads=threads)
+
+    def refine_from_truth(self, poses, obs, body):
+        from hybridtrack.body import forward_kinematics
+        from hybridtrack.refine import refine
+        from hybridtrack.tracker import TrackerConfig
+
+        cfg = TrackerConfig()
+        out = np.array([refine(x, p, n, body=body, config=cfg.refine, likelihood=cfg.likelihood).poses
+                        for x, (p, n) in zip(poses, obs)])
+        return forward_kinematics(out, body).joints
+
+    def track(self, prior, obs, body, threads):
+        from hybridtrack.api import make_tracker
+        from hybridtrack.tracker import Observation
+
+        tracker = make_tracker(prior, method="hybrid", threads=threads, seed=0, body=body)
+        result = tracker.run([(t, Observation(p, n)) for t, (p, n) in enumerate(obs)])
+        return result.joints, result.poses
+
+
+MODELS = {"cylinders": Cylinders}
+
+
+def main(argv=None):
+    from hybridtrack.synth import BUILDS
+
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--frames", type=int, default=40, help="frames per take at 60 Hz (default 40)")
+    ap.add_argument("--quick", action="store_true", help="15 frames, builds default/heavy/child, walking only")
+    ap.add_argument("--builds", default="all")
+    ap.add_argument("--motions", default="walking,jogging,boxing")
+    ap.add_argument("--models", default=",".join(MODELS))
+    ap.add_argument("--bodies", default="default,skeleton,oracle,estimated")
+    ap.add_argument("--no-track", action="store_true", help="refinement from the truth only")
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--work", default=str(ROOT / "bench" / "work" / "shape"))
+    ap.add_argument("--out", default=str(ROOT / "bench" / "results"))
+    ap.add_argument("--tag", default="shape", help="results file stem (default shape)")
+    args = ap.parse_args(argv)
+    if not DATA.exists():
+        sys.exit(f"the mocap data is not at {DATA}")
+    builds = list(BUILDS) if args.builds == "all" else args.builds.split(",")
+    motions = args.motions.split(",")
+    n_frames = args.frames
+    if args.quick:
+        builds, motions, n_frames = ["default", "heavy", "child"], ["walking"], 15
+    work, out = Path(args.work), Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    results = {"frames": n_frames, "builds": builds, "motions": motions, "rows": [], "machine": {"cores": os.cpu_count()},
+               "splits": {m: {"test": MOTIONS[m]["test"][0], "train": [s[0] for s in MOTIONS[m]["train"]]} for m in motions}}
+    json_path = out / f"{args.tag}.json"
+    if json_path.exists():
+        # Rows of earlier runs (other models or bodies) are kept; the same row is replaced.
+        old = json.loads(json_path.read_text())
+        if old.get("frames") == n_frames:
+            results["rows"] = old["rows"]
+            results["splits"] = {**old.get("splits", {}), **results["splits"]}
+    for motion in motions:
+        log(f"== {motion}")
+        prior = train_prior(motion)
+        for build in builds:
+            data = observations(motion, build, n_frames, work)
+            gt = data["joints"]
+            for model_name in args.models.split(","):
+                model = MODELS[model_name]()
+                bodies = model.bodies(prior, gt)
+                for body_name in args.bodies.split(","):
+                    row = {"motion": motion, "build": build, "model": model_name, "body": body_name,
+                           "stature_mm": data["stature"]}
+                    if body_name == "estimated":
+                        est = model.estimate(prior, data["observations"], args.threads)
+                        body = est.body
+                        row["estimate"] = est.to_dict()
+                        row["dims"] = {"estimated": dims(body), "true": dims(bodies["oracle"]), "prior": dims(prior.body)}
+                        log(f"  {build:16s} {est.message} ({est.seconds:.1f} s)")
+                    else:
+                        body = bodies[body_name]
+                    t0 = time.perf_counter()
+                    row["refine"] = summary(per_frame_errors(model.refine_from_truth(data["poses"], data["observations"], body), gt))
+                    row["refine_seconds"] = time.perf_counter() - t0
+                    if not args.no_track:
+                        t0 = time.perf_counter()
+                        row["track"] = summary(per_frame_errors(model.track(prior, data["observations"], body, args.threads)[0], gt))
+                        row["track_seconds"] = time.perf_counter() - t0
+                    key = tuple(row[k] for k in ("motion", "build", "model", "body"))
+                    results["rows"] = [r for r in results["rows"] if tuple(r[k] for k in ("motion", "build", "model", "body")) != key]
+                    results["rows"].append(row)
+                    tr = row.get("track", {})
+                    log(f"  {build:16s} {model_name:9s} {body_name:8s} refine {row['refine']['mpjpe_mm']:6.1f} mm "
+                        f"(worst {row['refine']['worst_frame_mm']:5.1f})  track {tr.get('mpjpe_mm', float('nan')):6.1f} mm "
+                        f"(worst {tr.get('worst_frame_mm', float('nan')):5.1f}, >100: {tr.get('frames_over_100mm', '-')})")
+                    json_path.write_text(json.dumps(results, indent=1))
+    write_report(results, out / f"{args.tag}.md")
+    log(f"wrote {json_path} and {out / (args.tag + '.md')}")
+
+
+def write_report(results, path):
+    lines = [f"# Body shape bench (issue 11): `python bench/bench_shape.py`, {results['frames']} frames per take at 60 Hz", "",
+             "Sequences: the test actor's take resized to each build and rendered by the synth renderer (7 x 640 x 480, "
+             "hull from the true silhouettes); the prior trained on another actor. MPJPE in mm; worst = the worst "
+             "frame's mean joint error; >100 = frames whose mean error exceeds 100 mm.", ""]
+    for m, s in results["splits"].items():
+        lines.append(f"- **{m}**: test {s['test']} (held out), prior trained on {', '.join(s['train'])}")
+    lines += ["", "| motion | build | model | body | refine from truth | worst | tracker | worst | >100 |",
+              "|---|---|---|---|---|---|---|---|---|"]
+    order = {k: i for i, k in enumerate(["walking", "jogging", "boxing"])}
+    rows = sorted(results["rows"], key=lambda r: (order.get(r["motion"], 9), r["build"] != "default", r["build"], r["model"], r["body"]))
+    for r in rows:
+        t = r.get("track")
+        tr = (f"{t['mpjpe_mm']:.1f} | {t['worst_frame_mm']:.1f} | {t['frames_over_100mm']}" if t else "- | - | -")
+        lines.append(f"| {r['motion']} | {r['build']} | {r['model']} | {r['body']} | {r['refine']['mpjpe_mm']:.1f} | "
+                     f"{r['refine']['worst_frame_mm']:.1f} | {tr} |")
+    path.write_text("\n".join(lines) + "\n")
+
+
+if __name__ == "__main__":
+    main()

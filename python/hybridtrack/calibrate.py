@@ -1,0 +1,322 @@
+"""Shape from the person (issue 11): the body's dimensions estimated from the hull jointly with
+the poses of a few frames, under anthropometric priors.
+
+The unknowns are eight factors ``f`` of a reference body (the training skeleton's, from the
+model file), not its 38 numbers: D alone does not identify a cylinder body's shape (fitting ten
+free shape numbers to the hull cut D by 2.7x but distorted the body: limbs 1.4x thicker, the
+torso 1.7x deeper), so the estimate keeps the reference's proportions and lets them move only
+as people differ:
+
+* ``scale``: the stature, every length and radius (proportions co-vary with stature);
+* ``torso``, ``legs``, ``arms``: the segments' lengths relative to the stature;
+* ``shoulders``, ``hips``: the widths between the shoulder and the hip joints;
+* ``shoulder_height``: where the shoulder joints sit on the torso;
+* ``girth``: every radius relative to the stature.
+
+Each factor has a log-normal prior centred on the reference (1) with the spread of that
+proportion among adults (:data:`PRIOR_SD`), and stays within three spreads of it (the priors'
+range). The objective over the factors and the poses ``x_k`` of K frames is
+
+    J(f, x) = (1/K) sum_k D(x_k; f) + lambda * sum_j (log f_j / sd_j)^2
+
+(D of Eq 30, a mean over a frame's scene points, mm^2). It is lowered by alternating: the stature by a 1-D search with
+the poses refined at each trial, then all factors by L-BFGS-B with the poses held, then the
+poses refined again (:func:`hybridtrack.refine.refine`). A factor the hull barely constrains
+(the data's curvature along it below a tenth of the prior's) is put back to its prior:
+identifiability, checked. The estimate is accepted only when it lowers D over the K frames and
+lies inside the priors' range; otherwise (or when too few frames have a usable hull) the
+reference body is kept, with a message saying why.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from .body import BodyDimensions, JointLimits
+from .errors import InputDataError
+
+#: The shape factors, in order.
+FACTORS = ("scale", "torso", "legs", "arms", "shoulders", "shoulder_height", "hips", "girth")
+#: Prior spread (standard deviation of the log factor). Stature varies by ~7 % among adults of
+#: one sex and far more across ages (a child of 1.3 m is 0.76 of a 1.7 m adult, a tall man of
+#: 1.95 m 1.15): 0.2, and the hull sees it plainly; segment lengths relative to stature by
+#: 3-5 %; the joint centres' widths by ~10 % (skeletons place the shoulder joints 10 to 23 cm
+#: from the midline) and the shoulders' height on the torso by ~5 %; girth relative to stature by
+#: ~25 % (body mass index 18 to 35).
+PRIOR_SD = {"scale": 0.2, "torso": 0.05, "legs": 0.04, "arms": 0.05, "shoulders": 0.1, "shoulder_height": 0.05,
+            "hips": 0.1, "girth": 0.25}
+
+
+@dataclass(frozen=True)
+class CalibrateConfig:
+    """``n_frames``: K, the frames used, spread evenly over the first ``span`` frames given.
+    ``prior_weight``: lambda (mm^2 per point per squared prior spread). ``rounds``: alternations
+    of shape and poses. ``min_points``: a frame with fewer hull points is not used; fewer than
+    ``min_frames`` usable frames: the reference body is kept. ``identifiable``: a factor whose
+    data curvature is below this fraction of its prior's is reset to the prior."""
+
+    n_frames: int = 6
+    span: int = 120
+    prior_weight: float = 5.0
+    rounds: int = 2
+    scale_grid: tuple[float, ...] = tuple(np.round(np.exp(np.linspace(-0.48, 0.48, 9)), 4))
+    min_points: int = 200
+    min_frames: int = 3
+    identifiable: float = 0.1
+    stature_sd: float = 15.0
+    max_points: int = 300
+    max_iter: int = 12
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.n_frames, int) and self.n_frames >= 1):
+            raise InputDataError(f"CalibrateConfig.n_frames must be a whole number >= 1, got {self.n_frames!r}")
+        if not (math.isfinite(self.prior_weight) and self.prior_weight > 0):
+            raise InputDataError(f"CalibrateConfig.prior_weight must be positive, got {self.prior_weight!r}")
+
+
+@dataclass
+class BodyEstimate:
+    """What :func:`estimate_body` found: the ``body`` to track with (the estimate if
+    ``accepted``, else the reference), the ``factors``, which were ``identified`` by the hull,
+    D per point over the K frames before (reference body) and after, the frames used, the
+    ``message`` for the user and the ``seconds`` it took."""
+
+    body: BodyDimensions
+    accepted: bool
+    factors: dict
+    identified: dict
+    d_before: float
+    d_after: float
+    frames: list
+    message: str
+    seconds: float
+    reference: BodyDimensions = field(repr=False, default=None)
+
+    def to_dict(self) -> dict:
+        return {"accepted": self.accepted, "factors": self.factors, "identified": self.identified,
+                "d_per_point_before": self.d_before, "d_per_point_after": self.d_after, "frames": self.frames,
+                "message": self.message, "seconds": round(self.seconds, 3)}
+
+
+def body_from_factors(reference: BodyDimensions, f: dict) -> BodyDimensions:
+    """The reference body changed by the factors ``f`` (missing ones are 1)."""
+    g = {k: float(f.get(k, 1.0)) for k in FACTORS}
+    s = g["scale"]
+    lengths = list(reference.lengths)
+    lengths[0] *= s * g["torso"]
+    lengths[9] *= s
+    for k in (1, 2, 3, 4):
+        lengths[k] *= s * g["arms"]
+    for k in (5, 6, 7, 8):
+        lengths[k] *= s * g["legs"]
+    radii = [r * s * g["girth"] for r in reference.radii]
+
+    def shoulder(v):
+        return (v[0] * s * g["shoulders"], v[1] * s, v[2] * s * g["torso"] * g["shoulder_height"])
+
+    def hip(v):
+        return (v[0] * s * g["hips"], v[1] * s, v[2] * s)
+
+    n = reference.neck
+    return replace(reference, lengths=tuple(lengths), radii=tuple(radii),
+                   torso_radius_y=reference.torso_radius_y * s * g["girth"],
+                   r_shoulder=shoulder(reference.r_shoulder), l_shoulder=shoulder(reference.l_shoulder),
+                   r_hip=hip(reference.r_hip), l_hip=hip(reference.l_hip),
+                   neck=(n[0] * s, n[1] * s, n[2] * s * g["torso"]),
+                   hand_length=reference.hand_length * s * g["arms"], foot_height=reference.foot_height * s * g["legs"])
+
+
+def _bounds(name: str) -> tuple[float, float]:
+    return math.exp(-3 * PRIOR_SD[name]), math.exp(3 * PRIOR_SD[name])
+
+
+def estimate_body(observations, poses, reference: BodyDimensions, *, config: CalibrateConfig | None = None,
+                  refine_config=None, likelihood=None, limits: JointLimits | None = None, threads: int = 0) -> BodyEstimate:
+    """Estimate the body from ``observations`` (a list of ``(points (S, 3), normals (S, 3))``)
+    and starting ``poses (T, 25)`` of the same frames (e.g. a track with ``reference``). Uses K
+    frames spread over the first ``config.span``. See the module docstring."""
+    from scipy.optimize import minimize
+
+    from .geometry import LikelihoodConfig, distance_term
+    from .refine import RefineConfig, refine
+
+    t0 = time.perf_counter()
+    config = config or CalibrateConfig()
+    likelihood = likelihood or LikelihoodConfig()
+    refine_config = refine_config or RefineConfig(stiffness=5.0)
+    limits = limits or JointLimits()
+    poses = np.asarray(poses, dtype=np.float64)
+    if len(observations) != len(poses):
+        raise InputDataError(f"estimate_body: {len(observations)} observations but {len(poses)} poses")
+    T = min(len(observations), config.span)
+    candidates = np.unique(np.linspace(0, T - 1, config.n_frames).round().astype(int)) if T else np.array([], int)
+    frames = [int(t) for t in candidates if len(observations[t][0]) >= config.min_points and np.all(np.isfinite(poses[t]))]
+    neutral = {k: 1.0 for k in FACTORS}
+
+    def fallback(msg: str, d=float("nan")) -> BodyEstimate:
+        return BodyEstimate(reference, False, neutral, {k: False for k in FACTORS}, d, d, frames,
+                            msg, time.perf_counter() - t0, reference)
+
+    if len(frames) < config.min_frames:
+        return fallback(f"body estimation skipped: only {len(frames)} of the first {T} frames have a hull of "
+                        f">= {config.min_points} points (need {config.min_frames}); keeping the model's body")
+    # At most max_points per frame (every k-th, in order): D's mean barely changes and the
+    # search over the factors, which evaluates D a thousand times, takes a third of the time.
+    obs = []
+    for t in frames:
+        p, n = (np.asarray(a, dtype=np.float64) for a in observations[t])
+        k = max(1, int(math.ceil(len(p) / config.max_points)))
+        obs.append((np.ascontiguousarray(p[::k]), np.ascontiguousarray(n[::k])))
+    X0 = poses[frames].copy()
+
+    def hull_term(X, body) -> float:
+        # Eq. 30 (a mean over each frame's scene points), averaged over the K frames.
+        return sum(float(distance_term(x, p, n, body=body, config=likelihood)) for x, (p, n) in zip(X, obs)) / len(obs)
+
+    from .body import JOINT_INDEX, forward_kinematics
+
+    # The stature as the hull shows it: each frame's top (the crown, seen in every view's contour)
+    # against the model's head top, and the floor against the model's lower sole.
+    tops = np.array([np.percentile(p[:, 2], 99.5) for p, _ in obs])
+    floor_z = float(np.percentile(np.concatenate([p[:, 2] for p, _ in obs]), 0.5))
+    ankles = [JOINT_INDEX["r_ankle"], JOINT_INDEX["l_ankle"]]
+
+    def stature_term(X, body) -> float:
+        j = forward_kinematics(X, body).joints
+        top = j[:, JOINT_INDEX["head"], 2]
+        sole = j[:, ankles, 2].min(axis=1) - body.foot_height
+        r = np.concatenate([tops - top, floor_z - sole]) / config.stature_sd
+        return config.prior_weight * float(np.mean(r**2))
+
+    def data(X, body) -> float:
+        return hull_term(X, body) + stature_term(X, body)
+
+    def prior_term(f: dict) -> float:
+        return config.prior_weight * sum((math.log(f[k]) / PRIOR_SD[k]) ** 2 for k in FACTORS)
+
+    def refit(X, body):
+        return np.array([refine(x, p, n, body=body, limits=limits, config=refine_config, likelihood=likelihood).poses
+                         for x, (p, n) in zip(X, obs)])
+
+    X_ref = refit(X0, reference)
+    d_before = hull_term(X_ref, reference)
+    # Floor: where the lowest scene points are, so that a rescaled body stands on it.
+    floor = float(np.percentile(np.concatenate([p[:, 2] for p, _ in obs]), 1.0))
+
+    def rescaled(X, ratio):
+        Y = X.copy()
+        Y[:, 2] = floor + (Y[:, 2] - floor) * ratio
+        return Y
+
+    # 1. The stature: a 1-D search, the poses refined at every trial size.
+    best = (data(X_ref, reference) + 0.0, 1.0, X_ref)
+    for s in config.scale_grid:
+        lo, hi = _bounds("scale")
+        if not lo <= s <= hi or s == 1.0:
+            continue
+        f = dict(neutral, scale=float(s))
+        X = refit(rescaled(X_ref, s), body_from_factors(reference, f))
+        j = data(X, body_from_factors(reference, f)) + prior_term(f)
+        if j < best[0]:
+            best = (j, float(s), X)
+    # ... and halfway to each neighbour of the best.
+    step = math.log(config.scale_grid[1] / config.scale_grid[0]) / 2 if len(config.scale_grid) > 1 else 0.0
+    for s in (best[1] * math.exp(-step), best[1] * math.exp(step)):
+        if not _bounds("scale")[0] <= s <= _bounds("scale")[1]:
+            continue
+        f = dict(neutral, scale=float(s))
+        X = refit(rescaled(best[2], s / best[1]), body_from_factors(reference, f))
+        j = data(X, body_from_factors(reference, f)) + prior_term(f)
+        if j < best[0]:
+            best = (j, float(s), X)
+    f = dict(neutral, scale=best[1])
+    X = best[2]
+    # 2. All factors with the poses held, then the poses again; a few rounds.
+    names = list(FACTORS)
+    bounds = [tuple(math.log(b) for b in _bounds(k)) for k in names]
+    for _ in range(config.rounds):
+        def J(u, X=X):
+            g = dict(zip(names, np.exp(u)))
+            return data(X, body_from_factors(reference, g)) + prior_term(g)
+
+        u0 = np.log([f[k] for k in names])
+        res = minimize(J, u0, method="L-BFGS-B", bounds=bounds, options={"maxiter": config.max_iter, "eps": 1e-2})
+        f = dict(zip(names, (float(v) for v in np.exp(res.x))))
+        X = refit(X, body_from_factors(reference, f))
+    # 3. Identifiability: the data's curvature along each log factor against the prior's.
+    identified = {}
+    h = 0.02
+    body = body_from_factors(reference, f)
+    d0 = data(X, body)
+    for k in names:
+        up, dn = dict(f), dict(f)
+        up[k] *= math.exp(h)
+        dn[k] *= math.exp(-h)
+        curv = (data(X, body_from_factors(reference, up)) - 2 * d0 + data(X, body_from_factors(reference, dn))) / h**2
+        identified[k] = bool(curv >= config.identifiable * 2 * config.prior_weight / PRIOR_SD[k] ** 2)
+    if not all(identified.values()):
+        f = {k: (f[k] if identified[k] else 1.0) for k in names}
+        body = body_from_factors(reference, f)
+        X = refit(X, body)
+    d_after = hull_term(X, body)
+    inside = all(_bounds(k)[0] * (1 - 1e-9) <= f[k] <= _bounds(k)[1] * (1 + 1e-9) for k in names)
+    factors = {k: round(f[k], 4) for k in names}
+    if not inside:
+        return BodyEstimate(reference, False, factors, identified, d_before, d_after, frames,
+                            "body estimate rejected: it leaves the priors' range; keeping the model's body",
+                            time.perf_counter() - t0, reference)
+    if not d_after < d_before:
+        return BodyEstimate(reference, False, factors, identified, d_before, d_after, frames,
+                            f"body estimate rejected: it does not lower D ({d_after:.1f} >= {d_before:.1f} mm^2 per point); "
+                            "keeping the model's body", time.perf_counter() - t0, reference)
+    unseen = [k for k in names if not identified[k]]
+    msg = (f"body estimated from {len(frames)} frames: stature x{f['scale']:.3f}, D per point {d_before:.1f} -> "
+           f"{d_after:.1f} mm^2" + (f"; kept at the prior (not seen by the hull): {', '.join(unseen)}" if unseen else ""))
+    return BodyEstimate(body, True, factors, identified, d_before, d_after, frames, msg, time.perf_counter() - t0, reference)
+
+
+__all__ = ["FACTORS", "PRIOR_SD", "CalibrateConfig", "BodyEstimate", "body_from_factors", "estimate_body"]
+
+
+def calibrate_sequence(sequence, model, *, frames: tuple[int, int | None] | None = None, threads: int = 0,
+                       seed: int = 0, config: CalibrateConfig | None = None) -> BodyEstimate:
+    """Estimate the body of the person in ``sequence`` (a folder or a
+    :class:`hybridtrack.sequence.Sequence`) with the motion prior ``model`` (a path or a prior):
+    the frames ``frames = (A, B)`` (default: the first ``config.span``) are tracked with the
+    prior's body, self-initialised, and :func:`estimate_body` runs on that track."""
+    from .api import load_prior, make_tracker
+    from .pipeline import FrontEnd
+    from .sequence import Sequence
+
+    config = config or CalibrateConfig()
+    seq = sequence if hasattr(sequence, "read_frame") else Sequence.open(sequence)
+    prior = model if hasattr(model, "assign") else load_prior(model)
+    reference = prior.body if getattr(prior, "body", None) is not None else BodyDimensions()
+    start, stop = frames if frames is not None else (0, None)
+    stop = min(seq.n_frames, start + config.span) if stop is None else min(stop, seq.n_frames)
+    if not 0 <= start < stop:
+        raise InputDataError(f"calibrate: frames {start}:{stop} are outside the sequence's 0:{seq.n_frames}")
+    fe = FrontEnd(seq)
+    items = [(i, obs) for i, obs, _ in fe.observations(start, stop)]
+    tracker = make_tracker(prior, method="hybrid", threads=threads, seed=seed, body=reference)
+    result = tracker.run(items)
+    observations = [(obs.points, obs.normals) for _, obs in items]
+    return estimate_body(observations, result.poses, reference, config=config, threads=threads)
+
+
+def save_body(estimate: BodyEstimate, path) -> None:
+    """Write ``estimate.body`` as a body file (``track --body`` reads it), with the estimate's
+    report under ``"estimate"``."""
+    import json
+    from pathlib import Path
+
+    d = estimate.body.to_dict()
+    d["estimate"] = estimate.to_dict()
+    Path(path).write_text(json.dumps(d, indent=2))
+
+
+__all__ += ["calibrate_sequence", "save_body"]

@@ -1,0 +1,131 @@
+"""Shape from the person (issue 11): the body estimated from the hull jointly with the poses."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from hybridtrack.body import DOF_INDEX, BodyDimensions
+from hybridtrack.calibrate import (
+    FACTORS, PRIOR_SD, BodyEstimate, CalibrateConfig, body_from_factors, estimate_body, save_body,
+)
+from hybridtrack.geometry import sample_surface
+
+from test_synth import walk_poses
+
+#: The training actor's skeleton (the reference the estimate starts from and the priors centre on).
+REFERENCE = BodyDimensions()
+
+
+def hull_of(body, poses, seed=0, n=1500):
+    """Points and normals on ``body``'s own visible surface at each pose: a hull the model can
+    represent exactly (what the model's own renders give)."""
+    out = []
+    for t, x in enumerate(poses):
+        s = sample_surface(x, n, body, rng=np.random.default_rng([seed, t]))
+        out.append((s.points, s.normals))
+    return out
+
+
+def poses_for(body, n=6):
+    """A walk whose pelvis stands at the body's height, with arms swinging out a little."""
+    P = walk_poses(n * 6)[::6].copy()
+    P[:, 2] += -950.0 + (-body.r_hip[2] + body.length("r_upper_leg") + body.length("r_lower_leg") + body.foot_height)
+    P[:, DOF_INDEX["r_shoulder_ry"]] = -0.35
+    P[:, DOF_INDEX["l_shoulder_ry"]] = 0.35
+    return P
+
+
+def in_range(est: BodyEstimate) -> bool:
+    return all(math.exp(-3 * PRIOR_SD[k]) - 1e-9 <= est.factors[k] <= math.exp(3 * PRIOR_SD[k]) + 1e-9 for k in FACTORS)
+
+
+def test_a_body_the_model_represents_is_recovered_from_its_own_hull():
+    truth = {"scale": 0.9, "girth": 1.15, "legs": 1.03, "shoulders": 1.06}
+    body = body_from_factors(REFERENCE, truth)
+    X = poses_for(body)
+    obs = hull_of(body, X)
+    # Start from the poses as a tracker with the reference body would have them: a little off.
+    start = X + np.random.default_rng(1).normal(0.0, 0.02, X.shape) * np.r_[np.full(3, 500.0), np.ones(22)]
+    est = estimate_body(obs, start, REFERENCE)
+    print(est.message, est.factors)
+    assert est.accepted and est.d_after < est.d_before
+    # The dimensions within a few mm (the factors overlap - the stature and a segment's own
+    # factor both lengthen it - so it is the dimensions that must come back, not each factor).
+    np.testing.assert_allclose(est.body.lengths, body.lengths, atol=8.0)
+    np.testing.assert_allclose(est.body.radii, body.radii, atol=6.0)
+    assert abs(est.body.r_shoulder[0] - body.r_shoulder[0]) < 8.0
+    assert abs(est.body.r_hip[0] - body.r_hip[0]) < 8.0
+
+
+def test_another_actors_body_20_percent_off_converges_towards_the_truth():
+    truth = REFERENCE
+    reference = REFERENCE.scaled(1.2)  # the training actor: 20 % larger in every length
+    X = poses_for(truth)
+    obs = hull_of(truth, X, seed=3)
+    est = estimate_body(obs, X, reference)
+    assert est.accepted and est.d_after < est.d_before
+    before = np.abs(np.array(reference.lengths) - truth.lengths)
+    after = np.abs(np.array(est.body.lengths) - truth.lengths)
+    print(est.factors, after.round(1))
+    assert np.all(after < 0.5 * before)
+    assert est.factors["scale"] == pytest.approx(1 / 1.2, rel=0.03)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_estimation_never_raises_d_and_stays_in_the_priors_range(seed):
+    rng = np.random.default_rng(seed)
+    f = {k: float(np.exp(rng.normal(0.0, 1.5 * PRIOR_SD[k]))) for k in FACTORS}  # some outside the range
+    body = body_from_factors(REFERENCE, f)
+    X = poses_for(body, 4)
+    obs = hull_of(body, X, seed=seed, n=800)
+    start = X + rng.normal(0.0, 0.05, X.shape) * np.r_[np.full(3, 300.0), np.ones(22)]
+    est = estimate_body(obs, start, REFERENCE, config=CalibrateConfig(n_frames=4))
+    assert in_range(est)
+    if est.accepted:
+        assert est.d_after < est.d_before
+    else:
+        assert est.body == REFERENCE and "keeping the model's body" in est.message
+
+
+def test_unseen_dimensions_stay_at_their_prior():
+    # A hull without the arms (hidden, say, by a coat the silhouettes lost) says nothing of
+    # their length or of where the shoulder joints sit: those factors stay at the prior.
+    from hybridtrack.geometry import nearest_points
+
+    body = body_from_factors(REFERENCE, {"arms": 1.1, "shoulders": 1.1, "scale": 0.95})
+    X = poses_for(body, 4)
+    no_arms = []
+    for x, (p, n) in zip(X, hull_of(body, X, n=1500)):
+        keep = ~np.isin(nearest_points(x, p, body).part, [1, 2, 3, 4])
+        no_arms.append((p[keep], n[keep]))
+    est = estimate_body(no_arms, X, REFERENCE, config=CalibrateConfig(n_frames=4))
+    print(est.message, est.identified)
+    assert not est.identified["arms"] and est.factors["arms"] == 1.0
+    assert not est.identified["shoulders"] and est.factors["shoulders"] == 1.0
+    assert est.identified["scale"] and est.factors["scale"] == pytest.approx(0.95, rel=0.03)
+
+
+def test_a_poor_hull_falls_back_to_the_prior_with_a_message():
+    X = poses_for(REFERENCE, 4)
+    obs = [(p[:50], n[:50]) for p, n in hull_of(REFERENCE, X, n=400)]
+    est = estimate_body(obs, X, REFERENCE)
+    assert not est.accepted and est.body == REFERENCE
+    assert "only 0 of the first 4 frames" in est.message and "keeping the model's body" in est.message
+
+
+def test_body_json_round_trips_and_track_uses_it(tmp_path):
+    from hybridtrack.api import make_tracker
+
+    body = body_from_factors(REFERENCE, {"scale": 0.93, "girth": 1.1})
+    est = BodyEstimate(body, True, {k: 1.0 for k in FACTORS}, {k: True for k in FACTORS}, 300.0, 200.0, [0],
+                       "test", 0.1, REFERENCE)
+    path = tmp_path / "body.json"
+    save_body(est, path)
+    assert json.loads(path.read_text())["estimate"]["accepted"] is True
+    assert BodyDimensions.load(path) == body
+    tracker = make_tracker(None, method="icp", body=str(path))
+    assert tracker.body == body
