@@ -129,3 +129,32 @@ def test_body_json_round_trips_and_track_uses_it(tmp_path):
     assert BodyDimensions.load(path) == body
     tracker = make_tracker(None, method="icp", body=str(path))
     assert tracker.body == body
+
+
+def test_cli_calibrate_writes_a_body_that_track_reads(tmp_path, capsys):
+    """``hybridtrack calibrate`` on a rendered walk, the model's skeleton 15 % too large."""
+    from hybridtrack.cameras import Rig
+    from hybridtrack.cli import main
+    from hybridtrack.mocap import MocapClip
+    from hybridtrack.prior import VQPCAPrior
+    from hybridtrack.synth import SynthConfig, render_sequence
+
+    clip = MocapClip.from_poses(walk_poses(8), BodyDimensions(), 60.0)
+    seq = render_sequence(clip, tmp_path / "SEQ", rig=Rig.default(5, (200, 150)),
+                          config=SynthConfig(n_background=1, write_masks=True, noise="none"))
+    prior = VQPCAPrior(n_regions=3, n_dims=2, random_state=0).fit(walk_poses(60))
+    prior.body = BodyDimensions().scaled(1.15)
+    prior.save(tmp_path / "model.npz")
+    out = tmp_path / "body.json"
+    assert main(["calibrate", str(seq), "--model", str(tmp_path / "model.npz"), "--out", str(out), "--frames", "0:8",
+                 "--threads", "1"]) == 0
+    text = capsys.readouterr().out
+    assert "wrote" in text and str(out) in text
+    body = BodyDimensions.load(out)
+    report = json.loads(out.read_text())["estimate"]
+    print(report)
+    assert report["accepted"] and report["factors"]["scale"] < 0.95
+    legs = lambda b: b.length("r_upper_leg") + b.length("r_lower_leg")  # noqa: E731
+    assert abs(legs(body) - legs(BodyDimensions())) < 0.5 * abs(legs(prior.body) - legs(BodyDimensions()))
+    rc = main(["calibrate", str(seq), "--model", str(tmp_path / "model.npz"), "--out", str(out), "--frames", "20:30"])
+    assert rc == 2 and "outside the sequence" in capsys.readouterr().err

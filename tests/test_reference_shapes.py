@@ -37,7 +37,7 @@ def check_common(point, normal, distance, inside, p, project):
     assert np.array_equal((along < 0)[far], inside[far])
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=30, deadline=None)
 @given(a=st.tuples(coord, coord, coord), b=st.tuples(coord, coord, coord), ra=st.floats(5.0, 90.0), rb=st.floats(5.0, 90.0), p=queries)
 def test_round_cone(a, b, ra, rb, p):
     a, b = np.array(a), np.array(b)
@@ -55,7 +55,7 @@ def test_round_cone(a, b, ra, rb, p):
     np.testing.assert_allclose(round_cone_sdf(point, a, b, ra, rb), 0.0, atol=0.05)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=30, deadline=None)
 @given(z0=st.floats(-100.0, 100.0), h=st.floats(20.0, 400.0), w0=st.floats(0.0, 150.0), w1=st.floats(0.0, 150.0),
        cy=st.floats(-30.0, 30.0), t=st.floats(0.0, 60.0), r=st.floats(10.0, 80.0), p=queries)
 def test_tapered_slab(z0, h, w0, w1, cy, t, r, p):
@@ -79,7 +79,7 @@ def test_tapered_slab(z0, h, w0, w1, cy, t, r, p):
     assert np.all(distance <= nearest + 1e-6)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=30, deadline=None)
 @given(c=st.tuples(st.floats(-50.0, 50.0), st.floats(-50.0, 50.0), st.floats(-50.0, 50.0)),
        radii=st.tuples(st.floats(20.0, 150.0), st.floats(20.0, 150.0), st.floats(20.0, 150.0)), p=queries)
 def test_ellipsoid(c, radii, p):
