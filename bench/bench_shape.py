@@ -266,6 +266,38 @@ def write_report(results, path):
         tr = (f"{t['mpjpe_mm']:.1f} | {t['worst_frame_mm']:.1f} | {t['frames_over_100mm']}" if t else "- | - | -")
         lines.append(f"| {r['motion']} | {r['build']} | {r['model']} | {r['body']} | {r['refine']['mpjpe_mm']:.1f} | "
                      f"{r['refine']['worst_frame_mm']:.1f} | {tr} |")
+    # Over every build and motion, per model and body.
+    lines += ["", "## Summary over builds and motions", "",
+              "| model | body | takes | refine MPJPE mean (max) | tracker MPJPE mean (max) | worst frame | frames > 100 mm |",
+              "|---|---|---|---|---|---|---|"]
+    groups = {}
+    for r in rows:
+        groups.setdefault((r["model"], r["body"]), []).append(r)
+    for (model, body), rs in sorted(groups.items()):
+        ref = np.array([r["refine"]["mpjpe_mm"] for r in rs])
+        tr = [r["track"] for r in rs if "track" in r]
+        trm = np.array([t["mpjpe_mm"] for t in tr]) if tr else np.array([np.nan])
+        worst = max((t["worst_frame_mm"] for t in tr), default=float("nan"))
+        over = sum(t["frames_over_100mm"] for t in tr)
+        lines.append(f"| {model} | {body} | {len(rs)} | {ref.mean():.1f} ({ref.max():.1f}) | {np.nanmean(trm):.1f} "
+                     f"({np.nanmax(trm):.1f}) | {worst:.1f} | {over} |")
+    est = [r for r in rows if "dims" in r]
+    if est:
+        lines += ["", "## Estimated dimensions against the true skeleton's (mm)", "",
+                  "| motion | build | accepted | stature est / true / prior | legs est / true / prior | "
+                  "torso est / true / prior | shoulder width est / true / prior | limb radius est / prior | s |",
+                  "|---|---|---|---|---|---|---|---|---|"]
+        for r in est:
+            d = r["dims"]
+
+            def trio(k):
+                return f"{d['estimated'][k]:.0f} / {d['true'][k]:.0f} / {d['prior'][k]:.0f}"
+
+            lines.append(f"| {r['motion']} | {r['build']} | {'yes' if r['estimate']['accepted'] else 'no'} | "
+                         f"{trio('stature')} | {trio('legs')} | {trio('torso')} | {trio('shoulder_width')} | "
+                         f"{d['estimated']['limb_radius']:.0f} / {d['prior']['limb_radius']:.0f} | {r['estimate']['seconds']:.1f} |")
+        lines += ["", "(true = the test skeleton's own lengths, `mocap.retarget.estimate_body` of the ground truth; "
+                  "its radii are not the renderer's, so limb radii are given against the prior only.)"]
     path.write_text("\n".join(lines) + "\n")
 
 
