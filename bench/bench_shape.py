@@ -167,10 +167,11 @@ class Cylinders:
 
     def track(self, prior, obs, body, threads):
         from hybridtrack.api import make_tracker
-        from hybridtrack.tracker import Observation
+        from hybridtrack.frames import Observation
+        from hybridtrack.pipeline import track
 
         tracker = make_tracker(prior, method="hybrid", threads=threads, seed=0, body=body)
-        result = tracker.run([(t, Observation(p, n)) for t, (p, n) in enumerate(obs)])
+        result, _ = track([(t, Observation(p, n)) for t, (p, n) in enumerate(obs)], tracker)
         return result.joints, result.poses
 
 

@@ -289,7 +289,7 @@ def calibrate_sequence(sequence, model, *, frames: tuple[int, int | None] | None
     the frames ``frames = (A, B)`` (default: the first ``config.span``) are tracked with the
     prior's body, self-initialised, and :func:`estimate_body` runs on that track."""
     from .api import load_prior, make_tracker
-    from .pipeline import FrontEnd
+    from .pipeline import FrontEnd, track
     from .sequence import Sequence
 
     config = config or CalibrateConfig()
@@ -300,10 +300,10 @@ def calibrate_sequence(sequence, model, *, frames: tuple[int, int | None] | None
     stop = min(seq.n_frames, start + config.span) if stop is None else min(stop, seq.n_frames)
     if not 0 <= start < stop:
         raise InputDataError(f"calibrate: frames {start}:{stop} are outside the sequence's 0:{seq.n_frames}")
-    fe = FrontEnd(seq)
-    items = [(i, obs) for i, obs, _ in fe.observations(start, stop)]
     tracker = make_tracker(prior, method="hybrid", threads=threads, seed=seed, body=reference)
-    result = tracker.run(items)
+    fe = FrontEnd(seq, tracker.config.silhouettes, tracker.config.hull)
+    items = [(i, obs) for i, obs, _ in fe.observations(start, stop)]
+    result, _ = track(items, tracker)
     observations = [(obs.points, obs.normals) for _, obs in items]
     return estimate_body(observations, result.poses, reference, config=config, threads=threads)
 
