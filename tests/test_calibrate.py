@@ -158,3 +158,26 @@ def test_cli_calibrate_writes_a_body_that_track_reads(tmp_path, capsys):
     assert abs(legs(body) - legs(BodyDimensions())) < 0.5 * abs(legs(prior.body) - legs(BodyDimensions()))
     rc = main(["calibrate", str(seq), "--model", str(tmp_path / "model.npz"), "--out", str(out), "--frames", "20:30"])
     assert rc == 2 and "outside the sequence" in capsys.readouterr().err
+
+
+def test_track_body_estimate_writes_out_body_json(tmp_path, capsys):
+    """``track --body estimate``: the body estimated first, written to OUT/body.json, reported."""
+    from hybridtrack.cameras import Rig
+    from hybridtrack.cli import main
+    from hybridtrack.mocap import MocapClip
+    from hybridtrack.prior import VQPCAPrior
+    from hybridtrack.synth import SynthConfig, render_sequence
+
+    clip = MocapClip.from_poses(walk_poses(6), BodyDimensions(), 60.0)
+    seq = render_sequence(clip, tmp_path / "SEQ", rig=Rig.default(5, (200, 150)),
+                          config=SynthConfig(n_background=1, write_masks=True, noise="none"))
+    prior = VQPCAPrior(n_regions=3, n_dims=2, random_state=0).fit(walk_poses(60))
+    prior.body = BodyDimensions().scaled(0.87)
+    prior.save(tmp_path / "model.npz")
+    out = tmp_path / "OUT"
+    assert main(["track", str(seq), "--model", str(tmp_path / "model.npz"), "--out", str(out), "--body", "estimate",
+                 "--threads", "1", "--quiet"]) == 0
+    assert "body estimated from" in capsys.readouterr().out
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["body_estimate"]["accepted"] and summary["body_estimate"]["factors"]["scale"] > 1.05
+    assert BodyDimensions.load(out / "body.json") != prior.body

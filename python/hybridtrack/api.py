@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import time
 from pathlib import Path
 
@@ -55,7 +56,12 @@ def track_sequence(sequence, model, out, method="hybrid", particles=None, thread
     An ``out`` that holds a run is refused unless ``resume`` (continue it after its last
     finished frame, with the results of an uninterrupted run) or ``overwrite`` (replace every
     output of the old run). ``export``: formats of :mod:`hybridtrack.export` to write as well
-    (``("trc", "c3d")``). Nothing is written when the arguments are wrong."""
+    (``("trc", "c3d")``). Nothing is written when the arguments are wrong.
+
+    ``body``: a :class:`BodyDimensions`, a body file, None (the model's), or ``"estimate"``: the
+    person's body estimated from the first seconds (:func:`hybridtrack.calibrate.calibrate_sequence`,
+    self-initialised, the model's body when the hull is poor), written to ``OUT/body.json`` and
+    reported in the summary under ``"body_estimate"``."""
     from .evaluate import plot_joint_angles
     from .export import FORMATS, export_run
     from .pipeline import track, write_overlays
@@ -68,6 +74,12 @@ def track_sequence(sequence, model, out, method="hybrid", particles=None, thread
     seq = sequence if hasattr(sequence, "read_frame") else Sequence.open(sequence)
     check_frames(start, stop, seq.n_frames)
     prior = model if hasattr(model, "assign") else load_prior(model)
+    estimate = None
+    if isinstance(body, str) and body == "estimate":
+        from .calibrate import calibrate_sequence
+
+        estimate = calibrate_sequence(seq, prior, frames=(start, stop), threads=threads, seed=seed)
+        body = estimate.body
     tracker = make_tracker(prior, method, particles, threads, seed, body, config=config)
     mode = prepare_out_dir(out, resume=resume, overwrite=overwrite)
     first, end = check_frames(start, stop, seq.n_frames)
@@ -81,6 +93,12 @@ def track_sequence(sequence, model, out, method="hybrid", particles=None, thread
     result, summary = track(seq, tracker, out_dir=out, start=start, stop=stop,
                             init_from_ground_truth=init_from_ground_truth, progress=progress,
                             resume=mode == "resume", run_info=run_info)
+    if estimate is not None:
+        from .calibrate import save_body
+
+        save_body(estimate, Path(out) / "body.json")
+        summary["body_estimate"] = estimate.to_dict()
+        (Path(out) / "summary.json").write_text(json.dumps(summary, indent=2))
     for fmt in export:
         export_run(out, fmt)
     if overlays or plots:

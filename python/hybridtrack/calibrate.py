@@ -286,7 +286,7 @@ def calibrate_sequence(sequence, model, *, frames: tuple[int, int | None] | None
                        seed: int = 0, config: CalibrateConfig | None = None) -> BodyEstimate:
     """Estimate the body of the person in ``sequence`` (a folder or a
     :class:`hybridtrack.sequence.Sequence`) with the motion prior ``model`` (a path or a prior):
-    the frames ``frames = (A, B)`` (default: the first ``config.span``) are tracked with the
+    the frames ``frames = (A, B)``, at most ``config.span`` of them (default: the first), are tracked with the
     prior's body, self-initialised, and :func:`estimate_body` runs on that track."""
     from .api import load_prior, make_tracker
     from .pipeline import FrontEnd, track
@@ -297,7 +297,7 @@ def calibrate_sequence(sequence, model, *, frames: tuple[int, int | None] | None
     prior = model if hasattr(model, "assign") else load_prior(model)
     reference = prior.body if getattr(prior, "body", None) is not None else BodyDimensions()
     start, stop = frames if frames is not None else (0, None)
-    stop = min(seq.n_frames, start + config.span) if stop is None else min(stop, seq.n_frames)
+    stop = min(seq.n_frames, start + config.span, seq.n_frames if stop is None else stop)
     if not 0 <= start < stop:
         raise InputDataError(f"calibrate: frames {start}:{stop} are outside the sequence's 0:{seq.n_frames}")
     tracker = make_tracker(prior, method="hybrid", threads=threads, seed=seed, body=reference)

@@ -43,7 +43,10 @@ def add_parser(sub):
                    help="seed of the filter's random numbers: the same seed gives the same track (default: 0)")
     p.add_argument("--frames", type=parse_frames, default=(0, None), metavar="A:B",
                    help="track frames A up to, not including, B; 'A:' to the end (default: all)")
-    p.add_argument("--body", metavar="FILE", help="body dimensions JSON overriding the model's")
+    p.add_argument("--body", metavar="FILE|estimate",
+                   help="body dimensions JSON overriding the model's (e.g. from 'hybridtrack calibrate'), or "
+                        "'estimate': estimate the person's body from the first 2 s first and write OUT/body.json "
+                        "(default: the model's body, the training skeleton's)")
     p.add_argument("--init-from-ground-truth", action="store_true",
                    help="start from SEQ/ground_truth.npz's first pose (experiments only)")
     p.add_argument("--overlays", type=positive_int, metavar="EVERY", help="write an overlay PNG every EVERY frames")
@@ -70,6 +73,8 @@ def run(args) -> int:
         overlays=args.overlays, plots=args.plots, progress=not args.quiet, resume=args.resume,
         overwrite=args.overwrite, export=args.export,
     )
+    if "body_estimate" in summary:
+        print(summary["body_estimate"]["message"])
     t = summary.get("timing", {})
     resumed = f" (resumed at frame {summary['resumed_at_frame']})" if "resumed_at_frame" in summary else ""
     print(f"tracked {summary['frames_done']} frames with {args.method}{resumed}: "
