@@ -108,3 +108,57 @@ def test_known_cases():
     # The ellipsoid's centre: the end of the shortest axis.
     _, _, d, ins = project_ellipsoid(np.array([[0.0, 0.0, 100.0]]), [0.0, 0.0, 100.0], [80.0, 100.0, 120.0])
     assert ins[0] and abs(d[0] - 80.0) < 1e-6
+
+
+# ---- parity: the Rust primitives (rust/src/nearest/) against these twins ----------------------
+
+def _parity(kind, params, p, twin):
+    from hybridtrack import _core
+
+    got = _core.project_points_primitive(kind, np.asarray(params, dtype=np.float64), np.ascontiguousarray(p, dtype=np.float64))
+    ref = twin(p)
+    np.testing.assert_allclose(got[2], ref[2], atol=1e-6)
+    assert np.array_equal(got[3][ref[2] > 1e-6], ref[3][ref[2] > 1e-6])
+    # The same point, or where the query has several nearest points (the centre of a sphere,
+    # equidistant faces) another one just as near: on the surface at the same distance.
+    same = np.linalg.norm(got[0] - ref[0], axis=1) < 1e-5
+    other = ~same
+    if other.any():
+        np.testing.assert_allclose(twin(got[0][other])[2], 0.0, atol=1e-6)
+        np.testing.assert_allclose(np.linalg.norm(got[0][other] - p[other], axis=1), ref[2][other], atol=1e-6)
+    np.testing.assert_allclose(got[1][same], ref[1][same], atol=1e-6)
+
+
+@settings(max_examples=40, deadline=None)
+@given(a=st.tuples(coord, coord, coord), b=st.tuples(coord, coord, coord), ra=st.floats(5.0, 90.0), rb=st.floats(5.0, 90.0), p=queries)
+def test_round_cone_parity(a, b, ra, rb, p):
+    _parity("round_cone", [*a, *b, ra, rb], p, lambda q: project_round_cone(q, np.array(a), np.array(b), ra, rb))
+
+
+@settings(max_examples=40, deadline=None)
+@given(z0=st.floats(-100.0, 100.0), h=st.floats(20.0, 400.0), w0=st.floats(0.0, 150.0), w1=st.floats(0.0, 150.0),
+       cy=st.floats(-30.0, 30.0), t=st.floats(0.0, 60.0), r=st.floats(10.0, 80.0), p=queries)
+def test_tapered_slab_parity(z0, h, w0, w1, cy, t, r, p):
+    args = (z0, z0 + h, w0, w1, cy, t, r)
+    _parity("tapered_slab", list(args), p, lambda q: project_tapered_slab(q, *args))
+
+
+@settings(max_examples=40, deadline=None)
+@given(c=st.tuples(st.floats(-50.0, 50.0), st.floats(-50.0, 50.0), st.floats(-50.0, 50.0)),
+       radii=st.tuples(st.floats(20.0, 150.0), st.floats(20.0, 150.0), st.floats(20.0, 150.0)), p=queries)
+def test_ellipsoid_parity(c, radii, p):
+    _parity("ellipsoid", [*c, *radii], p, lambda q: project_ellipsoid(q, np.array(c), np.array(radii)))
+
+
+def test_bad_primitive_parameters_get_the_projects_error():
+    import pytest
+
+    from hybridtrack import _core
+    from hybridtrack.errors import InputDataError
+
+    with pytest.raises(InputDataError, match="unknown shape"):
+        _core.project_points_primitive("cube", np.ones(3), np.zeros((1, 3)))
+    with pytest.raises(InputDataError, match="radii must be positive"):
+        _core.project_points_primitive("round_cone", np.r_[np.zeros(6), -1.0, 2.0], np.zeros((1, 3)))
+    with pytest.raises(InputDataError, match="not finite"):
+        _core.project_points_primitive("ellipsoid", np.r_[np.zeros(5), np.nan], np.zeros((1, 3)))

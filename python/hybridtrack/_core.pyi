@@ -85,6 +85,10 @@ def forward_kinematics_batch(poses: _F, body: _F) -> tuple[_F, _F]:
 def nearest_points(pose: _F, body: _F, points: _F) -> tuple[_F, _F, NDArray[np.int64], _F, NDArray[np.bool_]]:
     """pose (25,), points (S, 3) -> points (S, 3), normals (S, 3), part (S,), distance (S,), inside (S,)."""
 
+def project_points_primitive(kind: str, params: _F, points: _F) -> tuple[_F, _F, _F, NDArray[np.bool_]]:
+    """One primitive of the rounded model (round_cone, tapered_slab, ellipsoid; params as in
+    rust/src/nearest/shapes.rs), points (S, 3) -> points (S, 3), normals (S, 3), distance (S,), inside (S,)."""
+
 def distance_terms(poses: _F, body: _F, points: _F, normals: _F, likelihood: LikelihoodConfig,
                    threads: int = 0) -> _F:
     """poses (N, 25), points/normals (S, 3) -> D (N,) of Eq. 30."""

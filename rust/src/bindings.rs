@@ -24,6 +24,7 @@ use crate::error::CoreError;
 use crate::hull::Cones;
 use crate::likelihood::{correspondences, distance_terms as core_distance_terms, points_from_rows, LikelihoodConfig, Scene};
 use crate::math::Vector;
+use crate::nearest::shapes::{project_points_shape, Shape};
 use crate::nearest::PosedBody;
 use crate::refine::{RefineConfig, RefineProblem, Solver};
 
@@ -249,6 +250,36 @@ fn forward_kinematics_batch<'py>(
 
 /// Nearest model points of `points: (S, 3)` for one `pose: (25,)`.
 /// Returns `(points: (S, 3), normals: (S, 3), part: (S,) int64, distance: (S,), inside: (S,) bool)`.
+/// Nearest points on one primitive of the rounded model (`kind`: round_cone, tapered_slab or
+/// ellipsoid; `params` in the layout of `nearest::shapes`), for `points: (S, 3)` in its frame.
+/// Returns `(points: (S, 3), normals: (S, 3), distance: (S,), inside: (S,) bool)`.
+#[pyfunction]
+#[allow(clippy::type_complexity)]
+fn project_points_primitive<'py>(
+    py: Python<'py>,
+    kind: &str,
+    params: PyReadonlyArray1<'py, f64>,
+    points: PyReadonlyArray2<'py, f64>,
+) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<bool>>)> {
+    let shape = Shape::from_params(kind, &vec1(&params)).or_py(py)?;
+    let (s, pts) = rows(py, &points, "points", 3)?;
+    let pts: Vec<Vector> = points_from_rows("points", &pts).or_py(py)?;
+    let c = py.detach(|| project_points_shape(&shape, &pts));
+    let mut q = Array2::<f64>::zeros((s, 3));
+    let mut n = Array2::<f64>::zeros((s, 3));
+    let mut dist = Array1::<f64>::zeros(s);
+    let mut inside = Array1::<bool>::from_elem(s, false);
+    for (i, b) in c.iter().enumerate() {
+        for k in 0..3 {
+            q[[i, k]] = b.point[k];
+            n[[i, k]] = b.normal[k];
+        }
+        dist[i] = b.distance;
+        inside[i] = b.is_inside;
+    }
+    Ok((q.into_pyarray(py), n.into_pyarray(py), dist.into_pyarray(py), inside.into_pyarray(py)))
+}
+
 #[pyfunction]
 #[allow(clippy::type_complexity)]
 fn nearest_points<'py>(
@@ -481,5 +512,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(refine_poses, m)?)?;
     m.add_function(wrap_pyfunction!(refine_step, m)?)?;
     m.add_function(wrap_pyfunction!(hull_intervals, m)?)?;
+    m.add_function(wrap_pyfunction!(project_points_primitive, m)?)?;
     Ok(())
 }
