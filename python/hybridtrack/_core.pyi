@@ -33,6 +33,7 @@ __all__ = [
     "forward_kinematics_batch",
     "hull_intervals",
     "nearest_points",
+    "project_points_primitive",
     "refine_poses",
     "refine_step",
 ]
