@@ -288,19 +288,31 @@ def calibrate_sequence(sequence, model, *, frames: tuple[int, int | None] | None
     :class:`hybridtrack.sequence.Sequence`) with the motion prior ``model`` (a path or a prior):
     the frames ``frames = (A, B)``, at most ``config.span`` of them (default: the first), are tracked with the
     prior's body, self-initialised, and :func:`estimate_body` runs on that track."""
-    from .api import load_prior, make_tracker
+    import dataclasses
+    from pathlib import Path
+
+    from .errors import ModelFileError
     from .pipeline import FrontEnd, track
+    from .prior import VQPCAPrior
     from .sequence import Sequence
+    from .tracker import Tracker, TrackerConfig
 
     config = config or CalibrateConfig()
     seq = sequence if hasattr(sequence, "read_frame") else Sequence.open(sequence)
-    prior = model if hasattr(model, "assign") else load_prior(model)
+    if hasattr(model, "assign"):
+        prior = model
+    else:
+        if not Path(model).exists():
+            raise ModelFileError(f"{model}: model file not found (make one with 'hybridtrack train MOTION --out {model}')")
+        prior = VQPCAPrior.load(model)
     reference = prior.body if getattr(prior, "body", None) is not None else BodyDimensions()
     start, stop = frames if frames is not None else (0, None)
     stop = min(seq.n_frames, start + config.span, seq.n_frames if stop is None else stop)
     if not 0 <= start < stop:
         raise InputDataError(f"calibrate: frames {start}:{stop} are outside the sequence's 0:{seq.n_frames}")
-    tracker = make_tracker(prior, method="hybrid", threads=threads, seed=seed, body=reference)
+    base = TrackerConfig()
+    tracker = Tracker(dataclasses.replace(base, filter=dataclasses.replace(base.filter, method="hybrid"), threads=threads,
+                                          seed=seed), prior=prior, body=reference)
     fe = FrontEnd(seq, tracker.config.silhouettes, tracker.config.hull)
     items = [(i, obs) for i, obs, _ in fe.observations(start, stop)]
     result, _ = track(items, tracker)

@@ -104,7 +104,13 @@ pub fn project_local_point_ellipsoid(ellipsoid: &Ellipsoid, p_local: &Vector) ->
     let mut order = [0usize, 1, 2];
     order.sort_by(|&i, &j| radii[j].total_cmp(&radii[i]));
     let e = [radii[order[0]], radii[order[1]], radii[order[2]]];
-    let y = [v[order[0]].abs(), v[order[1]].abs(), v[order[2]].abs()];
+    // A coordinate within 1e-12 of an axis length of the centre's plane counts as on it: the root
+    // finder's starting point t0 = e y - e^2 would round to the pole -e^2 (a division by zero).
+    let fold = |k: usize| {
+        let y = v[order[k]].abs();
+        if y < 1e-12 * e[0] { 0.0 } else { y }
+    };
+    let y = [fold(0), fold(1), fold(2)];
     let q = closest_first_octant(e, y);
     let mut point = Vector::zeros();
     for k in 0..3 {
@@ -185,6 +191,16 @@ mod tests {
             let r = project_local_point_ellipsoid_gjk(&el, &p).unwrap();
             prop_assert!((r.distance - got.distance).abs() < 1e-5 * (1.0 + got.distance), "{got:?} vs gjk {r:?}");
             prop_assert!((r.normal - got.normal).norm() < 2e-4, "{got:?} vs gjk {r:?}");
+        }
+
+        #[test]
+        fn queries_a_hair_off_the_centre_planes(el in ellipsoid_strategy(), q in prop::collection::vec(-200.0..200.0f64, 3), tiny in 0usize..3) {
+            // One coordinate a subnormal or a rounding error away from the centre: no NaN.
+            let mut p = el.centre + Vector::new(q[0], q[1], q[2]);
+            p[tiny] = el.centre[tiny] + [f64::MIN_POSITIVE, 1e-300, 1e-14][tiny];
+            let got = project_local_point_ellipsoid(&el, &p);
+            prop_assert!(got.distance.is_finite() && got.point.iter().all(|v| v.is_finite()));
+            prop_assert!(on_surface(&el, &got.point).abs() < 1e-9);
         }
 
         #[test]
