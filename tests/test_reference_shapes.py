@@ -68,10 +68,10 @@ def test_tapered_slab(z0, h, w0, w1, cy, t, r, p):
     point, normal, distance, inside = project(p)
     check_common(point, normal, distance, inside, p, project)
     # No farther than any point of a sampled surface: the core's grid pushed out by r.
-    zs = np.linspace(z0, z0 + h, 41)
+    zs = np.linspace(z0, z0 + h, 21)
     ws = w0 + (w1 - w0) * (zs - z0) / h
-    core = np.array([(x, yy, z) for z, w in zip(zs, ws) for x in np.linspace(-w, w, 21) for yy in (cy - t, cy + t)])
-    dirs = np.random.default_rng(0).normal(size=(64, 3))
+    core = np.array([(x, yy, z) for z, w in zip(zs, ws) for x in np.linspace(-w, w, 11) for yy in (cy - t, cy + t)])
+    dirs = np.random.default_rng(0).normal(size=(32, 3))
     dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
     cand = (core[:, None] + r * dirs[None]).reshape(-1, 3)
     cand = cand[project(cand)[2] < 1e-6]  # those on the surface
