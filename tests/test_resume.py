@@ -213,3 +213,7 @@ def test_the_checkpoint_covers_every_state_attribute_of_the_tracker(scene):
     t = make_tracker(load_prior(scene["model"]), "hybrid")
     fixed = {"config", "prior", "body", "limits", "proposal", "model"}
     assert set(vars(t)) - fixed == set(STATE_ATTRIBUTES)
+    # The proposal's own memory (the gate's recent D) goes through its state()/restore().
+    assert set(vars(t.proposal)) - {"config", "n_particles"} == {"_recent"}
+    t.proposal.restore({"recent_d": np.array([1.0, 2.0])})
+    assert t.proposal.state()["recent_d"].tolist() == [1.0, 2.0]

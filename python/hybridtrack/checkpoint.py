@@ -1,7 +1,8 @@
 """The filter's state after a finished frame, saved so that an interrupted run can resume.
 
 Why a checkpoint and not a replay: the state a frame leaves behind (the particles, their
-regions and weights, the last two estimates and the lost-track counter) is small (40 x 25
+regions and weights, the last two estimates, the lost-track counter, the last initialisation's D
+and whatever the proposal remembers, such as the gate's recent D) is small (40 x 25
 numbers for hybrid, 1000 x 25 for pf), while re-running the filter over the finished frames would
 cost as much as the run itself (the front end, images -> silhouettes -> hull, is the critical
 path). Every random number of a frame comes from ``(seed, frame)`` (README, "Runs are
@@ -24,11 +25,14 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputDataError
+from .proposals import proposal_state, restore_proposal
 from .weights import Weights
 
 STATE_FILE = "state.npz"
 #: The Tracker attributes that make up its state between frames (see ``Tracker.reset``).
-STATE_ATTRIBUTES = ("particles", "regions", "weights", "history", "_bad_frames", "_frame")
+STATE_ATTRIBUTES = ("particles", "regions", "weights", "history", "_bad_frames", "_frame", "_d_init")
+#: Prefix of the proposal's own memory in the checkpoint (:func:`hybridtrack.proposals.proposal_state`).
+PROPOSAL_PREFIX = "proposal_"
 
 
 def tracker_state(tracker) -> dict:
@@ -37,9 +41,11 @@ def tracker_state(tracker) -> dict:
         return {"initialised": np.array(False), "bad_frames": np.array(tracker._bad_frames),
                 "next_frame": np.array(tracker._frame)}
     history = np.asarray(tracker.history, dtype=np.float64).reshape(-1, tracker.particles.shape[1])
+    memory = {PROPOSAL_PREFIX + k: np.asarray(v) for k, v in proposal_state(tracker.proposal).items()}
     return {"initialised": np.array(True), "particles": np.asarray(tracker.particles, dtype=np.float64),
             "regions": np.asarray(tracker.regions, dtype=np.int64), "log_w": np.asarray(tracker.weights.log_w),
-            "history": history, "bad_frames": np.array(tracker._bad_frames), "next_frame": np.array(tracker._frame)}
+            "history": history, "bad_frames": np.array(tracker._bad_frames), "next_frame": np.array(tracker._frame),
+            "d_init": np.array(tracker._d_init, dtype=np.float64), **memory}
 
 
 def restore_tracker(tracker, state: dict) -> None:
@@ -53,6 +59,9 @@ def restore_tracker(tracker, state: dict) -> None:
     tracker.regions = np.array(state["regions"], dtype=np.int64)
     tracker.weights = Weights(np.array(state["log_w"], dtype=np.float64))
     tracker.history = [np.array(h) for h in state["history"]]
+    tracker._d_init = float(state["d_init"])
+    restore_proposal(tracker.proposal, {k[len(PROPOSAL_PREFIX):]: v for k, v in state.items()
+                                        if k.startswith(PROPOSAL_PREFIX)})
 
 
 def save_checkpoint(out_dir, tracker, frame: int, frames_done: int, run_key: dict) -> None:

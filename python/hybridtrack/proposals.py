@@ -47,8 +47,22 @@ class Proposal(Protocol):
                 rng: np.random.Generator, model: TrackingModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """From the (selected) particles ``X (N, 25)`` in regions ``s (N,)``, the last two
         estimates ``history`` and this frame's observation: the new particles ``(N, 25)``,
-        their D ``(N,)`` and their regions ``(N,)``."""
+        their D ``(N,)`` and their regions ``(N,)``.
+
+        A proposal that remembers anything between frames also has ``reset()`` (a new track),
+        ``state() -> dict[str, ndarray]`` and ``restore(state)`` (see :func:`proposal_state`)."""
         ...
+
+
+def proposal_state(proposal) -> dict[str, np.ndarray]:
+    """What ``proposal`` remembers between frames (``{}`` for a memoryless one)."""
+    return proposal.state() if hasattr(proposal, "state") else {}
+
+
+def restore_proposal(proposal, state: dict[str, np.ndarray]) -> None:
+    """Put back :func:`proposal_state`'s ``state`` (nothing for a memoryless proposal)."""
+    if hasattr(proposal, "restore"):
+        proposal.restore(state)
 
 
 @dataclass(frozen=True)
@@ -124,13 +138,20 @@ class _Anchored:
         """Forget the recent estimates' D (a new track)."""
         self._recent: list[float] = []
 
+    def state(self) -> dict[str, np.ndarray]:
+        """What the proposal remembers between frames (the gate's recent D), as arrays: saved
+        with the filter's state (:mod:`hybridtrack.checkpoint`) so that a resumed run is identical."""
+        return {"recent_d": np.asarray(self._recent, dtype=np.float64)}
+
+    def restore(self, state: dict[str, np.ndarray]) -> None:
+        """Put back what :meth:`state` returned."""
+        self._recent = [float(v) for v in np.asarray(state["recent_d"], dtype=np.float64)]
+
     def _sample(self, X, s, history, rng, model) -> tuple[np.ndarray, np.ndarray]:
         raise NotImplementedError
 
     def propose(self, X, s, history, obs, rng, model):
         c, n = self.config, self.n_particles
-        if not hasattr(self, "_recent"):
-            self.reset()
         if len(X) < n:
             # The last frame kept particle 0 alone: its copies start the sampling.
             idx = np.arange(n) % len(X)
@@ -287,4 +308,5 @@ class DiffusedRefineProposal(_Anchored):
 PROPOSALS: dict[str, type] = {cls.name: cls for cls in (HybridProposal, IcpProposal, DiffusionProposal, AnnealedProposal)}
 
 __all__ = ["Proposal", "HybridConfig", "IcpConfig", "DiffusionConfig", "AnnealingConfig", "HybridProposal",
-           "IcpProposal", "DiffusionProposal", "AnnealedProposal", "DiffusedRefineProposal", "PROPOSALS", "diffuse"]
+           "IcpProposal", "DiffusionProposal", "AnnealedProposal", "DiffusedRefineProposal", "PROPOSALS", "diffuse",
+           "proposal_state", "restore_proposal"]

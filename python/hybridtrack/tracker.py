@@ -40,6 +40,8 @@ from .proposals import (
     IcpConfig,
     IcpProposal,
     Proposal,
+    proposal_state,
+    restore_proposal,
 )
 from .weights import Weights
 
@@ -277,15 +279,14 @@ class Tracker:
         lost = self._is_lost(d_est, ess) and not reinit
         if lost:
             kept = (self.particles, self.regions, self.weights, self.history, self._d_init,
-                    getattr(self.proposal, "_recent", None))
+                    proposal_state(self.proposal))
             d = self.initialise(obs, around=est)
             best = int(np.argmin(d))
             self._bad_frames = 0
             if self.config.filter.reinit_if_better and not d[best] < d_est:
                 # The search found no better fit than the track's own: the track goes on.
-                self.particles, self.regions, self.weights, self.history, self._d_init, recent = kept
-                if recent is not None:
-                    self.proposal._recent = recent
+                self.particles, self.regions, self.weights, self.history, self._d_init, memory = kept
+                restore_proposal(self.proposal, memory)
             else:
                 reinit = True
                 est, d_est = self.particles[best], float(d[best])
