@@ -10,6 +10,7 @@ from hybridtrack.body import DOF_INDEX, JOINT_INDEX, N_DOF, BodyDimensions, Join
 from hybridtrack.errors import InputDataError
 from hybridtrack.smoothing import (
     ButterworthConfig,
+    FixedLagSmoother,
     KalmanConfig,
     NoFilter,
     SavgolConfig,
@@ -285,3 +286,50 @@ def test_motion_metrics_on_known_motions():
     half[1:] = 0.5 * (G[1:] + G[:-1])
     assert delay_frames(half, G) == pytest.approx(0.5, abs=0.05)
     assert delay_frames(G + 10.0, G) == pytest.approx(0.0, abs=1e-9)
+
+
+@pytest.mark.parametrize("lag", [0, 1, 4, 10])
+def test_the_fixed_lag_smoother_is_the_fixed_interval_smoother_of_the_frames_so_far(lag):
+    x = truth_track(40)
+    x[:, 5] = np.pi - 0.2 + 0.02 * np.arange(40)  # the heading crosses +-180 degrees
+    y = noisy(x, deg=2.0)
+    y[:, 5] = _wrap(y[:, 5])
+    cfg = KalmanConfig()
+    fl = FixedLagSmoother(cfg, FPS, lag=lag)
+    got = [fl.push(p) for p in y]
+    assert all(g is None for g in got[:lag])
+    for t in range(lag, len(y)):
+        # Frame t - lag, from the frames up to t; lag 0: the causal filter.
+        want = smooth_poses(y[: t + 1], cfg, FPS)[t - lag] if lag else smooth_poses(y[: t + 1], KalmanConfig(causal=True), FPS)[t]
+        np.testing.assert_allclose(got[t], want, rtol=0, atol=1e-7)
+    rest = fl.flush()
+    assert len(rest) == lag
+    if lag:
+        np.testing.assert_allclose(np.array(rest), smooth_poses(y, cfg, FPS)[-lag:], rtol=0, atol=1e-7)
+
+
+def test_the_fixed_lag_smoother_passes_frames_without_an_estimate():
+    y = noisy(truth_track(30))
+    z = y.copy()
+    z[:3] = np.nan           # nobody seen yet
+    z[10] = np.nan           # a frame without an estimate, inside the track
+    fl = FixedLagSmoother(KalmanConfig(), FPS, lag=2)
+    out = [fl.push(p) for p in z]
+    out = out[2:] + fl.flush()
+    assert len(out) == 30
+    assert all(np.all(np.isnan(o)) for o in out[:3])
+    assert np.all(np.isfinite(out[10]))
+    # Frame 10 is interpolated between its neighbours; a weight of 0 does the same.
+    w = np.ones(30)
+    w[10] = 0.0
+    full = smooth_poses(y[3:], KalmanConfig(), FPS, weights=w[3:])
+    fl = FixedLagSmoother(KalmanConfig(), FPS, lag=30)
+    for t in range(30):
+        fl.push(z[t] if t != 10 else y[t], weight=w[t])
+    np.testing.assert_allclose(np.array(fl.flush()[3:]), full, atol=1e-7)
+    with pytest.raises(InputDataError, match="pose"):
+        fl.push(np.zeros(24))
+    with pytest.raises(InputDataError, match="weight"):
+        fl.push(np.zeros(25), weight=-1.0)
+    with pytest.raises(InputDataError, match="KalmanConfig"):
+        FixedLagSmoother(SavgolConfig(), FPS)

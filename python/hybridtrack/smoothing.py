@@ -243,56 +243,196 @@ def _kalman_model(order: int, dt: float):
     return F, np.outer(G, G)
 
 
-def _kalman(y: np.ndarray, q: np.ndarray, r: np.ndarray, cfg: KalmanConfig, fps: float,
-            weights: np.ndarray | None) -> np.ndarray:
-    """Kalman filter (and RTS smoother unless causal) of ``y (T, n)``, each column its own model
-    with process variance ``q (n,)`` and measurement variance ``r (n,)``; ``weights (T,)``
-    divide the measurement variance (0 = no measurement that frame)."""
+class _Kalman:
+    """The per-entry linear-Gaussian model of :class:`KalmanConfig`, vectorised over the ``n``
+    pose entries: state ``x (n, k)`` (value, rate[, acceleration]), covariance ``P (n, k, k)``,
+    measured value ``H x = x[:, 0]`` with variance ``r / w``."""
+
+    def __init__(self, cfg: KalmanConfig, fps: float, n: int = N_DOF):
+        deg = math.pi / 180.0
+        if n != N_DOF:
+            raise InputDataError(f"the Kalman smoother runs on {N_DOF} pose entries, got {n}")
+        sq = np.r_[[cfg.process_noise_mm] * 3, [cfg.process_noise_deg * deg] * (N_DOF - 3)]
+        sr = np.r_[[cfg.measurement_noise_mm] * 3, [cfg.measurement_noise_deg * deg] * (N_DOF - 3)]
+        self.k = 2 if cfg.model == "velocity" else 3
+        self.fps = fps
+        self.F, Q1 = _kalman_model(self.k, 1.0 / fps)
+        self.Q = (sq**2)[:, None, None] * Q1[None]       # (n, k, k)
+        self.r = sr**2                                   # (n,)
+
+    def start(self, y0: np.ndarray):
+        """A (nearly) diffuse start: value, rate and acceleration unknown, 10^4 measurement
+        spreads (per frame, per frame squared) about ``y0``; the first updates fix them."""
+        n = len(y0)
+        x = np.zeros((n, self.k))
+        x[:, 0] = y0
+        P = np.zeros((n, self.k, self.k))
+        spread = np.sqrt(self.r)
+        for j in range(self.k):
+            P[:, j, j] = (1e4 * spread * self.fps**j) ** 2
+        return x, P
+
+    def predict(self, x, P):
+        # x- = F x ; P- = F P F^T + Q
+        return x @ self.F.T, self.F @ P @ self.F.T + self.Q
+
+    def update(self, x, P, y, w):
+        """``w``: a weight per entry (or one for all), dividing the measurement variance; entries
+        with ``w = 0`` are not measured."""
+        w = np.broadcast_to(np.asarray(w, dtype=np.float64), (len(x),))
+        m = w > 0
+        if not m.any():
+            return x, P
+        x, P = x.copy(), P.copy()
+        # S = H P- H^T + R with H = [1, 0, ...]; K = P- H^T / S
+        S = P[m, 0, 0] + self.r[m] / w[m]
+        K = P[m, :, 0] / S[:, None]
+        # x = x- + K (y - H x-) ; P = (I - K H) P-
+        x[m] = x[m] + K * (y[m] - x[m, 0])[:, None]
+        Pm = P[m] - K[:, :, None] * P[m][:, None, 0, :]
+        P[m] = 0.5 * (Pm + np.swapaxes(Pm, 1, 2))
+        return x, P
+
+    def rts(self, x, P, x_pred_next, P_pred_next, x_s_next, P_s_next):
+        """One Rauch-Tung-Striebel step back: the smoothed state of frame t from the filtered
+        one (``x, P``), frame t+1's prediction and frame t+1's smoothed state."""
+        # C = P F^T (P-_{t+1})^-1
+        C = np.linalg.solve(P_pred_next, (P @ self.F.T).transpose(0, 2, 1)).transpose(0, 2, 1)
+        # x_s = x + C (x_s,t+1 - x-_{t+1}) ; P_s = P + C (P_s,t+1 - P-_{t+1}) C^T
+        xs = x + np.einsum("nij,nj->ni", C, x_s_next - x_pred_next)
+        Ps = P + C @ (P_s_next - P_pred_next) @ np.swapaxes(C, 1, 2)
+        return xs, Ps
+
+
+def _kalman(y: np.ndarray, cfg: KalmanConfig, fps: float, weights: np.ndarray | None) -> np.ndarray:
+    """Kalman filter (and RTS smoother unless causal) of ``y (T, 25)``; ``weights (T,)`` divide
+    the measurement variance (0 = no measurement that frame)."""
     T, n = y.shape
-    k = 2 if cfg.model == "velocity" else 3
-    F, Q1 = _kalman_model(k, 1.0 / fps)
-    Q = q[:, None, None] * Q1[None]                       # (n, k, k)
+    kf = _Kalman(cfg, fps, n)
     w = np.ones(T) if weights is None else weights
-    first = int(np.argmax(w > 0))
-    # A (nearly) diffuse start: value, rate and acceleration unknown, 10^4 measurement spreads
-    # (per frame, per frame squared) about the first measured value; the first updates fix them.
-    x = np.zeros((n, k))
-    x[:, 0] = y[first]
-    P = np.zeros((n, k, k))
-    spread = np.sqrt(r)
-    for j in range(k):
-        P[:, j, j] = (1e4 * spread * fps**j) ** 2
-    xs_pred = np.empty((T, n, k))
-    Ps_pred = np.empty((T, n, k, k))
-    xs = np.empty((T, n, k))
-    Ps = np.empty((T, n, k, k))
+    x, P = kf.start(y[int(np.argmax(w > 0))])
+    pred, filt = [], []
     for t in range(T):
         if t > 0:
-            # x- = F x ; P- = F P F^T + Q
-            x = x @ F.T
-            P = F @ P @ F.T + Q
-        xs_pred[t], Ps_pred[t] = x, P
-        if w[t] > 0:
-            # S = H P- H^T + R with H = [1, 0, ...]; K = P- H^T / S
-            S = P[:, 0, 0] + r / w[t]
-            K = P[:, :, 0] / S[:, None]
-            # x = x- + K (y - H x-) ; P = (I - K H) P-
-            x = x + K * (y[t] - x[:, 0])[:, None]
-            P = P - K[:, :, None] * P[:, None, 0, :]
-            P = 0.5 * (P + np.swapaxes(P, 1, 2))
-        xs[t], Ps[t] = x, P
+            x, P = kf.predict(x, P)
+        pred.append((x, P))
+        x, P = kf.update(x, P, y[t], w[t])
+        filt.append((x, P))
     if cfg.causal:
-        return xs[:, :, 0]
-    # Rauch-Tung-Striebel: C = P F^T (P-_{t+1})^-1 ; x_s = x + C (x_s,t+1 - x-_{t+1})
+        return np.array([f[0][:, 0] for f in filt])
     out = np.empty((T, n))
-    xsm, Psm = xs[-1], Ps[-1]
-    out[-1] = xsm[:, 0]
+    xs, Ps = filt[-1]
+    out[-1] = xs[:, 0]
     for t in range(T - 2, -1, -1):
-        C = np.linalg.solve(Ps_pred[t + 1], (Ps[t] @ F.T).transpose(0, 2, 1)).transpose(0, 2, 1)
-        xsm = xs[t] + np.einsum("nij,nj->ni", C, xsm - xs_pred[t + 1])
-        Psm = Ps[t] + C @ (Psm - Ps_pred[t + 1]) @ np.swapaxes(C, 1, 2)
-        out[t] = xsm[:, 0]
+        xs, Ps = kf.rts(*filt[t], *pred[t + 1], xs, Ps)
+        out[t] = xs[:, 0]
     return out
+
+
+class FixedLagSmoother:
+    """The Kalman smoother of :class:`KalmanConfig` run online with a fixed lag: each
+    :meth:`push` of frame t's pose returns the smoothed pose of frame ``t - lag`` (from every
+    frame up to t), or ``None`` while the first ``lag`` frames come in; :meth:`flush` returns
+    the last ``lag`` frames at the end. ``lag = 0`` is the causal Kalman filter.
+
+    The output of frame ``t - lag`` equals the fixed-interval smoother's (:func:`smooth_poses`)
+    run on the frames up to t: the backward pass needs only the forward filter's states, so
+    the last ``lag + 1`` of them are kept and the pass re-run over them each frame (``lag``
+    small 25 x k x k solves). Angles are unwrapped as they come (each change wrapped to half a
+    turn) and the output brought back to within half a turn of the input, and clamped to
+    ``limits``, as :func:`smooth_poses` does. A pose of NaN before the first finite one passes
+    through as NaN; after it, a NaN pose (or a weight of 0) is a frame without a measurement.
+    """
+
+    def __init__(self, config: KalmanConfig | None = None, fps: float = 60.0, lag: int = 5,
+                 limits: JointLimits | None = None):
+        config = config or KalmanConfig()
+        if not isinstance(config, KalmanConfig):
+            raise InputDataError(f"the fixed-lag smoother takes a KalmanConfig, got {type(config).__name__}")
+        self.config = config
+        self.fps = _real("FixedLagSmoother", "fps", fps, lambda v: v > 0, "a frame rate > 0")
+        self.lag = _whole("FixedLagSmoother", "lag", lag, 0, 10_000)
+        self.limits = limits or JointLimits()
+        self._kf = _Kalman(config, self.fps)
+        self.reset()
+
+    def reset(self) -> None:
+        self._state = None        # (x, P) of the forward filter at the last frame
+        self._prev_in = None      # the last finite input (25,), and its unwrapped twin
+        self._prev_unwrapped = None
+        self._buffer: list = []   # per frame: (input or None, pred (x, P) or None, filt (x, P) or None)
+
+    def _unwrap(self, pose: np.ndarray) -> np.ndarray:
+        u = pose.copy()
+        if self._prev_in is not None:
+            a = list(ANGLE_DOFS)
+            u[a] = self._prev_unwrapped[a] + _wrap(pose[a] - self._prev_in[a])
+        self._prev_in, self._prev_unwrapped = pose.copy(), u.copy()
+        return u
+
+    def push(self, pose, weight=1.0) -> np.ndarray | None:
+        """Frame t's pose ``(25,)`` (NaN: no estimate) and its measurement ``weight`` (>= 0,
+        one number or one per entry, dividing the measurement variance); returns frame
+        ``t - lag`` smoothed, or ``None``."""
+        p = np.asarray(pose, dtype=np.float64).reshape(-1)
+        if p.shape != (N_DOF,):
+            raise InputDataError(f"pose: expected shape ({N_DOF},), got {p.shape}")
+        w = np.broadcast_to(np.asarray(weight, dtype=np.float64), (N_DOF,)).copy()
+        if not np.all(np.isfinite(w)) or np.any(w < 0):
+            raise InputDataError(f"weight must be finite and >= 0, got {weight!r}")
+        finite = bool(np.all(np.isfinite(p)))
+        if self._state is None and not (finite and np.any(w > 0)):
+            self._buffer.append((p if finite else None, None, None))
+        else:
+            u = self._unwrap(p) if finite else None
+            if self._state is None:
+                x, P = self._kf.start(u)
+            else:
+                x, P = self._kf.predict(*self._state)
+            pred = (x, P)
+            if finite:
+                x, P = self._kf.update(x, P, u, w)
+            self._state = (x, P)
+            self._buffer.append((p if finite else None, pred, (x, P)))
+        if len(self._buffer) <= self.lag:
+            return None
+        out = self._smoothed(len(self._buffer) - 1)[0]
+        self._buffer.pop(0)
+        return out
+
+    def flush(self) -> list[np.ndarray]:
+        """The frames still held (the last ``lag``), smoothed with everything pushed; resets."""
+        n = len(self._buffer)
+        out = self._smoothed(n - 1, count=n) if n else []
+        self.reset()
+        return out
+
+    def _smoothed(self, last: int, count: int = 1) -> list[np.ndarray]:
+        """Frames ``0 .. count - 1`` of the buffer, smoothed by a backward pass from ``last``."""
+        xs = Ps = None
+        smoothed: list = [None] * (last + 1)
+        for t in range(last, -1, -1):
+            _, pred, filt = self._buffer[t]
+            if filt is None:
+                break
+            if xs is None or self.config.causal:
+                xs, Ps = filt
+            else:
+                xs, Ps = self._kf.rts(*filt, *self._buffer[t + 1][1], xs, Ps)
+            smoothed[t] = xs[:, 0]
+        out = []
+        for t in range(count):
+            raw, _, _ = self._buffer[t]
+            s = smoothed[t]
+            if s is None:
+                out.append(np.full(N_DOF, np.nan) if raw is None else raw.copy())
+                continue
+            ref = raw if raw is not None else s
+            v = s.copy()
+            a = list(ANGLE_DOFS)
+            v[a] = ref[a] + _wrap(s[a] - ref[a])
+            out.append(self.limits.clamp(v))
+        return out
 
 
 def distance_weights(distance) -> np.ndarray:
@@ -339,10 +479,7 @@ def smooth_poses(poses, config: PoseFilter, fps: float, *, weights=None,
     elif isinstance(config, SavgolConfig):
         f = _savgol(y, config)
     else:
-        deg = math.pi / 180.0
-        scale_q = np.r_[[config.process_noise_mm] * 3, [config.process_noise_deg * deg] * (N_DOF - 3)]
-        scale_r = np.r_[[config.measurement_noise_mm] * 3, [config.measurement_noise_deg * deg] * (N_DOF - 3)]
-        f = _kalman(y, scale_q**2, scale_r**2, config, fps, w)
+        f = _kalman(y, config, fps, w)
     out = _rewrapped(f, x)
     return (limits or JointLimits()).clamp(out)
 
@@ -463,7 +600,7 @@ def delay_frames(joints, truth, max_lag: int = 15) -> float:
 
 
 __all__ = [
-    "FILTERS", "NoFilter", "ButterworthConfig", "KalmanConfig", "SavgolConfig", "PoseFilter", "filter_config",
+    "FILTERS", "FixedLagSmoother", "NoFilter", "ButterworthConfig", "KalmanConfig", "SavgolConfig", "PoseFilter", "filter_config",
     "filter_from_dict", "smooth_poses", "smooth_track", "SmoothedTrack", "finite_runs", "distance_weights",
     "jitter", "velocity_rmse", "delay_frames", "TRANSLATION_DOFS", "ANGLE_DOFS",
 ]
