@@ -13,6 +13,8 @@ from hybridtrack.smoothing import (
     FixedLagSmoother,
     KalmanConfig,
     NoFilter,
+    OnlineSmoother,
+    SmootherConfig,
     SavgolConfig,
     delay_frames,
     distance_weights,
@@ -333,3 +335,45 @@ def test_the_fixed_lag_smoother_passes_frames_without_an_estimate():
         fl.push(np.zeros(25), weight=-1.0)
     with pytest.raises(InputDataError, match="KalmanConfig"):
         FixedLagSmoother(SavgolConfig(), FPS)
+
+
+def test_the_online_smoother_delays_results_and_restarts_at_a_reinitialisation():
+    import dataclasses
+
+    @dataclasses.dataclass
+    class Result:  # the fields of the tracker's FrameResult that the smoother reads or writes
+        frame: int
+        pose: np.ndarray
+        joints: np.ndarray
+        reinitialised: bool = False
+        raw_pose: np.ndarray | None = None
+
+    y = noisy(truth_track(40))
+    body = BodyDimensions()
+    results = [Result(t, y[t], forward_kinematics(y[t], body).joints, reinitialised=t in (0, 25)) for t in range(40)]
+    sm = OnlineSmoother(SmootherConfig(lag=3), FPS, body)
+    out, when = [], {}
+    for t, r in enumerate(results):
+        done = sm.push(r)
+        out += done
+        when.update({d.frame: t for d in done})
+    out += sm.flush()
+    assert [r.frame for r in out] == list(range(40))
+    # Three frames late; the held frames 22-24 are finished when frame 25 re-initialises.
+    assert all(when[f] == f + 3 for f in range(22)) and all(when[f] == 25 for f in (22, 23, 24))
+    assert all(when[f] == f + 3 for f in range(25, 37)) and not any(f in when for f in (37, 38, 39))
+    cfg = SmootherConfig(lag=3).kalman
+    # Two stretches, each smoothed on its own, each frame from the frames up to three later.
+    for f in range(40):
+        a = 0 if f < 25 else 25
+        b = min(f + 4, 25 if f < 25 else 40)
+        np.testing.assert_allclose(out[f].pose, smooth_poses(y[a:b], cfg, FPS)[f - a], atol=1e-7)
+    np.testing.assert_array_equal(out[7].raw_pose, y[7])
+    np.testing.assert_allclose(out[7].joints, forward_kinematics(out[7].pose, body).joints)
+    assert SmootherConfig(kalman=cfg.to_dict()) == SmootherConfig()
+    with pytest.raises(InputDataError, match="lag"):
+        SmootherConfig(lag=-1)
+    with pytest.raises(InputDataError, match="causal"):
+        SmootherConfig(kalman=KalmanConfig(causal=True))
+    with pytest.raises(InputDataError, match="off"):
+        OnlineSmoother(SmootherConfig(lag=None), FPS)

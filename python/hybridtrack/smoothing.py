@@ -435,6 +435,87 @@ class FixedLagSmoother:
         return out
 
 
+#: The in-filter smoother's default Kalman model (chosen on the tuning sequences of
+#: bench/bench_smooth.py: the lowest joint-velocity RMSE).
+_ONLINE_KALMAN = KalmanConfig(process_noise_mm=20000.0, process_noise_deg=2000.0)
+
+
+@dataclass(frozen=True)
+class SmootherConfig:
+    """The tracker's own smoother: a fixed-lag Kalman smoother (:class:`FixedLagSmoother`) of
+    the filter's estimates, run as the frames come.
+
+    ``lag``: frames of delay (each frame's output waits for ``lag`` later frames; 0 = the causal
+    Kalman filter, for live use; ``None`` = off, the filter's raw estimates). ``kalman``: the
+    model. The filter's own state (its particles and its prediction) is never smoothed: only
+    what it reports.
+    """
+
+    lag: int | None = 5
+    kalman: KalmanConfig = _ONLINE_KALMAN
+
+    def __post_init__(self) -> None:
+        if self.lag is not None:
+            object.__setattr__(self, "lag", _whole("SmootherConfig", "lag", self.lag, 0, 10_000))
+        if isinstance(self.kalman, dict):
+            object.__setattr__(self, "kalman", filter_config("kalman", **{k: v for k, v in self.kalman.items()
+                                                                         if k != "filter"}))
+        if not isinstance(self.kalman, KalmanConfig) or self.kalman.causal:
+            raise InputDataError("SmootherConfig.kalman must be a KalmanConfig without causal (set lag=0 instead)")
+
+    @property
+    def enabled(self) -> bool:
+        return self.lag is not None
+
+
+class OnlineSmoother:
+    """Frame results in, smoothed frame results out, ``lag`` frames later.
+
+    Each :meth:`push` takes one frame's result (anything with ``pose (25,)`` and
+    ``reinitialised``; the tracker's ``FrameResult``) and returns the results now finished
+    (none while the first ``lag`` frames come in, then one a frame), each a copy
+    (``dataclasses.replace``) whose ``pose`` is smoothed, ``joints`` its forward kinematics
+    with ``body``, and ``raw_pose`` the filter's own estimate (when the result type has that
+    field). A re-initialised frame (the track was lost and found again) starts a new stretch:
+    the frames before it are finished from what came before, so that a real jump is not
+    smeared over its neighbours. :meth:`flush` finishes the rest at the end.
+    """
+
+    def __init__(self, config: SmootherConfig, fps: float, body: BodyDimensions | None = None,
+                 limits: JointLimits | None = None):
+        if not config.enabled:
+            raise InputDataError("the smoother is off (lag None); use the filter's results as they are")
+        self.config, self.body = config, body or BodyDimensions()
+        self._fl = FixedLagSmoother(config.kalman, fps, config.lag, limits)
+        self._pending: list = []
+
+    def push(self, result) -> list:
+        done = []
+        if getattr(result, "reinitialised", False) and self._pending:
+            done = self.flush()
+        self._pending.append(result)
+        out = self._fl.push(result.pose)
+        if out is not None:
+            done.append(self._finish(self._pending.pop(0), out))
+        return done
+
+    def flush(self) -> list:
+        done = [self._finish(r, p) for r, p in zip(self._pending, self._fl.flush())]
+        self._pending = []
+        return done
+
+    def _finish(self, result, pose):
+        import dataclasses
+
+        joints = np.full_like(np.asarray(result.joints, dtype=np.float64), np.nan)
+        if np.all(np.isfinite(pose)):
+            joints = forward_kinematics(pose, self.body).joints
+        extra = {}
+        if dataclasses.is_dataclass(result) and "raw_pose" in {f.name for f in dataclasses.fields(result)}:
+            extra["raw_pose"] = np.asarray(result.pose).copy()
+        return dataclasses.replace(result, pose=pose, joints=joints, **extra)
+
+
 def distance_weights(distance) -> np.ndarray:
     """Measurement weights from a track's D per frame ``(T,)``: ``median(D) / D`` clipped to
     [0.1, 10]; frames with no D (NaN) get the median's weight, 1."""
@@ -600,7 +681,7 @@ def delay_frames(joints, truth, max_lag: int = 15) -> float:
 
 
 __all__ = [
-    "FILTERS", "FixedLagSmoother", "NoFilter", "ButterworthConfig", "KalmanConfig", "SavgolConfig", "PoseFilter", "filter_config",
+    "FILTERS", "FixedLagSmoother", "SmootherConfig", "OnlineSmoother", "NoFilter", "ButterworthConfig", "KalmanConfig", "SavgolConfig", "PoseFilter", "filter_config",
     "filter_from_dict", "smooth_poses", "smooth_track", "SmoothedTrack", "finite_runs", "distance_weights",
     "jitter", "velocity_rmse", "delay_frames", "TRANSLATION_DOFS", "ANGLE_DOFS",
 ]
