@@ -20,6 +20,7 @@ from hybridtrack.smoothing import (
     distance_weights,
     filter_config,
     filter_from_dict,
+    filter_track,
     finite_runs,
     jitter,
     smooth_poses,
@@ -377,3 +378,38 @@ def test_the_online_smoother_delays_results_and_restarts_at_a_reinitialisation()
         SmootherConfig(kalman=KalmanConfig(causal=True))
     with pytest.raises(InputDataError, match="off"):
         OnlineSmoother(SmootherConfig(lag=None), FPS)
+
+
+def test_filter_track_keeps_the_unfiltered_arrays_and_records_the_filter():
+    y = noisy(truth_track(50))
+    y[3] = np.nan  # frames 0-2: too short a stretch for a 5-frame window
+    body = BodyDimensions()
+    track = {"pose": y, "joints": forward_kinematics(np.nan_to_num(y), body).joints, "frames": np.arange(100, 150),
+             "distance": np.full(50, 300.0)}
+    out, rec = filter_track(track, SavgolConfig(window=5), FPS, body)
+    assert rec == {"filter": "savgol", "window": 5, "polyorder": 2, "fps": 60.0, "unfiltered_frames": [[100, 102]]}
+    np.testing.assert_array_equal(out["pose_unfiltered"], y)
+    np.testing.assert_array_equal(out["frames"], track["frames"])
+    np.testing.assert_allclose(out["pose"][4:], smooth_poses(y[4:], SavgolConfig(window=5), FPS))
+    same, rec = filter_track(track, NoFilter(), FPS, body)
+    assert same["pose"] is y and "pose_unfiltered" not in same and rec["filter"] == "none"
+
+
+def test_the_cli_filter_options_build_the_configs():
+    import argparse
+
+    from hybridtrack._cli.smoothing_args import add_filter_arguments, add_lag_argument, filter_from_args
+
+    p = argparse.ArgumentParser()
+    add_filter_arguments(p)
+    add_lag_argument(p, 5)
+    a = p.parse_args(["--filter", "butterworth", "--cutoff", "4", "--order", "3"])
+    assert filter_from_args(a) == ButterworthConfig(cutoff_hz=4.0, order=3) and a.lag == 5
+    a = p.parse_args(["--filter", "kalman", "--process-noise-deg", "900", "--lag", "off"])
+    assert filter_from_args(a) == KalmanConfig(process_noise_deg=900.0) and a.lag is None
+    assert filter_from_args(p.parse_args([])) == NoFilter()
+    assert p.parse_args(["--lag", "0"]).lag == 0
+    with pytest.raises(InputDataError, match="--window applies to --filter savgol, not --filter butterworth"):
+        filter_from_args(p.parse_args(["--filter", "butterworth", "--window", "9"]))
+    with pytest.raises(InputDataError, match="odd"):
+        filter_from_args(p.parse_args(["--filter", "savgol", "--window", "8"]))

@@ -614,6 +614,32 @@ def smooth_track(poses, config: PoseFilter, fps: float, body: BodyDimensions | N
     return SmoothedTrack(out, joints, tuple(skipped))
 
 
+def filter_track(track: dict, config: PoseFilter, fps: float, body: BodyDimensions | None = None) -> tuple[dict, dict]:
+    """Filter a track's arrays (``track.npz`` as :func:`hybridtrack.evaluate.load_track` gives
+    them: ``pose (T, 25)``, ``joints (T, 15, 3)``, ``distance (T,)`` ...) with ``config``.
+
+    Returns the arrays with ``pose`` and ``joints`` filtered (the joints by forward kinematics
+    with ``body``, so bones keep their lengths) and the unfiltered ones kept as
+    ``pose_unfiltered`` and ``joints_unfiltered``, and a record for ``summary.json``: the
+    filter and its parameters, the frame rate, and the frame stretches left unfiltered
+    (too short for the filter). The ``none`` filter returns the arrays unchanged.
+    """
+    if "pose" not in track:
+        raise InputDataError("the track has no 'pose' array (T, 25) to filter")
+    record = {**config.to_dict(), "fps": float(fps), "unfiltered_frames": []}
+    if isinstance(config, NoFilter):
+        return dict(track), record
+    s = smooth_track(track["pose"], config, fps, body, distance=track.get("distance"))
+    out = dict(track)
+    out["pose_unfiltered"] = np.asarray(track["pose"])
+    if "joints" in track:
+        out["joints_unfiltered"] = np.asarray(track["joints"])
+    out["pose"], out["joints"] = s.poses, s.joints
+    frames = np.asarray(track.get("frames", np.arange(len(s.poses))))
+    record["unfiltered_frames"] = [[int(frames[a]), int(frames[b - 1])] for a, b in s.unfiltered]
+    return out, record
+
+
 # -- motion metrics ------------------------------------------------------------------------------
 
 def _joints(a, name: str) -> np.ndarray:
@@ -682,6 +708,6 @@ def delay_frames(joints, truth, max_lag: int = 15) -> float:
 
 __all__ = [
     "FILTERS", "FixedLagSmoother", "SmootherConfig", "OnlineSmoother", "NoFilter", "ButterworthConfig", "KalmanConfig", "SavgolConfig", "PoseFilter", "filter_config",
-    "filter_from_dict", "smooth_poses", "smooth_track", "SmoothedTrack", "finite_runs", "distance_weights",
+    "filter_from_dict", "filter_track", "smooth_poses", "smooth_track", "SmoothedTrack", "finite_runs", "distance_weights",
     "jitter", "velocity_rmse", "delay_frames", "TRANSLATION_DOFS", "ANGLE_DOFS",
 ]
