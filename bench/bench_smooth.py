@@ -56,7 +56,7 @@ METHODS = ("hybrid", "icp")
 
 def filter_grid():
     """Every smoothing option tried on the tuning sequences: family -> [(label, config)]."""
-    from hybridtrack.smoothing import ButterworthConfig, KalmanConfig, NoFilter, SavgolConfig
+    from hybridtrack.smoothing import ButterworthConfig, KalmanConfig, NoFilter, SavgolConfig, SmootherConfig
 
     grid = {"none": [("none", NoFilter())]}
     grid["butterworth"] = [(f"butterworth {c:g} Hz", ButterworthConfig(cutoff_hz=c, order=2)) for c in (3, 4, 5, 6, 8, 10)]
@@ -67,12 +67,23 @@ def filter_grid():
                                                                 weight_by_distance=True)) for q in qs]
     grid["kalman-causal"] = [(f"kalman causal q={q} deg/s2", KalmanConfig(process_noise_deg=q, process_noise_mm=10 * q,
                                                                           causal=True)) for q in (250, 500, 1000, 2000, 4000, 8000)]
+    # The tracker's own smoother (SmootherConfig): the Kalman smoother run online, each frame
+    # output `lag` frames late; lag 0 (causal, for live use) with a looser model.
+    grid["in-filter"] = [(f"in-filter lag {lag}", SmootherConfig(lag=lag)) for lag in (2, 5, 10)]
+    grid["in-filter"].append(("in-filter lag 0, q=4000 deg/s2", SmootherConfig(
+        lag=0, kalman=KalmanConfig(process_noise_deg=4000.0, process_noise_mm=40000.0))))
     return grid
 
 
-def look_ahead(cfg) -> str:
-    from hybridtrack.smoothing import KalmanConfig, NoFilter, SavgolConfig
+#: Families shown whole on the held-out sequences (their settings are design choices, not tuned).
+SHOW_ALL = ("in-filter",)
 
+
+def look_ahead(cfg) -> str:
+    from hybridtrack.smoothing import KalmanConfig, NoFilter, SavgolConfig, SmootherConfig
+
+    if isinstance(cfg, SmootherConfig):
+        return str(cfg.lag)
     if isinstance(cfg, NoFilter) or (isinstance(cfg, KalmanConfig) and cfg.causal):
         return "0"
     if isinstance(cfg, SavgolConfig):
@@ -148,18 +159,26 @@ def measure(joints, gt):
 
 def evaluate(runs, grid):
     """Every option on every run: rows keyed by (sequence, method, label)."""
-    from hybridtrack.smoothing import smooth_track
+    from dataclasses import asdict
+
+    from hybridtrack.body import forward_kinematics
+    from hybridtrack.smoothing import SmootherConfig, smooth_track
 
     rows = {}
     for (name, method), run in runs.items():
         for family, options in grid.items():
             for label, cfg in options:
                 t0 = time.perf_counter()
-                s = smooth_track(run["poses"], cfg, FPS, run["body"], distance=run["distance"])
+                if isinstance(cfg, SmootherConfig):
+                    joints = forward_kinematics(fixed_lag(run["poses"], cfg.kalman, cfg.lag), run["body"]).joints
+                    record = asdict(cfg)
+                else:
+                    joints = smooth_track(run["poses"], cfg, FPS, run["body"], distance=run["distance"]).joints
+                    record = cfg.to_dict()
                 sec = time.perf_counter() - t0
-                rows[(name, method, label)] = {**measure(s.joints, run["gt"]), "family": family,
+                rows[(name, method, label)] = {**measure(joints, run["gt"]), "family": family,
                                                "filter_seconds": sec, "look_ahead": look_ahead(cfg),
-                                               "config": cfg.to_dict()}
+                                               "config": record}
     return rows
 
 
@@ -168,6 +187,8 @@ def choose(rows, grid, tune):
     figure relative to its unfiltered one, averaged over runs and methods)."""
     chosen = {}
     for family, options in grid.items():
+        if family in SHOW_ALL:
+            continue
         def score(label):
             return np.mean([rows[(n, m, label)]["vel_rmse"] / rows[(n, m, "none")]["vel_rmse"] for n in tune for m in METHODS])
         chosen[family] = min((label for label, _ in options), key=score)
@@ -345,7 +366,7 @@ def main(argv=None):
             poses, distance, frames, body, spf = track(seq, priors[motion], method,
                                                        work / "runs" / f"{name}_{n_frames or 'all'}_{method}", args.force)
             lookup = {int(f): i for i, f in enumerate(gt_frames)}
-            runs[(name, method)] = {"poses": poses, "distance": distance, "body": body,
+            runs[(name, method)] = {"poses": poses, "distance": distance, "body": body, "seconds_per_frame": spf,
                                     "gt": gt[[lookup[int(f)] for f in frames]]}
             log(f"  {name} {method}: {len(poses)} frames, {spf:.3f} s/frame ({time.perf_counter() - t0:.0f} s)")
     grid = filter_grid()
@@ -353,7 +374,7 @@ def main(argv=None):
     chosen = choose(rows, grid, tune)
     log("chosen on the tuning sequences: " + ", ".join(f"{f}: {l}" for f, l in chosen.items()))
     all_labels = [label for opts in grid.values() for label, _ in opts]
-    picked = [chosen[f] for f in grid]
+    picked = [label for f in grid for label in ([l for l, _ in grid[f]] if f in SHOW_ALL else [chosen[f]])]
     lines = ["# Smooth motion: jitter, accuracy and delay of the tracked joints", "",
              f"Made by `python bench/bench_smooth.py{' --quick' if args.quick else ''}`. Sequences rendered by "
              "`hybridtrack.synth.render_sequence` from real mocap (7 cameras, 640 x 480, 60 Hz, default noise). "
@@ -365,7 +386,10 @@ def main(argv=None):
              "that best aligns the track with the truth (> 0: late). Look-ahead: the frames of future a filter needs "
              "(the delay it adds to a live output; 'all': offline only).", "",
              "Each family's parameter was chosen by the lowest velocity RMSE on the tuning sequences (relative to "
-             "the unfiltered track, averaged over runs): " + "; ".join(f"{f}: **{l}**" for f, l in chosen.items()) + ".", ""]
+             "the unfiltered track, averaged over runs): " + "; ".join(f"{f}: **{l}**" for f, l in chosen.items()) + ". "
+             "In-filter: the tracker's own fixed-lag smoother (`SmootherConfig`, Kalman q = 2000 deg/s^2, 20000 "
+             "mm/s^2), each frame's output `lag` frames late, here run on the raw tracks (the tracker runs the same "
+             "`FixedLagSmoother` as the frames come).", ""]
     if held:
         lines += summary_table(rows, held, picked, "Held-out sequences, mean over sequences (the chosen settings)") + [""]
         lines += table(rows, held, picked, "Held-out sequences, each") + [""]
@@ -380,7 +404,9 @@ def main(argv=None):
                                                            for (n, v, o), r in srows.items()], indent=1))
     (out / "smooth.md").write_text("\n".join(lines) + "\n")
     txt = [f"bench_smooth ({'quick' if args.quick else 'full'}), {time.strftime('%Y-%m-%d %H:%M')}, "
-           f"{os.cpu_count()} cores, {time.perf_counter() - t_start:.0f} s in all"]
+           f"{os.cpu_count()} cores, {time.perf_counter() - t_start:.0f} s in all (renders and tracks cached in --work "
+           "are reused; s/frame below is from the run that made each track)"]
+    txt += [f"track {n} {m}: {len(r['poses'])} frames, {r['seconds_per_frame']:.3f} s/frame" for (n, m), r in runs.items()]
     for (n, m, label), r in sorted(rows.items()):
         txt.append(f"{n:12s} {m:6s} {label:28s} mpjpe {r['mpjpe']:6.1f} worst {r['worst']:6.1f} jitter {r['jitter']:6.2f} "
                    f"(truth {r['jitter_truth']:5.2f}) vel {r['vel_rmse']:6.0f} lag {r['lag']:+.2f} "
