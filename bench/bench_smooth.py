@@ -70,8 +70,8 @@ def filter_grid():
     # The tracker's own smoother (SmootherConfig): the Kalman smoother run online, each frame
     # output `lag` frames late; lag 0 (causal, for live use) with a looser model.
     grid["in-filter"] = [(f"in-filter lag {lag}", SmootherConfig(lag=lag)) for lag in (2, 5, 10)]
-    grid["in-filter"].append(("in-filter lag 0, q=4000 deg/s2", SmootherConfig(
-        lag=0, kalman=KalmanConfig(process_noise_deg=4000.0, process_noise_mm=40000.0))))
+    grid["in-filter"] += [(f"in-filter lag 0, q={q} deg/s2", SmootherConfig(
+        lag=0, kalman=KalmanConfig(process_noise_deg=float(q), process_noise_mm=10.0 * q))) for q in (4000, 8000)]
     return grid
 
 
@@ -400,8 +400,6 @@ def main(argv=None):
         kalman = filter_from_dict(rows[(tune[0], METHODS[0], chosen["kalman"])]["config"])
         srows = study(tune, work, priors, n_frames, kalman, args.force)
         lines += study_table(srows, tune) + [""]
-        (out / "smooth_study.json").write_text(json.dumps([{"sequence": n, "tracker": v, "option": o, **r}
-                                                           for (n, v, o), r in srows.items()], indent=1))
     (out / "smooth.md").write_text("\n".join(lines) + "\n")
     txt = [f"bench_smooth ({'quick' if args.quick else 'full'}), {time.strftime('%Y-%m-%d %H:%M')}, "
            f"{os.cpu_count()} cores, {time.perf_counter() - t_start:.0f} s in all (renders and tracks cached in --work "
@@ -412,9 +410,6 @@ def main(argv=None):
                    f"(truth {r['jitter_truth']:5.2f}) vel {r['vel_rmse']:6.0f} lag {r['lag']:+.2f} "
                    f"filter {r['filter_seconds'] * 1e3:.0f} ms")
     (out / "smooth.txt").write_text("\n".join(txt) + "\n")
-    (out / "smooth.json").write_text(json.dumps({"chosen": chosen, "tune": tune, "held_out": held,
-                                                 "rows": [{"sequence": n, "method": m, "option": label, **r}
-                                                          for (n, m, label), r in rows.items()]}, indent=1))
     log(f"wrote {out / 'smooth.md'} ({time.perf_counter() - t_start:.0f} s)")
 
 

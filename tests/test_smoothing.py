@@ -413,3 +413,11 @@ def test_the_cli_filter_options_build_the_configs():
         filter_from_args(p.parse_args(["--filter", "butterworth", "--window", "9"]))
     with pytest.raises(InputDataError, match="odd"):
         filter_from_args(p.parse_args(["--filter", "savgol", "--window", "8"]))
+
+
+def test_the_causal_preset_has_no_delay():
+    c = SmootherConfig.causal()
+    assert c.lag == 0 and c.enabled and c.kalman.process_noise_deg > SmootherConfig().kalman.process_noise_deg
+    y = noisy(truth_track(5))
+    fl = FixedLagSmoother(c.kalman, FPS, lag=0)
+    assert all(fl.push(p) is not None for p in y) and fl.flush() == []

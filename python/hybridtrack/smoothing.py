@@ -150,7 +150,7 @@ class SavgolConfig(_FilterBase):
     first or last window."""
 
     name: ClassVar[str] = "savgol"
-    window: int = 9
+    window: int = 15
     polyorder: int = 2
 
     def __post_init__(self) -> None:
@@ -466,6 +466,15 @@ class SmootherConfig:
     @property
     def enabled(self) -> bool:
         return self.lag is not None
+
+    @classmethod
+    def causal(cls) -> "SmootherConfig":
+        """For live use: no delay (lag 0, the Kalman filter alone) with a looser model (process
+        noise 8000 deg/s^2, 80000 mm/s^2), which on the held-out sequences of
+        bench/bench_smooth.py keeps the mean joint error of the raw estimates (31.5 against 31.7
+        mm) and cuts the jitter from 5.9 to 3.8 times the truth's; the offline model (2000)
+        smooths more but lags, and costs 1-3 mm."""
+        return cls(lag=0, kalman=KalmanConfig(process_noise_mm=80000.0, process_noise_deg=8000.0))
 
 
 class OnlineSmoother:
