@@ -23,6 +23,7 @@ from hybridtrack.smoothing import (
     filter_track,
     finite_runs,
     jitter,
+    motion_metrics,
     smooth_poses,
     smooth_track,
     velocity_rmse,
@@ -421,3 +422,19 @@ def test_the_causal_preset_has_no_delay():
     y = noisy(truth_track(5))
     fl = FixedLagSmoother(c.kalman, FPS, lag=0)
     assert all(fl.push(p) is not None for p in y) and fl.flush() == []
+
+
+def test_motion_metrics_for_the_summary():
+    G = forward_kinematics(truth_track(30)).joints
+    J = G + np.random.default_rng(1).normal(0.0, 5.0, G.shape)
+    m = motion_metrics(J, FPS, G)
+    assert m["jitter_mm_per_frame2"] == pytest.approx(jitter(J))
+    assert m["truth_jitter_mm_per_frame2"] == pytest.approx(jitter(G))
+    assert m["velocity_rmse_mm_per_s"] == pytest.approx(velocity_rmse(J, G, FPS))
+    assert m["lag_frames"] == pytest.approx(delay_frames(J, G))
+    # Frames without an estimate (NaN) are left out; too short a track gives None, not an error.
+    J[:4] = np.nan
+    m = motion_metrics(J, FPS, G)
+    assert np.isfinite(m["jitter_mm_per_frame2"]) and m["lag_frames"] is None
+    assert motion_metrics(J[:2], FPS) == {"jitter_mm_per_frame2": None}
+    assert motion_metrics(np.full((5, 15, 3), np.nan), FPS, G[:5])["velocity_rmse_mm_per_s"] is None

@@ -679,6 +679,27 @@ def velocity_rmse(joints, truth, fps: float) -> float:
     return float(np.sqrt(np.nanmean(sq)) * fps)
 
 
+def motion_metrics(joints, fps: float, truth=None) -> dict:
+    """The smoothness figures of a joint track ``(T, J, 3)`` for ``summary.json``: its jitter
+    (mm/frame^2), and with ``truth`` (the same shape) the truth's jitter, the joint-velocity
+    RMSE (mm/s) and the lag (frames). Figures a short track cannot give are ``None``."""
+    j = _joints(joints, "joints")
+
+    def runs(a, k):
+        # Windows of k consecutive frames with every value finite.
+        ok = np.all(np.isfinite(a), axis=(1, 2)).astype(int)
+        return int(np.sum(np.convolve(ok, np.ones(k, dtype=int), mode="valid") == k)) if len(ok) >= k else 0
+
+    out = {"jitter_mm_per_frame2": jitter(j) if runs(j, 3) else None}
+    if truth is not None:
+        g = _joints(truth, "truth")
+        both = np.where(np.isfinite(g), j, np.nan)
+        out["truth_jitter_mm_per_frame2"] = jitter(g) if runs(g, 3) else None
+        out["velocity_rmse_mm_per_s"] = velocity_rmse(j, g, fps) if runs(both, 2) else None
+        out["lag_frames"] = delay_frames(j, g) if runs(both, 6) >= len(j) - 5 and len(j) >= 6 else None
+    return out
+
+
 def delay_frames(joints, truth, max_lag: int = 15) -> float:
     """How many frames ``joints`` lags ``truth`` (``(T, J, 3)``; > 0: late), between frames:
     the shift ``d`` that best fits ``joints[t] ~ truth[t - d]`` in least squares, each joint's
@@ -718,5 +739,5 @@ def delay_frames(joints, truth, max_lag: int = 15) -> float:
 __all__ = [
     "FILTERS", "FixedLagSmoother", "SmootherConfig", "OnlineSmoother", "NoFilter", "ButterworthConfig", "KalmanConfig", "SavgolConfig", "PoseFilter", "filter_config",
     "filter_from_dict", "filter_track", "smooth_poses", "smooth_track", "SmoothedTrack", "finite_runs", "distance_weights",
-    "jitter", "velocity_rmse", "delay_frames", "TRANSLATION_DOFS", "ANGLE_DOFS",
+    "jitter", "velocity_rmse", "delay_frames", "motion_metrics", "TRANSLATION_DOFS", "ANGLE_DOFS",
 ]
