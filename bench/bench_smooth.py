@@ -130,13 +130,23 @@ def train(motion):
     return prior
 
 
-def track(seq, prior, method, out, force):
-    """Track ``seq`` (cached): returns (poses, distance, body, seconds per frame)."""
+def raw_config(**changes):
+    """A tracker config with the in-filter smoother off: the filter's own estimates, which the
+    bench smooths itself (the tracker runs the same FixedLagSmoother on them)."""
+    from hybridtrack.smoothing import SmootherConfig
+    from hybridtrack.tracker import TrackerConfig
+
+    return TrackerConfig(smoother=SmootherConfig(lag=None), **changes)
+
+
+def track(seq, prior, method, out, force, config=None):
+    """Track ``seq`` (cached), the smoother off unless ``config`` says otherwise: returns
+    (poses, distance, frames, body, seconds per frame)."""
     from hybridtrack.api import track_sequence
     from hybridtrack.body import BodyDimensions
 
     if force or not (out / "track.npz").exists() or not (out / "summary.json").exists():
-        track_sequence(seq, prior, out, method=method, seed=0)
+        track_sequence(seq, prior, out, method=method, seed=0, config=config or raw_config())
     summary = json.loads((out / "summary.json").read_text())
     with np.load(out / "track.npz") as z:
         poses, distance, frames = z["pose"], z["distance"], z["frames"]
@@ -229,17 +239,16 @@ def track_stepped(seq, prior, out):
     from hybridtrack.api import make_tracker
     from hybridtrack.pipeline import FrontEnd
     from hybridtrack.sequence import Sequence
-    from hybridtrack.tracker import normalised_weights
 
     path = out / "stepped.npz"
     if not path.exists():
         sq = Sequence.open(seq)
-        tr = make_tracker(prior, "hybrid", seed=0)
+        tr = make_tracker(prior, "hybrid", seed=0, config=raw_config())
         fe = FrontEnd(sq, tr.config.silhouettes, tr.config.hull)
         poses, dist, var, frames = [], [], [], []
         for i, obs, _ in fe.observations():
             r = tr.step(obs, i)
-            w, _ = normalised_weights(tr.log_w)
+            w = tr.weights.w
             d = tr.particles - r.pose
             d[:, 3:] = -((-d[:, 3:] + np.pi) % (2 * np.pi) - np.pi)
             poses.append(r.pose)
@@ -273,7 +282,7 @@ def study(names, work, priors, n_frames, kalman_cfg, force):
     from hybridtrack.body import forward_kinematics
     from hybridtrack.refine import RefineConfig
     from hybridtrack.smoothing import distance_weights
-    from hybridtrack.tracker import FilterConfig, TrackerConfig
+    from hybridtrack.tracker import FilterConfig
 
     rows = {}
     r_ang = np.radians(kalman_cfg.measurement_noise_deg) ** 2
@@ -289,10 +298,10 @@ def study(names, work, priors, n_frames, kalman_cfg, force):
         lookup = {int(f): i for i, f in enumerate(gt_frames)}
         gt = gt_all[[lookup[int(f)] for f in frames]]
         base = {"hybrid": poses}
-        variants = {"hybrid estimate=mean": ("hybrid", TrackerConfig(filter=FilterConfig(estimate="mean"))),
-                    "icp": ("icp", None),
-                    "icp stiffness 20": ("icp", TrackerConfig(refine=RefineConfig(stiffness=20.0))),
-                    "icp stiffness 60": ("icp", TrackerConfig(refine=RefineConfig(stiffness=60.0)))}
+        variants = {"hybrid estimate=mean": ("hybrid", raw_config(filter=FilterConfig(estimate="mean"))),
+                    "icp": ("icp", raw_config()),
+                    "icp stiffness 20": ("icp", raw_config(refine=RefineConfig(stiffness=20.0))),
+                    "icp stiffness 60": ("icp", raw_config(refine=RefineConfig(stiffness=60.0)))}
         for label, (method, cfg) in variants.items():
             out = work / "runs" / f"{tag}_{label.replace(' ', '_').replace('=', '-')}"
             if force or not (out / "track.npz").exists():
@@ -369,6 +378,21 @@ def main(argv=None):
             runs[(name, method)] = {"poses": poses, "distance": distance, "body": body, "seconds_per_frame": spf,
                                     "gt": gt[[lookup[int(f)] for f in frames]]}
             log(f"  {name} {method}: {len(poses)} frames, {spf:.3f} s/frame ({time.perf_counter() - t0:.0f} s)")
+    # The tracker's own default (the smoother on, lag 5) on one tuning sequence, against the bench's
+    # post-hoc run of the same fixed-lag smoother on the raw estimates.
+    from hybridtrack.body import forward_kinematics
+    from hybridtrack.smoothing import SmootherConfig
+    from hybridtrack.tracker import TrackerConfig
+
+    name = tune[0] if tune else names[0]
+    seq = work / "sequences" / f"{name}_{n_frames or 'all'}"
+    default = track(seq, priors[SEQUENCES[name][0]], "hybrid", work / "runs" / f"{name}_{n_frames or 'all'}_hybrid_default",
+                    args.force, config=TrackerConfig())
+    raw = runs[(name, "hybrid")]
+    posthoc = forward_kinematics(fixed_lag(raw["poses"], SmootherConfig().kalman, SmootherConfig().lag), raw["body"]).joints
+    check = float(np.nanmax(np.abs(forward_kinematics(default[0], default[3]).joints - posthoc)))
+    log(f"  default track (lag {SmootherConfig().lag}) on {name} against the post-hoc fixed-lag smoother: "
+        f"max joint difference {check:.2e} mm")
     grid = filter_grid()
     rows = evaluate(runs, grid)
     chosen = choose(rows, grid, tune)
@@ -389,7 +413,8 @@ def main(argv=None):
              "the unfiltered track, averaged over runs): " + "; ".join(f"{f}: **{l}**" for f, l in chosen.items()) + ". "
              "In-filter: the tracker's own fixed-lag smoother (`SmootherConfig`, Kalman q = 2000 deg/s^2, 20000 "
              "mm/s^2), each frame's output `lag` frames late, here run on the raw tracks (the tracker runs the same "
-             "`FixedLagSmoother` as the frames come).", ""]
+             "`FixedLagSmoother` as the frames come; `hybridtrack track` with its defaults on "
+             f"{name} gives the same joints to {check:.1e} mm).", ""]
     if held:
         lines += summary_table(rows, held, picked, "Held-out sequences, mean over sequences (the chosen settings)") + [""]
         lines += table(rows, held, picked, "Held-out sequences, each") + [""]

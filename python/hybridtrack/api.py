@@ -50,13 +50,15 @@ def check_frames(start: int, stop: int | None, n_frames: int) -> tuple[int, int]
 
 def track_sequence(sequence, model, out, method="hybrid", particles=None, threads=0, seed=0, start=0, stop=None,
                    body=None, init_from_ground_truth=False, overlays=None, plots=False, progress=False,
-                   config=None, resume=False, overwrite=False, export=()) -> dict:
+                   config=None, resume=False, overwrite=False, export=(), post_filter=None) -> dict:
     """Track a sequence folder and write ``out``; returns the summary (also in summary.json).
 
     An ``out`` that holds a run is refused unless ``resume`` (continue it after its last
     finished frame, with the results of an uninterrupted run) or ``overwrite`` (replace every
     output of the old run). ``export``: formats of :mod:`hybridtrack.export` to write as well
-    (``("trc", "c3d")``). Nothing is written when the arguments are wrong.
+    (``("trc", "c3d")``). ``config.smoother``: the tracker's fixed-lag smoother (on by default);
+    ``post_filter``: a :mod:`hybridtrack.smoothing` filter config for the whole track at the end.
+    Nothing is written when the arguments are wrong.
 
     ``body``: a :class:`BodyDimensions`, a body file, None (the model's), or ``"estimate"``: the
     person's body estimated from the first seconds (:func:`hybridtrack.calibrate.calibrate_sequence`,
@@ -92,7 +94,7 @@ def track_sequence(sequence, model, out, method="hybrid", particles=None, thread
     }
     result, summary = track(seq, tracker, out_dir=out, start=start, stop=stop,
                             init_from_ground_truth=init_from_ground_truth, progress=progress,
-                            resume=mode == "resume", run_info=run_info)
+                            resume=mode == "resume", run_info=run_info, post_filter=post_filter)
     if estimate is not None:
         from .calibrate import save_body
 

@@ -429,13 +429,24 @@ def export_track(track: TrackData, to: str, path, *, units: str = "mm") -> Path:
     return write_track_bvh(path, track)
 
 
-def export_run(out_dir, to: str, path=None, *, fps: float | None = None, units: str = "mm") -> Path:
+def export_run(out_dir, to: str, path=None, *, fps: float | None = None, units: str = "mm",
+               post_filter=None) -> Path:
     """Read the run in ``out_dir`` and write it as ``to``: to ``path``, by default
     ``out_dir/track.<suffix>`` (``track.bvh`` already exists after a run: it is rewritten the
-    same way). Returns the path written."""
+    same way). ``post_filter``: a :mod:`hybridtrack.smoothing` filter config applied to the run's
+    poses first, as ``track --filter`` does (the joints then come from forward kinematics).
+    Returns the path written."""
     if to not in FORMATS:
         raise InputDataError(f"unknown export format {to!r}; choose from {', '.join(FORMATS)}")
     track = read_track(out_dir, fps=fps)
+    if post_filter is not None and post_filter.name != "none":
+        from .smoothing import filter_track
+
+        if track.poses is None:
+            raise InputDataError(f"{out_dir}: a filter needs the run's poses (track.npz 'pose'); this run has joints only")
+        arrays, _ = filter_track({"pose": track.poses, "joints": track.joints, "frames": track.frames}, post_filter,
+                                 track.fps, track.body)
+        track = TrackData(joints=arrays["joints"], frames=track.frames, fps=track.fps, poses=arrays["pose"], body=track.body)
     path = Path(out_dir) / f"track{FORMATS[to]}" if path is None else Path(path)
     if path.parent and not path.parent.is_dir():
         raise InputDataError(f"{path}: the folder {path.parent} does not exist")

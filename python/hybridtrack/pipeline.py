@@ -11,6 +11,7 @@ interrupted run keeps what it has finished, and completes ``track.npz``, ``track
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 import time
@@ -25,6 +26,7 @@ from .body import JOINT_NAMES
 from .errors import InputDataError, SequenceError
 from .evaluate import evaluate_track
 from .frames import FrameResult, Observation, TrackResult
+from .smoothing import NoFilter, filter_track, motion_metrics, smooth_results
 
 #: Bones drawn in overlays, as pairs of joint names.
 BONES = (("pelvis", "thorax"), ("thorax", "head"), ("r_shoulder", "r_elbow"), ("r_elbow", "r_wrist"),
@@ -149,10 +151,20 @@ def frame_from_json(row: dict) -> FrameResult:
 class TrackWriter:
     """Writes a run's outputs into ``out_dir`` as frames finish. ``kept``: the lines of an
     interrupted run's ``frames.jsonl`` that a resumed run keeps (the file is rewritten with them,
-    then appended to)."""
+    then appended to).
 
-    def __init__(self, out_dir, tracker, extra_config: dict | None = None, kept: list[str] = ()):
+    ``frames.jsonl`` holds the filter's own estimates, frame by frame (what a resume restarts
+    from); ``track.npz``, ``track.bvh`` and the metrics hold them smoothed by the tracker config's
+    fixed-lag smoother (:func:`hybridtrack.smoothing.smooth_results`: each frame from its ``lag``
+    later frames, the numbers the smoother gives as the frames come) and then filtered by
+    ``post_filter`` (a :mod:`hybridtrack.smoothing` filter config), the filter's own kept as
+    ``pose_raw`` and ``joints_raw`` when either changed them."""
+
+    def __init__(self, out_dir, tracker, extra_config: dict | None = None, kept: list[str] = (), post_filter=None):
         self.out = Path(out_dir)
+        self.post_filter = post_filter if post_filter is not None else NoFilter()
+        #: The results as written to track.npz (smoothed and filtered), once :meth:`close` ran.
+        self.final_results: list[FrameResult] | None = None
         self.out.mkdir(parents=True, exist_ok=True)
         self.tracker = tracker
         self.extra = extra_config or {}
@@ -190,8 +202,20 @@ class TrackWriter:
             summary["sequence"] = str(Path(getattr(sequence, "folder", "")).resolve())
             summary["frames_total"] = int(sequence.n_frames)
             summary["fps"] = fps
+        smoother = self.tracker.config.smoother
+        summary["smoothing"] = {"lag": smoother.lag, "filter": self.post_filter.to_dict()}
+        self.final_results = list(results)
         if len(results):
-            arrays = tr.to_arrays()
+            raw = tr.to_arrays()
+            self.final_results = smooth_results(results, smoother, fps, self.tracker.body, self.tracker.limits)
+            arrays, summary["smoothing"]["filter"] = filter_track(TrackResult(self.final_results).to_arrays(),
+                                                                  self.post_filter, fps, self.tracker.body)
+            if arrays.pop("pose_unfiltered", None) is not None:
+                arrays.pop("joints_unfiltered", None)
+                self.final_results = [dataclasses.replace(r, pose=p, joints=j) for r, p, j in
+                                      zip(self.final_results, arrays["pose"], arrays["joints"])]
+            if smoother.enabled or not isinstance(self.post_filter, NoFilter):
+                arrays["pose_raw"], arrays["joints_raw"] = raw["pose"], raw["joints"]
             arrays["fps"] = np.array(fps)
             np.savez(self.out / "track.npz", **arrays)
             secs = tr.seconds
@@ -220,7 +244,7 @@ class TrackWriter:
             try:
                 from .mocap import write_bvh
 
-                poses = tr.poses
+                poses = arrays["pose"]
                 ok = np.all(np.isfinite(poses), axis=1)
                 if ok.any():
                     # Frames before the person first appeared hold the first estimate.
@@ -230,18 +254,33 @@ class TrackWriter:
             except ImportError:  # pragma: no cover - the BVH writer ships with the package
                 pass
             gt = getattr(sequence, "ground_truth", None) if sequence is not None else None
+            summary["motion"] = _motion(arrays, gt, fps)
             if gt is not None:
                 gt_dict = {"joints": np.asarray(gt.joints), "frames": np.asarray(gt.frames)}
                 if getattr(gt, "poses", None) is not None:
                     gt_dict["poses"] = np.asarray(gt.poses)
                 summary["metrics"] = evaluate_track(arrays, gt_dict).to_dict()
+                if "pose_raw" in arrays:
+                    summary["metrics_raw"] = evaluate_track(raw, gt_dict).to_dict()
         (self.out / "summary.json").write_text(json.dumps(summary, indent=2))
         return summary
 
 
+def _motion(arrays: dict, gt, fps: float) -> dict:
+    """Jitter (and, against the ground truth where every frame has one, its jitter, the
+    joint-velocity RMSE and the lag) of the written joints: :func:`hybridtrack.smoothing.motion_metrics`."""
+    truth = None
+    if gt is not None:
+        lookup = {int(f): i for i, f in enumerate(np.asarray(gt.frames).astype(int))}
+        frames = [int(f) for f in arrays["frames"]]
+        if all(f in lookup for f in frames):
+            truth = np.asarray(gt.joints)[[lookup[f] for f in frames]]
+    return motion_metrics(arrays["joints"], fps, truth)
+
+
 def track(sequence, tracker, out_dir=None, start: int = 0, stop: int | None = None,
           init_from_ground_truth: bool = False, progress: bool = False, front_end=None,
-          resume: bool = False, run_info: dict | None = None):
+          resume: bool = False, run_info: dict | None = None, post_filter=None):
     """Track ``sequence`` (a :class:`hybridtrack.sequence.Sequence`, or an iterable of
     ``(frame_index, Observation)`` or ``(frame_index, Observation, front_end_seconds)``) with
     ``tracker``; returns ``(TrackResult, summary)``, the summary ``None`` without ``out_dir``.
@@ -251,6 +290,10 @@ def track(sequence, tracker, out_dir=None, start: int = 0, stop: int | None = No
     the end, or on an interruption (``summary["complete"]`` says which). ``resume``: continue
     the interrupted run in ``out_dir`` after its last finished frame; the results are those of
     an uninterrupted run. ``run_info``: what else the summary records (model path, frame range).
+
+    The results returned, and written to ``track.npz``, are smoothed by ``tracker.config.smoother``
+    (a fixed-lag Kalman smoother, on by default, ``lag`` frames) and filtered by ``post_filter``
+    (see :class:`TrackWriter`); ``frames.jsonl`` keeps the filter's own estimates.
     """
     from .checkpoint import load_checkpoint, restore_tracker, save_checkpoint
 
@@ -270,7 +313,8 @@ def track(sequence, tracker, out_dir=None, start: int = 0, stop: int | None = No
         results = [frame_from_json(json.loads(l)) for l in kept]
         restore_tracker(tracker, state)
         first = int(state["frame"]) + 1
-    writer = TrackWriter(out_dir, tracker, extra_config=run_info, kept=kept) if out_dir is not None else None
+    writer = TrackWriter(out_dir, tracker, extra_config=run_info, kept=kept,
+                         post_filter=post_filter) if out_dir is not None else None
     if writer is not None and kept:
         writer.extra = {**(run_info or {}), "resumed_at_frame": first}
     complete = False
@@ -310,7 +354,10 @@ def track(sequence, tracker, out_dir=None, start: int = 0, stop: int | None = No
     finally:
         if writer:
             summary = writer.close(results, sequence if is_sequence else None, complete=complete)
-    return TrackResult(results), summary
+    if writer:
+        return TrackResult(writer.final_results), summary
+    fps = float(getattr(sequence, "fps", 60.0) or 60.0) if is_sequence else 60.0
+    return TrackResult(smooth_results(results, tracker.config.smoother, fps, tracker.body, tracker.limits)), summary
 
 
 def _run_key(tracker, start, stop, init_from_ground_truth, run_info) -> dict:

@@ -525,6 +525,20 @@ class OnlineSmoother:
         return dataclasses.replace(result, pose=pose, joints=joints, **extra)
 
 
+def smooth_results(results, config: SmootherConfig, fps: float, body: BodyDimensions | None = None,
+                   limits: JointLimits | None = None) -> list:
+    """A run's frame results (in order) through :class:`OnlineSmoother`: the same results,
+    the same numbers, as the frames would come out of it one by one (each from its ``lag``
+    later frames), all at once. ``config`` off: the results as they are."""
+    if not config.enabled:
+        return list(results)
+    sm = OnlineSmoother(config, fps, body, limits)
+    out: list = []
+    for r in results:
+        out += sm.push(r)
+    return out + sm.flush()
+
+
 def distance_weights(distance) -> np.ndarray:
     """Measurement weights from a track's D per frame ``(T,)``: ``median(D) / D`` clipped to
     [0.1, 10]; frames with no D (NaN) get the median's weight, 1."""
@@ -737,7 +751,7 @@ def delay_frames(joints, truth, max_lag: int = 15) -> float:
 
 
 __all__ = [
-    "FILTERS", "FixedLagSmoother", "SmootherConfig", "OnlineSmoother", "NoFilter", "ButterworthConfig", "KalmanConfig", "SavgolConfig", "PoseFilter", "filter_config",
+    "FILTERS", "FixedLagSmoother", "SmootherConfig", "OnlineSmoother", "smooth_results", "NoFilter", "ButterworthConfig", "KalmanConfig", "SavgolConfig", "PoseFilter", "filter_config",
     "filter_from_dict", "filter_track", "smooth_poses", "smooth_track", "SmoothedTrack", "finite_runs", "distance_weights",
     "jitter", "velocity_rmse", "delay_frames", "motion_metrics", "TRANSLATION_DOFS", "ANGLE_DOFS",
 ]

@@ -43,6 +43,7 @@ from .proposals import (
     proposal_state,
     restore_proposal,
 )
+from .smoothing import SmootherConfig
 from .weights import Weights
 
 METHODS = tuple(PROPOSALS)
@@ -149,7 +150,8 @@ def _default_hull():
 @dataclass(frozen=True)
 class TrackerConfig:
     """Everything that decides a run, saved with every result so it can be repeated: one typed
-    config per subsystem (silhouettes, hull, likelihood, refinement, filter, initialisation)."""
+    config per subsystem (silhouettes, hull, likelihood, refinement, filter, initialisation, and
+    the smoother of what the filter reports, which :func:`hybridtrack.pipeline.track` runs)."""
 
     filter: FilterConfig = field(default_factory=FilterConfig)
     refine: object = field(default_factory=_default_refine)
@@ -157,6 +159,7 @@ class TrackerConfig:
     init: InitConfig = field(default_factory=InitConfig)
     silhouettes: object = field(default_factory=_default_silhouettes)
     hull: object = field(default_factory=_default_hull)
+    smoother: SmootherConfig = field(default_factory=SmootherConfig)
     threads: int = 0
     seed: int = 0
 

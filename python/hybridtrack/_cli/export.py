@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from .common import positive_float
+from .smoothing_args import add_filter_arguments, filter_from_args
 
 
 def add_parser(sub):
@@ -21,12 +22,13 @@ def add_parser(sub):
     p.add_argument("--units", choices=("mm", "m"), default="mm", help="TRC units (default: mm; OpenSim reads both)")
     p.add_argument("--fps", type=positive_float, default=None,
                    help="the frame rate, for a run that does not record it (default: the run's)")
+    add_filter_arguments(p)
     return p
 
 
 def run(args) -> int:
     from ..export import export_run
 
-    path = export_run(args.run, args.to, args.out, fps=args.fps, units=args.units)
+    path = export_run(args.run, args.to, args.out, fps=args.fps, units=args.units, post_filter=filter_from_args(args))
     print(f"wrote {Path(path).resolve()}")
     return 0

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from .common import non_negative_int, parse_frames, positive_int
+from .smoothing_args import add_filter_arguments, add_lag_argument, filter_from_args
 
 
 def _formats(text: str) -> tuple[str, ...]:
@@ -60,18 +61,24 @@ def add_parser(sub):
     again.add_argument("--overwrite", action="store_true",
                        help="replace the run in OUT (its track files, overlays and plots are removed first)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_lag_argument(p, default=5)
+    add_filter_arguments(p)
     return p
 
 
 def run(args) -> int:
     from ..api import track_sequence
+    from ..smoothing import SmootherConfig
+    from ..tracker import TrackerConfig
 
     start, stop = args.frames
+    post_filter = filter_from_args(args)
     summary = track_sequence(
         args.sequence, args.model, args.out, method=args.method, particles=args.particles, threads=args.threads,
         seed=args.seed, start=start, stop=stop, body=args.body, init_from_ground_truth=args.init_from_ground_truth,
         overlays=args.overlays, plots=args.plots, progress=not args.quiet, resume=args.resume,
         overwrite=args.overwrite, export=args.export,
+        config=TrackerConfig(smoother=SmootherConfig(lag=args.lag)), post_filter=post_filter,
     )
     if "body_estimate" in summary:
         print(summary["body_estimate"]["message"])
@@ -83,5 +90,8 @@ def run(args) -> int:
     if "metrics" in summary:
         m = summary["metrics"]
         print(f"mean joint error {m['mpjpe_mm']:.1f} mm, RMSE {m['rmse_mm']:.1f} mm, frames over 100 mm: {m['frames_over_100mm']}")
+    sm = summary.get("smoothing", {})
+    print(f"smoothing: lag {'off' if sm.get('lag') is None else sm.get('lag')} frames, "
+          f"filter {sm.get('filter', {}).get('filter', 'none')}")
     print(f"outputs in {Path(args.out).resolve()}")
     return 0
