@@ -38,13 +38,13 @@ def add_filter_arguments(p: argparse.ArgumentParser) -> None:
                         "savgol (Savitzky-Golay); default none")
     g.add_argument("--cutoff", type=positive_float, metavar="HZ", help="butterworth: cut-off in Hz (default 6)")
     g.add_argument("--order", type=positive_int, metavar="N", help="butterworth: order, run forwards and backwards (default 2)")
-    g.add_argument("--window", type=positive_int, metavar="FRAMES", help="savgol: window in frames, odd")
+    g.add_argument("--window", type=positive_int, metavar="FRAMES", help="savgol: window in frames, odd (default 15)")
     g.add_argument("--polyorder", type=non_negative_int, metavar="N", help="savgol: polynomial degree (default 2)")
     g.add_argument("--kalman-model", choices=("velocity", "acceleration"), help="kalman: constant velocity (default) or acceleration")
     g.add_argument("--process-noise-mm", type=positive_float, metavar="MM",
-                   help="kalman: white acceleration of the position, mm/s^2 (jerk, mm/s^3, for the acceleration model)")
+                   help="kalman: white acceleration of the position, mm/s^2 (default 20000; jerk, mm/s^3, for the acceleration model)")
     g.add_argument("--process-noise-deg", type=positive_float, metavar="DEG",
-                   help="kalman: white acceleration of the angles, deg/s^2 (jerk, deg/s^3, for the acceleration model)")
+                   help="kalman: white acceleration of the angles, deg/s^2 (default 2000; jerk, deg/s^3, for the acceleration model)")
     g.add_argument("--measurement-noise-mm", type=positive_float, metavar="MM", help="kalman: position noise, mm (default 10)")
     g.add_argument("--measurement-noise-deg", type=positive_float, metavar="DEG", help="kalman: angle noise, degrees (default 3)")
 
