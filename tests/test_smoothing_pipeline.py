@@ -82,6 +82,7 @@ def test_the_post_hoc_filter_is_applied_and_recorded(observations, tmp_path):
     assert summary["smoothing"] == {"lag": None, "filter": {"filter": "butterworth", "cutoff_hz": 4.0, "order": 2,
                                                             "fps": 60.0, "unfiltered_frames": []}}
     assert summary["config"]["smoother"]["lag"] is None
+    assert TrackerConfig.from_dict(json.loads(json.dumps(summary["config"]))).smoother == SmootherConfig(lag=None)
     raw = [json.loads(x)["pose"] for x in (tmp_path / "out" / "frames.jsonl").read_text().splitlines()]
     with np.load(tmp_path / "out" / "track.npz") as z:
         # frames.jsonl and pose_raw: the filter's own estimates; pose: filtered (and returned).
@@ -119,6 +120,8 @@ def test_the_track_command_smooths_and_records_it(tmp_path, capsys):
     assert cli_main(base + ["--out", str(tmp_path / "a"), "--lag", "2", "--filter", "savgol", "--window", "5"]) == 0
     s = json.loads((tmp_path / "a" / "summary.json").read_text())
     assert s["smoothing"]["lag"] == 2 and s["config"]["smoother"]["lag"] == 2
+    # The run can be repeated from its summary: the smoother's settings come back.
+    assert TrackerConfig.from_dict(s["config"]).smoother == SmootherConfig(lag=2)
     assert s["smoothing"]["filter"] == {"filter": "savgol", "window": 5, "polyorder": 2, "fps": 60.0, "unfiltered_frames": []}
     assert "metrics_raw" in s and s["motion"]["truth_jitter_mm_per_frame2"] > 0
     assert "lag 2 frames, filter savgol" in capsys.readouterr().out
