@@ -146,7 +146,7 @@ def track(seq, prior, method, out, force, config=None):
     from hybridtrack.body import BodyDimensions
 
     if force or not (out / "track.npz").exists() or not (out / "summary.json").exists():
-        track_sequence(seq, prior, out, method=method, seed=0, config=config or raw_config())
+        track_sequence(seq, prior, out, method=method, seed=0, config=config or raw_config(), overwrite=True)
     summary = json.loads((out / "summary.json").read_text())
     with np.load(out / "track.npz") as z:
         poses, distance, frames = z["pose"], z["distance"], z["frames"]
@@ -307,7 +307,7 @@ def study(names, work, priors, n_frames, kalman_cfg, force):
             if force or not (out / "track.npz").exists():
                 from hybridtrack.api import track_sequence
 
-                track_sequence(seq, priors[motion], out, method=method, seed=0, config=cfg)
+                track_sequence(seq, priors[motion], out, method=method, seed=0, config=cfg, overwrite=True)
             with np.load(out / "track.npz") as z:
                 base[label] = z["pose"]
         for label, p in base.items():
