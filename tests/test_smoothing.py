@@ -438,3 +438,25 @@ def test_motion_metrics_for_the_summary():
     assert np.isfinite(m["jitter_mm_per_frame2"]) and m["lag_frames"] is None
     assert motion_metrics(J[:2], FPS) == {"jitter_mm_per_frame2": None}
     assert motion_metrics(np.full((5, 15, 3), np.nan), FPS, G[:5])["velocity_rmse_mm_per_s"] is None
+
+
+def test_the_online_smoother_does_not_smooth_across_dropped_frames():
+    import dataclasses
+
+    @dataclasses.dataclass
+    class Result:
+        frame: int
+        pose: np.ndarray
+        joints: np.ndarray
+
+    y = noisy(truth_track(20))
+    frames = list(range(10)) + list(range(15, 25))  # frames 10-14 dropped (live)
+    sm = OnlineSmoother(SmootherConfig(lag=2), FPS)
+    out = []
+    for f, p in zip(frames, y):
+        out += sm.push(Result(f, p, np.zeros((15, 3))))
+    out += sm.flush()
+    assert [r.frame for r in out] == frames
+    cfg = SmootherConfig().kalman
+    np.testing.assert_allclose(out[12].pose, smooth_poses(y[10:15], cfg, FPS)[2], atol=1e-7)
+    np.testing.assert_allclose(out[9].pose, smooth_poses(y[:10], cfg, FPS)[9], atol=1e-7)

@@ -207,14 +207,21 @@ class TrackWriter:
         self.final_results = list(results)
         if len(results):
             raw = tr.to_arrays()
-            self.final_results = smooth_results(results, smoother, fps, self.tracker.body, self.tracker.limits)
+            frames = np.array([r.frame for r in results])
+            if len(frames) > 1 and np.any(np.diff(frames) != 1):
+                # Frames dropped (a live run): no smoothing across gaps, and the written track
+                # is the filter's own (what the live stream's causal smoother did is its own).
+                summary["smoothing"]["lag"] = None
+                summary["smoothing"]["skipped"] = "the frames are not consecutive"
+            else:
+                self.final_results = smooth_results(results, smoother, fps, self.tracker.body, self.tracker.limits)
             arrays, summary["smoothing"]["filter"] = filter_track(TrackResult(self.final_results).to_arrays(),
                                                                   self.post_filter, fps, self.tracker.body)
             if arrays.pop("pose_unfiltered", None) is not None:
                 arrays.pop("joints_unfiltered", None)
                 self.final_results = [dataclasses.replace(r, pose=p, joints=j) for r, p, j in
                                       zip(self.final_results, arrays["pose"], arrays["joints"])]
-            if smoother.enabled or not isinstance(self.post_filter, NoFilter):
+            if summary["smoothing"]["lag"] is not None or not isinstance(self.post_filter, NoFilter):
                 arrays["pose_raw"], arrays["joints_raw"] = raw["pose"], raw["joints"]
             arrays["fps"] = np.array(fps)
             np.savez(self.out / "track.npz", **arrays)
@@ -357,6 +364,9 @@ def track(sequence, tracker, out_dir=None, start: int = 0, stop: int | None = No
     if writer:
         return TrackResult(writer.final_results), summary
     fps = float(getattr(sequence, "fps", 60.0) or 60.0) if is_sequence else 60.0
+    frames = np.array([r.frame for r in results])
+    if len(frames) > 1 and np.any(np.diff(frames) != 1):  # as TrackWriter.close: no smoothing across gaps
+        return TrackResult(results), summary
     return TrackResult(smooth_results(results, tracker.config.smoother, fps, tracker.body, tracker.limits)), summary
 
 

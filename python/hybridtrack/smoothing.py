@@ -485,9 +485,11 @@ class OnlineSmoother:
     (none while the first ``lag`` frames come in, then one a frame), each a copy
     (``dataclasses.replace``) whose ``pose`` is smoothed, ``joints`` its forward kinematics
     with ``body``, and ``raw_pose`` the filter's own estimate (when the result type has that
-    field). A re-initialised frame (the track was lost and found again) starts a new stretch:
-    the frames before it are finished from what came before, so that a real jump is not
-    smeared over its neighbours. :meth:`flush` finishes the rest at the end.
+    field). A re-initialised frame (the track was lost and found again), or a frame that does
+    not follow the last one (``frame`` not one more: frames dropped, live), starts a new
+    stretch: the frames before it are finished from what came before, so that a real jump is
+    not smeared over its neighbours and the model's time step stays one frame. :meth:`flush`
+    finishes the rest at the end.
     """
 
     def __init__(self, config: SmootherConfig, fps: float, body: BodyDimensions | None = None,
@@ -497,10 +499,14 @@ class OnlineSmoother:
         self.config, self.body = config, body or BodyDimensions()
         self._fl = FixedLagSmoother(config.kalman, fps, config.lag, limits)
         self._pending: list = []
+        self._last_frame = None
 
     def push(self, result) -> list:
         done = []
-        if getattr(result, "reinitialised", False) and self._pending:
+        frame = getattr(result, "frame", None)
+        gap = frame is not None and self._last_frame is not None and frame != self._last_frame + 1
+        self._last_frame = frame
+        if (getattr(result, "reinitialised", False) or gap) and self._pending:
             done = self.flush()
         self._pending.append(result)
         out = self._fl.push(result.pose)

@@ -74,7 +74,12 @@ def run(args) -> int:
         raise InputDataError(f"--background must be >= 0 seconds, got {args.background}")
     prepare_out_dir(args.out, overwrite=args.overwrite)
     rig = _load_rig(args.calibration)
-    tracker = make_tracker(load_prior(args.model), args.method, args.particles, args.threads, args.seed, args.body)
+    from ..smoothing import SmootherConfig
+    from ..tracker import TrackerConfig
+
+    # Live output is smoothed causally (no delay): the Kalman filter alone, issue 18.
+    tracker = make_tracker(load_prior(args.model), args.method, args.particles, args.threads, args.seed, args.body,
+                           config=TrackerConfig(smoother=SmootherConfig.causal()))
     config = LiveConfig(fps=args.fps, group_by=args.group_by, max_latency=args.max_latency / 1e3,
                         tolerance=None if args.tolerance is None else args.tolerance / 1e3,
                         background_seconds=args.background)

@@ -30,6 +30,7 @@ import numpy as np
 from ..body import DOF_NAMES, JOINT_NAMES
 from ..errors import CalibrationError, InputDataError, SequenceError
 from ..frames import Observation, TrackResult
+from ..smoothing import OnlineSmoother
 from .grouping import InstantGrouper, percentile
 from .sources import Packet
 
@@ -250,6 +251,10 @@ class LiveRun:
                                       c.max_open, c.fps)
         self.stats = LiveStats(self.grouper, self.sources, c.window)
         self.results: list = []
+        # A causal smoother (the tracker config's, when its lag is 0) for what is published and
+        # drawn; the saved track gets the same numbers from the writer (pipeline.TrackWriter).
+        sm = tracker.config.smoother
+        self._smoother = OnlineSmoother(sm, c.fps, tracker.body, tracker.limits) if sm.enabled and sm.lag == 0 else None
         self.cameras_used: list[tuple[str, ...]] = []  # per tracked instant
         self.tracked_stamps: list[float] = []
         self._phase = "background"
@@ -477,9 +482,10 @@ class LiveRun:
             self.stats.recent.append(latency)
             if self._writer is not None:
                 self._writer.write(r)
+            shown = self._smoother.push(r)[-1] if self._smoother is not None else r
             if self.server is not None:
-                self.server.publish(pose_record(r, used, latency))
-            self._show(inst, r)
+                self.server.publish(pose_record(shown, used, latency))
+            self._show(inst, shown)
             if self.echo is not None and done >= next_report:
                 self.echo(self.stats.line())
                 next_report = done + self.config.report_every
