@@ -278,3 +278,81 @@ def test_projection_and_rays_property(rvec, f, aspect, k1, k2, p, seed):
     assert np.abs(uv - ref).max() < 1e-6
     want = (P - cam.center) / np.linalg.norm(P - cam.center, axis=1, keepdims=True)
     assert np.abs(cam.rays(uv) - want).max() < 1e-8
+
+
+# --- Qualisys .qca.txt ---------------------------------------------------------------------------
+
+_QCA = """<?xml version='1.0' encoding='ASCII'?>
+<calibration source="test" type="regular">
+  <cameras>
+    <camera active="1" serial="down" model="none">
+      <fov_video bottom="799" left="10" right="1009" top="0"/>
+      <transform r11="1" r12="0" r13="0" r21="0" r22="1" r23="0" r31="0" r32="0" r33="1" x="0" y="0" z="3000"/>
+      <intrinsic centerPointU="32640" centerPointV="25600" focalLengthU="96000" focalLengthV="96000" focallength="9.0"
+        radialDistortion1="0.1" radialDistortion2="0" radialDistortion3="0" skew="0"
+        tangentalDistortion1="0.001" tangentalDistortion2="0"/>
+    </camera>
+    <camera active="0" serial="off" model="none">
+      <transform r11="1" r12="0" r13="0" r21="0" r22="1" r23="0" r31="0" r32="0" r33="1" x="0" y="0" z="0"/>
+      <intrinsic centerPointU="0" centerPointV="0" focalLengthU="64" focalLengthV="64"
+        radialDistortion1="0" radialDistortion2="0" tangentalDistortion1="0" tangentalDistortion2="0"/>
+    </camera>
+    <camera active="1" serial="side" model="none">
+      <fov_video bottom="799" left="0" right="999" top="0"/>
+      <transform r11="1" r12="0" r13="0" r21="0" r22="0" r23="1" r31="0" r32="-1" r33="0" x="0" y="-3000" z="1000"/>
+      <intrinsic centerPointU="32000" centerPointV="25600" focalLengthU="96000" focalLengthV="128000" focallength="9.0"
+        radialDistortion1="0" radialDistortion2="0" radialDistortion3="0" skew="0"
+        tangentalDistortion1="0" tangentalDistortion2="0"/>
+    </camera>
+  </cameras>
+</calibration>
+"""
+
+
+def test_qca_reader_against_a_projection_worked_by_hand(tmp_path):
+    path = tmp_path / "Calib.qca.txt"
+    path.write_text(_QCA)
+    rig = Rig.load(tmp_path)  # found in the folder; the inactive camera is skipped
+    assert rig.names == ("down", "side")
+    assert Rig.load(path).names == rig.names
+    down, side = rig["down"], rig["side"]
+    # Intrinsics in 1/64 pixel, the principal point relative to the video window (left = 10).
+    np.testing.assert_allclose(down.K, [[1500.0, 0.0, 500.0], [0.0, 1500.0, 400.0], [0.0, 0.0, 1.0]])
+    np.testing.assert_allclose(down.center, [0.0, 0.0, 3000.0])  # x, y, z: the camera's centre in mm
+    assert down.size is None
+    # "down": M = I, C = (0, 0, 3000): it looks along world -z (Qualisys's camera looks along its
+    # -z, y up). X = (100, 200, 0): X - C = (100, 200, -3000); OpenCV frame diag(1, -1, -1) M (X - C)
+    # = (100, -200, 3000); x = 1/30, y = -1/15, r^2 = 1/180.
+    # k1 = 0.1: radial = 1 + 0.1 / 180; p1 = 0.001: dx = 2 p1 x y = -0.002 / 450, dy = p1 (r^2 + 2 y^2).
+    x, y, r2 = 1 / 30, -1 / 15, 1 / 180
+    radial = 1 + 0.1 * r2
+    xd = x * radial + 2 * 0.001 * x * y
+    yd = y * radial + 0.001 * (r2 + 2 * y * y)
+    want = [500 + 1500 * xd, 400 + 1500 * yd]
+    np.testing.assert_allclose(down.project([[100.0, 200.0, 0.0]])[0], want, atol=1e-9)
+    assert abs(want[0] - 550.0) < 0.05 and abs(want[1] - 300.0) < 0.1  # the pinhole part: (550, 300)
+    # "side": at (0, -3000, 1000), M's rows are its axes in the world: x_q = +x, y_q = +z (up),
+    # z_q = -y (it looks along +y). fy = 2000, principal point (500, 400).
+    np.testing.assert_allclose(side.axis, [0.0, 1.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(side.project([[0.0, 0.0, 1000.0]])[0], [500.0, 400.0], atol=1e-9)
+    # 100 mm right and 100 mm up at 3 m: (500 + 1500 / 30, 400 - 2000 / 30)
+    np.testing.assert_allclose(side.project([[100.0, 0.0, 1100.0]])[0], [550.0, 400.0 - 2000.0 / 30.0], atol=1e-9)
+
+
+def test_qca_reader_errors_name_the_file_and_camera(tmp_path):
+    bad = tmp_path / "a.qca.txt"
+    bad.write_text("<calibration><cameras>")
+    with pytest.raises(CalibrationError, match="a.qca.txt.*invalid XML"):
+        Rig.load(bad)
+    bad.write_text(_QCA.replace('focalLengthU="96000"', 'focalLengthU="abc"', 1))
+    with pytest.raises(CalibrationError, match="'down'.*focalLengthU='abc'"):
+        Rig.load(bad)
+    bad.write_text(_QCA.replace('r11="1" r12="0" r13="0" r21="0" r22="1"', 'r11="2" r12="0" r13="0" r21="0" r22="1"', 1))
+    with pytest.raises(CalibrationError, match="no rotation"):
+        Rig.load(bad)
+    bad.write_text(_QCA.replace('<transform r11="1" r12="0" r13="0" r21="0" r22="0" r23="1"', '<transfor r11="1" r12="0" r13="0" r21="0" r22="0" r23="1"').replace("</calibration>", "</calibration>"))
+    with pytest.raises(CalibrationError):
+        Rig.load(bad)
+    bad.write_text("<other/>")
+    with pytest.raises(CalibrationError, match="not a Qualisys calibration"):
+        Rig.load(bad)

@@ -1,6 +1,6 @@
 """Calibrated cameras and camera rigs: projection with lens distortion, viewing rays, and the two
-calibration formats the project reads (EasyMocap / ZJU-MoCap ``intri.yml`` + ``extri.yml``, and
-Pose2Sim / anipose ``Calib.toml``).
+calibration formats the project reads (EasyMocap / ZJU-MoCap ``intri.yml`` + ``extri.yml``,
+Pose2Sim / anipose ``Calib.toml``, and Qualisys Track Manager's ``.qca.txt``, see :func:`load_qca`).
 
 Conventions (OpenCV's pinhole model, the world of :mod:`hybridtrack.body`):
 
@@ -11,8 +11,8 @@ Conventions (OpenCV's pinhole model, the world of :mod:`hybridtrack.body`):
   (OpenCV's convention, so ``mask[v, u]`` is the pixel at ``(u, v)``).
 * Distortion: OpenCV's five coefficients ``(k1, k2, p1, p2, k3)``.
 
-Calibration files store metres (EasyMocap and Pose2Sim both do); they are converted to and from
-millimetres here, when read and written, and nowhere else.
+Calibration files store metres (EasyMocap and Pose2Sim both do; Qualisys stores millimetres); they
+are converted to and from millimetres here, when read and written, and nowhere else.
 """
 
 from __future__ import annotations
@@ -487,6 +487,102 @@ def load_toml(path, names: list[str] | None = None) -> "Rig":
     return rig
 
 
+#: Qualisys stores the intrinsics in sub-pixel units: 64 per pixel (``sensorMaxU`` = 64 x the
+#: sensor's last pixel column, e.g. 69568 = 64 x 1087 for a 1088-pixel-wide sensor).
+QCA_SUBPIXELS = 64.0
+
+#: Qualisys's camera frame looks along its -z axis with y up (OpenGL's); OpenCV's looks along +z
+#: with y down: the two differ by a half turn about x.
+_QCA_TO_OPENCV = np.diag([1.0, -1.0, -1.0])
+
+
+def _qca_float(node, key: str, where: str) -> float:
+    raw = node.get(key)
+    if raw is None:
+        raise CalibrationError(f"{where}: <{node.tag}> has no '{key}' attribute")
+    try:
+        v = float(raw)
+    except ValueError:
+        raise CalibrationError(f"{where}: <{node.tag}> {key}={raw!r} is not a number") from None
+    if not math.isfinite(v):
+        raise CalibrationError(f"{where}: <{node.tag}> {key}={raw!r} is not finite")
+    return v
+
+
+def load_qca(path, names: list[str] | None = None) -> "Rig":
+    """Read a Qualisys Track Manager calibration export (``*.qca.txt``, XML): one ``<camera>`` per
+    camera, named by its ``serial``; inactive cameras (``active="0"``) are skipped.
+
+    Units and conventions, as found in QTM's files (and checked on Pose2Sim's demo, whose person's
+    cap triangulates from its four views to a median of 15-35 px, the spread of a cap's
+    silhouette centroid seen from different sides; see ``bench/real_footage.py``):
+
+    * ``<intrinsic>`` in **sub-pixels, 64 per pixel**, on the whole sensor: ``fx =
+      focalLengthU / 64``, ``fy = focalLengthV / 64``, ``cx = centerPointU / 64 - left``,
+      ``cy = centerPointV / 64 - top`` where ``left``/``top`` are the ``<fov_video>`` window's
+      first pixel (the video is that window of the sensor); ``skew / 64`` is ``K[0, 1]``.
+      ``focallength`` (mm) is ignored. Integer pixel coordinates are pixel centres (the fov's
+      ``right="1087"`` is the last pixel's index of a 1088-pixel row); a half-pixel slip here
+      would be far below what the demo can show.
+    * ``<transform>``: ``x, y, z`` the camera's **centre in world millimetres**;
+      ``r11 .. r33`` (row i, column j) a rotation ``M`` from the world into Qualisys's camera
+      frame, which looks along **-z with y up**: ``X_cam = diag(1, -1, -1) M (X_world - C)`` in
+      OpenCV's frame, so ``R = diag(1, -1, -1) M`` and ``T = -R C``. (The other three readings,
+      ``M^T`` or without the half turn, put the triangulated cap 10-40 m away or behind cameras.)
+    * Distortion: Brown-Conrady on normalised coordinates, ``radialDistortion1..3`` = OpenCV's
+      ``k1, k2, k3`` and ``tangentalDistortion1, 2`` (QTM's spelling) = ``p1, p2`` (Pose2Sim
+      reads them the same way). On the demo the distortion moves the cap's reprojection by
+      under 1 px, so its sign conventions are taken from QTM and Pose2Sim, not measured.
+    * ``size``: left ``None`` (the sequence's frames give it): the demo's fov windows say 1088 x
+      1920 while two of its four videos are 1080 wide, so the window is not the video's size.
+    """
+    import xml.etree.ElementTree as ET
+
+    path = Path(path)
+    if not path.is_file():
+        raise CalibrationError(f"{path}: calibration file not found")
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        raise CalibrationError(f"{path}: not a Qualisys calibration (invalid XML: {exc})") from None
+    nodes = root.findall("cameras/camera")
+    if root.tag != "calibration" or not nodes:
+        raise CalibrationError(f"{path}: not a Qualisys calibration (expected <calibration><cameras><camera ...>)")
+    cams = []
+    for k, node in enumerate(nodes):
+        name = node.get("serial") or f"camera{k + 1}"
+        where = f"camera {name!r} (<camera> {k + 1} in {path})"
+        if node.get("active", "1").strip() == "0":
+            continue
+        parts = {tag: node.find(tag) for tag in ("transform", "intrinsic")}
+        for tag, child in parts.items():
+            if child is None:
+                raise CalibrationError(f"{where}: no <{tag}> element")
+        tr, intr = parts["transform"], parts["intrinsic"]
+        fov = node.find("fov_video")
+        left = _qca_float(fov, "left", where) if fov is not None else 0.0
+        top = _qca_float(fov, "top", where) if fov is not None else 0.0
+        f = {key: _qca_float(intr, key, where) for key in (
+            "focalLengthU", "focalLengthV", "centerPointU", "centerPointV",
+            "radialDistortion1", "radialDistortion2", "tangentalDistortion1", "tangentalDistortion2")}
+        k3 = _qca_float(intr, "radialDistortion3", where) if intr.get("radialDistortion3") is not None else 0.0
+        skew = _qca_float(intr, "skew", where) if intr.get("skew") is not None else 0.0
+        K = np.array([[f["focalLengthU"] / QCA_SUBPIXELS, skew / QCA_SUBPIXELS, f["centerPointU"] / QCA_SUBPIXELS - left],
+                      [0.0, f["focalLengthV"] / QCA_SUBPIXELS, f["centerPointV"] / QCA_SUBPIXELS - top],
+                      [0.0, 0.0, 1.0]])
+        M = np.array([[_qca_float(tr, f"r{i}{j}", where) for j in (1, 2, 3)] for i in (1, 2, 3)])
+        C = np.array([_qca_float(tr, axis, where) for axis in "xyz"])
+        R = check_rotation(_QCA_TO_OPENCV @ M, where, tol=1e-5)
+        dist = [f["radialDistortion1"], f["radialDistortion2"], f["tangentalDistortion1"], f["tangentalDistortion2"], k3]
+        cams.append(Camera(name, K=K, dist=dist, R=R, T=-R @ C))
+    if not cams:
+        raise CalibrationError(f"{path}: every camera is inactive (active=\"0\")")
+    rig = Rig(tuple(cams))
+    if names is not None:
+        rig = rig.subset(names)
+    return rig
+
+
 def _fmt(x: float) -> str:
     return repr(float(x))
 
@@ -576,11 +672,14 @@ class Rig:
     @classmethod
     def load(cls, folder, names: list[str] | None = None) -> "Rig":
         """Read a calibration: ``folder/intri.yml`` + ``extri.yml`` (EasyMocap), else a
-        ``Calib.toml`` / ``calibration.toml`` in ``folder`` (Pose2Sim / anipose). ``folder`` may
-        also be the path of a ``.toml`` file. ``names`` picks (and orders) a subset of cameras."""
+        ``Calib.toml`` / ``calibration.toml`` in ``folder`` (Pose2Sim / anipose), else a Qualisys
+        ``*.qca.txt``. ``folder`` may also be the path of a ``.toml`` or ``.qca.txt`` file.
+        ``names`` picks (and orders) a subset of cameras."""
         p = Path(folder)
         if p.is_file() and p.suffix.lower() == ".toml":
             return load_toml(p, names)
+        if p.is_file() and p.name.lower().endswith(".qca.txt"):
+            return load_qca(p, names)
         if not p.is_dir():
             raise CalibrationError(f"{p}: calibration folder not found")
         if (p / "intri.yml").exists() or (p / "extri.yml").exists():
@@ -588,7 +687,10 @@ class Rig:
         tomls = sorted(q for q in p.glob("*.toml") if q.stem.lower().startswith("calib"))
         if tomls:
             return load_toml(tomls[0], names)
-        raise CalibrationError(f"{p}: no calibration found (expected intri.yml + extri.yml, or Calib.toml)")
+        qcas = sorted(q for q in p.iterdir() if q.is_file() and q.name.lower().endswith(".qca.txt"))
+        if qcas:
+            return load_qca(qcas[0], names)
+        raise CalibrationError(f"{p}: no calibration found (expected intri.yml + extri.yml, Calib.toml or *.qca.txt)")
 
     def save(self, folder) -> None:
         """Write ``folder/intri.yml`` and ``folder/extri.yml`` (EasyMocap layout, T in metres;
@@ -639,4 +741,4 @@ class Rig:
         path.write_text("\n".join(lines), encoding="utf-8")
 
 
-__all__ = ["Camera", "Rig", "MM_PER_M", "check_rotation", "load_easymocap", "load_toml"]
+__all__ = ["Camera", "Rig", "MM_PER_M", "QCA_SUBPIXELS", "check_rotation", "load_easymocap", "load_qca", "load_toml"]

@@ -146,7 +146,16 @@ class _Video:
         self.fps = float(self.cap.get(cv2.CAP_PROP_FPS) or 0.0)
         self.size = (int(self.cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(self.cap.get(cv2.CAP_PROP_FRAME_HEIGHT)))
 
+    #: A forward jump up to this many frames decodes its way there instead of seeking (a seek
+    #: decodes from the last key frame, often further back).
+    MAX_SKIP = 60
+
     def read(self, i: int) -> np.ndarray:
+        if self.next <= i <= self.next + self.MAX_SKIP and self.next >= 0:
+            while self.next < i:
+                if not self.cap.grab():
+                    break
+                self.next += 1
         if i != self.next:
             self.cap.set(cv2.CAP_PROP_POS_FRAMES, i)
         ok, img = self.cap.read()

@@ -1,0 +1,136 @@
+"""The background estimated from the take itself (no empty-scene frames): the plate of a rendered
+scene recovered, the bystander kept in the background, too-short takes refused."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from hybridtrack.background import (BackgroundEstimateConfig, BackgroundEstimateError, estimate_camera, fit_from_take,
+                                    plate_median,
+                                    plate_mode)
+from hybridtrack.cameras import Rig
+from hybridtrack.errors import HybridTrackError, InputDataError
+from hybridtrack.mocap import procedural
+from hybridtrack.silhouettes import SilhouetteConfig
+from hybridtrack.synth import Renderer, SynthConfig
+
+SEED = 20261215
+SIZE = (160, 120)
+N = 60
+
+
+@pytest.fixture(scope="module")
+def renderer():
+    return Renderer(Rig.default(3, SIZE), SynthConfig(size=SIZE, seed=1))
+
+
+def _frames(renderer, kind):
+    clip = procedural.generate(kind, N, fps=30.0, seed=3)
+    return clip, [renderer.render_frame(clip.joints[i], None, i) for i in range(N)]
+
+
+@pytest.fixture(scope="module")
+def walk(renderer):
+    return _frames(renderer, "walk")
+
+
+@pytest.fixture(scope="module")
+def box(renderer):
+    return _frames(renderer, "box")
+
+
+def _truth(renderer, k):
+    """The renderer's empty scene of camera k as BGR float (what its noise-free frames show)."""
+    return cv2.cvtColor(np.clip(renderer.backgrounds[k] + 0.5, 0, 255).astype(np.uint8), cv2.COLOR_RGB2BGR).astype(np.float32)
+
+
+def _errors(renderer, frames, method):
+    out = []
+    for k, name in enumerate(renderer.names):
+        cb = estimate_camera(name, lambda i, n: frames[i].images[n], N, BackgroundEstimateConfig(method=method))
+        err = np.abs(cb.plate - _truth(renderer, k)).mean(axis=2)
+        cover = np.mean([f.masks[name] for f in frames], axis=0)
+        out.append((err, cover))
+    return out
+
+
+def test_plate_recovered_when_the_person_walks_through(renderer, walk):
+    # Noise "default": sensor sigma 4 grey levels, a shadow, JPEG-free. Errors in grey levels
+    # (mean over the channels). Measured: 0.9-1.4 over the image, 1.3-4.6 on the pixels the person
+    # covered in some but at most half of the 60 frames.
+    _, frames = walk
+    for err, cover in _errors(renderer, frames, "mode"):
+        passed = (cover > 0) & (cover <= 0.5)
+        assert passed.sum() > 1000
+        assert err.mean() < 2.0
+        assert err[passed].mean() < 6.0
+
+
+def test_plate_recovered_when_the_person_stays_near_one_place(renderer, box):
+    # Boxing on the spot: 1.4-1.9 % of each image is never uncovered (no take can show it) and the
+    # shadow under the feet stays put (it is the background's, for the subtraction). Measured: mean
+    # error 3.3-4.0 over the image; on the pixels uncovered at least half the time 13-26.
+    _, frames = box
+    for err, cover in _errors(renderer, frames, "mode"):
+        assert 0.0 < np.mean(cover == 1.0) < 0.03
+        assert err.mean() < 5.0
+        # Where the person never goes, the scene itself, but for the shadow around the feet
+        # (measured: 1.9 % of those pixels off by more than 20).
+        assert np.mean(err[cover == 0] > 20) < 0.03
+
+
+def test_mode_keeps_a_value_present_in_a_minority_of_frames():
+    # A pixel that shows the scene (100) in 30 % of the frames and a spread of person values in the
+    # rest: the median gives a person value, the mode the scene.
+    rng = np.random.default_rng(SEED)
+    K = 40
+    stack = np.empty((K, 8, 8, 3), np.uint8)
+    scene = np.full((8, 8, 3), 100, np.uint8)
+    for t in range(K):
+        stack[t] = scene if t % 10 < 3 else rng.integers(140, 255, (8, 8, 3), dtype=np.uint8)
+    plate, support = plate_mode(stack, 2.5)
+    np.testing.assert_allclose(plate, 100.0)
+    np.testing.assert_allclose(support, 12 / K)
+    assert np.all(np.abs(plate_median(stack) - 100) > 30)
+
+
+def test_bystander_stays_background(renderer, walk):
+    # A second figure standing still, composited behind the walking person in every frame.
+    clip, frames = walk
+    still = renderer.render_frame(clip.joints[0] + np.array([900.0, 900.0, 0.0]), None, 0)
+    images = []
+    for f in frames:
+        view = {}
+        for name in renderer.names:
+            by = still.masks[name] & ~f.masks[name]
+            img = f.images[name].copy()
+            img[by] = still.images[name][by]
+            view[name] = img
+        images.append(view)
+    shown = [n for n in renderer.names if still.masks[n].sum() > 200]
+    assert shown, "the bystander must be in view"
+    model, est = fit_from_take(renderer.names, lambda i, name: images[i][name], N, SilhouetteConfig())
+    assert est.n_frames == N
+    ious = {n: [] for n in shown}
+    for t in (10, 30, 50):
+        masks = model.segment(images[t])
+        for n in shown:
+            person = frames[t].masks[n]
+            by = still.masks[n] & ~person
+            m = masks[n] > 0
+            assert np.mean(m[by]) < 0.05, (t, n)  # the bystander is not foreground
+            ious[n].append(np.count_nonzero(m & person) / max(1, np.count_nonzero(m | person)))
+    # The person is (measured at 160 x 120: mean IoU 0.68-0.84 over the views; the renderer's
+    # own empty-scene frames give 0.76-0.84 here).
+    for n in shown:
+        assert np.mean(ious[n]) > 0.5, (n, ious[n])
+
+
+def test_too_short_a_take_is_refused():
+    with pytest.raises(BackgroundEstimateError, match="camera 'C1'.*3 frames") as info:
+        estimate_camera("C1", lambda i, n: np.zeros((20, 20, 3), np.uint8), 3)
+    assert isinstance(info.value, HybridTrackError)
+    with pytest.raises(InputDataError, match="method"):
+        BackgroundEstimateConfig(method="mean")
