@@ -56,7 +56,9 @@ class BackgroundEstimateConfig:
     grey levels (the luma-weighted mean of the channels' absolute differences) for "the same
     value"; with ``tolerance_from_noise`` at least ``noise_k`` times the camera's noise (the
     median distance between consecutive frames). ``threshold_k``: step 3's threshold for "the
-    person", in tolerances. ``margin_px``: dilation of the person's pixels in step 3, in
+    person", in tolerances; the cleaned frames replace only pixels at least ``clean_min`` grey
+    levels off as well (measured on the Pose2Sim demo: replacing everything above 3.75 there made
+    its flickering walkway "still" to the subtractor, and large false blobs followed). ``margin_px``: dilation of the person's pixels in step 3, in
     full-resolution pixels (the boundary's blur and the vote's coarse resolution).
     ``clean_frames``: how many cleaned frames :meth:`BackgroundEstimate.frames` gives.
     """
@@ -69,6 +71,7 @@ class BackgroundEstimateConfig:
     tolerance_from_noise: bool = True
     noise_k: float = 2.5
     threshold_k: float = 1.5
+    clean_min: float = 8.0
     margin: float = 0.004
     clean_frames: int = 20
 
@@ -268,8 +271,11 @@ def estimate_camera(name: str, read, n_frames: int, config: BackgroundEstimateCo
     # Step 3: the person's pixels (farther than the threshold from the plate) and the plate again
     # from the frames' other pixels.
     threshold = c.threshold_k * tol
-    person_low = resid > threshold
-    grown = _grow(person_low, max(2.0, c.margin * low.shape[1]))
+    grown = _grow(resid > threshold, max(2.0, c.margin * low.shape[1]))
+    # The cleaned frames replace only what is surely the person (at least clean_min grey levels
+    # off): pixels that flicker or catch reflections must keep their own values there, or the
+    # subtractor learns them as still and flags them later.
+    person_low = resid > max(threshold, c.clean_min)
     # The plate again, at full resolution, from the frames' pixels away from the person.
     h, w = first.shape[:2]
     total = np.zeros((h, w, 3), np.float32)
@@ -324,5 +330,41 @@ def fit_from_take(names, read, n_frames: int, silhouettes=None, config: Backgrou
     return model, est
 
 
-__all__ = ["BackgroundEstimate", "BackgroundEstimateConfig", "BackgroundEstimateError", "CameraBackground",
+BACKGROUND_MODES = ("auto", "plate", "estimate")
+
+
+def background_for(sequence, silhouettes=None, mode: str = "auto", config: BackgroundEstimateConfig | None = None,
+                   echo=None):
+    """The :class:`~hybridtrack.silhouettes.BackgroundModel` of ``sequence``:
+    ``(model, estimate or None)``.
+
+    ``mode="plate"``: learnt from ``background/`` (the empty scene; an error when it is missing);
+    ``"estimate"``: estimated from the take (:func:`fit_from_take`) even when ``background/``
+    exists; ``"auto"`` (default): the plate when ``background/`` exists, else the estimate. When
+    estimated, ``echo`` (e.g. ``print``) gets a message saying so and from how many frames.
+    """
+    from .errors import InputDataError
+    from .silhouettes import BackgroundModel
+
+    if mode not in BACKGROUND_MODES:
+        raise InputDataError(f"background must be one of {BACKGROUND_MODES}, got {mode!r}")
+    has_plate = bool(getattr(sequence, "has_background", True))
+    if mode == "plate" or (mode == "auto" and has_plate):
+        backgrounds = {name: sequence.background(name) for name in sequence.camera_names}
+        return BackgroundModel.fit(sequence.camera_names, backgrounds, silhouettes), None
+
+    def read(i, name):
+        return sequence.read_camera(i, name)[0]
+
+    where = str(getattr(sequence, "folder", "the sequence"))
+    model, est = fit_from_take(sequence.camera_names, read, int(sequence.n_frames), silhouettes, config, where)
+    if echo is not None:
+        unseen = max(est.unseen_fraction.values())
+        echo(f"{where}: {'no background/ folder: ' if not has_plate else ''}the background was estimated from the take, "
+             f"{est.n_frames} of its {sequence.n_frames} frames per camera (per-pixel {est.config.method}; "
+             f"{100 * unseen:.1f} % of the pixels never seen uncovered)")
+    return model, est
+
+
+__all__ = ["BACKGROUND_MODES", "BackgroundEstimate", "background_for", "BackgroundEstimateConfig", "BackgroundEstimateError", "CameraBackground",
            "estimate_background", "estimate_camera", "estimate_frames", "fit_from_take", "plate_median", "plate_mode", "sample_indices"]

@@ -12,7 +12,8 @@ projections of one body. :class:`MultiViewConsistency` tests that on a voxel gri
 2. a voxel is occupied when it falls inside the (slightly dilated, ``slack_px``: calibration
    error) silhouette of every view that sees it, and at least two views do (a view whose
    silhouette is empty is left out, as in :func:`hybridtrack.hull.visual_hull`);
-3. the occupied voxels, projected back and grown by a voxel's footprint, are each view's
+3. the occupied voxels' largest connected cluster (and clusters of comparable size) is the
+   person; those voxels, projected back and grown by a voxel's footprint, are each view's
    *support*; the view's mask is cut to its support, and a connected component that loses more
    than ``min_kept_fraction`` of its area goes entirely.
 
@@ -38,7 +39,10 @@ class ConsistencyConfig:
     of the silhouettes for the calibration's error and ``grow_px`` of the support beyond the
     voxels' footprint, both in full-resolution pixels; ``min_kept_fraction``: a component keeps
     at least this fraction of its area inside the support or is dropped. ``min_views``: views
-    that must see a voxel (``None``: all the rig's but one, at least 2)."""
+    that must see a voxel (``None``: all the rig's but one, at least 2). ``largest_only``: keep
+    only the occupied voxels' largest connected cluster and those at least
+    ``min_cluster_fraction`` of its size (the phantom volume where a bystander's cones meet the
+    person's is usually a cluster of its own)."""
 
     voxel_mm: float = 50.0
     half_width_mm: float = 2500.0
@@ -48,6 +52,9 @@ class ConsistencyConfig:
     grow_px: int = 16
     min_kept_fraction: float = 0.5
     min_views: int | None = None
+    largest_only: bool = True
+    fill_holes: bool = True
+    min_cluster_fraction: float = 0.1
 
     def __post_init__(self) -> None:
         if not (self.voxel_mm > 0 and self.half_width_mm > self.voxel_mm):
@@ -114,6 +121,7 @@ class MultiViewConsistency:
             seen_by += inside
         need = max(2, len(rig) - 1) if c.min_views is None else c.min_views
         keep = seen_by >= need
+        self.grid_index_ = np.flatnonzero(keep)
         self.voxels_ = voxels[keep]
         self.pixels_ = {n: p[keep] for n, p in self.pixels_.items()}
         self.occupied_ = np.zeros(0, bool)
@@ -122,11 +130,12 @@ class MultiViewConsistency:
         ws, hs = self.small_sizes_[name]
         return cv2.resize(np.where(mask > 0, np.uint8(255), np.uint8(0)), (ws, hs), interpolation=cv2.INTER_AREA) > 0
 
-    def occupancy(self, masks: dict) -> np.ndarray:
-        """Occupied voxels (bool, one per :attr:`voxels_` row) of ``masks`` (name -> (h, w))."""
+    def occupancy(self, masks: dict, missing: int = 0) -> np.ndarray:
+        """Occupied voxels (bool, one per :attr:`voxels_` row) of ``masks`` (name -> (h, w)):
+        inside the silhouettes of all the views that see them but ``missing``."""
         c = self.config
         slack = _disc(c.slack_px * c.scale * 2)
-        occ = np.ones(len(self.voxels_), bool)
+        out = np.zeros(len(self.voxels_), np.int16)
         n_in = np.zeros(len(self.voxels_), np.int16)
         for name, mask in masks.items():
             if name not in self.pixels_:
@@ -140,12 +149,30 @@ class MultiViewConsistency:
             seen = p >= 0
             hit = np.zeros(len(p), bool)
             hit[seen] = small.ravel()[p[seen]]
-            occ &= hit | ~seen
+            out += seen & ~hit
             n_in += hit
-        return occ & (n_in >= 2)
+        occ = (out <= missing) & (n_in >= 2)
+        if c.largest_only and occ.any():
+            occ = self._largest(occ)
+        return occ
 
-    def support(self, name: str, occupied: np.ndarray) -> np.ndarray:
-        """The image region (bool, the test's scale) of camera ``name`` the occupied voxels cover."""
+    def _largest(self, occ: np.ndarray) -> np.ndarray:
+        """The occupied voxels' largest 26-connected cluster, and the clusters at least
+        ``min_cluster_fraction`` of its size (a hand the hull cut off at the wrist)."""
+        from scipy import ndimage
+
+        grid = np.zeros(int(np.prod(self.grid_shape_)), bool)
+        grid[self.grid_index_[occ]] = True
+        labels, n = ndimage.label(grid.reshape(self.grid_shape_), structure=np.ones((3, 3, 3), bool))
+        if n <= 1:
+            return occ
+        sizes = np.bincount(labels.ravel())[1:]
+        keep = np.concatenate([[False], sizes >= self.config.min_cluster_fraction * sizes.max()])
+        return keep[labels.ravel()[self.grid_index_]] & occ
+
+    def support(self, name: str, occupied: np.ndarray, grow: bool = True) -> np.ndarray:
+        """The image region (bool, the test's scale) of camera ``name`` the occupied voxels cover
+        (``grow``: and ``grow_px`` beyond)."""
         c = self.config
         ws, hs = self.small_sizes_[name]
         p = self.pixels_[name]
@@ -155,7 +182,7 @@ class MultiViewConsistency:
         cam = self.rig[name]
         depth = np.median(cam.depth(self.voxels_[occupied])) if occupied.any() else 3000.0
         footprint = cam.K[0, 0] * c.voxel_mm / max(depth, 1.0) * c.scale
-        k = _disc(footprint * 1.5 + 2 * c.grow_px * c.scale)
+        k = _disc(footprint * 1.5 + (2 * c.grow_px * c.scale if grow else 0.0))
         if k is not None:
             out = cv2.dilate(out, k)
         return out > 0
@@ -165,6 +192,9 @@ class MultiViewConsistency:
         Returns ``name -> uint8 0/255`` at the masks' resolution."""
         occ = self.occupancy(masks)
         self.occupied_ = occ
+        fill = None
+        if self.config.fill_holes and len(masks) >= 3 and occ.any():
+            fill = self._largest(self.occupancy(masks, missing=1)) if self.config.largest_only else self.occupancy(masks, 1)
         out = {}
         for name, mask in masks.items():
             m = np.where(mask > 0, np.uint8(255), np.uint8(0))
@@ -180,6 +210,14 @@ class MultiViewConsistency:
                 ok = kept >= self.config.min_kept_fraction * stats[:, cv2.CC_STAT_AREA]
                 ok[0] = False
                 cut = np.where(ok[labels], cut, np.uint8(0)).astype(np.uint8)
+            if fill is not None and fill.any():
+                # Holes the other views contradict: inside this mask's outer outline, covered by
+                # the voxels all views but (at most) one agree on.
+                outline = np.zeros_like(cut)
+                contours, _ = cv2.findContours(cut, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+                cv2.drawContours(outline, contours, -1, 255, thickness=cv2.FILLED)
+                add = cv2.resize(self.support(name, fill, grow=False).view(np.uint8) * 255, (w, h), interpolation=cv2.INTER_NEAREST)
+                cut = cv2.bitwise_or(cut, cv2.bitwise_and(outline, add))
             out[name] = cut
         return out
 

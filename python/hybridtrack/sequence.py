@@ -1,9 +1,12 @@
 """The sequence folder, the project's input (the EasyMocap / ZJU-MoCap layout)::
 
-    SEQ/intri.yml  SEQ/extri.yml (or SEQ/Calib.toml)   calibration, metres (see cameras.py)
+    SEQ/intri.yml  SEQ/extri.yml (or SEQ/Calib.toml,    calibration, metres (see cameras.py)
+                  or a Qualisys SEQ/*.qca.txt)
     SEQ/images/<name>/000000.jpg (or .png) ...          synchronized: same file name = same instant
     SEQ/videos/<name>.mp4                               instead of images/<name>/
-    SEQ/background/<name>/*.jpg (or <name>.mp4)         frames of the empty scene
+    SEQ/background/<name>/*.jpg (or <name>.mp4)         frames of the empty scene (optional: without
+                                                        them the background is estimated from the
+                                                        take itself, hybridtrack.background)
     SEQ/masks/<name>/000000.png                         optional silhouettes, non-zero = person
     SEQ/ground_truth.npz                                optional: joints (T, 15, 3) mm, joint_names, fps, frames
 
@@ -277,6 +280,13 @@ class Sequence:
     @property
     def has_masks(self) -> bool:
         return self._masks is not None
+
+    @property
+    def has_background(self) -> bool:
+        """Whether ``background/`` holds frames of the empty scene for every camera (a folder
+        ``background/<name>/`` or a video ``background/<name>.mp4``)."""
+        root = self.folder / "background"
+        return root.is_dir() and all((root / n).is_dir() or _find_video(root, n) is not None for n in self.camera_names)
 
     def background(self, name: str) -> list[np.ndarray]:
         """The frames of the empty scene seen by camera ``name`` (BGR uint8)."""

@@ -1,0 +1,207 @@
+"""Real footage: Pose2Sim's 4-camera demo (BSD-3), tracked end to end with no empty-scene frames.
+
+    python bench/real_footage.py [--quick] [--prior walking|boxing|both] [--cache DIR]
+
+Fetches ``pose2sim==0.10.49`` with pip (``pip download --no-deps``) into a cache folder (default
+``~/.cache/hybridtrack/pose2sim``), unpacks ``Pose2Sim/Demo_SinglePerson/videos/cam0{1..4}.mp4``
+and ``calibration/Calib.qca.txt`` into a sequence folder there (never into the repository),
+trains motion priors on ``../shared/data/mocap`` (CMU 07_05 "slow walk"; CMU 135_06 karate kata
+for boxing), and tracks the take self-initialised, the background estimated from the take itself
+(the demo has no empty-scene frames). Writes to ``bench/results/``:
+
+* ``real_footage.md``: per prior and camera the mean IoU of the projected model's silhouette
+  against the mask, the fraction of frames at IoU >= 0.7, frames/s, the background estimate and
+  the cap's triangulation (the calibration check);
+* ``real_footage_sheet.png``: a contact sheet, frames x 4 cameras, model in green, the mask's
+  outline in red, each tile labelled with its IoU.
+
+There is no ground truth for this take: the IoU against the masks and the contact sheet are the
+measures, and nothing here was tuned on a held-out part (the silhouette settings were chosen by
+looking at frames 10, 50 and 90; every frame is reported).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+import zipfile
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "python"))
+
+from hybridtrack.api import load_prior, make_tracker  # noqa: E402
+from hybridtrack.evaluate import load_track  # noqa: E402
+from hybridtrack.overlay import contact_sheet, iou_summary, model_mask_iou, write_overlay_videos  # noqa: E402
+from hybridtrack.sequence import Sequence  # noqa: E402
+
+WHEEL = "pose2sim==0.10.49"
+DEMO = "Pose2Sim/Demo_SinglePerson/"
+CAMERAS = ("cam01", "cam02", "cam03", "cam04")
+MOCAP = ROOT.parent / "shared" / "data" / "mocap"
+PRIORS = {
+    "walking": (MOCAP / "walking" / "07_05.amc", MOCAP / "walking" / "07.asf"),
+    "boxing": (MOCAP / "boxing" / "135_06.amc", MOCAP / "boxing" / "135.asf"),
+}
+
+
+def fetch(cache: Path) -> Path:
+    """The demo as a sequence folder ``cache/demo`` (Calib.qca.txt + videos/), fetched with pip."""
+    seq = cache / "demo"
+    if all((seq / "videos" / f"{c}.mp4").is_file() for c in CAMERAS) and (seq / "Calib.qca.txt").is_file():
+        return seq
+    cache.mkdir(parents=True, exist_ok=True)
+    wheels = sorted(cache.glob("pose2sim-0.10.49-*.whl"))
+    if not wheels:
+        subprocess.run([sys.executable, "-m", "pip", "download", WHEEL, "--no-deps", "-d", str(cache), "-q"], check=True)
+        wheels = sorted(cache.glob("pose2sim-0.10.49-*.whl"))
+    (seq / "videos").mkdir(parents=True, exist_ok=True)
+    with zipfile.ZipFile(wheels[0]) as z:
+        (seq / "Calib.qca.txt").write_bytes(z.read(DEMO + "calibration/Calib.qca.txt"))
+        for c in CAMERAS:
+            (seq / "videos" / f"{c}.mp4").write_bytes(z.read(DEMO + f"videos/{c}.mp4"))
+    return seq
+
+
+def train(name: str, work: Path) -> Path:
+    """The motion prior of ``name`` (M = 20, m = 3, as ``hybridtrack train`` makes it)."""
+    from hybridtrack.mocap import load_motion
+    from hybridtrack.prior import VQPCAPrior
+
+    out = work / f"prior_{name}.npz"
+    if not out.is_file():
+        motion, skeleton = PRIORS[name]
+        if not motion.is_file():
+            raise SystemExit(f"{motion}: the motion capture data is missing (../shared/data/mocap)")
+        clip = load_motion(motion, skeleton=skeleton)
+        prior = VQPCAPrior(n_regions=20, n_dims=3, random_state=0)
+        prior.fit(clip.poses, [clip.n_frames], body=clip.body, names=[clip.source])
+        work.mkdir(parents=True, exist_ok=True)
+        prior.save(out)
+    return out
+
+
+def cap_triangulation(seq: Sequence, frames) -> dict:
+    """The calibration check: the cyan cap's centroid in each view, triangulated (DLT on
+    undistorted points), reprojected; per camera the median and the 90th percentile of the
+    reprojection error over the frames where every view sees the cap (at least 800 pixels)."""
+    errs = []
+    for f in frames:
+        obs = []
+        for cam in seq.rig:
+            img = seq.read_camera(int(f), cam.name)[0]
+            m = cv2.inRange(cv2.cvtColor(img, cv2.COLOR_BGR2HSV), (80, 120, 100), (100, 255, 255))
+            n, _, st, cen = cv2.connectedComponentsWithStats(m)
+            if n < 2:
+                break
+            k = 1 + int(np.argmax(st[1:, cv2.CC_STAT_AREA]))
+            if st[k, cv2.CC_STAT_AREA] < 800:
+                break
+            obs.append(cen[k])
+        if len(obs) != len(seq.rig):
+            continue
+        A = []
+        for cam, uv in zip(seq.rig, obs):
+            x, y = cam.pixels_to_normalized(uv[None])[0]
+            P = np.hstack([cam.R, cam.T[:, None]])
+            A += [x * P[2] - P[0], y * P[2] - P[1]]
+        X = np.linalg.svd(np.array(A))[2][-1]
+        X = X[:3] / X[3]
+        errs.append([float(np.linalg.norm(cam.project(X[None])[0] - uv)) for cam, uv in zip(seq.rig, obs)])
+    e = np.array(errs)
+    return {"frames": len(errs), **{c.name: (float(np.median(e[:, i])), float(np.percentile(e[:, i], 90)))
+                                    for i, c in enumerate(seq.rig)}} if len(errs) else {"frames": 0}
+
+
+def run(seq_dir: Path, prior_path: Path, out: Path, stop: int | None, seed: int = 0) -> dict:
+    from hybridtrack.pipeline import FrontEnd
+    from hybridtrack.tracker import TrackerConfig
+
+    seq = Sequence.open(seq_dir)
+    tracker = make_tracker(load_prior(prior_path), "hybrid", threads=2, seed=seed, config=TrackerConfig(),
+                           lost_distance=REAL_LOST_DISTANCE)
+    t0 = time.perf_counter()
+    fe = FrontEnd(seq, tracker.config.silhouettes, tracker.config.hull, background="auto", echo=print)
+    t_bg = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    tracker.run(seq, out_dir=out, stop=stop, front_end=fe)
+    t_track = time.perf_counter() - t1
+    track = load_track(out)
+    ious = model_mask_iou(track, seq.rig, fe.masks, tracker.body)
+    t2 = time.perf_counter()
+    write_overlay_videos(seq, track, out, fe.masks, tracker.body)
+    t_videos = time.perf_counter() - t2
+    summary = json.loads((out / "summary.json").read_text())
+    return {"seq": seq, "track": track, "ious": ious, "masks": fe.masks, "body": tracker.body,
+            "estimate": fe.background_estimate, "summary": summary, "n": len(track["frames"]),
+            "seconds": {"background": t_bg, "tracking": t_track, "videos": t_videos}}
+
+
+#: The tracker's re-initialisation threshold on D (mm^2) for this footage: the cylinder model
+#: on a real body's hull leaves D at 1,400-1,600 in every frame (against ~300 on renders), so the
+#: default 600 re-initialised every third frame.
+REAL_LOST_DISTANCE = 3000.0
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help="the first 30 frames, the boxing prior only")
+    ap.add_argument("--prior", choices=("walking", "boxing", "both"), default="both")
+    ap.add_argument("--cache", type=Path, default=Path.home() / ".cache" / "hybridtrack" / "pose2sim")
+    ap.add_argument("--results", type=Path, default=ROOT / "bench" / "results")
+    args = ap.parse_args(argv)
+    stop = 30 if args.quick else None
+    priors = ["boxing"] if args.quick else (["walking", "boxing"] if args.prior == "both" else [args.prior])
+    seq_dir = fetch(args.cache)
+    work = args.cache / "work"
+    runs = {}
+    for p in priors:
+        print(f"[real] tracking with the {p} prior")
+        runs[p] = run(seq_dir, train(p, work), work / f"out_{p}", stop)
+    means = {p: np.nanmean([v for vals in r["ious"].values() for v in vals if v is not None]) for p, r in runs.items()}
+    best = max(means, key=means.get)
+    r = runs[best]
+    n = r["n"]
+    frames = [int(f) for f in np.asarray(r["track"]["frames"])]
+    picks = [frames[int(round(k))] for k in np.linspace(0, len(frames) - 1, 5)]
+    args.results.mkdir(parents=True, exist_ok=True)
+    sheet = contact_sheet(r["seq"], r["track"], picks, args.results / "real_footage_sheet.png", r["masks"], r["body"], 420, r["ious"])
+    cap = cap_triangulation(r["seq"], range(0, n, 5))
+    lines = ["# Real footage: Pose2Sim's Demo_SinglePerson (4 x 1088/1080 x 1920, 60 fps, no empty scene)", "",
+             f"`python bench/real_footage.py{' --quick' if args.quick else ''}`; {n} frames; the background estimated "
+             "from the take (per-pixel mode, `hybridtrack.background`), multi-view consistency pruning and hole filling "
+             "(`hybridtrack.consistency`), hybrid filter (40 particles), self-initialised, "
+             f"`lost_distance` {REAL_LOST_DISTANCE:.0f}. No ground truth exists: the IoU is the projected cylinder model's "
+             "silhouette against the mask the tracker used, at a quarter of the resolution.", "",
+             "| prior | camera | mean IoU | min IoU | frames with IoU >= 0.7 |", "|---|---|---|---|---|"]
+    for p, rr in runs.items():
+        for name, s in iou_summary(rr["ious"]).items():
+            lines.append(f"| {p} | {name} | {s['mean']:.3f} | {s['min']:.3f} | {100 * s['fraction_at_least_0.7']:.0f} % |")
+    lines += ["", "| prior | frames/s (wall, front end + tracking) | re-initialisations | background estimate s | mean IoU |",
+              "|---|---|---|---|---|"]
+    for p, rr in runs.items():
+        t = rr["summary"].get("timing", {})
+        lines.append(f"| {p} | {t.get('frames_per_second_wall', float('nan')):.2f} | {rr['summary'].get('reinitialisations')} | "
+                     f"{rr['seconds']['background']:.0f} | {means[p]:.3f} |")
+    est = r["estimate"]
+    lines += ["", f"Better prior: **{best}** (mean IoU over cameras and frames {means[best]:.3f}).", "",
+              f"Background: {est.n_frames} frames per camera; camera noise (median step between frames) "
+              + ", ".join(f"{n_}: {c.sigma:.1f}" for n_, c in est.cameras.items()) + "; pixels never seen uncovered "
+              + ", ".join(f"{n_}: {100 * c.unseen_fraction:.2f} %" for n_, c in est.cameras.items()) + ".", "",
+              f"Calibration check (cap centroid triangulated from the 4 views, {cap.get('frames', 0)} frames): reprojection "
+              "error median / 90th percentile px " + ", ".join(f"{k}: {v[0]:.1f} / {v[1]:.1f}" for k, v in cap.items() if k != "frames")
+              + " (the centroid of a cap's visible part moves with the viewpoint, so this bounds the calibration's error from above).",
+              "", f"Contact sheet: `{sheet.relative_to(ROOT)}` (frames {picks}, the {best} prior)."]
+    (args.results / "real_footage.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
