@@ -138,38 +138,39 @@ def test_too_short_a_take_is_refused():
 
 @pytest.fixture(scope="module")
 def no_plate_sequence(tmp_path_factory):
-    """A rendered walk with no background/ folder: 4 cameras, 320 x 240, 24 frames."""
+    """A rendered walk with no background/ frames: 3 cameras, 320 x 240, 40 frames."""
     from hybridtrack.synth import render_sequence
 
-    clip = procedural.generate("walk", 24, fps=30.0, seed=5)
-    out = render_sequence(clip, tmp_path_factory.mktemp("seq") / "seq", rig=Rig.default(4, (320, 240)),
+    clip = procedural.generate("walk", 40, fps=30.0, seed=5)
+    out = render_sequence(clip, tmp_path_factory.mktemp("seq") / "seq", rig=Rig.default(3, (320, 240)),
                           config=SynthConfig(size=(320, 240), seed=2, n_background=0))
-    assert not (out / "background").exists() or not any((out / "background").iterdir())
+    assert not any((out / "background").rglob("*.jpg"))  # only empty camera folders
     return out
 
 
 def test_a_sequence_without_background_tracks(no_plate_sequence, tmp_path, capsys):
     import json
-    import shutil
 
     from hybridtrack.api import track_sequence
     from hybridtrack.prior import VQPCAPrior
 
-    shutil.rmtree(no_plate_sequence / "background", ignore_errors=True)
     train = procedural.generate("walk", 120, fps=30.0, seed=6)
     prior = VQPCAPrior(n_regions=8, n_dims=3, random_state=0).fit(train.poses)
-    summary = track_sequence(no_plate_sequence, prior, tmp_path / "out", threads=1, echo=print)
+    # The background from all 40 frames (a walk of 16 frames leaves the person in the plate
+    # wherever he spent most of them); the first 16 frames tracked.
+    summary = track_sequence(no_plate_sequence, prior, tmp_path / "out", threads=1, stop=16, echo=print)
     said = capsys.readouterr().out
-    assert "background was estimated" in said and "24 of its 24 frames" in said
-    assert summary["complete"] and summary["frames_done"] == 24
-    assert summary["background"]["estimated"] and summary["background"]["frames"] == 24
-    assert json.loads((tmp_path / "out" / "summary.json").read_text())["background"]["frames"] == 24
+    assert "background was estimated" in said and "40 of its 40 frames" in said
+    assert summary["complete"] and summary["frames_done"] == 16
+    assert summary["background"]["estimated"] and summary["background"]["frames"] == 40
+    assert json.loads((tmp_path / "out" / "summary.json").read_text())["background"]["frames"] == 40
     # The model's silhouette against the masks, per camera per frame.
     ious = summary["model_iou"]["per_frame"]
-    assert sorted(ious) == ["C1", "C2", "C3", "C4"] and all(len(v) == 24 for v in ious.values())
+    assert sorted(ious) == ["C1", "C2", "C3"] and all(len(v) == 16 for v in ious.values())
+    # Measured: mean IoU 0.58-0.70 per camera, joint error 40 mm (32 mm and IoU 0.78-0.83 with
+    # the renderer's empty-scene frames).
     assert np.nanmean([x for v in ious.values() for x in v if x is not None]) > 0.5
-    # And it tracks: the joints against the renderer's truth (a small prior, 24 frames).
-    assert summary["metrics"]["mpjpe_mm"] < 80.0
+    assert summary["metrics"]["mpjpe_mm"] < 60.0
 
 
 def test_a_take_too_short_for_its_background_is_a_clear_error(tmp_path):
@@ -180,9 +181,6 @@ def test_a_take_too_short_for_its_background_is_a_clear_error(tmp_path):
     clip = procedural.generate("walk", 3, fps=30.0, seed=5)
     seq = render_sequence(clip, tmp_path / "short", rig=Rig.default(3, (96, 72)),
                           config=SynthConfig(size=(96, 72), seed=2, n_background=0))
-    import shutil
-
-    shutil.rmtree(seq / "background", ignore_errors=True)
     prior = VQPCAPrior(n_regions=2, n_dims=2, random_state=0).fit(procedural.generate("walk", 40, seed=1).poses)
     with pytest.raises(BackgroundEstimateError, match=r"short.*no background/ and only 3 frames"):
         track_sequence(seq, prior, tmp_path / "out")

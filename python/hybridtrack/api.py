@@ -50,7 +50,8 @@ def check_frames(start: int, stop: int | None, n_frames: int) -> tuple[int, int]
 
 def track_sequence(sequence, model, out, method="hybrid", particles=None, threads=0, seed=0, start=0, stop=None,
                    body=None, init_from_ground_truth=False, overlays=None, plots=False, progress=False,
-                   config=None, resume=False, overwrite=False, export=()) -> dict:
+                   config=None, resume=False, overwrite=False, export=(), background="auto", videos=False,
+                   echo=None) -> dict:
     """Track a sequence folder and write ``out``; returns the summary (also in summary.json).
 
     An ``out`` that holds a run is refused unless ``resume`` (continue it after its last
@@ -61,10 +62,18 @@ def track_sequence(sequence, model, out, method="hybrid", particles=None, thread
     ``body``: a :class:`BodyDimensions`, a body file, None (the model's), or ``"estimate"``: the
     person's body estimated from the first seconds (:func:`hybridtrack.calibrate.calibrate_sequence`,
     self-initialised, the model's body when the hull is poor), written to ``OUT/body.json`` and
-    reported in the summary under ``"body_estimate"``."""
+    reported in the summary under ``"body_estimate"``.
+
+    ``background``: ``"auto"`` (``background/``, or estimated from the take when it is missing;
+    ``echo`` gets the message), ``"plate"`` or ``"estimate"``. The summary holds the IoU of the
+    projected model against the masks per camera per frame (``model_iou``) and how the background
+    was made (``background``); ``videos`` writes ``out/overlay_<camera>.mp4``."""
+    import json
+
     from .evaluate import plot_joint_angles
     from .export import FORMATS, export_run
-    from .pipeline import track, write_overlays
+    from .overlay import iou_summary, model_mask_iou, write_overlay_videos
+    from .pipeline import FrontEnd, track, write_overlays
     from .rundir import prepare_out_dir
     from .sequence import Sequence
 
@@ -81,6 +90,9 @@ def track_sequence(sequence, model, out, method="hybrid", particles=None, thread
         estimate = calibrate_sequence(seq, prior, frames=(start, stop), threads=threads, seed=seed)
         body = estimate.body
     tracker = make_tracker(prior, method, particles, threads, seed, body, config=config)
+    # The front end first: a take too short for its own background is refused before anything
+    # is written.
+    fe = FrontEnd(seq, tracker.config.silhouettes, tracker.config.hull, background=background, keep_masks=True, echo=echo)
     mode = prepare_out_dir(out, resume=resume, overwrite=overwrite)
     first, end = check_frames(start, stop, seq.n_frames)
     run_info = {
@@ -92,17 +104,27 @@ def track_sequence(sequence, model, out, method="hybrid", particles=None, thread
     }
     result, summary = track(seq, tracker, out_dir=out, start=start, stop=stop,
                             init_from_ground_truth=init_from_ground_truth, progress=progress,
-                            resume=mode == "resume", run_info=run_info)
+                            resume=mode == "resume", run_info=run_info, front_end=fe)
+    arrays = result.to_arrays() if len(result) else None
+    est = fe.background_estimate
+    summary["background"] = {"estimated": est is not None, "frames": None if est is None else est.n_frames,
+                             "method": None if est is None else est.config.method,
+                             "unseen_fraction": None if est is None else est.unseen_fraction,
+                             "multi_view_consistency": fe.consistency is not None}
+    if arrays is not None and not seq.has_masks:
+        per_frame = model_mask_iou(arrays, seq.rig, fe.masks, tracker.body)
+        summary["model_iou"] = {"max_height_px": fe.masks.max_height, "summary": iou_summary(per_frame), "per_frame": per_frame}
     if estimate is not None:
         from .calibrate import save_body
 
         save_body(estimate, Path(out) / "body.json")
         summary["body_estimate"] = estimate.to_dict()
-        (Path(out) / "summary.json").write_text(json.dumps(summary, indent=2))
+    (Path(out) / "summary.json").write_text(json.dumps(summary, indent=2))
     for fmt in export:
         export_run(out, fmt)
+    if videos and arrays is not None:
+        write_overlay_videos(seq, arrays, out, fe.masks, tracker.body)
     if overlays or plots:
-        arrays = result.to_arrays()
         gt = seq.ground_truth
         if overlays:
             write_overlays(seq, arrays, Path(out) / "overlays", every=overlays, gt=gt)

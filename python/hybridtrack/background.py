@@ -58,7 +58,10 @@ class BackgroundEstimateConfig:
     median distance between consecutive frames). ``threshold_k``: step 3's threshold for "the
     person", in tolerances; the cleaned frames replace only pixels at least ``clean_min`` grey
     levels off as well (measured on the Pose2Sim demo: replacing everything above 3.75 there made
-    its flickering walkway "still" to the subtractor, and large false blobs followed). ``margin_px``: dilation of the person's pixels in step 3, in
+    its flickering walkway "still" to the subtractor, and large false blobs followed), and only
+    in the frame's large regions (``region_min_area`` of the image), closed by a disc of
+    ``region_close`` of the image height and filled, so clothes that match the scene inside the
+    person's outline are replaced too and specks are not. ``margin_px``: dilation of the person's pixels in step 3, in
     full-resolution pixels (the boundary's blur and the vote's coarse resolution).
     ``clean_frames``: how many cleaned frames :meth:`BackgroundEstimate.frames` gives.
     """
@@ -72,6 +75,8 @@ class BackgroundEstimateConfig:
     noise_k: float = 2.5
     threshold_k: float = 1.5
     clean_min: float = 8.0
+    region_min_area: float = 0.001
+    region_close: float = 0.03
     margin: float = 0.004
     clean_frames: int = 20
 
@@ -232,6 +237,23 @@ class BackgroundEstimate:
         return _CleanFrames(self, read)
 
 
+def _person_regions(mask: np.ndarray, min_area: float, close: float) -> np.ndarray:
+    """The person's regions in one frame's difference ``mask (h, w)`` bool: its components of at
+    least ``min_area`` of the image, closed by a disc of ``close`` of the image height and with
+    their holes filled (clothes that match the scene, inside the outline, are the person's
+    too); specks (flicker, compression) are left out."""
+    m = mask.view(np.uint8) * np.uint8(255)
+    h, w = m.shape
+    d = 2 * int(round(close * h / 2)) + 1
+    if d >= 3:
+        m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (d, d)))
+    contours, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    big = [c for c in contours if cv2.contourArea(c) >= min_area * h * w]
+    out = np.zeros_like(m)
+    cv2.drawContours(out, big, -1, 255, thickness=cv2.FILLED)
+    return out > 0
+
+
 def _grow(masks: np.ndarray, radius_px: float) -> np.ndarray:
     """``masks (K, h, w)`` bool, each dilated by a disc of ``radius_px``."""
     d = 2 * int(round(radius_px)) + 1
@@ -275,7 +297,8 @@ def estimate_camera(name: str, read, n_frames: int, config: BackgroundEstimateCo
     # The cleaned frames replace only what is surely the person (at least clean_min grey levels
     # off): pixels that flicker or catch reflections must keep their own values there, or the
     # subtractor learns them as still and flags them later.
-    person_low = resid > max(threshold, c.clean_min)
+    person_low = np.stack([_person_regions(m, c.region_min_area, c.region_close)
+                           for m in resid > max(threshold, c.clean_min)])
     # The plate again, at full resolution, from the frames' pixels away from the person.
     h, w = first.shape[:2]
     total = np.zeros((h, w, 3), np.float32)

@@ -90,17 +90,25 @@ def draw_overlay(image: np.ndarray, model_mask: np.ndarray, mask: np.ndarray | N
 
 
 class MaskStore:
-    """The silhouettes of a run kept small (``scale`` of the images, packed bits) for the IoU and
-    the overlays: ``store.put(frame, name, mask)``, ``store.get(frame, name) -> uint8 0/255``."""
+    """The silhouettes of a run kept small (at most ``max_height`` pixels high, packed bits) for
+    the IoU and the overlays: ``store.put(frame, name, mask)``, ``store.get(frame, name) ->
+    uint8 0/255`` at that size; :meth:`scale` gives a camera's factor."""
 
-    def __init__(self, scale: float = 0.25) -> None:
-        self.scale = scale
+    def __init__(self, max_height: int = 480) -> None:
+        self.max_height = int(max_height)
         self._masks: dict[tuple[int, str], tuple[np.ndarray, tuple[int, int]]] = {}
+        self._scales: dict[str, float] = {}
+
+    def scale(self, name: str) -> float | None:
+        """The factor from camera ``name``'s images to its stored masks (``None``: none stored)."""
+        return self._scales.get(name)
 
     def put(self, frame: int, name: str, mask: np.ndarray) -> None:
         h, w = mask.shape[:2]
-        small = cv2.resize(np.where(mask > 0, np.uint8(255), np.uint8(0)), (max(1, round(w * self.scale)), max(1, round(h * self.scale))),
-                           interpolation=cv2.INTER_AREA) >= 128
+        s = min(1.0, self.max_height / h)
+        self._scales[name] = s
+        m = np.where(mask > 0, np.uint8(255), np.uint8(0))
+        small = m > 0 if s == 1.0 else cv2.resize(m, (max(1, round(w * s)), max(1, round(h * s))), interpolation=cv2.INTER_AREA) >= 128
         self._masks[(int(frame), name)] = (np.packbits(small), small.shape)
 
     def get(self, frame: int, name: str) -> np.ndarray | None:
@@ -116,7 +124,7 @@ class MaskStore:
 
 def model_mask_iou(track: dict, rig, masks: MaskStore, body: BodyDimensions | None = None) -> dict[str, list[float | None]]:
     """Per camera, per tracked frame, the IoU of the model's silhouette at the estimate and the
-    stored mask (``None`` where the frame has no mask or no estimate), at the store's scale."""
+    stored mask (``None`` where the frame has no mask or no estimate), at the store's size."""
     frames = np.asarray(track["frames"]).astype(int)
     poses = np.asarray(track["pose"])
     out: dict[str, list[float | None]] = {}
@@ -127,7 +135,7 @@ def model_mask_iou(track: dict, rig, masks: MaskStore, body: BodyDimensions | No
             if m is None or not np.all(np.isfinite(pose)):
                 vals.append(None)
                 continue
-            model = model_silhouette(pose, cam, body, masks.scale)
+            model = model_silhouette(pose, cam, body, masks.scale(cam.name))
             model = cv2.resize(model, (m.shape[1], m.shape[0]), interpolation=cv2.INTER_NEAREST)
             v = iou(model, m)
             vals.append(None if not np.isfinite(v) else round(v, 4))

@@ -34,20 +34,52 @@ BONES = (("pelvis", "thorax"), ("thorax", "head"), ("r_shoulder", "r_elbow"), ("
 
 
 class FrontEnd:
-    """Silhouettes and visual hull for each frame of a :class:`hybridtrack.sequence.Sequence`."""
+    """Silhouettes and visual hull for each frame of a :class:`hybridtrack.sequence.Sequence`.
 
-    def __init__(self, sequence, silhouettes=None, hull=None):
+    ``background``: ``"auto"`` (the empty scene from ``background/``, or estimated from the take
+    when there is none: :func:`hybridtrack.background.background_for`, which ``echo`` tells),
+    ``"plate"`` or ``"estimate"``. ``consistency``: multi-view pruning of the masks
+    (:class:`hybridtrack.consistency.MultiViewConsistency`): ``None`` turns it on when the
+    background was estimated (real footage), ``True``/``False`` or a ``ConsistencyConfig``.
+    ``keep_masks``: keep every frame's masks small (:attr:`masks`, a
+    :class:`hybridtrack.overlay.MaskStore`) for the model-to-mask IoU and overlays.
+    """
+
+    def __init__(self, sequence, silhouettes=None, hull=None, background: str = "auto", consistency=None,
+                 keep_masks: bool = False, echo=None):
+        from .background import background_for
         from .hull import HullConfig
-        from .silhouettes import BackgroundModel, SilhouetteConfig
+        from .silhouettes import SilhouetteConfig
 
         self.sequence = sequence
         self.silhouette_config = silhouettes or SilhouetteConfig()
         self.hull_config = hull or HullConfig()
         self.background = None
+        self.background_estimate = None
         self.problems: list[str] = []
         if not getattr(sequence, "has_masks", False):
-            backgrounds = {name: sequence.background(name) for name in sequence.camera_names}
-            self.background = BackgroundModel.fit(sequence.camera_names, backgrounds, self.silhouette_config)
+            self.background, self.background_estimate = background_for(sequence, self.silhouette_config, background,
+                                                                       echo=echo)
+        self.consistency = None
+        if consistency is None:
+            consistency = self.background_estimate is not None
+        if consistency is not False:
+            from .consistency import ConsistencyConfig, MultiViewConsistency
+
+            config = consistency if isinstance(consistency, ConsistencyConfig) else None
+            self.consistency = MultiViewConsistency(sequence.rig, config)
+        from .overlay import MaskStore
+
+        self.masks = MaskStore() if keep_masks else None
+
+    def _finish(self, i: int, masks: dict) -> dict:
+        """The masks of frame ``i`` pruned across views (when on) and kept (when asked)."""
+        if self.consistency is not None and len(masks) >= 2:
+            masks = self.consistency.prune(masks)
+        if self.masks is not None:
+            for n, m in masks.items():
+                self.masks.put(i, n, m)
+        return masks
 
     def observe(self, frame):
         """``(Observation, seconds)`` for one :class:`hybridtrack.sequence.Frame`."""
@@ -55,6 +87,7 @@ class FrontEnd:
 
         t0 = time.perf_counter()
         masks = frame.masks if frame.masks else self.background.segment(frame.images)
+        masks = self._finish(frame.index, masks)
         hull = visual_hull(masks, self.sequence.rig, self.hull_config)
         return Observation(hull.points, hull.normals), time.perf_counter() - t0
 
@@ -81,6 +114,7 @@ class FrontEnd:
         if len(masks) < 2:
             problems.append(f"frame {i}: fewer than two cameras usable; no hull points")
             return Observation(np.zeros((0, 3)), np.zeros((0, 3))), time.perf_counter() - t0, problems
+        masks = self._finish(i, masks)
         hull = visual_hull(masks, self.sequence.rig, self.hull_config)
         return Observation(hull.points, hull.normals), time.perf_counter() - t0, problems
 

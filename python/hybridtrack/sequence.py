@@ -283,10 +283,15 @@ class Sequence:
 
     @property
     def has_background(self) -> bool:
-        """Whether ``background/`` holds frames of the empty scene for every camera (a folder
-        ``background/<name>/`` or a video ``background/<name>.mp4``)."""
+        """Whether ``background/`` holds frames of the empty scene for every camera (images in
+        ``background/<name>/`` or a video ``background/<name>.mp4``); empty folders do not count."""
         root = self.folder / "background"
-        return root.is_dir() and all((root / n).is_dir() or _find_video(root, n) is not None for n in self.camera_names)
+
+        def has(name: str) -> bool:
+            d = root / name
+            return (d.is_dir() and any(p.suffix.lower() in IMAGE_SUFFIXES for p in d.iterdir())) or _find_video(root, name) is not None
+
+        return root.is_dir() and all(has(n) for n in self.camera_names)
 
     def background(self, name: str) -> list[np.ndarray]:
         """The frames of the empty scene seen by camera ``name`` (BGR uint8)."""

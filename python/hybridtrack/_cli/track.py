@@ -59,6 +59,10 @@ def add_parser(sub):
                             "the results equal an uninterrupted run's)")
     again.add_argument("--overwrite", action="store_true",
                        help="replace the run in OUT (its track files, overlays and plots are removed first)")
+    p.add_argument("--background", choices=("auto", "plate", "estimate"), default="auto",
+                   help="the empty scene: SEQ/background/ ('plate'), estimated from the take ('estimate'), or "
+                        "the first if it exists, else the second ('auto', the default)")
+    p.add_argument("--videos", action="store_true", help="write OUT/overlay_<camera>.mp4: the model and the mask outline")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
 
@@ -71,7 +75,7 @@ def run(args) -> int:
         args.sequence, args.model, args.out, method=args.method, particles=args.particles, threads=args.threads,
         seed=args.seed, start=start, stop=stop, body=args.body, init_from_ground_truth=args.init_from_ground_truth,
         overlays=args.overlays, plots=args.plots, progress=not args.quiet, resume=args.resume,
-        overwrite=args.overwrite, export=args.export,
+        overwrite=args.overwrite, export=args.export, background=args.background, videos=args.videos, echo=print,
     )
     if "body_estimate" in summary:
         print(summary["body_estimate"]["message"])
@@ -80,6 +84,9 @@ def run(args) -> int:
     print(f"tracked {summary['frames_done']} frames with {args.method}{resumed}: "
           f"{t.get('frames_per_second', float('nan')):.1f} frames/s ({t.get('seconds_per_frame', float('nan')):.3f} s/frame, "
           f"wall clock)")
+    iou = summary.get("model_iou", {}).get("summary", {})
+    if iou:
+        print("model-to-mask IoU per camera: " + ", ".join(f"{n} {v['mean']:.2f}" for n, v in iou.items() if v["mean"] is not None))
     if "metrics" in summary:
         m = summary["metrics"]
         print(f"mean joint error {m['mpjpe_mm']:.1f} mm, RMSE {m['rmse_mm']:.1f} mm, frames over 100 mm: {m['frames_over_100mm']}")
