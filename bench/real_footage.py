@@ -37,7 +37,6 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "python"))
 
 from hybridtrack.api import load_prior, make_tracker  # noqa: E402
-from hybridtrack.evaluate import load_track  # noqa: E402
 from hybridtrack.overlay import contact_sheet, iou_summary, model_mask_iou, write_overlay_videos  # noqa: E402
 from hybridtrack.sequence import Sequence  # noqa: E402
 
@@ -120,26 +119,28 @@ def cap_triangulation(seq: Sequence, frames) -> dict:
 
 
 def run(seq_dir: Path, prior_path: Path, out: Path, stop: int | None, seed: int = 0) -> dict:
-    from hybridtrack.pipeline import FrontEnd
+    import dataclasses
+
+    from hybridtrack.pipeline import FrontEnd, track
     from hybridtrack.tracker import TrackerConfig
 
     seq = Sequence.open(seq_dir)
-    tracker = make_tracker(load_prior(prior_path), "hybrid", threads=2, seed=seed, config=TrackerConfig(),
+    config = dataclasses.replace(TrackerConfig(), silhouettes=_real_silhouettes())
+    tracker = make_tracker(load_prior(prior_path), "hybrid", threads=2, seed=seed, config=config,
                            lost_distance=REAL_LOST_DISTANCE)
     t0 = time.perf_counter()
-    fe = FrontEnd(seq, tracker.config.silhouettes, tracker.config.hull, background="auto", echo=print)
+    fe = FrontEnd(seq, tracker.config.silhouettes, tracker.config.hull, background="auto", keep_masks=True, echo=print)
     t_bg = time.perf_counter() - t0
     t1 = time.perf_counter()
-    tracker.run(seq, out_dir=out, stop=stop, front_end=fe)
+    result, summary = track(seq, tracker, out_dir=out, stop=stop, front_end=fe)
     t_track = time.perf_counter() - t1
-    track = load_track(out)
-    ious = model_mask_iou(track, seq.rig, fe.masks, tracker.body)
+    track_arrays = result.to_arrays()
+    ious = model_mask_iou(track_arrays, seq.rig, fe.masks, tracker.body)
     t2 = time.perf_counter()
-    write_overlay_videos(seq, track, out, fe.masks, tracker.body)
+    write_overlay_videos(seq, track_arrays, out, fe.masks, tracker.body)
     t_videos = time.perf_counter() - t2
-    summary = json.loads((out / "summary.json").read_text())
-    return {"seq": seq, "track": track, "ious": ious, "masks": fe.masks, "body": tracker.body,
-            "estimate": fe.background_estimate, "summary": summary, "n": len(track["frames"]),
+    return {"seq": seq, "track": track_arrays, "ious": ious, "masks": fe.masks, "body": tracker.body,
+            "estimate": fe.background_estimate, "summary": summary, "n": len(track_arrays["frames"]),
             "seconds": {"background": t_bg, "tracking": t_track, "videos": t_videos}}
 
 
@@ -147,6 +148,13 @@ def run(seq_dir: Path, prior_path: Path, out: Path, stop: int | None, seed: int 
 #: on a real body's hull leaves D at 1,400-1,600 in every frame (against ~300 on renders), so the
 #: default 600 re-initialised every third frame.
 REAL_LOST_DISTANCE = 3000.0
+
+#: Silhouette clean-up for 1088 x 1920 footage: a closing of 9 px and holes up to 3,000 px filled
+#: (the defaults, 3 px and 300 px, are sized for 640 x 480 renders).
+def _real_silhouettes():
+    from hybridtrack.silhouettes import SilhouetteConfig
+
+    return SilhouetteConfig(close_px=9, max_hole_area_px=3000)
 
 
 def main(argv=None) -> int:

@@ -385,7 +385,7 @@ def background_for(sequence, silhouettes=None, mode: str = "auto", config: Backg
         unseen = max(est.unseen_fraction.values())
         echo(f"{where}: {'no background/ folder: ' if not has_plate else ''}the background was estimated from the take, "
              f"{est.n_frames} of its {sequence.n_frames} frames per camera (per-pixel {est.config.method}; "
-             f"{100 * unseen:.1f} % of the pixels never seen uncovered)")
+             f"{100 * unseen:.1f} % of the pixels off it in every sampled frame: where the person stayed, or flicker)")
     return model, est
 
 

@@ -109,8 +109,18 @@ class MultiViewConsistency:
         for cam in rig:
             w, h = cam.size
             ws, hs = max(1, int(round(w * c.scale))), max(1, int(round(h * c.scale)))
-            in_front = cam.depth(voxels) > 100.0
-            uv = np.where(in_front[:, None], cam.project(np.where(in_front[:, None], voxels, cam.center + cam.axis * 1000.0)), -1.0)
+            # X_cam = R X + T on the grid, as the sum of one term per axis (separable; a plain
+            # (N, 3) product is 20x slower here).
+            R, T = np.asarray(cam.R), np.asarray(cam.T)
+            pc = (xs[:, None, None, None] * R[:, 0] + ys[None, :, None, None] * R[:, 1]
+                  + zs[None, None, :, None] * R[:, 2] + T).reshape(-1, 3)
+            in_front = pc[:, 2] > 100.0
+            xy = pc[:, :2] / np.where(in_front, pc[:, 2], 1.0)[:, None]
+            if np.any(cam.dist):
+                uv = cam.normalized_to_pixels(xy)
+            else:
+                K = cam.K
+                uv = np.stack([K[0, 0] * xy[:, 0] + K[0, 1] * xy[:, 1] + K[0, 2], K[1, 1] * xy[:, 1] + K[1, 2]], axis=1)
             # Pixel centres map as u' = s (u + 0.5) - 0.5 (cv2.resize's convention).
             us = np.floor(c.scale * (uv[:, 0] + 0.5)).astype(np.int64)
             vs = np.floor(c.scale * (uv[:, 1] + 0.5)).astype(np.int64)
