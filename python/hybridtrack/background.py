@@ -3,23 +3,29 @@
 Real recordings seldom start before the person walks in: there is no ``background/`` folder.
 The background is then estimated per camera from the sequence's own frames, per pixel:
 
-1. ``K`` frames sampled evenly over the take (at most ``max_frames``), reduced to ``scale``.
+1. ``K`` frames sampled evenly over the take (at most ``max_frames``), reduced to at most
+   ``vote_height`` pixels high (a quarter of the demo's 1920).
 2. ``method="mode"`` (the default): the pixel's **densest value**. For each sampled value
-   ``v_t`` count the frames within ``tolerance`` of it, ``n_t = #{s : d(v_s, v_t) <= tol}``
-   (``d`` the luma-weighted mean absolute channel difference);
-   the plate is the mean of the frames around the ``v_t`` with the largest ``n_t``. The empty
-   scene is one sharp cluster (the same value whenever it is uncovered, up to noise) while the
-   person's values at that pixel spread over skin, clothes and shading, so the background wins
-   even where the person covers the pixel in most frames. ``method="median"``: the plain
-   per-pixel temporal median, which bakes the person in wherever he stays more than half of
-   the take (measured in ``bench/real_footage.py`` and ``tests/test_background.py``).
-3. The person's pixels left out: each sampled frame's pixels farther than the camera's own
-   noise-scaled threshold from that first plate (``max(tolerance, noise_k * sigma)``, ``sigma``
-   from the median absolute deviation of the frames against the plate), dilated by
-   ``margin_px``, are masked; the plate is re-estimated at full resolution as the mean of the
-   frames' remaining pixels. A pixel no frame shows uncovered keeps the first plate's value
-   (:attr:`BackgroundEstimate.unseen_fraction` says how many did).
-4. "Cleaned" frames, the sampled frames with the person's pixels replaced by the plate, stand
+   ``v_t`` count the frames within ``tol`` of it, ``n_t = #{s : d(v_s, v_t) <= tol}`` (``d``
+   the luma-weighted mean absolute channel difference; ``tol = max(tolerance, noise_k *
+   sigma)``, ``sigma`` the median distance between consecutive frames, the camera's noise); the
+   plate is the mean of the values within ``tol`` of the ``v_t`` with the largest ``n_t``. The
+   empty scene is one sharp cluster (the same value whenever it is uncovered, up to noise) while
+   the person's values at that pixel spread over skin, clothes and shading, so the background
+   can win even where the person covers the pixel in most frames. ``method="median"``: the
+   plain per-pixel temporal median, which bakes the person in wherever he stays more than half
+   of the take. Measured on a noise-free render (3 views, 160 x 120, 60 frames, on the pixels
+   the person covers in up to half of the frames): walking, the mode's plate is off by 0.3 grey
+   levels where the median's is off by 3.6 in the worst view; boxing on the spot, 5.6-9.8
+   against 7.8-13.8; on the Pose2Sim demo the median's plates hold a
+   ghost of the torso in every view, the mode's only where he never moves away (his standing
+   foot, his hips).
+3. The person's pixels left out: each sampled frame's pixels farther than ``threshold_k * tol``
+   from that first plate, dilated by ``margin`` of the image height (at least 2 pixels), are
+   masked; the plate is re-estimated at full resolution as the mean of the frames' remaining
+   pixels. A pixel masked in every frame keeps the first plate's value
+   (:attr:`BackgroundEstimate.unseen_fraction` says how many).
+4. "Cleaned" frames, the sampled frames with the person's regions replaced by the plate, stand
    in for the empty-scene recording: :class:`~hybridtrack.silhouettes.BackgroundModel` learns
    its per-pixel mixtures from them, so it sees the scene's real flicker and compression noise
    and never the person. A bystander who stands still is part of the densest value, hence of
@@ -51,8 +57,8 @@ class BackgroundEstimateConfig:
     sampled evenly over the take (more cost time linearly, the mode's counting quadratically:
     60 frames at 272 x 480 take about 1 s).
     ``min_frames``: a shorter take raises :class:`BackgroundEstimateError` (a person who moves
-    cannot uncover the scene in a handful of frames). ``scale``: resolution of the per-pixel
-    vote (0.25 of the image; the re-estimate in step 3 is at full resolution). ``tolerance``:
+    cannot uncover the scene in a handful of frames). ``vote_height``: the per-pixel vote's
+    image height (the re-estimate in step 3 is at full resolution). ``tolerance``:
     grey levels (the luma-weighted mean of the channels' absolute differences) for "the same
     value"; with ``tolerance_from_noise`` at least ``noise_k`` times the camera's noise (the
     median distance between consecutive frames). ``threshold_k``: step 3's threshold for "the
@@ -61,8 +67,9 @@ class BackgroundEstimateConfig:
     its flickering walkway "still" to the subtractor, and large false blobs followed), and only
     in the frame's large regions (``region_min_area`` of the image), closed by a disc of
     ``region_close`` of the image height and filled, so clothes that match the scene inside the
-    person's outline are replaced too and specks are not. ``margin_px``: dilation of the person's pixels in step 3, in
-    full-resolution pixels (the boundary's blur and the vote's coarse resolution).
+    person's outline are replaced too and specks are not. ``margin``: dilation of the person's
+    pixels in step 3, as a fraction of the image height (the boundary's blur and the vote's
+    coarse resolution).
     ``clean_frames``: how many cleaned frames :meth:`BackgroundEstimate.frames` gives.
     """
 

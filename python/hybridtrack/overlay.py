@@ -84,8 +84,9 @@ def draw_overlay(image: np.ndarray, model_mask: np.ndarray, mask: np.ndarray | N
         cv2.drawContours(out, contours, -1, (0, 0, 255), thick, cv2.LINE_AA)
     if label:
         size = max(0.4, min(h, w) / 700)
-        cv2.putText(out, label, (8, int(30 * size) + 4), cv2.FONT_HERSHEY_SIMPLEX, size, (0, 0, 0), 3 * thick, cv2.LINE_AA)
-        cv2.putText(out, label, (8, int(30 * size) + 4), cv2.FONT_HERSHEY_SIMPLEX, size, (255, 255, 255), thick, cv2.LINE_AA)
+        (tw, th), base = cv2.getTextSize(label, cv2.FONT_HERSHEY_SIMPLEX, size, thick)
+        cv2.rectangle(out, (4, 4), (12 + tw, 12 + th + base), (0, 0, 0), -1)
+        cv2.putText(out, label, (8, 8 + th), cv2.FONT_HERSHEY_SIMPLEX, size, (255, 255, 255), thick, cv2.LINE_AA)
     return out
 
 
