@@ -178,3 +178,17 @@ def test_missing_folder_and_missing_background(tmp_path):
     (tmp_path / "background" / "C1").rmdir()
     with pytest.raises(SequenceError, match="'C1'.*no background"):
         seq.background("C1")
+
+
+def test_has_background_and_forward_skips_in_videos(tmp_path):
+    make_sequence(tmp_path, videos=True, masks=False, gt=False)
+    with Sequence.open(tmp_path) as seq:
+        assert seq.has_background
+        # Every order of reads gives each frame's own image: 0, then 2 (a forward jump decoded
+        # through), then 1 (a seek back), then 3.
+        means = {i: float(seq.read_camera(i, "C2")[0].mean()) for i in (0, 2, 1, 3)}
+        for i, m in means.items():
+            assert abs(m - (40 * i + 10)) < 6, (i, m)
+        for p in (tmp_path / "background" / "C3").iterdir():
+            p.unlink()
+        assert not seq.has_background  # an empty camera folder is no background
