@@ -179,7 +179,7 @@ def main(argv=None) -> int:
     frames = [int(f) for f in np.asarray(r["track"]["frames"])]
     picks = [frames[int(round(k))] for k in np.linspace(0, len(frames) - 1, 5)]
     args.results.mkdir(parents=True, exist_ok=True)
-    sheet = contact_sheet(r["seq"], r["track"], picks, args.results / "real_footage_sheet.png", r["masks"], r["body"], 420, r["ious"])
+    sheet = contact_sheet(r["seq"], r["track"], picks, args.results / "real_footage_sheet.png", r["masks"], r["body"], 300, r["ious"])
     cap = cap_triangulation(r["seq"], range(0, n, 5))
     lines = ["# Real footage: Pose2Sim's Demo_SinglePerson (4 x 1088/1080 x 1920, 60 fps, no empty scene)", "",
              f"`python bench/real_footage.py{' --quick' if args.quick else ''}`; {n} frames; the background estimated "
