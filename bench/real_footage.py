@@ -121,11 +121,14 @@ def cap_triangulation(seq: Sequence, frames) -> dict:
 def run(seq_dir: Path, prior_path: Path, out: Path, stop: int | None, seed: int = 0) -> dict:
     import dataclasses
 
+    from hybridtrack.hull import HullConfig
     from hybridtrack.pipeline import FrontEnd, track
     from hybridtrack.tracker import TrackerConfig
 
     seq = Sequence.open(seq_dir)
-    config = dataclasses.replace(TrackerConfig(), silhouettes=_real_silhouettes())
+    # 300 contour points per view, not the tracker's 150: on this take the mean IoU per camera
+    # rose from 0.45-0.49 to 0.49-0.56 (the boxing prior, all 100 frames).
+    config = dataclasses.replace(TrackerConfig(), silhouettes=_real_silhouettes(), hull=HullConfig(points_per_view=300))
     tracker = make_tracker(load_prior(prior_path), "hybrid", threads=2, seed=seed, config=config,
                            lost_distance=REAL_LOST_DISTANCE)
     t0 = time.perf_counter()
@@ -185,7 +188,7 @@ def main(argv=None) -> int:
              f"`python bench/real_footage.py{' --quick' if args.quick else ''}`; {n} frames; the background estimated "
              "from the take (per-pixel mode, `hybridtrack.background`), multi-view consistency pruning and hole filling "
              "(`hybridtrack.consistency`), hybrid filter (40 particles), self-initialised, "
-             f"`lost_distance` {REAL_LOST_DISTANCE:.0f}. No ground truth exists: the IoU is the projected cylinder model's "
+             f"`lost_distance` {REAL_LOST_DISTANCE:.0f}, 300 contour points per view. No ground truth exists: the IoU is the projected cylinder model's "
              "silhouette against the mask the tracker used, at a quarter of the resolution.", "",
              "| prior | camera | mean IoU | min IoU | frames with IoU >= 0.7 |", "|---|---|---|---|---|"]
     for p, rr in runs.items():
