@@ -1,9 +1,12 @@
 """The sequence folder, the project's input (the EasyMocap / ZJU-MoCap layout)::
 
-    SEQ/intri.yml  SEQ/extri.yml (or SEQ/Calib.toml)   calibration, metres (see cameras.py)
+    SEQ/intri.yml  SEQ/extri.yml (or SEQ/Calib.toml,    calibration, metres (see cameras.py)
+                  or a Qualisys SEQ/*.qca.txt)
     SEQ/images/<name>/000000.jpg (or .png) ...          synchronized: same file name = same instant
     SEQ/videos/<name>.mp4                               instead of images/<name>/
-    SEQ/background/<name>/*.jpg (or <name>.mp4)         frames of the empty scene
+    SEQ/background/<name>/*.jpg (or <name>.mp4)         frames of the empty scene (optional: without
+                                                        them the background is estimated from the
+                                                        take itself, hybridtrack.background)
     SEQ/masks/<name>/000000.png                         optional silhouettes, non-zero = person
     SEQ/ground_truth.npz                                optional: joints (T, 15, 3) mm, joint_names, fps, frames
 
@@ -146,7 +149,16 @@ class _Video:
         self.fps = float(self.cap.get(cv2.CAP_PROP_FPS) or 0.0)
         self.size = (int(self.cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(self.cap.get(cv2.CAP_PROP_FRAME_HEIGHT)))
 
+    #: A forward jump up to this many frames decodes its way there instead of seeking (a seek
+    #: decodes from the last key frame, often further back).
+    MAX_SKIP = 60
+
     def read(self, i: int) -> np.ndarray:
+        if self.next <= i <= self.next + self.MAX_SKIP and self.next >= 0:
+            while self.next < i:
+                if not self.cap.grab():
+                    break
+                self.next += 1
         if i != self.next:
             self.cap.set(cv2.CAP_PROP_POS_FRAMES, i)
         ok, img = self.cap.read()
@@ -268,6 +280,18 @@ class Sequence:
     @property
     def has_masks(self) -> bool:
         return self._masks is not None
+
+    @property
+    def has_background(self) -> bool:
+        """Whether ``background/`` holds frames of the empty scene for every camera (images in
+        ``background/<name>/`` or a video ``background/<name>.mp4``); empty folders do not count."""
+        root = self.folder / "background"
+
+        def has(name: str) -> bool:
+            d = root / name
+            return (d.is_dir() and any(p.suffix.lower() in IMAGE_SUFFIXES for p in d.iterdir())) or _find_video(root, name) is not None
+
+        return root.is_dir() and all(has(n) for n in self.camera_names)
 
     def background(self, name: str) -> list[np.ndarray]:
         """The frames of the empty scene seen by camera ``name`` (BGR uint8)."""
