@@ -12,11 +12,10 @@
 //! whose nearest point leaves it. [`project_local_point_ellipsoid_gjk`] is the independent
 //! reference (parry's GJK on the ellipsoid's support map, points outside only).
 
-use parry3d_f64::query::gjk::VoronoiSimplex;
-use parry3d_f64::query::point::local_point_projection_on_support_map;
 use parry3d_f64::shape::SupportMap;
 
 use super::ellipse::closest_point_on_ellipse;
+use super::support_map::project_local_point_support_map;
 use super::SurfaceProjection;
 use crate::math::{Point, Vector};
 
@@ -127,14 +126,7 @@ pub fn project_local_point_ellipsoid(ellipsoid: &Ellipsoid, p_local: &Vector) ->
 /// As [`project_local_point_ellipsoid`] through parry's GJK (points outside only; `None`
 /// inside). The reference of the tests.
 pub fn project_local_point_ellipsoid_gjk(ellipsoid: &Ellipsoid, p_local: &Vector) -> Option<SurfaceProjection> {
-    let proj = local_point_projection_on_support_map(ellipsoid, &mut VoronoiSimplex::new(), &Point::from(*p_local), true);
-    if proj.is_inside {
-        return None;
-    }
-    let q = proj.point.coords;
-    let diff = p_local - q;
-    let distance = diff.norm();
-    (distance > 0.0).then(|| SurfaceProjection { point: q, normal: diff / distance, distance, is_inside: false })
+    project_local_point_support_map(ellipsoid, p_local)
 }
 
 #[cfg(test)]

@@ -10,6 +10,7 @@ pub mod ellipsoid;
 pub mod elliptic_cylinder;
 pub mod round_cone;
 pub mod shapes;
+pub mod support_map;
 pub mod tapered_slab;
 
 use crate::math::Vector;

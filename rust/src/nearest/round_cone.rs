@@ -11,10 +11,9 @@
 //! through parry's GJK on the cone's support map instead, the independent check of the tests
 //! (points outside only: GJK reports an intersection for points inside).
 
-use parry3d_f64::query::gjk::VoronoiSimplex;
-use parry3d_f64::query::point::local_point_projection_on_support_map;
 use parry3d_f64::shape::SupportMap;
 
+use super::support_map::project_local_point_support_map;
 use super::SurfaceProjection;
 use crate::math::{Point, Vector};
 
@@ -106,14 +105,7 @@ pub fn project_local_point_round_cone(cone: &RoundCone, p_local: &Vector) -> Sur
 /// As [`project_local_point_round_cone`] through parry's GJK (points outside the solid only;
 /// `None` inside). The reference of the tests.
 pub fn project_local_point_round_cone_gjk(cone: &RoundCone, p_local: &Vector) -> Option<SurfaceProjection> {
-    let proj = local_point_projection_on_support_map(cone, &mut VoronoiSimplex::new(), &Point::from(*p_local), true);
-    if proj.is_inside {
-        return None;
-    }
-    let q = proj.point.coords;
-    let diff = p_local - q;
-    let distance = diff.norm();
-    (distance > 0.0).then(|| SurfaceProjection { point: q, normal: diff / distance, distance, is_inside: false })
+    project_local_point_support_map(cone, p_local)
 }
 
 #[cfg(test)]

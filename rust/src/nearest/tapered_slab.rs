@@ -13,10 +13,9 @@
 //! surface point is `r` beyond the core's nearest face. [`project_local_point_tapered_slab_gjk`]
 //! is the independent reference (parry's GJK on the support map, points outside only).
 
-use parry3d_f64::query::gjk::VoronoiSimplex;
-use parry3d_f64::query::point::local_point_projection_on_support_map;
 use parry3d_f64::shape::SupportMap;
 
+use super::support_map::project_local_point_support_map;
 use super::SurfaceProjection;
 use crate::math::{Point, Vector};
 
@@ -136,14 +135,7 @@ pub fn project_local_point_tapered_slab(slab: &TaperedSlab, p_local: &Vector) ->
 /// As [`project_local_point_tapered_slab`] through parry's GJK (points outside only; `None`
 /// inside). The reference of the tests.
 pub fn project_local_point_tapered_slab_gjk(slab: &TaperedSlab, p_local: &Vector) -> Option<SurfaceProjection> {
-    let proj = local_point_projection_on_support_map(slab, &mut VoronoiSimplex::new(), &Point::from(*p_local), true);
-    if proj.is_inside {
-        return None;
-    }
-    let q = proj.point.coords;
-    let diff = p_local - q;
-    let distance = diff.norm();
-    (distance > 0.0).then(|| SurfaceProjection { point: q, normal: diff / distance, distance, is_inside: false })
+    project_local_point_support_map(slab, p_local)
 }
 
 #[cfg(test)]
