@@ -24,6 +24,7 @@ from hybridtrack.batch import (
 )
 from hybridtrack.cli import main as cli_main
 from hybridtrack.errors import InputDataError
+from scenes import walk_prior
 
 try:
     import ray
@@ -47,15 +48,11 @@ def takes(tmp_path_factory):
     from hybridtrack.body import BodyDimensions
     from hybridtrack.cameras import Rig
     from hybridtrack.mocap import procedural
-    from hybridtrack.prior import VQPCAPrior
     from hybridtrack.synth import SynthConfig, render_sequence
 
     root = tmp_path_factory.mktemp("batch")
     body = BodyDimensions()
-    train = procedural.generate("walk", 120, fps=60.0, seed=1, body=body)
-    prior = VQPCAPrior(n_regions=6, n_dims=3, random_state=0).fit(train.poses)
-    prior.body = body
-    prior.save(root / "model.npz")
+    walk_prior(root, 120, clip_seed=1, n_regions=6)
     seqs = {}
     for k, n in enumerate((SHORT, SHORT, SHORT, LONG)):
         name = f"take{k}" if n == SHORT else "long"

@@ -12,6 +12,7 @@ import urllib.request
 
 import numpy as np
 import pytest
+from scenes import rendered_walk, walk_prior
 
 from hybridtrack.errors import HybridTrackError, InputDataError, SequenceError
 from hybridtrack.live import (
@@ -34,23 +35,14 @@ IMG = np.zeros((2, 2, 3), np.uint8)
 
 @pytest.fixture(scope="module")
 def walk(tmp_path_factory):
-    from hybridtrack.body import BodyDimensions
-    from hybridtrack.cameras import Rig
-    from hybridtrack.mocap import procedural
-    from hybridtrack.prior import VQPCAPrior
     from hybridtrack.sequence import Sequence
     from hybridtrack.silhouettes import BackgroundModel
-    from hybridtrack.synth import SynthConfig, render_sequence
     from hybridtrack.tracker import TrackerConfig
 
     root = tmp_path_factory.mktemp("live")
-    body = BodyDimensions()
-    train = procedural.generate("walk", 120, fps=FPS, seed=11, body=body)
-    test = procedural.generate("walk", N_FRAMES, fps=FPS, seed=12, body=body)
-    prior = VQPCAPrior(n_regions=8, n_dims=3, random_state=0).fit(train.poses)
-    prior.body = body
-    prior.save(root / "model.npz")
-    render_sequence(test, root / "seq", rig=Rig.default(4, (160, 120)), config=SynthConfig(seed=3, n_background=8))
+    prior, _ = walk_prior(root, 120, clip_seed=11, n_regions=8, fps=FPS)
+    test, _ = rendered_walk(root / "seq", N_FRAMES, clip_seed=12, cameras=4, size=(160, 120), fps=FPS, seed=3,
+                            n_background=8)
     seq = Sequence.open(root / "seq")
     background = BackgroundModel.from_sequence(seq, TrackerConfig().silhouettes)
     return {"root": root, "seq": seq, "prior": prior, "test": test, "background": background}

@@ -19,26 +19,16 @@ from hybridtrack.api import track_sequence
 from hybridtrack.cli import main
 from hybridtrack.errors import InputDataError
 from hybridtrack.tracker import Tracker
+from scenes import rendered_walk, walk_prior
 
 N_FRAMES = 10
 
 
 @pytest.fixture(scope="module")
 def scene(tmp_path_factory):
-    from hybridtrack.body import BodyDimensions
-    from hybridtrack.cameras import Rig
-    from hybridtrack.mocap import procedural
-    from hybridtrack.prior import VQPCAPrior
-    from hybridtrack.synth import SynthConfig, render_sequence
-
     root = tmp_path_factory.mktemp("resume")
-    body = BodyDimensions()
-    train = procedural.generate("walk", 120, fps=60.0, seed=21, body=body)
-    test = procedural.generate("walk", N_FRAMES, fps=60.0, seed=22, body=body)
-    prior = VQPCAPrior(n_regions=8, n_dims=3, random_state=0).fit(train.poses)
-    prior.body = body
-    prior.save(root / "model.npz")
-    seq = render_sequence(test, root / "seq", rig=Rig.default(5, (200, 150)), config=SynthConfig(seed=1))
+    walk_prior(root, 120, clip_seed=21, n_regions=8)
+    _, seq = rendered_walk(root / "seq", N_FRAMES, clip_seed=22, cameras=5, size=(200, 150), seed=1)
     full = root / "full"
     summary = track_sequence(seq, root / "model.npz", full, method="hybrid", particles=12, seed=3)
     return {"root": root, "seq": seq, "model": root / "model.npz", "full": full, "summary": summary}

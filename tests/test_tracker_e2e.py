@@ -12,6 +12,7 @@ from hybridtrack.body import BodyDimensions
 from hybridtrack.cli import main as cli_main
 from hybridtrack.errors import HybridTrackError, InputDataError
 from hybridtrack.evaluate import load_track
+from scenes import rendered_walk, walk_prior
 
 N_FRAMES = 24
 # The bound this test holds the hybrid tracker to on a generated walk seen by 7 cameras at
@@ -22,19 +23,9 @@ FRAME_BOUND_MM = 35.0
 
 @pytest.fixture(scope="session")
 def walk(tmp_path_factory):
-    from hybridtrack.cameras import Rig
-    from hybridtrack.mocap import procedural
-    from hybridtrack.prior import VQPCAPrior
-    from hybridtrack.synth import SynthConfig, render_sequence
-
     root = tmp_path_factory.mktemp("walk")
-    body = BodyDimensions()
-    train = procedural.generate("walk", 160, fps=60.0, seed=11, body=body)
-    test = procedural.generate("walk", N_FRAMES, fps=60.0, seed=12, body=body)
-    prior = VQPCAPrior(n_regions=12, n_dims=3, random_state=0).fit(train.poses)
-    prior.body = body
-    prior.save(root / "model.npz")
-    seq = render_sequence(test, root / "seq", rig=Rig.default(7, (320, 240)), config=SynthConfig(seed=3))
+    prior, _ = walk_prior(root, 160, clip_seed=11, n_regions=12)
+    test, seq = rendered_walk(root / "seq", N_FRAMES, clip_seed=12, cameras=7, size=(320, 240), seed=3)
     return {"root": root, "seq": seq, "prior": prior, "model": root / "model.npz", "test": test}
 
 
