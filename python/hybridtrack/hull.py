@@ -211,14 +211,15 @@ def _contours(mask: np.ndarray, min_area: float):
     if hierarchy is None:
         return out
     for c, h in zip(found, hierarchy[0]):
-        pts = c.reshape(-1, 2).astype(np.float64)
-        if len(pts) < 3:
+        if len(c) < 3:
             continue
-        x, y = pts[:, 0], pts[:, 1]
         # Shoelace: A > 0 means the region is to the left of travel, i.e. at (-dy, dx).
-        area = 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+        # (cv2.contourArea's oriented area is the same sum, exact on integer pixels; most
+        # contours are specks below min_area, dropped before any array is made for them.)
+        area = cv2.contourArea(c, oriented=True)
         if abs(area) < min_area:
             continue
+        pts = c.reshape(-1, 2).astype(np.float64)
         is_hole = h[3] >= 0
         # The silhouette's interior is the polygon's interior for an outer contour, its exterior for a hole.
         interior_left = (area > 0) != is_hole
@@ -308,14 +309,13 @@ def _first_intervals_rust(origin_w: np.ndarray, dirs_w: np.ndarray, targets: lis
     )
 
 
-def _normals(view: _View, rays_p: np.ndarray, keep: np.ndarray) -> np.ndarray:
-    """Unit outward normals of the kept samples (``rays_p`` their viewing rays)."""
-    cam = view.cam
-    rb, ra = cam.rays(view.before[keep]), cam.rays(view.after[keep])
+def _normals(rays_p: np.ndarray, rb: np.ndarray, ra: np.ndarray, r_out: np.ndarray) -> np.ndarray:
+    """Unit outward normals of samples from their viewing rays ``rays_p``, the rays of the contour
+    pixels before (``rb``) and after (``ra``) them, and of the pixels moved outwards (``r_out``),
+    all ``(N, 3)``."""
     n = _cross(rays_p, ra - rb)
     n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
     # Orient away from the silhouette's interior: moving the pixel outwards moves the ray along n.
-    r_out = cam.rays(view.samples[keep] + view.outward[keep])
     flip = np.einsum("ij,ij->i", n, r_out - rays_p) < 0
     n[flip] *= -1.0
     return n
@@ -357,7 +357,11 @@ def visual_hull(masks: dict, rig: Rig, config: HullConfig | None = None) -> Hull
     pts_all, nrm_all, view_all, len_all = [], [], [], []
     for vi in present:
         C = vi.cam.center
-        d = vi.cam.rays(vi.samples)
+        # The four rays of each sample in one undistortion: its own, the tangent's ends, and
+        # the pixel moved outwards (for the normal's orientation).
+        P = len(vi.samples)
+        d, rb, ra, r_out = np.split(vi.cam.rays(np.concatenate(
+            [vi.samples, vi.before, vi.after, vi.samples + vi.outward])), [P, 2 * P, 3 * P])
         others = [vj for vj in present if vj is not vi]
         # A clipped view's "outside the image" region adds to its cone (the two are disjoint, so
         # the sweep's count still says in how many views the point may be).
@@ -376,7 +380,7 @@ def visual_hull(masks: dict, rig: Rig, config: HullConfig | None = None) -> Hull
         if not np.any(keep):
             continue
         pts_all.append(C + t_mid[keep, None] * d[keep])
-        nrm_all.append(_normals(vi, d[keep], keep))
+        nrm_all.append(_normals(d[keep], rb[keep], ra[keep], r_out[keep]))
         view_all.append(np.full(int(keep.sum()), vi.index, dtype=np.int64))
         len_all.append(length[keep])
     if not pts_all:
