@@ -94,7 +94,8 @@ def track_sequence(sequence, model, out, method="hybrid", particles=None, thread
     tracker = make_tracker(prior, method, particles, threads, seed, body, config=config)
     # The front end first: a take too short for its own background is refused before anything
     # is written.
-    fe = FrontEnd(seq, tracker.config.silhouettes, tracker.config.hull, background=background, keep_masks=True, echo=echo)
+    fe = FrontEnd(seq, tracker.config.silhouettes, tracker.config.hull, background=background, keep_masks=True, echo=echo,
+                  threads=tracker.config.threads)
     mode = prepare_out_dir(out, resume=resume, overwrite=overwrite)
     first, end = check_frames(start, stop, seq.n_frames)
     run_info = {

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import sys
 import time
 import warnings
@@ -45,10 +46,12 @@ class FrontEnd:
     background was estimated (real footage), ``True``/``False`` or a ``ConsistencyConfig``.
     ``keep_masks``: keep every frame's masks small (:attr:`masks`, a
     :class:`hybridtrack.overlay.MaskStore`) for the model-to-mask IoU and overlays.
+    ``threads``: the cores the front end may use (0 = one per core; :func:`track` and
+    :func:`hybridtrack.api.track_sequence` pass the tracker's), see :meth:`observations`.
     """
 
     def __init__(self, sequence, silhouettes=None, hull=None, background: str = "auto", consistency=None,
-                 keep_masks: bool = False, echo=None):
+                 keep_masks: bool = False, echo=None, threads: int = 0):
         from .background import background_for
         from .hull import HullConfig
         from .silhouettes import SilhouetteConfig
@@ -59,6 +62,7 @@ class FrontEnd:
         self.background = None
         self.background_estimate = None
         self.problems: list[str] = []
+        self.threads = int(threads) if threads else (os.cpu_count() or 1)
         if not getattr(sequence, "has_masks", False):
             self.background, self.background_estimate = background_for(sequence, self.silhouette_config, background,
                                                                        echo=echo)
@@ -94,66 +98,134 @@ class FrontEnd:
         return Observation(hull.points, hull.normals), time.perf_counter() - t0
 
     def _camera(self, i: int, name: str):
-        """Read and segment one camera's frame ``i``: ``(name, mask or None, problem or None)``."""
+        """Read and segment one camera's frame ``i``: ``(name, mask or None, problem or None,
+        read CPU seconds, segmentation CPU seconds, perf_counter when the image was in)``."""
+        c0 = time.thread_time()
         try:
             image, mask = self.sequence.read_camera(i, name)
         except SequenceError as exc:
-            return name, None, f"frame {i}: camera {name!r} dropped: {exc}"
+            c1 = time.thread_time()
+            return name, None, f"frame {i}: camera {name!r} dropped: {exc}", c1 - c0, 0.0, time.perf_counter()
+        read_at = time.perf_counter()
+        c1 = time.thread_time()
         if mask is None:
             mask = self.background.segment_one(name, image)
-        return name, mask, None
+        return name, mask, None, c1 - c0, time.thread_time() - c1, read_at
 
-    def observe_index(self, i: int, pool=None):
+    def observe_index(self, i: int, pool=None, with_stages: bool = False):
         """``(Observation, seconds, problems)`` for frame ``i``, the cameras read and segmented
-        on ``pool`` (OpenCV releases the GIL, so two cameras go at once on two cores)."""
+        on ``pool`` (OpenCV releases the GIL, so cameras go side by side on several cores).
+
+        ``with_stages``: a fourth item, ``stages``: the CPU seconds of reading and of the
+        silhouettes (summed over cameras) and of the hull, and ``images_read_at``, the
+        ``time.perf_counter()`` at which the frame's last image was in (for the latency)."""
         from .hull import visual_hull
 
         t0 = time.perf_counter()
         names = self.sequence.camera_names
         results = list(pool.map(lambda n: self._camera(i, n), names)) if pool else [self._camera(i, n) for n in names]
-        masks = {n: m for n, m, _ in results if m is not None}
-        problems = [p for _, _, p in results if p is not None]
+        masks = {r[0]: r[1] for r in results if r[1] is not None}
+        problems = [r[2] for r in results if r[2] is not None]
+        stages = {"read": sum(r[3] for r in results), "silhouettes": sum(r[4] for r in results), "hull": 0.0,
+                  "images_read_at": max(r[5] for r in results)}
         if len(masks) < 2:
             problems.append(f"frame {i}: fewer than two cameras usable; no hull points")
-            return Observation(np.zeros((0, 3)), np.zeros((0, 3))), time.perf_counter() - t0, problems
-        masks = self._finish(i, masks)
-        hull = visual_hull(masks, self.sequence.rig, self.hull_config)
-        return Observation(hull.points, hull.normals), time.perf_counter() - t0, problems
+            obs = Observation(np.zeros((0, 3)), np.zeros((0, 3)))
+        else:
+            c1 = time.thread_time()
+            masks = self._finish(i, masks)
+            hull = visual_hull(masks, self.sequence.rig, self.hull_config)
+            stages["hull"] = time.thread_time() - c1
+            obs = Observation(hull.points, hull.normals)
+        seconds = time.perf_counter() - t0
+        return (obs, seconds, problems, stages) if with_stages else (obs, seconds, problems)
 
-    def observations(self, start: int = 0, stop: int | None = None, prefetch: bool = True):
-        """Yield ``(frame_index, Observation, seconds)``; a camera whose image is missing or
+    def observations(self, start: int = 0, stop: int | None = None, prefetch: bool = True,
+                     with_stages: bool = False):
+        """Yield ``(frame_index, Observation, seconds)`` (and ``stages``, as in
+        :meth:`observe_index`, with ``with_stages``); a camera whose image is missing or
         unreadable in a frame is dropped from that frame with a warning, and tracking goes on.
 
-        With ``prefetch`` the next frame is read and turned into hull points on a second thread
-        while the caller tracks the current one (OpenCV and the Rust core release the GIL, so
-        the two overlap on two cores). Only one frame is ever held ahead: memory stays flat.
+        The scheduler (README, "Speed"): OpenCV's own threads are off while this runs (its
+        parallel loops would compete with the workers below and the core's rayon pool). With
+        one thread everything runs in the caller's thread, one thing at a time, so ``threads=1``
+        uses one core. With ``threads`` >= 2 a frame's cameras are read and segmented on
+        ``threads`` workers, and with ``prefetch`` the next frame is prepared while the caller
+        tracks the current one, on workers one step lower in the OS's priority
+        (:data:`PREFETCH_NICE`): when the tracking's own ``threads`` workers run, they get the
+        cores, and the front end takes what they leave idle (the tracking's serial parts), so the
+        two never oversubscribe the cores. Only one frame is held ahead: memory stays flat, and
+        a frame's pose follows its last image by at most about two frame periods.
         """
         n = self.sequence.n_frames
         stop = n if stop is None else min(stop, n)
         if not 0 <= start < stop:
             raise InputDataError(f"frames {start}:{stop} are outside the sequence's 0:{n}")
 
-        from concurrent.futures import ThreadPoolExecutor
+        import cv2
 
         def emit(i, item):
-            obs, seconds, problems = item
+            obs, seconds, problems, stages = item
             for problem in problems:
                 self.problems.append(problem)
                 warnings.warn(problem, RuntimeWarning, stacklevel=3)
-            return i, obs, seconds
+            return (i, obs, seconds, stages) if with_stages else (i, obs, seconds)
 
-        with ThreadPoolExecutor(max_workers=2, thread_name_prefix="hybridtrack-camera") as cameras:
+        cv_threads, switch = cv2.getNumThreads(), sys.getswitchinterval()
+        cv2.setNumThreads(1)
+        try:
+            if self.threads == 1:
+                for i in range(start, stop):
+                    yield emit(i, self.observe_index(i, with_stages=True))
+                return
+            # A shorter GIL switch interval: the workers and the tracker hand the GIL back and
+            # forth around every OpenCV and core call; at 5 ms each hand-over can stall a core.
+            sys.setswitchinterval(_SWITCH_INTERVAL)
+            yield from self._scheduled(start, stop, prefetch, emit)
+        finally:
+            cv2.setNumThreads(cv_threads)
+            sys.setswitchinterval(switch)
+
+    def _scheduled(self, start: int, stop: int, prefetch: bool, emit):
+        from concurrent.futures import ThreadPoolExecutor
+
+        lower = _lower_priority if prefetch else None
+        with ThreadPoolExecutor(max_workers=self.threads, thread_name_prefix="hybridtrack-camera",
+                                initializer=lower) as cameras:
             if not prefetch:
                 for i in range(start, stop):
-                    yield emit(i, self.observe_index(i, cameras))
+                    yield emit(i, self.observe_index(i, cameras, with_stages=True))
                 return
-            with ThreadPoolExecutor(max_workers=1, thread_name_prefix="hybridtrack-frontend") as ahead:
-                pending = ahead.submit(self.observe_index, start, cameras)
+            with ThreadPoolExecutor(max_workers=1, thread_name_prefix="hybridtrack-frontend",
+                                    initializer=lower) as ahead:
+                pending = ahead.submit(self.observe_index, start, cameras, True)
                 for i in range(start, stop):
                     item = pending.result()
                     if i + 1 < stop:
-                        pending = ahead.submit(self.observe_index, i + 1, cameras)
+                        pending = ahead.submit(self.observe_index, i + 1, cameras, True)
                     yield emit(i, item)
+
+
+#: How much lower (in ``nice`` steps) the prefetching front end's workers run than the tracking.
+PREFETCH_NICE = 5
+#: The GIL's switch interval while the scheduler runs two or more threads (Python's is 5 ms).
+_SWITCH_INTERVAL = 0.0005
+
+
+def _lower_priority() -> None:
+    """Lower the calling thread's OS priority by :data:`PREFETCH_NICE` (Linux: a thread's nice
+    value is its own); elsewhere, or when refused, the thread keeps its priority."""
+    import threading
+
+    try:
+        tid = threading.get_native_id()
+        os.setpriority(os.PRIO_PROCESS, tid, min(19, os.getpriority(os.PRIO_PROCESS, tid) + PREFETCH_NICE))
+    except (AttributeError, OSError):   # no per-thread priorities here: the same results, less overlap
+        pass
+
+
+#: The per-stage timings each frame records (``FrameResult.timings``), in ``--profile``'s order.
+STAGES = ("read", "silhouettes", "hull", "front_end", "tracking", "latency")
 
 
 def _jsonable(v):
@@ -280,6 +352,11 @@ class TrackWriter:
                 "front_end_seconds_mean": float(front.mean()),
                 "tracking_seconds_mean": float((secs - front).mean()),
                 "first_frame_seconds": float(secs[0]),
+                # Per stage, ms per frame (what `hybridtrack track --profile` prints): CPU time
+                # of reading and of the silhouettes (summed over cameras) and of the hull; the
+                # front end's and the tracking's wall clock; from a frame's last image to its pose.
+                "stages_ms_mean": {k: float(1e3 * np.mean([r.timings[k] for r in results if k in r.timings]))
+                                   for k in STAGES if any(k in r.timings for r in results)},
             }
             summary["reinitialisations"] = int(arrays["reinitialised"].sum()) - 1
             try:
@@ -367,8 +444,9 @@ def track(sequence, tracker, out_dir=None, start: int = 0, stop: int | None = No
             gt = sequence.ground_truth
             total = end - start
             if first < end:
-                fe = front_end or FrontEnd(sequence, tracker.config.silhouettes, tracker.config.hull)
-                items = fe.observations(first, end)
+                fe = front_end or FrontEnd(sequence, tracker.config.silhouettes, tracker.config.hull,
+                                           threads=tracker.config.threads)
+                items = fe.observations(first, end, with_stages=True)
             else:
                 items = iter(())
         else:
@@ -377,10 +455,18 @@ def track(sequence, tracker, out_dir=None, start: int = 0, stop: int | None = No
         t0 = time.perf_counter()
         if writer:
             writer.loop_started = t0
-        for frame, obs, front_seconds in _with_front_time(items):
+        for frame, obs, front_seconds, stages in _with_front_time(items):
             if init_from_ground_truth and tracker.particles is None:
                 truth = _truth_pose(gt, frame)
+            t1 = time.perf_counter()
             r = tracker.step(obs, frame, truth=truth)
+            t2 = time.perf_counter()
+            # Per stage: CPU seconds of reading, silhouettes (summed over cameras) and hull; the
+            # tracking's wall clock; the latency from the frame's last image to its pose.
+            r.timings.update({k: v for k, v in stages.items() if k != "images_read_at"})
+            r.timings["tracking"] = t2 - t1
+            if "images_read_at" in stages:
+                r.timings["latency"] = t2 - stages["images_read_at"]
             r.timings["front_end"] = front_seconds
             r.seconds += front_seconds
             results.append(r)
@@ -417,12 +503,15 @@ def _run_key(tracker, start, stop, init_from_ground_truth, run_info) -> dict:
 
 
 def _with_front_time(items):
-    """Yield ``(frame, obs, seconds)`` from ``(frame, obs)`` or ``(frame, obs, seconds)``."""
+    """Yield ``(frame, obs, seconds, stages)`` from ``(frame, obs)``, ``(frame, obs, seconds)``
+    or ``(frame, obs, seconds, stages)``."""
     for item in items:
-        if len(item) == 3:
+        if len(item) == 4:
             yield item
+        elif len(item) == 3:
+            yield (*item, {})
         else:
-            yield item[0], item[1], 0.0
+            yield item[0], item[1], 0.0, {}
 
 
 def _truth_pose(gt, frame):

@@ -65,6 +65,9 @@ def add_parser(sub):
                         "the first if it exists, else the second ('auto', the default)")
     p.add_argument("--videos", action="store_true", help="write OUT/overlay_<camera>.mp4: the model and the mask outline")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--profile", action="store_true",
+                   help="print where the time went per frame: reading, silhouettes, hull (CPU ms), front end and "
+                        "tracking (wall ms), and the latency from a frame's last image to its pose")
     add_lag_argument(p, default=5)
     add_filter_arguments(p)
     return p
@@ -100,5 +103,25 @@ def run(args) -> int:
     sm = summary.get("smoothing", {})
     print(f"smoothing: lag {'off' if sm.get('lag') is None else sm.get('lag')} frames, "
           f"filter {sm.get('filter', {}).get('filter', 'none')}")
+    if args.profile:
+        print(profile_text(summary))
     print(f"outputs in {Path(args.out).resolve()}")
     return 0
+
+
+def profile_text(summary: dict) -> str:
+    """The per-stage split of a run (``summary["timing"]["stages_ms_mean"]``), as ``--profile``
+    prints it."""
+    t = summary.get("timing", {})
+    st = t.get("stages_ms_mean", {})
+    names = {"read": "read images (CPU, summed over cameras)", "silhouettes": "silhouettes (CPU, summed over cameras)",
+             "hull": "visual hull (CPU)", "front_end": "front end (wall)", "tracking": "tracking (wall)",
+             "latency": "last image -> pose (wall)"}
+    threads = summary.get("threads")
+    lines = [f"profile, mean per frame over {t.get('frames_this_session', 0)} frames"
+             f"{'' if threads is None else f', threads {threads}'} (first frame {t.get('first_frame_seconds', float('nan')):.2f} s, "
+             f"{t.get('frames_per_second', float('nan')):.1f} frames/s wall):"]
+    lines += [f"  {names[k]:<40s} {st[k]:8.1f} ms" for k in names if k in st]
+    if not st:
+        lines.append("  no per-stage timings in this run")
+    return "\n".join(lines)
