@@ -21,6 +21,7 @@ __all__ = [
     "DOF_NAMES",
     "JOINT_NAMES",
     "LikelihoodConfig",
+    "Mog2",
     "N_BODY_PARAMS",
     "PART_DOF_SLICE",
     "PART_NAMES",
@@ -113,3 +114,19 @@ def hull_intervals(origin: _F, directions: _F, rotations: _F, translations: _F, 
                    threads: int = 1) -> tuple[_F, _F]:
     """origin (3,), directions (P, 3); V cones: rotations (V, 3, 3), translations (V, 3), vertices (M, 2)
     (normalised), next (M,), offsets (V + 1,), complement (V,) -> first interval t0, t1 (P,) in >= need cones."""
+
+@final
+class Mog2:
+    """One camera's MOG2 background model for (h, w, c) uint8 images (rust/src/segment/mog2.rs);
+    masks (h, w) uint8: 0 background, 127 shadow, 255 foreground."""
+
+    def __new__(cls, height: int, width: int, channels: int, n_mixtures: int = 5, history: int = 500,
+                var_threshold: float = 16.0, shadows: bool = True, shadow_threshold: float = 0.5) -> Mog2: ...
+    def learn(self, image: NDArray[np.uint8], learning_rate: float = ...) -> NDArray[np.uint8]:
+        """Learn one frame (negative rate, the default -1, = automatic); its mask before the update."""
+    def classify(self, image: NDArray[np.uint8]) -> NDArray[np.uint8]:
+        """The mask of image against the model, which is left unchanged."""
+    @property
+    def shape(self) -> tuple[int, int, int]: ...
+    @property
+    def frames(self) -> int: ...

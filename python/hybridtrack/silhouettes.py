@@ -85,6 +85,11 @@ class SilhouetteConfig:
     refine_boundary: bool = True
     band_px: int = 1
     mixed_pixels: bool = True
+    #: Where MOG2 runs: ``"rust"`` (the core's, rust/src/segment/mog2.rs: the same masks as
+    #: OpenCV's bit for bit on the tests' scenes and the bench's walk, a third of its CPU time,
+    #: no threads of its own, the GIL released) or ``"opencv"``
+    #: (``cv2.createBackgroundSubtractorMOG2``, the tested reference). KNN is OpenCV's either way.
+    backend: str = "rust"
 
     def __post_init__(self) -> None:
         def bad(msg):
@@ -92,6 +97,8 @@ class SilhouetteConfig:
 
         if self.method not in _METHODS:
             bad(f"method must be one of {_METHODS}, got {self.method!r}")
+        if self.backend not in ("rust", "opencv"):
+            bad(f"backend must be 'rust' or 'opencv', got {self.backend!r}")
         if self.keep not in _KEEP:
             bad(f"keep must be one of {_KEEP}, got {self.keep!r}")
         if not (isinstance(self.history, (int, np.integer)) and self.history >= 1):
@@ -209,6 +216,10 @@ class BackgroundModel:
 
     def _make(self):
         c = self.config
+        if c.method == "mog2" and c.backend == "rust":
+            from ._segment import RustMog2
+
+            return RustMog2(c.n_mixtures, c.history, c.var_threshold, c.shadows, c.shadow_threshold)
         if c.method == "mog2":
             s = cv2.createBackgroundSubtractorMOG2(history=c.history, varThreshold=c.var_threshold, detectShadows=c.shadows)
             s.setNMixtures(c.n_mixtures)

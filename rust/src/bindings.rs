@@ -27,6 +27,7 @@ use crate::math::Vector;
 use crate::nearest::shapes::{project_points_shape, Shape};
 use crate::nearest::PosedBody;
 use crate::refine::{RefineConfig, RefineProblem, Solver};
+use crate::segment::{Mog2, Mog2Config};
 
 /// `CoreError` -> `hybridtrack.errors.InputDataError` (a `ValueError`), or a plain `ValueError`
 /// if the Python package cannot be imported.
@@ -489,6 +490,78 @@ fn hull_intervals<'py>(
     Ok((Array1::from(t0).into_pyarray(py), Array1::from(t1).into_pyarray(py)))
 }
 
+/// One camera's MOG2 background model (rust/src/segment/mog2.rs) for `(h, w, c)` uint8 images,
+/// `c` 1 or 3: `learn(image, learning_rate=-1)` updates it (negative = automatic rate),
+/// `classify(image)` tests without learning; both return the mask `(h, w)` uint8 (0 background,
+/// 127 shadow, 255 foreground). The GIL is released while they run.
+#[pyclass(name = "Mog2", module = "hybridtrack._core")]
+struct PyMog2 {
+    inner: Mog2,
+}
+
+/// A C-contiguous `(h, w, c)` uint8 image as a byte slice, or a shape error.
+fn image_bytes<'a>(py: Python<'_>, image: &'a PyReadonlyArray3<'_, u8>) -> PyResult<&'a [u8]> {
+    image.as_slice().map_err(|_| {
+        to_py(py, CoreError::Shape { what: "MOG2 image", expected: "a C-contiguous uint8 (h, w, c) array".into(), got: format!("{:?}", image.as_array().shape()) })
+    })
+}
+
+#[pymethods]
+impl PyMog2 {
+    #[new]
+    #[pyo3(signature = (height, width, channels, n_mixtures=5, history=500, var_threshold=16.0, shadows=true, shadow_threshold=0.5))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        height: usize,
+        width: usize,
+        channels: usize,
+        n_mixtures: usize,
+        history: usize,
+        var_threshold: f32,
+        shadows: bool,
+        shadow_threshold: f32,
+    ) -> PyResult<Self> {
+        let config = Mog2Config { n_mixtures, history, var_threshold, shadows, shadow_threshold, ..Mog2Config::default() };
+        Ok(Self { inner: Mog2::new(config, height, width, channels).or_py(py)? })
+    }
+
+    #[pyo3(signature = (image, learning_rate=-1.0))]
+    fn learn<'py>(&mut self, py: Python<'py>, image: PyReadonlyArray3<'py, u8>, learning_rate: f64) -> PyResult<Bound<'py, PyArray2<u8>>> {
+        let bytes = image_bytes(py, &image)?;
+        let inner = &mut self.inner;
+        let mask = py.detach(|| inner.learn(bytes, learning_rate)).or_py(py)?;
+        self.mask_array(py, mask)
+    }
+
+    fn classify<'py>(&self, py: Python<'py>, image: PyReadonlyArray3<'py, u8>) -> PyResult<Bound<'py, PyArray2<u8>>> {
+        let bytes = image_bytes(py, &image)?;
+        let inner = &self.inner;
+        let mask = py.detach(|| inner.classify(bytes)).or_py(py)?;
+        self.mask_array(py, mask)
+    }
+
+    /// `(height, width, channels)`.
+    #[getter]
+    fn shape(&self) -> (usize, usize, usize) {
+        self.inner.shape()
+    }
+
+    /// Frames learned so far.
+    #[getter]
+    fn frames(&self) -> usize {
+        self.inner.frames()
+    }
+}
+
+impl PyMog2 {
+    fn mask_array<'py>(&self, py: Python<'py>, mask: Vec<u8>) -> PyResult<Bound<'py, PyArray2<u8>>> {
+        let (h, w, _) = self.inner.shape();
+        let a = Array2::from_shape_vec((h, w), mask).map_err(|e| PyValueError::new_err(e.to_string()))?;
+        Ok(a.into_pyarray(py))
+    }
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("DOF_NAMES", DOF_NAMES.to_vec())?;
@@ -504,6 +577,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_class::<PyLikelihoodConfig>()?;
     m.add_class::<PyRefineConfig>()?;
+    m.add_class::<PyMog2>()?;
     m.add_function(wrap_pyfunction!(forward_kinematics_batch, m)?)?;
     m.add_function(wrap_pyfunction!(nearest_points, m)?)?;
     m.add_function(wrap_pyfunction!(distance_terms, m)?)?;

@@ -1,0 +1,11 @@
+//! Background subtraction on the processing-resolution planes: the per-pixel Gaussian mixture of
+//! Zivkovic (2004) / Stauffer-Grimson, with the update, background and shadow tests of OpenCV's
+//! `BackgroundSubtractorMOG2` (python/hybridtrack/silhouettes.py keeps OpenCV as the tested
+//! reference: `SilhouetteConfig(backend="opencv")`; tests/test_segment.py compares the masks).
+//!
+//! `mog2.rs` holds the model; it knows nothing of Python or of threads: a frame's cameras are
+//! segmented side by side by the caller (the front end's scheduler), one model per camera.
+
+pub mod mog2;
+
+pub use mog2::{Mog2, Mog2Config, BACKGROUND, FOREGROUND, SHADOW};

@@ -1,0 +1,102 @@
+"""The front end's scheduler (hybridtrack.pipeline.FrontEnd.observations): the same observations
+for any thread count, with or without prefetching; one thread really is one (no worker threads);
+the prefetching workers run below the caller's priority; OpenCV's thread count and the GIL's
+switch interval come back as they were; per-stage timings reach the summary and
+``hybridtrack track --profile``."""
+
+from __future__ import annotations
+
+import os
+import sys
+import threading
+
+import cv2
+import numpy as np
+import pytest
+
+from hybridtrack.cli import main as cli_main
+from hybridtrack.pipeline import PREFETCH_NICE, STAGES, FrontEnd, _lower_priority
+from hybridtrack.sequence import Sequence
+
+from scenes import rendered_walk, walk_prior
+
+N = 5
+
+
+@pytest.fixture(scope="module")
+def scene(tmp_path_factory):
+    root = tmp_path_factory.mktemp("sched")
+    _, seq = rendered_walk(root / "seq", N, clip_seed=21, cameras=5, size=(320, 240), seed=4)
+    _, model = walk_prior(root, 120, clip_seed=22, n_regions=8)
+    return {"seq": seq, "model": model}
+
+
+def _run(seq_dir, threads, prefetch=True):
+    seq = Sequence.open(seq_dir)
+    fe = FrontEnd(seq, threads=threads)
+    out, names = [], set()
+    for i, obs, seconds, stages in fe.observations(0, N, prefetch=prefetch, with_stages=True):
+        names |= {t.name for t in threading.enumerate()}
+        assert seconds > 0 and set(stages) == {"read", "silhouettes", "hull", "images_read_at"}
+        assert all(stages[k] >= 0 for k in ("read", "silhouettes", "hull"))
+        out.append((i, obs.points, obs.normals))
+    return out, names
+
+
+def test_observations_are_identical_for_any_thread_count_and_one_thread_starts_none(scene):
+    cv_before, switch_before = cv2.getNumThreads(), sys.getswitchinterval()
+    ref, names1 = _run(scene["seq"], 1)
+    assert not any(n.startswith("hybridtrack-") for n in names1), names1   # one thread: the caller's only
+    assert [i for i, _, _ in ref] == list(range(N)) and all(len(p) > 100 for _, p, _ in ref)
+    for threads, prefetch in ((2, True), (2, False), (3, True)):
+        got, names = _run(scene["seq"], threads, prefetch)
+        assert any(n.startswith("hybridtrack-camera") for n in names)
+        for (i, p, n), (j, q, m) in zip(ref, got):
+            assert i == j
+            np.testing.assert_array_equal(p, q)
+            np.testing.assert_array_equal(n, m)
+    assert cv2.getNumThreads() == cv_before and sys.getswitchinterval() == switch_before
+
+
+def test_the_three_item_stream_is_kept_for_callers_that_unpack_three(scene):
+    fe = FrontEnd(Sequence.open(scene["seq"]), threads=2)
+    items = list(fe.observations(0, 2))
+    assert [len(t) for t in items] == [3, 3] and [t[0] for t in items] == [0, 1]
+    assert len(fe.observe_index(1)) == 3 and len(fe.observe_index(1, with_stages=True)) == 4
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="per-thread priorities are Linux's")
+def test_prefetch_workers_run_below_the_callers_priority():
+    seen = {}
+
+    def worker():
+        tid = threading.get_native_id()
+        before = os.getpriority(os.PRIO_PROCESS, tid)
+        _lower_priority()
+        seen["delta"] = os.getpriority(os.PRIO_PROCESS, tid) - before
+        seen["before"] = before
+
+    t = threading.Thread(target=worker)
+    t.start()
+    t.join()
+    assert seen["delta"] == min(PREFETCH_NICE, 19 - seen["before"])
+    # The caller's own priority is untouched.
+    assert os.getpriority(os.PRIO_PROCESS, threading.get_native_id()) == seen["before"]
+
+
+def test_track_profile_prints_the_stages_and_the_summary_has_them(scene, tmp_path, capsys):
+    import json
+
+    out = tmp_path / "run"
+    code = cli_main(["track", str(scene["seq"]), "--model", str(scene["model"]), "--out", str(out), "--method", "icp",
+                     "--threads", "2", "--quiet", "--profile"])
+    assert code == 0
+    text = capsys.readouterr().out
+    for label in ("read images", "silhouettes", "visual hull", "front end (wall)", "tracking (wall)",
+                  "last image -> pose"):
+        assert label in text, text
+    stages = json.loads((out / "summary.json").read_text())["timing"]["stages_ms_mean"]
+    assert set(stages) == set(STAGES) and all(v > 0 for v in stages.values())
+    # Every frame's line carries its own split.
+    rows = [json.loads(line) for line in (out / "frames.jsonl").read_text().splitlines()]
+    assert len(rows) == N and all(set(STAGES) <= set(r["timings"]) for r in rows)
