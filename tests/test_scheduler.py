@@ -1,12 +1,11 @@
 """The front end's scheduler (hybridtrack.pipeline.FrontEnd.observations): the same observations
 for any thread count, with or without prefetching; one thread really is one (no worker threads);
-the prefetching workers run below the caller's priority; OpenCV's thread count and the GIL's
+an error in a camera reaches the caller; OpenCV's thread count and the GIL's
 switch interval come back as they were; per-stage timings reach the summary and
 ``hybridtrack track --profile``."""
 
 from __future__ import annotations
 
-import os
 import sys
 import threading
 
@@ -15,7 +14,7 @@ import numpy as np
 import pytest
 
 from hybridtrack.cli import main as cli_main
-from hybridtrack.pipeline import PREFETCH_NICE, STAGES, FrontEnd, _lower_priority
+from hybridtrack.pipeline import STAGES, FrontEnd
 from hybridtrack.sequence import Sequence
 
 from scenes import rendered_walk, walk_prior
@@ -65,23 +64,17 @@ def test_the_three_item_stream_is_kept_for_callers_that_unpack_three(scene):
     assert len(fe.observe_index(1)) == 3 and len(fe.observe_index(1, with_stages=True)) == 4
 
 
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="per-thread priorities are Linux's")
-def test_prefetch_workers_run_below_the_callers_priority():
-    seen = {}
+def test_an_error_in_a_camera_reaches_the_caller(scene, monkeypatch):
+    from hybridtrack.errors import InputDataError
 
-    def worker():
-        tid = threading.get_native_id()
-        before = os.getpriority(os.PRIO_PROCESS, tid)
-        _lower_priority()
-        seen["delta"] = os.getpriority(os.PRIO_PROCESS, tid) - before
-        seen["before"] = before
+    fe = FrontEnd(Sequence.open(scene["seq"]), threads=2)
 
-    t = threading.Thread(target=worker)
-    t.start()
-    t.join()
-    assert seen["delta"] == min(PREFETCH_NICE, 19 - seen["before"])
-    # The caller's own priority is untouched.
-    assert os.getpriority(os.PRIO_PROCESS, threading.get_native_id()) == seen["before"]
+    def broken(name, image):
+        raise InputDataError(f"camera {name!r}: broken on purpose")
+
+    monkeypatch.setattr(fe.background, "segment_one", broken)
+    with pytest.raises(InputDataError, match="broken on purpose"):
+        list(fe.observations(0, 3))
 
 
 def test_track_profile_prints_the_stages_and_the_summary_has_them(scene, tmp_path, capsys):

@@ -114,31 +114,35 @@ class FrontEnd:
 
     def observe_index(self, i: int, pool=None, with_stages: bool = False):
         """``(Observation, seconds, problems)`` for frame ``i``, the cameras read and segmented
-        on ``pool`` (OpenCV releases the GIL, so cameras go side by side on several cores).
+        on ``pool`` (OpenCV and the core release the GIL, so cameras go side by side on several
+        cores).
 
         ``with_stages``: a fourth item, ``stages``: the CPU seconds of reading and of the
         silhouettes (summed over cameras) and of the hull, and ``images_read_at``, the
         ``time.perf_counter()`` at which the frame's last image was in (for the latency)."""
-        from .hull import visual_hull
-
         t0 = time.perf_counter()
         names = self.sequence.camera_names
         results = list(pool.map(lambda n: self._camera(i, n), names)) if pool else [self._camera(i, n) for n in names]
+        item = self._hull(i, results)
+        item = (item[0], time.perf_counter() - t0, item[1], item[2])
+        return item if with_stages else item[:3]
+
+    def _hull(self, i: int, results: list):
+        """``(Observation, problems, stages)`` of frame ``i`` from its cameras' :meth:`_camera` results."""
+        from .hull import visual_hull
+
         masks = {r[0]: r[1] for r in results if r[1] is not None}
         problems = [r[2] for r in results if r[2] is not None]
         stages = {"read": sum(r[3] for r in results), "silhouettes": sum(r[4] for r in results), "hull": 0.0,
                   "images_read_at": max(r[5] for r in results)}
         if len(masks) < 2:
             problems.append(f"frame {i}: fewer than two cameras usable; no hull points")
-            obs = Observation(np.zeros((0, 3)), np.zeros((0, 3)))
-        else:
-            c1 = time.thread_time()
-            masks = self._finish(i, masks)
-            hull = visual_hull(masks, self.sequence.rig, self.hull_config)
-            stages["hull"] = time.thread_time() - c1
-            obs = Observation(hull.points, hull.normals)
-        seconds = time.perf_counter() - t0
-        return (obs, seconds, problems, stages) if with_stages else (obs, seconds, problems)
+            return Observation(np.zeros((0, 3)), np.zeros((0, 3))), problems, stages
+        c1 = time.thread_time()
+        masks = self._finish(i, masks)
+        hull = visual_hull(masks, self.sequence.rig, self.hull_config)
+        stages["hull"] = time.thread_time() - c1
+        return Observation(hull.points, hull.normals), problems, stages
 
     def observations(self, start: int = 0, stop: int | None = None, prefetch: bool = True,
                      with_stages: bool = False):
@@ -149,13 +153,14 @@ class FrontEnd:
         The scheduler (README, "Speed"): OpenCV's own threads are off while this runs (its
         parallel loops would compete with the workers below and the core's rayon pool). With
         one thread everything runs in the caller's thread, one thing at a time, so ``threads=1``
-        uses one core. With ``threads`` >= 2 a frame's cameras are read and segmented on
-        ``threads`` workers, and with ``prefetch`` the next frame is prepared while the caller
-        tracks the current one, on workers one step lower in the OS's priority
-        (:data:`PREFETCH_NICE`): when the tracking's own ``threads`` workers run, they get the
-        cores, and the front end takes what they leave idle (the tracking's serial parts), so the
-        two never oversubscribe the cores. Only one frame is held ahead: memory stays flat, and
-        a frame's pose follows its last image by at most about two frame periods.
+        uses one core. With ``threads`` >= 2 and ``prefetch``, the next frame's cameras are
+        shared out (:class:`_FrameWork`): one helper thread starts on them while the caller
+        tracks the current frame (the tracking's own workers and one helper: never more than one
+        thread over the cores), and the caller, back for the next frame, takes the cameras still
+        left, side by side with the helper; whoever finishes the last camera builds the hull.
+        Without ``prefetch`` a frame's cameras go to ``threads`` workers. Only one frame is held
+        ahead: memory stays flat, and a frame's pose follows its last image by at most about two
+        frame periods. The observations are the same for any thread count.
         """
         n = self.sequence.n_frames
         stop = n if stop is None else min(stop, n)
@@ -178,50 +183,99 @@ class FrontEnd:
                 for i in range(start, stop):
                     yield emit(i, self.observe_index(i, with_stages=True))
                 return
-            # A shorter GIL switch interval: the workers and the tracker hand the GIL back and
-            # forth around every OpenCV and core call; at 5 ms each hand-over can stall a core.
+            # A shorter GIL switch interval: the threads hand the GIL back and forth around every
+            # OpenCV and core call, and at Python's 5 ms a hand-over can leave a core idle.
             sys.setswitchinterval(_SWITCH_INTERVAL)
-            yield from self._scheduled(start, stop, prefetch, emit)
+            yield from (self._shared(start, stop, emit) if prefetch else self._pooled(start, stop, emit))
         finally:
             cv2.setNumThreads(cv_threads)
             sys.setswitchinterval(switch)
 
-    def _scheduled(self, start: int, stop: int, prefetch: bool, emit):
+    def _pooled(self, start: int, stop: int, emit):
         from concurrent.futures import ThreadPoolExecutor
 
-        lower = _lower_priority if prefetch else None
-        with ThreadPoolExecutor(max_workers=self.threads, thread_name_prefix="hybridtrack-camera",
-                                initializer=lower) as cameras:
-            if not prefetch:
-                for i in range(start, stop):
-                    yield emit(i, self.observe_index(i, cameras, with_stages=True))
+        with ThreadPoolExecutor(max_workers=self.threads, thread_name_prefix="hybridtrack-camera") as cameras:
+            for i in range(start, stop):
+                yield emit(i, self.observe_index(i, cameras, with_stages=True))
+
+    def _shared(self, start: int, stop: int, emit):
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="hybridtrack-camera") as helper:
+            work = _FrameWork(self, start)
+            running = helper.submit(work.help)
+            for i in range(start, stop):
+                item = work.finish()                 # the caller joins in, then takes the frame
+                running.result()                     # the helper's errors are the caller's
+                if i + 1 < stop:
+                    work = _FrameWork(self, i + 1)
+                    running = helper.submit(work.help)
+                yield emit(i, item)
+
+
+class _FrameWork:
+    """One frame's front end shared between threads: :meth:`help` (a helper, ahead of time) and
+    :meth:`finish` (the caller, when it needs the frame) both take the frame's cameras one at a
+    time until none is left; whichever finishes the last camera builds the hull; :meth:`finish`
+    returns ``(Observation, seconds, problems, stages)``. The cameras' results are kept in the
+    rig's order, so the observation does not depend on who did what."""
+
+    def __init__(self, front_end: FrontEnd, i: int) -> None:
+        import threading
+
+        self.fe, self.i = front_end, i
+        self.names = front_end.sequence.camera_names
+        self.results: list = [None] * len(self.names)
+        self.taken = self.finished = 0
+        self.cond = threading.Condition()
+        self.item = None
+        self.error: BaseException | None = None
+        self.t0 = time.perf_counter()
+
+    def _work(self) -> None:
+        while True:
+            with self.cond:
+                if self.taken == len(self.names) or self.error is not None:
+                    return
+                k = self.taken
+                self.taken += 1
+            try:
+                result = self.fe._camera(self.i, self.names[k])
+            except BaseException as exc:      # handed to the caller by finish()
+                with self.cond:
+                    self.error = exc
+                    self.cond.notify_all()
                 return
-            with ThreadPoolExecutor(max_workers=1, thread_name_prefix="hybridtrack-frontend",
-                                    initializer=lower) as ahead:
-                pending = ahead.submit(self.observe_index, start, cameras, True)
-                for i in range(start, stop):
-                    item = pending.result()
-                    if i + 1 < stop:
-                        pending = ahead.submit(self.observe_index, i + 1, cameras, True)
-                    yield emit(i, item)
+            with self.cond:
+                self.results[k] = result
+                self.finished += 1
+                last = self.finished == len(self.names)
+                self.cond.notify_all()
+            if last:
+                try:
+                    obs, problems, stages = self.fe._hull(self.i, self.results)
+                    item = (obs, time.perf_counter() - self.t0, problems, stages)
+                except BaseException as exc:
+                    item, self.error = None, exc
+                with self.cond:
+                    self.item = item
+                    self.cond.notify_all()
+
+    def help(self) -> None:
+        self._work()
+
+    def finish(self):
+        self._work()
+        with self.cond:
+            while self.item is None and self.error is None:
+                self.cond.wait()
+            if self.error is not None:
+                raise self.error
+            return self.item
 
 
-#: How much lower (in ``nice`` steps) the prefetching front end's workers run than the tracking.
-PREFETCH_NICE = 5
 #: The GIL's switch interval while the scheduler runs two or more threads (Python's is 5 ms).
 _SWITCH_INTERVAL = 0.0005
-
-
-def _lower_priority() -> None:
-    """Lower the calling thread's OS priority by :data:`PREFETCH_NICE` (Linux: a thread's nice
-    value is its own); elsewhere, or when refused, the thread keeps its priority."""
-    import threading
-
-    try:
-        tid = threading.get_native_id()
-        os.setpriority(os.PRIO_PROCESS, tid, min(19, os.getpriority(os.PRIO_PROCESS, tid) + PREFETCH_NICE))
-    except (AttributeError, OSError):   # no per-thread priorities here: the same results, less overlap
-        pass
 
 
 #: The per-stage timings each frame records (``FrameResult.timings``), in ``--profile``'s order.
