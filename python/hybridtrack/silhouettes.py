@@ -341,7 +341,7 @@ class BackgroundModel:
         A boundary pixel mixes the person's colour ``F`` and the background's ``mu`` (lens blur,
         antialiasing): ``x = alpha F + (1 - alpha) mu``. ``F`` is estimated as the mean colour of
         the sure person pixels nearby (the mask eroded past the band; a normalised box filter,
-        on the band's bounding box only), and ``alpha = (x - mu) . (F - mu) / |F - mu|^2``. Pixels
+        evaluated at the band's pixels only), and ``alpha = (x - mu) . (F - mu) / |F - mu|^2``. Pixels
         without a sure person pixel nearby, or where ``F`` is too close to ``mu`` to tell, keep
         the background test's decision.
         """
@@ -350,16 +350,27 @@ class BackgroundModel:
         r = 2 * c.band_px + 3
         X0, Y0 = max(x0 - r, 0), max(y0 - r, 0)
         X1, Y1 = min(x1 + r, mask.shape[1]), min(y1 + r, mask.shape[0])
-        sure = cv2.threshold(cv2.erode(mask[Y0:Y1, X0:X1], k), 0, 1, cv2.THRESH_BINARY)[1].astype(np.float32)
-        crop = img[Y0:Y1, X0:X1].reshape(Y1 - Y0, X1 - X0, -1).astype(np.float32)
-        size = (2 * r + 1, 2 * r + 1)
-        den = cv2.boxFilter(sure, -1, size, normalize=False, borderType=cv2.BORDER_CONSTANT)
-        # All channels in one pass (the same sums per channel as one pass per channel).
-        num = cv2.boxFilter(crop * sure[:, :, None], -1, size, normalize=False, borderType=cv2.BORDER_CONSTANT)
-        num = num.reshape(Y1 - Y0, X1 - X0, -1)
-        local = (ys - Y0).astype(np.intp) * (X1 - X0) + (xs - X0)
-        n = den.reshape(-1)[local]
-        F = num.reshape(len(den.reshape(-1)), -1)[local] / np.maximum(n, 1.0)[:, None]
+        sure = cv2.threshold(cv2.erode(mask[Y0:Y1, X0:X1], k), 0, 1, cv2.THRESH_BINARY)[1]
+        crop = np.ascontiguousarray(img[Y0:Y1, X0:X1])
+        # The box sums (2 r + 1 square, zero outside the crop) at the band pixels only, from
+        # integral images of the sure pixels and of their colours: sums of whole numbers, exact,
+        # so the same numbers as a box filter over the whole crop, at a fraction of its cost.
+        n_sure = cv2.integral(sure, sdepth=cv2.CV_32S)
+        colours = cv2.integral(cv2.bitwise_and(crop, crop, mask=sure), sdepth=cv2.CV_32S)
+        colours = colours.reshape(colours.shape[0], colours.shape[1], -1)
+        ly, lx = (ys - Y0).astype(np.intp), (xs - X0).astype(np.intp)
+        stride = X1 - X0 + 1
+        top, bottom = np.maximum(ly - r, 0) * stride, np.minimum(ly + r + 1, Y1 - Y0) * stride
+        left, right = np.maximum(lx - r, 0), np.minimum(lx + r + 1, X1 - X0)
+        corners = (bottom + right, top + right, bottom + left, top + left)   # flat indices
+
+        def box(I):
+            flat = I.reshape(len(n_sure.reshape(-1)), -1)
+            p, q, u, v = (flat[c] for c in corners)
+            return p - q - u + v
+
+        n = box(n_sure)[:, 0].astype(np.float32)
+        F = box(colours).astype(np.float32) / np.maximum(n, 1.0)[:, None]
         D = F - mu
         DD = np.sum(D * D, axis=1)
         alpha = np.sum((x - mu) * D, axis=1) / np.maximum(DD, 1e-6)
