@@ -321,16 +321,29 @@ def _normals(rays_p: np.ndarray, rb: np.ndarray, ra: np.ndarray, r_out: np.ndarr
     return n
 
 
-def visual_hull(masks: dict, rig: Rig, config: HullConfig | None = None) -> HullPoints:
+def prepare_view(name: str, mask, rig: Rig, config: HullConfig | None = None):
+    """One view's part of :func:`visual_hull` that needs no other view (its contours, samples
+    and polygons), for ``prepared=``: a front end can run it on each camera's worker as soon as
+    the camera's mask is ready. ``None`` when the silhouette is empty."""
+    config = config or HullConfig()
+    if name not in rig:
+        raise InputDataError(f"mask given for camera {name!r} that is not in the rig {list(rig.names)}")
+    cam = rig[name]
+    return _prepare(cam, rig.index(name), _check_mask(mask, name, cam), config)
+
+
+def visual_hull(masks: dict, rig: Rig, config: HullConfig | None = None, prepared: dict | None = None) -> HullPoints:
     """Surface points and outward normals of the visual hull of ``masks``.
 
     ``masks``: camera name -> (height, width) array, non-zero = person, for some or all of the
     rig's cameras (views without a mask are left out). ``rig``: the cameras, at the masks'
     resolution. Returns :class:`HullPoints`; empty (``S = 0``) when fewer than two views (or
     fewer than ``min_views``) see anyone. With ``min_views=None`` a view whose silhouette is
-    empty is left out rather than carving everything away.
+    empty is left out rather than carving everything away. ``prepared``: camera name ->
+    :func:`prepare_view` of that camera's mask (with the same rig and config), done already.
     """
     config = config or HullConfig()
+    prepared = prepared or {}
     unknown = [n for n in masks if n not in rig]
     if unknown:
         raise InputDataError(f"masks given for cameras {unknown} that are not in the rig {list(rig.names)}")
@@ -343,8 +356,7 @@ def visual_hull(masks: dict, rig: Rig, config: HullConfig | None = None) -> Hull
         raise InputDataError(f"HullConfig.min_views = {config.min_views} but only {n_views} views have masks")
     views: list[_View | None] = []
     for name in names:
-        cam = rig[name]
-        views.append(_prepare(cam, rig.index(name), _check_mask(masks[name], name, cam), config))
+        views.append(prepared[name] if name in prepared else prepare_view(name, masks[name], rig, config))
     present = [v for v in views if v is not None]
     if config.min_views is None and len(present) >= 2:
         # "All views" means all the views that see the person: an empty silhouette (the person
@@ -404,4 +416,4 @@ def visual_hull(masks: dict, rig: Rig, config: HullConfig | None = None) -> Hull
     return HullPoints(np.ascontiguousarray(points), np.ascontiguousarray(normals), view, interval)
 
 
-__all__ = ["HullConfig", "HullPoints", "visual_hull"]
+__all__ = ["HullConfig", "HullPoints", "visual_hull", "prepare_view"]

@@ -99,18 +99,24 @@ class FrontEnd:
 
     def _camera(self, i: int, name: str):
         """Read and segment one camera's frame ``i``: ``(name, mask or None, problem or None,
-        read CPU seconds, segmentation CPU seconds, perf_counter when the image was in)``."""
+        read CPU seconds, segmentation CPU seconds, perf_counter when the image was in, the
+        view's hull preparation or None, its CPU seconds)``. The hull's per-view part runs here
+        too when no multi-view step changes the masks first (no consistency pruning)."""
+        from .hull import prepare_view
+
         c0 = time.thread_time()
         try:
             image, mask = self.sequence.read_camera(i, name)
         except SequenceError as exc:
             c1 = time.thread_time()
-            return name, None, f"frame {i}: camera {name!r} dropped: {exc}", c1 - c0, 0.0, time.perf_counter()
+            return name, None, f"frame {i}: camera {name!r} dropped: {exc}", c1 - c0, 0.0, time.perf_counter(), None, 0.0
         read_at = time.perf_counter()
         c1 = time.thread_time()
         if mask is None:
             mask = self.background.segment_one(name, image)
-        return name, mask, None, c1 - c0, time.thread_time() - c1, read_at
+        c2 = time.thread_time()
+        view = prepare_view(name, mask, self.sequence.rig, self.hull_config) if self.consistency is None else None
+        return name, mask, None, c1 - c0, c2 - c1, read_at, view, time.thread_time() - c2
 
     def observe_index(self, i: int, pool=None, with_stages: bool = False):
         """``(Observation, seconds, problems)`` for frame ``i``, the cameras read and segmented
@@ -133,15 +139,16 @@ class FrontEnd:
 
         masks = {r[0]: r[1] for r in results if r[1] is not None}
         problems = [r[2] for r in results if r[2] is not None]
-        stages = {"read": sum(r[3] for r in results), "silhouettes": sum(r[4] for r in results), "hull": 0.0,
-                  "images_read_at": max(r[5] for r in results)}
+        stages = {"read": sum(r[3] for r in results), "silhouettes": sum(r[4] for r in results),
+                  "hull": sum(r[7] for r in results), "images_read_at": max(r[5] for r in results)}
         if len(masks) < 2:
             problems.append(f"frame {i}: fewer than two cameras usable; no hull points")
             return Observation(np.zeros((0, 3)), np.zeros((0, 3))), problems, stages
         c1 = time.thread_time()
         masks = self._finish(i, masks)
-        hull = visual_hull(masks, self.sequence.rig, self.hull_config)
-        stages["hull"] = time.thread_time() - c1
+        prepared = {r[0]: r[6] for r in results if r[1] is not None} if self.consistency is None else None
+        hull = visual_hull(masks, self.sequence.rig, self.hull_config, prepared=prepared)
+        stages["hull"] += time.thread_time() - c1
         return Observation(hull.points, hull.normals), problems, stages
 
     def observations(self, start: int = 0, stop: int | None = None, prefetch: bool = True,
