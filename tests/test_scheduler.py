@@ -47,7 +47,7 @@ def test_observations_are_identical_for_any_thread_count_and_one_thread_starts_n
     ref, names1 = _run(scene["seq"], 1)
     assert not any(n.startswith("hybridtrack-") for n in names1), names1   # one thread: the caller's only
     assert [i for i, _, _ in ref] == list(range(N)) and all(len(p) > 100 for _, p, _ in ref)
-    for threads, prefetch in ((2, True), (2, False), (3, True)):
+    for threads, prefetch in ((2, True), (2, False), (4, True)):
         got, names = _run(scene["seq"], threads, prefetch)
         assert any(n.startswith("hybridtrack-camera") for n in names)
         for (i, p, n), (j, q, m) in zip(ref, got):

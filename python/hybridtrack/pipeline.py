@@ -161,10 +161,11 @@ class FrontEnd:
         parallel loops would compete with the workers below and the core's rayon pool). With
         one thread everything runs in the caller's thread, one thing at a time, so ``threads=1``
         uses one core. With ``threads`` >= 2 and ``prefetch``, the next frame's cameras are
-        shared out (:class:`_FrameWork`): one helper thread starts on them while the caller
-        tracks the current frame (the tracking's own workers and one helper: never more than one
-        thread over the cores), and the caller, back for the next frame, takes the cameras still
-        left, side by side with the helper; whoever finishes the last camera builds the hull.
+        shared out (:class:`_FrameWork`): ``threads // 2`` helper threads start on them while the
+        caller tracks the current frame (with 2 threads, the tracking's own workers and one
+        helper: never more than one thread over the cores), and the caller, back for the next
+        frame, takes the cameras still left, side by side with the helpers; whoever finishes the
+        last camera builds the hull.
         Without ``prefetch`` a frame's cameras go to ``threads`` workers. Only one frame is held
         ahead: memory stays flat, and a frame's pose follows its last image by at most about two
         frame periods. The observations are the same for any thread count.
@@ -208,15 +209,17 @@ class FrontEnd:
     def _shared(self, start: int, stop: int, emit):
         from concurrent.futures import ThreadPoolExecutor
 
-        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="hybridtrack-camera") as helper:
+        helpers = max(1, self.threads // 2)   # beside the tracking's own threads workers
+        with ThreadPoolExecutor(max_workers=helpers, thread_name_prefix="hybridtrack-camera") as pool:
             work = _FrameWork(self, start)
-            running = helper.submit(work.help)
+            running = [pool.submit(work.help) for _ in range(helpers)]
             for i in range(start, stop):
                 item = work.finish()                 # the caller joins in, then takes the frame
-                running.result()                     # the helper's errors are the caller's
+                for r in running:
+                    r.result()                       # the helpers' errors are the caller's
                 if i + 1 < stop:
                     work = _FrameWork(self, i + 1)
-                    running = helper.submit(work.help)
+                    running = [pool.submit(work.help) for _ in range(helpers)]
                 yield emit(i, item)
 
 
