@@ -310,14 +310,23 @@ class BackgroundModel:
         """
         c = self.config
         k = cv2.getStructuringElement(cv2.MORPH_RECT, (2 * c.band_px + 1, 2 * c.band_px + 1))
-        band = cv2.absdiff(cv2.dilate(mask, k), cv2.erode(mask, k))
+        # The band lies within band_px of the mask's bounding box: dilate and erode that crop
+        # only (with a margin of band_px, the same pixels as over the whole image: outside the
+        # box the mask is 0, so both give 0 there, and the crop's edge sees only those zeros).
+        bx, by, bw, bh = cv2.boundingRect(mask)
+        if bw == 0 or bh == 0:
+            return mask
+        h, w = mask.shape
+        X0, Y0 = max(bx - c.band_px, 0), max(by - c.band_px, 0)
+        X1, Y1 = min(bx + bw + c.band_px, w), min(by + bh + c.band_px, h)
+        crop = mask[Y0:Y1, X0:X1]
+        band = cv2.absdiff(cv2.dilate(crop, k), cv2.erode(crop, k))
         where = cv2.findNonZero(band)  # x, y per row; several times faster than np.nonzero here
         if where is None:
             return mask
         where = where.reshape(-1, 2)
-        xs, ys = where[:, 0], where[:, 1]
+        xs, ys = where[:, 0] + X0, where[:, 1] + Y0
         # Gathers by flat index: the same values as img[ys, xs], several times faster.
-        h, w = mask.shape
         flat = ys.astype(np.intp) * w + xs
         x = img.reshape(h * w, -1)[flat].astype(np.float32)
         mu = mean.reshape(h * w, -1)[flat]
