@@ -32,7 +32,8 @@ from ..errors import CalibrationError, InputDataError, SequenceError
 from ..frames import Observation, TrackResult
 from ..smoothing import OnlineSmoother
 from .grouping import InstantGrouper, percentile
-from .sources import Packet
+from .budget import Budget, BudgetConfig, BudgetController
+from .sources import Packet, resolve
 
 
 @dataclass(frozen=True)
@@ -50,7 +51,10 @@ class LiveConfig:
     ``overlap``: the next instant's front end runs while the tracker steps this one.
     ``report_every`` (s): how often the live figures are printed. ``window``: frames the
     printed latency percentiles cover. ``overlay_every``: frames between overlay images (MJPEG
-    stream, preview window), when anyone watches.
+    stream, preview window), when anyone watches. ``budget``: a :class:`.budget.BudgetConfig` to
+    degrade gracefully when the run cannot keep up (fewer particles, hull points, cameras on the
+    instants where it is behind; restored when it catches up), ``None`` (default): off, the poses
+    are offline ``track``'s.
     """
 
     fps: float = 30.0
@@ -66,6 +70,7 @@ class LiveConfig:
     report_every: float = 1.0
     window: int = 300
     overlay_every: int = 3
+    budget: BudgetConfig | None = None
 
     def __post_init__(self) -> None:
         if not (self.fps > 0 and self.max_latency >= 0 and self.stall > 0 and self.background_seconds >= 0):
@@ -86,9 +91,11 @@ class LiveConfig:
 
 class LiveFrontEnd:
     """An instant's images -> silhouettes (``background``, a fitted BackgroundModel) -> visual
-    hull on ``rig``, the cameras segmented on ``pool``. The same calls as
+    hull on ``rig``, the cameras decoded (a :class:`.sources.Deferred` image is decoded here, so
+    only tracked instants are) and segmented on ``pool``. The same calls as
     :class:`hybridtrack.pipeline.FrontEnd`, so an instant gives the observation the offline
-    front end gives for the same images."""
+    front end gives for the same images. ``cameras``: the cameras used (``None``: all; the
+    budget sets fewer)."""
 
     def __init__(self, rig, background, hull_config=None, pool=None) -> None:
         from ..hull import HullConfig
@@ -96,20 +103,26 @@ class LiveFrontEnd:
         self.rig, self.background = rig, background
         self.hull_config = hull_config or HullConfig()
         self.pool = pool
+        self.cameras: tuple[str, ...] | None = None
 
     def _mask(self, name: str, image):
         try:
+            image = resolve(image)
+            if image is None:
+                return name, None, f"camera {name!r} dropped from the instant: its frame could not be decoded"
             return name, self.background.segment_one(name, image), None
-        except InputDataError as exc:
+        except (InputDataError, SequenceError) as exc:
             return name, None, f"camera {name!r} dropped from the instant: {exc}"
 
     def observe(self, images: dict) -> tuple[Observation, tuple[str, ...], list[str]]:
-        """``(Observation, cameras used, problems)`` for ``images`` (camera -> BGR image)."""
+        """``(Observation, cameras used, problems)`` for ``images`` (camera -> BGR image or
+        Deferred)."""
         from ..hull import visual_hull
 
-        names = [n for n in self.rig.names if n in images and n in self.background.names]
+        wanted = self.rig.names if self.cameras is None else self.cameras
+        names = [n for n in self.rig.names if n in images and n in self.background.names and n in wanted]
         jobs = (lambda n: self._mask(n, images[n]))
-        results = list(self.pool.map(jobs, names)) if self.pool else [jobs(n) for n in names]
+        results = list(self.pool.map(jobs, names)) if self.pool and len(names) > 1 else [jobs(n) for n in names]
         masks = {n: m for n, m, _ in results if m is not None}
         problems = [p for _, _, p in results if p is not None]
         if len(masks) < 2:
@@ -266,6 +279,7 @@ class LiveRun:
         self._credit = threading.Semaphore(1)
         self._fe_est = self._track_est = 0.0  # running estimates of each side's seconds per frame
         self._error: BaseException | None = None
+        self.budget: Budget | None = None
         self.ended = "running"
 
     # -- packets from the sources -----------------------------------------------------------------
@@ -279,7 +293,9 @@ class LiveRun:
             k = self._bg_count[p.camera]
             self._bg_count[p.camera] = k + 1
             if k % stride == 0 and len(self._bg_frames[p.camera]) < c.background_frames:
-                self._bg_frames[p.camera].append(p.image)
+                img = resolve(p.image)  # only the kept frames are decoded
+                if img is not None:
+                    self._bg_frames[p.camera].append(img)
 
     def _on_done(self, source) -> None:
         self.grouper.close_camera(source.name)
@@ -332,6 +348,14 @@ class LiveRun:
         self.rig = Rig(tuple(cams))
 
     # -- the front end thread ---------------------------------------------------------------------
+    def _observe(self, front_end: LiveFrontEnd, inst) -> tuple:
+        """``(instant, observation, cameras used, picked, front end start, front end end)``."""
+        t0 = time.monotonic()
+        obs, used, problems = front_end.observe(inst.images)
+        for text in problems:
+            self._say(text, problem=True)
+        return inst, obs, used, t0, t0, time.monotonic()
+
     def _front(self, front_end: LiveFrontEnd) -> None:
         try:
             while not self._stop.is_set():
@@ -348,12 +372,8 @@ class LiveRun:
                     if self.grouper.finished:
                         break
                     continue
-                t0 = time.monotonic()
-                obs, used, problems = front_end.observe(inst.images)
-                for text in problems:
-                    self._say(text, problem=True)
-                item = (inst, obs, used, t0, time.monotonic() - t0)
-                self._fe_est = _ema(self._fe_est, item[4])
+                item = self._observe(front_end, inst)
+                self._fe_est = _ema(self._fe_est, item[5] - item[4])
                 while not self._stop.is_set():
                     try:
                         self._obs.put(item, timeout=0.1)
@@ -442,17 +462,17 @@ class LiveRun:
         while True:
             inst = self.grouper.take(timeout=0.1)
             if inst is not None:
-                t0 = time.monotonic()
-                obs, used, problems = front_end.observe(inst.images)
-                for text in problems:
-                    self._say(text, problem=True)
-                return inst, obs, used, t0, time.monotonic() - t0
+                return self._observe(front_end, inst)
             if self.grouper.finished or self._stop.is_set():
                 return None
 
     def _track(self, front_end: LiveFrontEnd, duration, stop) -> None:
         started = time.monotonic()
         next_report = started + self.config.report_every
+        budget = None
+        if self.config.budget is not None:
+            budget = Budget(self.tracker, front_end, BudgetController(1.0 / self.config.fps, self.config.budget))
+        self.budget = budget
         while True:
             if stop is not None and stop.is_set():
                 self.ended = "stopped"
@@ -465,30 +485,43 @@ class LiveRun:
                 if self.echo and self.grouper.finished:
                     self.echo("the sources ended")
                 return
-            inst, obs, used, _, fe_seconds = item
+            inst, obs, used, picked, fe_start, fe_end = item
             t_step = time.monotonic()
             r = self.tracker.step(obs, inst.frame)
             done = time.monotonic()
-            if len(self.results):  # the first (initialisation) frame is no estimate of the next
-                self._track_est = _ema(self._track_est, done - t_step)
-            latency = done - inst.last_arrival
-            r.timings["front_end"] = fe_seconds
-            r.timings["latency"] = latency
-            r.seconds += fe_seconds
+            first = not self.results
+            origin = inst.last_arrival
+            # The latency's parts, from the instant's last image: waiting to be picked, the front
+            # end, waiting for the tracker (busy with the instant before), tracking, output.
+            r.timings.update({"assembly": origin - inst.first_arrival, "queue": picked - origin,
+                              "front_end": fe_end - fe_start, "handoff": t_step - fe_end, "tracking": done - t_step,
+                              "latency": done - origin})
+            if budget is not None:
+                r.timings["budget_level"] = budget.applied
+                budget.count()
+            r.seconds += fe_end - fe_start
             self.results.append(r)
             self.cameras_used.append(used)
             self.tracked_stamps.append(inst.key if self.config.group_by == "timestamp" else min(inst.timestamps.values()))
-            self.stats.latencies.append(latency)
-            self.stats.recent.append(latency)
             if self._writer is not None:
                 self._writer.write(r)
             shown = self._smoother.push(r)[-1] if self._smoother is not None else r
             if self.server is not None:
-                self.server.publish(pose_record(shown, used, latency))
+                self.server.publish(pose_record(shown, used, done - origin))
             self._show(inst, shown)
-            if self.echo is not None and done >= next_report:
-                self.echo(self.stats.line())
-                next_report = done + self.config.report_every
+            end = time.monotonic()
+            latency = end - origin
+            r.timings["output"] = end - done
+            self.stats.latencies.append(latency)
+            self.stats.recent.append(latency)
+            if not first:  # the first (initialisation) frame is no estimate of the next
+                self._track_est = _ema(self._track_est, end - t_step)
+            if budget is not None and not first:
+                fe, back = fe_end - fe_start, end - t_step
+                budget.apply(budget.controller.update(max(fe, back) if self.config.overlap else fe + back))
+            if self.echo is not None and end >= next_report:
+                self.echo(self.stats.line() + (f"  budget level {budget.applied}" if budget is not None else ""))
+                next_report = end + self.config.report_every
 
     # -- overlays ------------------------------------------------------------------------------------
     def _show(self, inst, r) -> None:
@@ -497,7 +530,8 @@ class LiveRun:
             return
         import cv2
 
-        grid = overlay_grid(self.rig, inst.images, r.joints)
+        grid = overlay_grid(self.rig, {n: img for n, img in ((n, resolve(i)) for n, i in inst.images.items())
+                                       if img is not None}, r.joints)
         if want_stream:
             ok, buf = cv2.imencode(".jpg", grid, [cv2.IMWRITE_JPEG_QUALITY, 80])
             if ok:
@@ -525,6 +559,9 @@ class LiveRun:
         live["ended"] = self.ended
         live["problems"] = self.stats.problems
         live["config"] = dataclasses.asdict(self.config)
+        live["latency_parts_ms"] = self.latency_parts()
+        if self.budget is not None:
+            live["budget"] = self.budget.summary()
         stamps = np.array(self.tracked_stamps)
         fps = (len(stamps) - 1) / (stamps[-1] - stamps[0]) if len(stamps) > 1 and stamps[-1] > stamps[0] else self.config.fps
         if writer is None:
@@ -532,6 +569,19 @@ class LiveRun:
         writer.extra = {**writer.extra, "live": live}
         take = LiveTake(self.calibration, self.grouper.counts.formed, float(fps), self.ground_truth)
         return writer.close(self.results, take, complete=complete)
+
+    PARTS = ("queue", "front_end", "handoff", "tracking", "output")
+
+    def latency_parts(self) -> dict:
+        """Median and 95th percentile (ms) of each part of the latency (:attr:`PARTS`, which add
+        up to it, frame by frame) and of ``assembly`` (the first to the last image of an instant,
+        before the latency starts), over the tracked instants after the first."""
+        rs = self.results[1:]
+        out = {}
+        for k in ("assembly",) + self.PARTS:
+            v = [r.timings[k] for r in rs if k in r.timings]
+            out[k] = {"median": 1e3 * percentile(v, 50), "p95": 1e3 * percentile(v, 95)}
+        return out
 
     @property
     def track_result(self) -> TrackResult:

@@ -11,6 +11,12 @@ a sink as a :class:`Packet`.
 Timestamps and arrivals are ``time.monotonic()`` seconds, one clock for every source. A packet's
 ``index`` is the source's frame number when it is comparable between cameras (a video file, a
 numbered file in a folder, a played frame), else ``None`` (a camera's own frame counter is not).
+
+Decoding is deferred where the source allows it: a folder's file is read as bytes and decoded
+(``cv2.imdecode``) only when its instant is tracked, and a simulated camera reads its frame only
+then; an instant that is dropped is never decoded (:class:`Deferred`). A camera or video stream
+is decoded as it is read (``cv2.VideoCapture.read``): its decoder needs every frame, since a
+compressed stream's frames depend on the ones before.
 """
 
 from __future__ import annotations
@@ -26,8 +32,30 @@ from ..errors import InputDataError, SequenceError
 from ..sequence import IMAGE_SUFFIXES
 
 
+class Deferred:
+    """An image decoded on first use: ``decode()`` (no arguments) gives the BGR uint8 image, or
+    ``None`` when it cannot be decoded; the result is kept, so it is decoded at most once (one
+    thread uses it at a time: the front end's, then the overlay's)."""
+
+    __slots__ = ("_decode", "_image", "_done")
+
+    def __init__(self, decode: Callable[[], np.ndarray | None]) -> None:
+        self._decode, self._image, self._done = decode, None, False
+
+    def __call__(self) -> np.ndarray | None:
+        if not self._done:
+            self._image, self._done, self._decode = self._decode(), True, None
+        return self._image
+
+
+def resolve(image) -> np.ndarray | None:
+    """The image itself, or a :class:`Deferred` image decoded (``None`` if it cannot be)."""
+    return image() if isinstance(image, Deferred) else image
+
+
 class Packet(NamedTuple):
-    """One camera's frame: ``image`` BGR uint8 (h, w, 3); ``timestamp``: when it was captured,
+    """One camera's frame: ``image`` BGR uint8 (h, w, 3), or a :class:`Deferred` one decoded when
+    its instant is tracked (:func:`resolve`); ``timestamp``: when it was captured,
     ``arrival``: when it reached the program (both ``time.monotonic()`` seconds); ``index``: its
     frame number when comparable across cameras, else ``None``."""
 
@@ -35,7 +63,7 @@ class Packet(NamedTuple):
     index: int | None
     timestamp: float
     arrival: float
-    image: np.ndarray
+    image: "np.ndarray | Deferred"
 
 
 Sink = Callable[[Packet], None]
@@ -182,12 +210,18 @@ class FolderSource(Source):
             for n in new:
                 self._last = n
                 path = self.folder / n
-                img = cv2.imread(str(path), cv2.IMREAD_COLOR)
+                try:
+                    data = path.read_bytes()
+                except OSError:
+                    continue  # gone or unreadable: skipped, the camera goes on
                 if self.consume:
                     path.unlink(missing_ok=True)
-                if img is None:
-                    continue  # an unreadable file is skipped, the camera goes on
+                if not data:
+                    continue
                 stem = Path(n).stem
+                # Decoded only if its instant is tracked (an undecodable file then leaves the
+                # camera out of that instant).
+                img = Deferred(lambda data=data: cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR))
                 self._deliver(sink, int(stem) if stem.isdigit() else None, time.monotonic(), img)
             now = time.monotonic()
             if new:
@@ -205,7 +239,8 @@ class PlaybackSource(Source):
     before the take, as when the person steps in after the background is learnt. Every played
     frame ``j`` (lead-in first) has index ``j`` and the capture timestamp
     ``t0 + j / (fps * speed) + jitter_j``, ``jitter_j ~ N(0, jitter)`` seeded by ``(seed, camera)``;
-    it arrives at that time (or later, on a busy machine). ``stall = (j, seconds)``: at frame
+    it arrives at that time (or later, on a busy machine); a take frame is read (``read(k)``) only
+    when its instant is tracked (:class:`Deferred`). ``stall = (j, seconds)``: at frame
     ``j`` the camera stops for ``seconds`` and the frames it would have captured are lost.
     ``die_at``: the camera fails at frame ``j``. ``loop``: play the take back and forth until
     ``duration`` seconds (the bench)."""
@@ -267,7 +302,7 @@ class PlaybackSource(Source):
                 j = max(j + 1, int(np.ceil((time.monotonic() - t0) / dt)))
                 self.stall = None
                 continue
-            img = self.lead_in[j % len(self.lead_in)] if k is None else self.read(k)
+            img = self.lead_in[j % len(self.lead_in)] if k is None else Deferred(lambda k=k: self.read(k))
             stamp = t0 + j * dt + (float(rng.normal(0.0, self.jitter)) if self.jitter else 0.0)
             delay = stamp - time.monotonic()
             if delay > 0 and self._stop.wait(delay):
@@ -276,4 +311,4 @@ class PlaybackSource(Source):
             j += 1
 
 
-__all__ = ["Packet", "Source", "CaptureSource", "FolderSource", "PlaybackSource"]
+__all__ = ["Deferred", "resolve", "Packet", "Source", "CaptureSource", "FolderSource", "PlaybackSource"]
