@@ -42,6 +42,10 @@ def add_parser(sub):
     p.add_argument("--folder-timeout", type=positive_float, metavar="SECONDS",
                    help="a folder source ends after this long without a new frame (default: it waits)")
     p.add_argument("--consume", action="store_true", help="delete each frame file of a folder source once read")
+    p.add_argument("--budget", choices=("off", "auto"), default="off",
+                   help="auto: when tracking cannot keep up, use fewer particles, hull points and cameras on the "
+                        "instants where it is behind (fewer drops, less accuracy), restored when it catches up "
+                        "(default off: the poses are offline track's)")
     p.add_argument("--method", choices=tuple(PROPOSALS), default="hybrid")
     p.add_argument("--particles", type=positive_int, default=None, help="particles (default 40 hybrid)")
     p.add_argument("--threads", type=non_negative_int, default=0, help="worker threads (0 = one per core)")
@@ -66,7 +70,7 @@ def _load_rig(path: str):
 def run(args) -> int:
     from ..api import load_prior, make_tracker
     from ..errors import InputDataError
-    from ..live import LiveConfig, PoseServer, has_display, hello_record, open_sources, run_live
+    from ..live import BudgetConfig, LiveConfig, PoseServer, has_display, hello_record, open_sources, run_live
 
     from ..rundir import prepare_out_dir
 
@@ -82,7 +86,8 @@ def run(args) -> int:
                            config=TrackerConfig(smoother=SmootherConfig.causal()))
     config = LiveConfig(fps=args.fps, group_by=args.group_by, max_latency=args.max_latency / 1e3,
                         tolerance=None if args.tolerance is None else args.tolerance / 1e3,
-                        background_seconds=args.background)
+                        background_seconds=args.background,
+                        budget=BudgetConfig() if args.budget == "auto" else None)
     echo = None if args.quiet else (lambda text: print(f"[live] {text}", file=sys.stderr, flush=True))
     preview = args.preview and has_display()
     if args.preview and not preview and echo:
@@ -102,6 +107,7 @@ def run(args) -> int:
     live = summary["live"]
     print(f"tracked {live['instants_tracked']} of {live['instants_formed']} instants ({live['ended']}): "
           f"{live['fps_in']:.1f}/s in, {live['fps_out']:.1f}/s out, latency median {live['latency_ms_median']:.0f} ms, "
-          f"p95 {live['latency_ms_p95']:.0f} ms, dropped {live['dropped']} ({100 * live['drop_rate']:.0f}%)")
+          f"p95 {live['latency_ms_p95']:.0f} ms, dropped {live['dropped']} ({100 * live['drop_rate']:.0f}%)"
+          + (f", budget levels {live['budget']['frames_at_level']}" if "budget" in live else ""))
     print(f"outputs in {Path(args.out).resolve()}")
     return 0

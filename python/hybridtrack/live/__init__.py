@@ -5,6 +5,7 @@
 * :mod:`.grouping`: packets into instants by timestamp (or index) with a tolerance; the newest
   ready instant is the next one tracked, older ones are dropped and counted.
 * :mod:`.run`: the run (background learning, front end, tracker, outputs, live figures).
+* :mod:`.budget`: graceful degradation when the run cannot keep up (``--budget auto``).
 * :mod:`.server`: the poses as JSON lines on a local HTTP endpoint, and an MJPEG overlay.
 
 From Python::
@@ -18,10 +19,11 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import InputDataError
+from .budget import Budget, BudgetConfig, BudgetController, BudgetLevel, camera_order
 from .grouping import GroupCounts, Instant, InstantGrouper
 from .run import LiveConfig, LiveFrontEnd, LiveRun, LiveStats, has_display, hello_record, pose_record
 from .server import PoseServer
-from .sources import CaptureSource, FolderSource, Packet, PlaybackSource, Source
+from .sources import CaptureSource, Deferred, FolderSource, Packet, PlaybackSource, Source, resolve
 
 
 def open_source(spec: str, name: str, fps: float | None = None, folder_timeout: float | None = None,
@@ -67,6 +69,7 @@ def run_live(sources, rig, tracker, out_dir=None, config: LiveConfig | None = No
     return run.run(duration=duration, stop=stop)
 
 
-__all__ = ["Packet", "Source", "CaptureSource", "FolderSource", "PlaybackSource", "Instant", "GroupCounts",
+__all__ = ["Budget", "BudgetConfig", "BudgetController", "BudgetLevel", "camera_order", "Deferred", "resolve",
+           "Packet", "Source", "CaptureSource", "FolderSource", "PlaybackSource", "Instant", "GroupCounts",
            "InstantGrouper", "LiveConfig", "LiveFrontEnd", "LiveRun", "LiveStats", "PoseServer", "open_source",
            "open_sources", "run_live", "has_display", "hello_record", "pose_record"]

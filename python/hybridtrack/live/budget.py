@@ -4,9 +4,9 @@ A live run keeps up when one instant's work on its busiest stage (the front end,
 plus output: they overlap) fits in a frame period. When it does not, instants are dropped. With
 the budget on, a :class:`BudgetController` watches that busy time and steps through
 :class:`BudgetLevel` s, each cheaper than the last: fewer particles (the hybrid filter's sampled
-particles; refinement of the last estimate always runs), fewer hull points per view (less
-front end and less refinement work per particle), and fewer cameras segmented (the front end's
-largest cost, spread around the rig). When the busy time falls well under the period again it
+particles; refinement of the last estimate always runs), the silhouettes without their
+full-resolution boundary refinement, fewer hull points per view (less hull and less refinement
+work), and fewer cameras segmented (spread around the rig). When the busy time falls well under the period again it
 steps back, so accuracy returns once the machine catches up. Off by default: a level above 0
 changes the poses (``bench/bench_live.py`` measures by how much).
 
@@ -29,12 +29,14 @@ from ..errors import InputDataError
 class BudgetLevel:
     """One level of the budget: ``particles`` and ``hull_points`` are fractions of the
     configured particle count and hull points per view (at least ``min_particles`` particles and
-    ``min_points`` points per view are kept); ``cameras``: how many cameras fewer than the rig
-    are segmented (never fewer than 3)."""
+    ``min_points`` points per view are kept); ``boundary``: the silhouettes' full-resolution
+    boundary refinement on (``False``: the half-resolution mask alone, ~30 % less front end);
+    ``cameras``: how many cameras fewer than the rig are segmented (never fewer than 3)."""
 
     particles: float = 1.0
     hull_points: float = 1.0
     cameras: int = 0
+    boundary: bool = True
 
     def __post_init__(self) -> None:
         if not (0 < self.particles <= 1 and 0 < self.hull_points <= 1 and self.cameras >= 0):
@@ -42,8 +44,13 @@ class BudgetLevel:
 
 
 def _default_levels() -> tuple[BudgetLevel, ...]:
-    return (BudgetLevel(), BudgetLevel(0.5, 0.75, 0), BudgetLevel(0.25, 0.6, 1), BudgetLevel(0.25, 0.5, 2),
-            BudgetLevel(0.1, 0.4, 3))
+    # Measured on the bench's 7-camera walk (CPU per instant, mean joint error against 9.4 mm at
+    # level 0): 10 of 40 particles, no loss (the gate samples on few frames); no boundary
+    # refinement, front end -25 %, +1.5 mm; 5 cameras, front end -30 %, +2 mm; all of them with
+    # 75 points per view, front end and tracking 2.5x cheaper, +8 mm. Never fewer than 5 of 7
+    # cameras: with 4 the hull grows phantom volume and the error triples.
+    return (BudgetLevel(), BudgetLevel(0.25), BudgetLevel(0.25, boundary=False),
+            BudgetLevel(0.25, 0.67, 1, boundary=False), BudgetLevel(0.25, 0.5, 2, boundary=False))
 
 
 @dataclass(frozen=True)
@@ -60,7 +67,7 @@ class BudgetConfig:
     high: float = 0.9
     low: float = 0.6
     dwell: float = 1.0
-    probe: float = 10.0
+    probe: float = 15.0
     alpha: float = 0.2
     min_particles: int = 4
     min_points: int = 40
@@ -124,6 +131,8 @@ class Budget:
         self.base_particles = int(tracker.proposal.n_particles)
         self.base_hull = front_end.hull_config
         self.order = camera_order(front_end.rig)
+        self.base_background = front_end.background
+        self._coarse = None  # the background without boundary refinement, made when first needed
         self.applied = 0
         self.frames_at: dict[int, int] = {}
 
@@ -139,9 +148,16 @@ class Budget:
         cams = None if keep >= len(self.order) else tuple(self.order[:keep])
         return n, pts, cams
 
-    def apply(self, k: int) -> None:
-        """Set level ``k`` for the next instant."""
+    def apply(self, k: int, tracker: bool = True, front_end: bool = True) -> None:
+        """Set level ``k`` for the next instant (on the tracker, the front end, or both)."""
         n, pts, cams = self.level(k)
+        if tracker:
+            self._apply_tracker(n)
+        if front_end:
+            self._apply_front_end(k, pts, cams)
+        self.applied = k
+
+    def _apply_tracker(self, n: int) -> None:
         t = self.tracker
         t.proposal.n_particles = n
         if t.particles is not None and len(t.particles) > n and t.weights is not None \
@@ -155,11 +171,18 @@ class Budget:
                 t.regions = t.regions[keep]
             t.particles = t.particles[keep]
             t.weights = Weights(t.weights.log_w[keep])
+
+    def _apply_front_end(self, k: int, pts: int, cams) -> None:
         fe = self.front_end
         fe.hull_config = self.base_hull if pts == self.base_hull.points_per_view else \
             dataclasses.replace(self.base_hull, points_per_view=pts)
         fe.cameras = cams
-        self.applied = k
+        if self.controller.config.levels[k].boundary:
+            fe.background = self.base_background
+        else:
+            if self._coarse is None:
+                self._coarse = without_boundary_refinement(self.base_background)
+            fe.background = self._coarse
 
     def count(self) -> None:
         """One instant tracked at the applied level."""
@@ -169,6 +192,23 @@ class Budget:
         return {"levels": [dataclasses.asdict(lv) for lv in self.controller.config.levels],
                 "frames_at_level": {str(k): v for k, v in sorted(self.frames_at.items())},
                 "changes": len(self.controller.changes), "final_level": self.controller.level}
+
+
+def without_boundary_refinement(background):
+    """A copy of ``background`` (a fitted :class:`hybridtrack.silhouettes.BackgroundModel`, or the
+    live run's per-camera set of them) that skips the full-resolution boundary refinement: the
+    same subtractors (read-only at ``learningRate=0``), the masks upsampled from half resolution."""
+    import copy
+
+    models = getattr(background, "models", None)
+    if isinstance(models, dict):
+        out = copy.copy(background)
+        out.models = {n: without_boundary_refinement(m) for n, m in models.items()}
+        return out
+    out = copy.copy(background)
+    if hasattr(out, "full_res_"):
+        out.full_res_ = {}
+    return out
 
 
 def camera_order(rig) -> tuple[str, ...]:
@@ -191,4 +231,4 @@ def camera_order(rig) -> tuple[str, ...]:
     return tuple(names[i] for i in chosen)
 
 
-__all__ = ["BudgetLevel", "BudgetConfig", "BudgetController", "Budget", "camera_order"]
+__all__ = ["BudgetLevel", "BudgetConfig", "BudgetController", "Budget", "camera_order", "without_boundary_refinement"]

@@ -144,6 +144,7 @@ class LiveStats:
         self._problem_counts: collections.Counter = collections.Counter()
         self._last = (self.started, 0, 0, 0)
         self.rss_kb_start = _rss_kb()
+        self.cpu_started = time.process_time()
 
     def problem(self, text: str) -> bool:
         """Record a problem; ``True`` the first time a kind of problem is seen (to print it)."""
@@ -166,6 +167,8 @@ class LiveStats:
             "latency_ms_max": 1e3 * float(lat.max()) if len(lat) else float("nan"),
             "cameras": {s.name: {"frames": s.frames, "alive": not s.done, "error": s.error} for s in self.sources},
             "peak_rss_mb": _rss_kb() / 1024.0,
+            # The process's CPU (every thread) since tracking began, per tracked instant.
+            "cpu_ms_per_instant": 1e3 * (time.process_time() - self.cpu_started) / max(len(lat), 1),
         }
 
     def line(self) -> str:
@@ -270,6 +273,7 @@ class LiveRun:
         self._smoother = OnlineSmoother(sm, c.fps, tracker.body, tracker.limits) if sm.enabled and sm.lag == 0 else None
         self.cameras_used: list[tuple[str, ...]] = []  # per tracked instant
         self.tracked_stamps: list[float] = []
+        self.tracked_indices: list[dict] = []  # per tracked instant: camera -> its packet's index
         self._phase = "background"
         self._bg_frames: dict[str, list] = {n: [] for n in names}
         self._bg_count: dict[str, int] = dict.fromkeys(names, 0)
@@ -326,6 +330,7 @@ class LiveRun:
         return model
 
     def _go_live(self) -> None:
+        self.stats.cpu_started = time.process_time()
         self.stats.started = time.monotonic()
         self.stats._last = (self.stats.started, 0, 0, 0)
         self.grouper.begin()
@@ -502,6 +507,7 @@ class LiveRun:
             r.seconds += fe_end - fe_start
             self.results.append(r)
             self.cameras_used.append(used)
+            self.tracked_indices.append(dict(inst.indices))
             self.tracked_stamps.append(inst.key if self.config.group_by == "timestamp" else min(inst.timestamps.values()))
             if self._writer is not None:
                 self._writer.write(r)
