@@ -249,12 +249,34 @@ class SlowTracker:
         return self.tracker.step(obs, frame)
 
 
+def _counting(sources):
+    """Count each source's frame reads (the simulated camera's decoding)."""
+    reads = []
+    for s in sources:
+        def read(k, _read=s.read, name=s.name):
+            reads.append((name, k))
+            return _read(k)
+        s.read = read
+    return reads
+
+
 def test_overload_drops_whole_instants_and_latency_does_not_grow(walk):
     slow = SlowTracker(_tracker(walk))
-    run = LiveRun(_playback(walk, speed=2.0, **{n: {"loop": True, "duration": 1.5} for n in walk["seq"].camera_names}),
-                  walk["seq"].rig, slow, LiveConfig(fps=2 * FPS, max_open=4, max_latency=0.2), background=walk["background"])
+    sources = _playback(walk, speed=2.0, **{n: {"loop": True, "duration": 1.5} for n in walk["seq"].camera_names})
+    reads = _counting(sources)
+    run = LiveRun(sources, walk["seq"].rig, slow, LiveConfig(fps=2 * FPS, max_open=4, max_latency=0.2),
+                  background=walk["background"])
     summary = run.run()
     live = summary["live"]
+    # Never decode an instant that is dropped: exactly the tracked instants' images were read.
+    tracked = sorted((n, sources[0].take_frame(j)) for idx in run.tracked_indices for n, j in idx.items())
+    assert sorted(reads) == tracked and len(reads) < live["packets"] / 2
+    # The latency's parts add up to it, instant by instant.
+    for r in run.results:
+        t = r.timings
+        parts = t["queue"] + t["front_end"] + t["handoff"] + t["tracking"]
+        assert parts == pytest.approx(t["latency"], abs=1e-6) and min(t[k] for k in run.PARTS) >= 0
+    assert set(live["latency_parts_ms"]) == {"assembly", *run.PARTS}
     frames = [r.frame for r in run.results]
     assert live["dropped"] > 0 and live["max_open_instants"] <= 4
     assert live["dropped"] + live["incomplete"] + len(frames) == live["instants_formed"] >= 80
@@ -267,6 +289,27 @@ def test_overload_drops_whole_instants_and_latency_does_not_grow(walk):
     work = np.array([r.seconds for r in run.results]) + slow.extra
     print(f"overload: tracked {len(frames)} of {live['instants_formed']}, latency max {lat[1:].max():.3f} s")
     assert np.all(lat[1:] < work[1:] + work[:-1] + 0.2 + 0.15)
+
+
+def test_budget_auto_degrades_when_behind_and_reports_its_levels(walk):
+    from hybridtrack.live import BudgetConfig, BudgetLevel
+
+    # A machine "always behind": high is a hundredth of a period, so every dwell a level cheaper.
+    levels = (BudgetLevel(), BudgetLevel(0.5), BudgetLevel(0.5, 0.5, 1, boundary=False))
+    budget = BudgetConfig(levels=levels, high=0.01, low=0.005, dwell=0.0, min_particles=2)
+    tracker = _tracker(walk)
+    run = LiveRun(_playback(walk, **{n: {"loop": True, "duration": 1.5} for n in walk["seq"].camera_names}),
+                  walk["seq"].rig, tracker, LiveConfig(fps=FPS, budget=budget), background=walk["background"])
+    summary = run.run()
+    b = summary["live"]["budget"]
+    assert b["final_level"] == 2 and b["changes"] == 2
+    assert sum(b["frames_at_level"].values()) == len(run.results)
+    lv = [r.timings["budget_level"] for r in run.results]
+    assert lv[0] == 0 and lv[-1] == 2 and np.all(np.diff(lv) >= 0)
+    assert tracker.proposal.n_particles == 4
+    # At level 2, 3 of the 4 cameras (the front end of the first instant there may be level 1's).
+    at2 = [len(c) for c, k in zip(run.cameras_used, lv) if k == 2]
+    assert len(at2) >= 3 and all(n == 3 for n in at2[1:])
 
 
 def test_a_camera_that_stalls_for_a_second_does_not_stop_the_others(walk):

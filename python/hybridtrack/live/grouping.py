@@ -135,11 +135,16 @@ class InstantGrouper:
             if self.by == "timestamp":
                 # The instant's time is the mean of its cameras' stamps: a jittered first packet
                 # does not pull the window off the others.
-                inst.key = float(np.mean(list(inst.timestamps.values())))
-                self._open.sort(key=lambda i: i.key)
+                stamps = inst.timestamps.values()
+                inst.key = sum(stamps) / len(stamps)
+                if len(self._open) > 1:
+                    self._open.sort(key=lambda i: i.key)
             inst.arrivals[p.camera] = p.arrival
             inst.indices[p.camera] = p.index
-            self._cond.notify_all()
+            # Wake the tracking side only when this instant is complete (one wake per instant,
+            # not one per packet); an incomplete one is picked up when its wait ends (take's timer).
+            if len(inst.images) >= self.min_cameras and self._expected(self.clock()) <= inst.images.keys():
+                self._cond.notify_all()
 
     def close_camera(self, name: str) -> None:
         """A source ended: its camera is no longer waited for."""
