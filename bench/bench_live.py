@@ -17,6 +17,7 @@ and without the adaptive budget (``--budget auto``), all from one run of this sc
   replayed offline).
 
     python bench/bench_live.py [--seconds 30] [--quick] [--minutes 10] [--out bench/results/live.txt]
+    python bench/bench_live.py --threads '' --no-faults --minutes 10 --out bench/results/live_long.txt
 
 Each simulated camera is a :class:`hybridtrack.live.PlaybackSource` on its own thread playing a
 rendered walk (30 frames, decoded once, played back and forth) at 30 frames/s with 2 ms of
@@ -176,7 +177,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--seconds", type=float, default=30.0, help="seconds of tracking per run (after the background)")
     ap.add_argument("--quick", action="store_true", help="10 s per run, no fault run")
-    ap.add_argument("--threads", default="1,2")
+    ap.add_argument("--threads", default="1,2", help="thread counts of the short runs ('' for none: --minutes alone)")
     ap.add_argument("--budgets", default="off,auto", help="which budgets to run: off, auto or both")
     ap.add_argument("--no-faults", action="store_true", help="skip the run with a stalled and a dead camera")
     ap.add_argument("--minutes", type=float, default=0.0, help="then one long run (2 threads, budget auto) for memory")
@@ -226,7 +227,7 @@ def main(argv=None):
             print(line, flush=True)
 
     budgets = [b.strip() == "auto" for b in args.budgets.split(",")]
-    for threads in [int(t) for t in args.threads.split(",")]:
+    for threads in [int(t) for t in args.threads.split(",") if t.strip()]:
         for budget in budgets:
             r = run_once(seq, prior, frames, truth, threads, seconds, budget)
             report(r, f"{threads} thread(s), budget {'auto' if budget else 'off'}")

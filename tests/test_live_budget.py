@@ -148,9 +148,12 @@ def test_budget_levels_apply_to_the_tracker_and_front_end_and_level_0_restores(t
     assert len(tracker.regions) == 2
     assert {tuple(x) for x in tracker.particles} == {tuple(x) for x in best}
     assert fe.hull_config.points_per_view == cfg.hull.points_per_view // 2
-    assert fe.cameras is not None and len(fe.cameras) == 3 and fe.background is not bg
+    assert fe.cameras == 3 and fe.background is not bg
     obs, used, _ = fe.observe(images[2])
-    assert len(used) == 3 and len(obs.points) > 0
+    assert len(used) == 3 and len(obs.points) > 0 and set(used) == set(fe.order[:3])
+    # A camera missing from the instant is replaced by the next in the order.
+    missing = {n: im for n, im in images[2].items() if n != fe.order[0]}
+    assert set(fe.observe(missing)[1]) == set(fe.order[1:4])
     # Without the boundary refinement the masks differ a little from the full chain's.
     name = seq.camera_names[0]
     full, coarse = bg.segment_one(name, images[2][name]), fe.background.segment_one(name, images[2][name])

@@ -31,7 +31,8 @@ class BudgetLevel:
     configured particle count and hull points per view (at least ``min_particles`` particles and
     ``min_points`` points per view are kept); ``boundary``: the silhouettes' full-resolution
     boundary refinement on (``False``: the half-resolution mask alone, ~30 % less front end);
-    ``cameras``: how many cameras fewer than the rig are segmented (never fewer than 3)."""
+    ``cameras``: how many cameras fewer than the rig are segmented (never fewer than 3), the
+    first of :func:`camera_order` that an instant has (a dead camera is replaced by the next)."""
 
     particles: float = 1.0
     hull_points: float = 1.0
@@ -131,13 +132,15 @@ class Budget:
         self.base_particles = int(tracker.proposal.n_particles)
         self.base_hull = front_end.hull_config
         self.order = camera_order(front_end.rig)
+        front_end.order = self.order
         self.base_background = front_end.background
         self._coarse = None  # the background without boundary refinement, made when first needed
         self.applied = 0
         self.frames_at: dict[int, int] = {}
 
-    def level(self, k: int) -> tuple[int, int, tuple[str, ...] | None]:
-        """``(particles, hull points per view, cameras or None for all)`` of level ``k``."""
+    def level(self, k: int) -> tuple[int, int, int | None]:
+        """``(particles, hull points per view, at most this many cameras or None for all)`` of
+        level ``k``."""
         c = self.controller.config
         lv = c.levels[k]
         n = self.base_particles if lv.particles == 1 else max(c.min_particles, int(round(self.base_particles * lv.particles)))
@@ -145,8 +148,7 @@ class Budget:
         base_pts = self.base_hull.points_per_view
         pts = base_pts if lv.hull_points == 1 else min(base_pts, max(c.min_points, int(round(base_pts * lv.hull_points))))
         keep = max(3, len(self.order) - lv.cameras)
-        cams = None if keep >= len(self.order) else tuple(self.order[:keep])
-        return n, pts, cams
+        return n, pts, None if keep >= len(self.order) else keep
 
     def apply(self, k: int, tracker: bool = True, front_end: bool = True) -> None:
         """Set level ``k`` for the next instant (on the tracker, the front end, or both)."""

@@ -94,8 +94,9 @@ class LiveFrontEnd:
     hull on ``rig``, the cameras decoded (a :class:`.sources.Deferred` image is decoded here, so
     only tracked instants are) and segmented on ``pool``. The same calls as
     :class:`hybridtrack.pipeline.FrontEnd`, so an instant gives the observation the offline
-    front end gives for the same images. ``cameras``: the cameras used (``None``: all; the
-    budget sets fewer)."""
+    front end gives for the same images. ``cameras``: at most this many cameras are used
+    (``None``: all; the budget sets fewer), the first of ``order`` (the rig's order unless set)
+    that the instant has."""
 
     def __init__(self, rig, background, hull_config=None, pool=None) -> None:
         from ..hull import HullConfig
@@ -103,7 +104,8 @@ class LiveFrontEnd:
         self.rig, self.background = rig, background
         self.hull_config = hull_config or HullConfig()
         self.pool = pool
-        self.cameras: tuple[str, ...] | None = None
+        self.cameras: int | None = None
+        self.order: tuple[str, ...] = tuple(rig.names)
 
     def _mask(self, name: str, image):
         try:
@@ -119,8 +121,10 @@ class LiveFrontEnd:
         Deferred)."""
         from ..hull import visual_hull
 
-        wanted = self.rig.names if self.cameras is None else self.cameras
-        names = [n for n in self.rig.names if n in images and n in self.background.names and n in wanted]
+        names = [n for n in self.order if n in images and n in self.background.names]
+        if self.cameras is not None and len(names) > self.cameras:
+            keep = set(names[:self.cameras])
+            names = [n for n in self.rig.names if n in keep]
         jobs = (lambda n: self._mask(n, images[n]))
         results = list(self.pool.map(jobs, names)) if self.pool and len(names) > 1 else [jobs(n) for n in names]
         masks = {n: m for n, m, _ in results if m is not None}
