@@ -167,3 +167,38 @@ def test_budget_levels_apply_to_the_tracker_and_front_end_and_level_0_restores(t
     # 8 again, or particle 0 alone when the gate found refinement alone enough.
     assert len(tracker.particles) in (1, 8)
     assert dataclasses.asdict(levels[1])["cameras"] == 1
+
+
+def test_folder_frames_are_decoded_only_when_used_and_a_broken_one_is_left_out(tmp_path):
+    import time
+
+    import cv2
+
+    from hybridtrack.live import FolderSource
+    from hybridtrack.live.run import LiveFrontEnd
+
+    img = np.full((8, 10, 3), 90, np.uint8)
+    src = FolderSource("C1", tmp_path, poll=0.005, stop_after=0.5)
+    got = []
+    src.start(got.append, time.monotonic())
+    cv2.imwrite(str(tmp_path / ".000001.png"), img)
+    (tmp_path / ".000001.png").rename(tmp_path / "000001.png")
+    (tmp_path / "000002.png").write_bytes(b"not an image")
+    src.join(10)
+    assert src.done and src.error is None
+    assert [p.index for p in got] == [1, 2] and all(isinstance(p.image, Deferred) for p in got)
+    np.testing.assert_array_equal(resolve(got[0].image), img)
+    assert resolve(got[1].image) is None
+
+    class Background:  # segments anything decoded
+        names = ("C1",)
+
+        def segment_one(self, name, image):
+            return np.zeros(image.shape[:2], np.uint8)
+
+    from hybridtrack.cameras import Rig
+
+    fe = LiveFrontEnd(Rig.default(2, (10, 8)), Background())
+    assert fe._mask("C1", got[0].image)[1].shape == (8, 10)
+    name, mask, problem = fe._mask("C1", got[1].image)
+    assert mask is None and "C1" in problem and "could not be decoded" in problem

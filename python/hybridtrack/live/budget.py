@@ -143,8 +143,9 @@ class Budget:
         level ``k``."""
         c = self.controller.config
         lv = c.levels[k]
-        n = self.base_particles if lv.particles == 1 else max(c.min_particles, int(round(self.base_particles * lv.particles)))
-        n = min(n, self.base_particles)
+        n = self.base_particles
+        if lv.particles < 1:
+            n = min(n, max(c.min_particles, int(round(n * lv.particles))))
         base_pts = self.base_hull.points_per_view
         pts = base_pts if lv.hull_points == 1 else min(base_pts, max(c.min_points, int(round(base_pts * lv.hull_points))))
         keep = max(3, len(self.order) - lv.cameras)
