@@ -57,14 +57,14 @@ def sample_memory(stop: threading.Event, out: list) -> None:
         out.append((time.monotonic() - t0, rss_mb()))
 
 
-def replay_offline(instants, front_end, tracker, levels=None) -> tuple[list, float, float]:
+def replay_offline(instants, front_end, tracker, levels=None, scaled=None) -> tuple[list, float, float]:
     """Track ``instants`` (``(frame, images)``) as fast as they go, the next one's front end
     overlapping the tracking (a thread and a one-slot queue, as live): ``(results, wall s, cpu s)``.
     ``levels``: the budget level of each instant, set as live set it (``None``: level 0)."""
     from hybridtrack.live import Budget, BudgetConfig, BudgetController
 
     q: queue.Queue = queue.Queue(maxsize=1)
-    budget = Budget(tracker, front_end, BudgetController(1 / FPS, BudgetConfig())) if levels is not None else None
+    budget = Budget(tracker, front_end, BudgetController(1 / FPS, BudgetConfig()), scaled) if levels is not None else None
 
     def produce():
         for i, (frame, images) in enumerate(instants):
@@ -131,7 +131,7 @@ def run_once(seq, prior, frames, truth, threads: int, seconds: float, budget: bo
 
     def replay(levels=None):
         fe = LiveFrontEnd(run.rig, run.background, tracker.config.hull, pool)
-        return replay_offline(instants, fe, make_tracker(prior, "hybrid", threads=threads, seed=0), levels)
+        return replay_offline(instants, fe, make_tracker(prior, "hybrid", threads=threads, seed=0), levels, run._scaled)
 
     # Offline without budget: the poses the budget's are compared with.
     offline, wall, cpu_off = replay()

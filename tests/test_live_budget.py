@@ -15,6 +15,7 @@ from hybridtrack.live import (
     Deferred,
     camera_order,
     resolve,
+    scaled_backgrounds,
 )
 
 PERIOD = 1 / 30
@@ -136,8 +137,10 @@ def test_budget_levels_apply_to_the_tracker_and_front_end_and_level_0_restores(t
     bg = BackgroundModel.from_sequence(seq, cfg.silhouettes)
     tracker = make_tracker(prior, "hybrid", particles=8, threads=1, seed=0)
     fe = LiveFrontEnd(seq.rig, bg, cfg.hull)
-    levels = (BudgetLevel(), BudgetLevel(0.25, 0.5, 1, boundary=False))
-    budget = Budget(tracker, fe, BudgetController(PERIOD, BudgetConfig(levels=levels, min_particles=2)))
+    levels = (BudgetLevel(), BudgetLevel(0.25, 0.5, 1, boundary=False, scale=0.5))
+    scaled = scaled_backgrounds(levels, lambda c: BackgroundModel.from_sequence(seq, c), cfg.silhouettes)
+    assert list(scaled) == [0.5] and scaled[0.5].config.scale == cfg.silhouettes.scale / 2
+    budget = Budget(tracker, fe, BudgetController(PERIOD, BudgetConfig(levels=levels, min_particles=2)), scaled)
     images = [{n: seq.read_camera(i, n)[0] for n in seq.camera_names} for i in range(4)]
     tracker.step(fe.observe(images[0])[0], 0)
     tracker.step(fe.observe(images[1])[0], 1)
@@ -154,10 +157,13 @@ def test_budget_levels_apply_to_the_tracker_and_front_end_and_level_0_restores(t
     # A camera missing from the instant is replaced by the next in the order.
     missing = {n: im for n, im in images[2].items() if n != fe.order[0]}
     assert set(fe.observe(missing)[1]) == set(fe.order[1:4])
-    # Without the boundary refinement the masks differ a little from the full chain's.
+    # At half the resolution, without the boundary refinement: a coarser silhouette of the same
+    # person (on these 160 x 120 views, 40 x 30 pixels are processed).
+    assert fe.background.config.scale == cfg.silhouettes.scale / 2 and not fe.background.full_res_
     name = seq.camera_names[0]
     full, coarse = bg.segment_one(name, images[2][name]), fe.background.segment_one(name, images[2][name])
-    assert full.shape == coarse.shape and 0 < np.count_nonzero(full != coarse) < 0.05 * full.size
+    iou = np.count_nonzero((full > 0) & (coarse > 0)) / np.count_nonzero((full > 0) | (coarse > 0))
+    assert full.shape == coarse.shape and np.any(full != coarse) and iou > 0.4, iou
     r = tracker.step(obs, 2)
     assert len(tracker.particles) in (1, 2) and np.all(np.isfinite(r.pose))
     budget.apply(0)

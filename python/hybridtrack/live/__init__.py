@@ -19,7 +19,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import InputDataError
-from .budget import Budget, BudgetConfig, BudgetController, BudgetLevel, camera_order
+from .budget import Budget, BudgetConfig, BudgetController, BudgetLevel, camera_order, scaled_backgrounds
 from .grouping import GroupCounts, Instant, InstantGrouper
 from .run import LiveConfig, LiveFrontEnd, LiveRun, LiveStats, has_display, hello_record, pose_record
 from .server import PoseServer
@@ -69,7 +69,7 @@ def run_live(sources, rig, tracker, out_dir=None, config: LiveConfig | None = No
     return run.run(duration=duration, stop=stop)
 
 
-__all__ = ["Budget", "BudgetConfig", "BudgetController", "BudgetLevel", "camera_order", "Deferred", "resolve",
+__all__ = ["Budget", "BudgetConfig", "BudgetController", "BudgetLevel", "camera_order", "scaled_backgrounds", "Deferred", "resolve",
            "Packet", "Source", "CaptureSource", "FolderSource", "PlaybackSource", "Instant", "GroupCounts",
            "InstantGrouper", "LiveConfig", "LiveFrontEnd", "LiveRun", "LiveStats", "PoseServer", "open_source",
            "open_sources", "run_live", "has_display", "hello_record", "pose_record"]

@@ -5,8 +5,9 @@ plus output: they overlap) fits in a frame period. When it does not, instants ar
 the budget on, a :class:`BudgetController` watches that busy time and steps through
 :class:`BudgetLevel` s, each cheaper than the last: fewer particles (the hybrid filter's sampled
 particles; refinement of the last estimate always runs), the silhouettes without their
-full-resolution boundary refinement, fewer hull points per view (less hull and less refinement
-work), and fewer cameras segmented (spread around the rig). When the busy time falls well under the period again it
+full-resolution boundary refinement, then at half their resolution (a second background model
+learnt from the same empty-scene frames), fewer hull points per view (less hull and less
+refinement work), and fewer cameras segmented (spread around the rig). When the busy time falls well under the period again it
 steps back, so accuracy returns once the machine catches up. Off by default: a level above 0
 changes the poses (``bench/bench_live.py`` measures by how much).
 
@@ -30,28 +31,32 @@ class BudgetLevel:
     """One level of the budget: ``particles`` and ``hull_points`` are fractions of the
     configured particle count and hull points per view (at least ``min_particles`` particles and
     ``min_points`` points per view are kept); ``boundary``: the silhouettes' full-resolution
-    boundary refinement on (``False``: the half-resolution mask alone, ~30 % less front end);
-    ``cameras``: how many cameras fewer than the rig are segmented (never fewer than 3), the
+    boundary refinement on (``False``: the processing-resolution mask alone, ~30 % less front
+    end); ``scale``: the silhouettes' processing resolution relative to the configured one (0.5:
+    a quarter of the pixels); ``cameras``: how many cameras fewer than the rig are segmented (never fewer than 3), the
     first of :func:`camera_order` that an instant has (a dead camera is replaced by the next)."""
 
     particles: float = 1.0
     hull_points: float = 1.0
     cameras: int = 0
     boundary: bool = True
+    scale: float = 1.0
 
     def __post_init__(self) -> None:
-        if not (0 < self.particles <= 1 and 0 < self.hull_points <= 1 and self.cameras >= 0):
-            raise InputDataError(f"BudgetLevel: particles and hull_points in (0, 1], cameras >= 0; got {self}")
+        if not (0 < self.particles <= 1 and 0 < self.hull_points <= 1 and self.cameras >= 0 and 0 < self.scale <= 1):
+            raise InputDataError(f"BudgetLevel: particles, hull_points and scale in (0, 1], cameras >= 0; got {self}")
 
 
 def _default_levels() -> tuple[BudgetLevel, ...]:
-    # Measured on the bench's 7-camera walk (CPU per instant, mean joint error against 9.4 mm at
-    # level 0): 10 of 40 particles, no loss (the gate samples on few frames); no boundary
-    # refinement, front end -25 %, +1.5 mm; 5 cameras, front end -30 %, +2 mm; all of them with
-    # 75 points per view, front end and tracking 2.5x cheaper, +8 mm. Never fewer than 5 of 7
-    # cameras: with 4 the hull grows phantom volume and the error triples.
+    # Measured once on the bench's 7-camera walk before the bench (CPU per instant; mean joint
+    # error against 9.4 mm at level 0): 10 of 40 particles, no loss (the gate samples on few
+    # frames); no boundary refinement, front end -25 %, +1.5 mm; silhouettes at a quarter of the
+    # pixels with 100 points per view, front end -50 %, +3 mm; with 75 points and 5 of the 7
+    # cameras, front end -60 %, +9 mm. Never fewer than 5 of 7 cameras: with 4 the hull grows
+    # phantom volume and the error triples.
     return (BudgetLevel(), BudgetLevel(0.25), BudgetLevel(0.25, boundary=False),
-            BudgetLevel(0.25, 0.67, 1, boundary=False), BudgetLevel(0.25, 0.5, 2, boundary=False))
+            BudgetLevel(0.25, 0.67, 0, boundary=False, scale=0.5),
+            BudgetLevel(0.25, 0.5, 2, boundary=False, scale=0.5))
 
 
 @dataclass(frozen=True)
@@ -124,17 +129,20 @@ class BudgetController:
 
 class Budget:
     """Applies the controller's level to ``tracker`` (its proposal's particle count; the particle
-    set is cut to its best-weighted particles) and ``front_end`` (hull points per view, the
-    cameras segmented). Level 0 is the tracker and front end as configured."""
+    set is cut to its best-weighted particles) and ``front_end`` (its background model, hull
+    points per view, the cameras segmented). Level 0 is the tracker and front end as configured.
+    ``scaled``: background models at the levels' ``scale`` s (scale -> model, fitted on the same
+    empty scene; :func:`scaled_backgrounds`); a scale without one uses the configured model."""
 
-    def __init__(self, tracker, front_end, controller: BudgetController) -> None:
+    def __init__(self, tracker, front_end, controller: BudgetController, scaled: dict | None = None) -> None:
         self.tracker, self.front_end, self.controller = tracker, front_end, controller
         self.base_particles = int(tracker.proposal.n_particles)
         self.base_hull = front_end.hull_config
         self.order = camera_order(front_end.rig)
         front_end.order = self.order
         self.base_background = front_end.background
-        self._coarse = None  # the background without boundary refinement, made when first needed
+        self.scaled = dict(scaled or {})
+        self._backgrounds: dict = {}  # (scale, boundary) -> model, made when first needed
         self.applied = 0
         self.frames_at: dict[int, int] = {}
 
@@ -180,12 +188,12 @@ class Budget:
         fe.hull_config = self.base_hull if pts == self.base_hull.points_per_view else \
             dataclasses.replace(self.base_hull, points_per_view=pts)
         fe.cameras = cams
-        if self.controller.config.levels[k].boundary:
-            fe.background = self.base_background
-        else:
-            if self._coarse is None:
-                self._coarse = without_boundary_refinement(self.base_background)
-            fe.background = self._coarse
+        lv = self.controller.config.levels[k]
+        key = (lv.scale, lv.boundary)
+        if key not in self._backgrounds:
+            model = self.scaled.get(lv.scale, self.base_background) if lv.scale != 1 else self.base_background
+            self._backgrounds[key] = model if lv.boundary else without_boundary_refinement(model)
+        fe.background = self._backgrounds[key]
 
     def count(self) -> None:
         """One instant tracked at the applied level."""
@@ -195,6 +203,16 @@ class Budget:
         return {"levels": [dataclasses.asdict(lv) for lv in self.controller.config.levels],
                 "frames_at_level": {str(k): v for k, v in sorted(self.frames_at.items())},
                 "changes": len(self.controller.changes), "final_level": self.controller.level}
+
+
+def scaled_backgrounds(levels, fit, silhouettes) -> dict:
+    """``{scale: fit(config)}`` for each ``scale`` below 1 of ``levels``: ``fit`` learns a
+    background from a :class:`hybridtrack.silhouettes.SilhouetteConfig`, ``silhouettes`` the
+    configured one (its ``scale`` times the level's)."""
+    out = {}
+    for f in sorted({lv.scale for lv in levels if lv.scale != 1}):
+        out[f] = fit(dataclasses.replace(silhouettes, scale=silhouettes.scale * f))
+    return out
 
 
 def without_boundary_refinement(background):
@@ -234,4 +252,5 @@ def camera_order(rig) -> tuple[str, ...]:
     return tuple(names[i] for i in chosen)
 
 
-__all__ = ["BudgetLevel", "BudgetConfig", "BudgetController", "Budget", "camera_order", "without_boundary_refinement"]
+__all__ = ["BudgetLevel", "BudgetConfig", "BudgetController", "Budget", "camera_order", "scaled_backgrounds",
+           "without_boundary_refinement"]

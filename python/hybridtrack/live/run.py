@@ -32,7 +32,7 @@ from ..errors import CalibrationError, InputDataError, SequenceError
 from ..frames import Observation, TrackResult
 from ..smoothing import OnlineSmoother
 from .grouping import InstantGrouper, percentile
-from .budget import Budget, BudgetConfig, BudgetController
+from .budget import Budget, BudgetConfig, BudgetController, scaled_backgrounds
 from .sources import Packet, resolve
 
 
@@ -288,6 +288,7 @@ class LiveRun:
         self._fe_est = self._track_est = 0.0  # running estimates of each side's seconds per frame
         self._error: BaseException | None = None
         self.budget: Budget | None = None
+        self._scaled: dict = {}  # the budget's background models at lower resolutions
         self.ended = "running"
 
     # -- packets from the sources -----------------------------------------------------------------
@@ -329,7 +330,11 @@ class LiveRun:
         if missing:
             self._say(f"cameras {missing} sent no background frames: left out", problem=True)
         self._check_sizes(frames)
-        model = fit_background(frames, self.tracker.config.silhouettes, pool)
+        sil = self.tracker.config.silhouettes
+        model = fit_background(frames, sil, pool)
+        if self.config.budget is not None:
+            # The budget's cheaper silhouettes, learnt from the same empty scene.
+            self._scaled = scaled_backgrounds(self.config.budget.levels, lambda c: fit_background(frames, c, pool), sil)
         self._go_live()
         return model
 
@@ -480,7 +485,8 @@ class LiveRun:
         next_report = started + self.config.report_every
         budget = None
         if self.config.budget is not None:
-            budget = Budget(self.tracker, front_end, BudgetController(1.0 / self.config.fps, self.config.budget))
+            budget = Budget(self.tracker, front_end, BudgetController(1.0 / self.config.fps, self.config.budget),
+                            self._scaled)
         self.budget = budget
         while True:
             if stop is not None and stop.is_set():
