@@ -9,7 +9,8 @@ and without the adaptive budget (``--budget auto``), all from one run of this sc
 * latency (last image to pose out) median and p95, and its parts (queue: waiting to be picked;
   front end: decoding, silhouettes, hull; handoff: waiting for the tracker; tracking; output:
   frames.jsonl, the HTTP line, the smoother); the instant's assembly (its first to last image);
-* drop rate; peak RSS and the RSS slope after the first quarter;
+* drop rate; peak RSS and the RSS slope after the first quarter (the run keeps every tracked
+  instant's result for the final track.npz, ~1.7 kB each: at 25 instants/s ~2 MB/min);
 * the accuracy: live joints against the offline replay without budget (0 mm when the budget is
   off: the same poses) and both against the ground truth, mean joint error in mm;
 * a run where one camera stalls for 2 s and another dies (``--no-faults`` skips it), and with
@@ -17,14 +18,15 @@ and without the adaptive budget (``--budget auto``), all from one run of this sc
   replayed offline).
 
     python bench/bench_live.py [--seconds 30] [--quick] [--minutes 10] [--out bench/results/live.txt]
-    python bench/bench_live.py --threads '' --no-faults --minutes 10 --out bench/results/live_long.txt
+    python bench/bench_live.py --threads '' --no-faults --minutes 10 --out /tmp/live_long.txt   # the long run alone
 
 Each simulated camera is a :class:`hybridtrack.live.PlaybackSource` on its own thread playing a
 rendered walk (30 frames, decoded once, played back and forth) at 30 frames/s with 2 ms of
 timestamp jitter; a frame is handed over (not copied) only when its instant is tracked. The
 background is learnt live from the first 2 s of the empty scene, as the command does. The motion
-prior is trained on another walk (procedural seed 1; the played walk is seed 2, held out); the
-budget's levels and thresholds were set before this bench and not tuned on it.
+prior is trained on another walk (procedural seed 1; the played walk is seed 2, held out from the
+prior). The budget's levels were chosen on the played walk (``--levels`` measures them there and
+on a held-out walk, seed 5: ``bench/results/live_levels.txt``); its thresholds were set a priori.
 Targets (issue 17): latency p95 <= 67 ms + one frame's work, drops <= 5 %, memory flat.
 """
 
@@ -166,6 +168,48 @@ def run_once(seq, prior, frames, truth, threads: int, seconds: float, budget: bo
     }
 
 
+def levels_table(seq, prior, threads: int = 2) -> list[str]:
+    """Each default budget level held fixed over the take played forward and back (59 frames, no
+    drops): CPU per frame of the front end and of tracking, and the mean joint error against the
+    ground truth (mm, after the first frame)."""
+    from hybridtrack.api import make_tracker
+    from hybridtrack.live import Budget, BudgetConfig, BudgetController, scaled_backgrounds
+    from hybridtrack.live.run import LiveFrontEnd, fit_background
+
+    truth = np.load(seq.folder / "ground_truth.npz")["joints"]
+    order = list(range(seq.n_frames)) + list(range(seq.n_frames - 2, -1, -1))
+    images = [{n: seq.read_camera(i, n)[0] for n in seq.camera_names} for i in range(seq.n_frames)]
+    pool = ThreadPoolExecutor(max_workers=threads)
+    config = BudgetConfig()
+    sil = make_tracker(prior, "hybrid", threads=threads, seed=0).config.silhouettes
+    empty = {n: seq.background(n) for n in seq.camera_names}
+    base = fit_background(empty, sil, pool)
+    scaled = scaled_backgrounds(config.levels, lambda c: fit_background(empty, c, pool), sil)
+    out = []
+    for k, level in enumerate(config.levels):
+        tracker = make_tracker(prior, "hybrid", threads=threads, seed=0)
+        fe = LiveFrontEnd(seq.rig, base, tracker.config.hull, pool)
+        budget = Budget(tracker, fe, BudgetController(1 / FPS, config), scaled)
+        budget.apply(k)
+        cpu_fe = cpu_tr = 0.0
+        errs = []
+        for f, i in enumerate(order):
+            c0 = time.process_time()
+            obs = fe.observe(images[i])[0]
+            c1 = time.process_time()
+            r = tracker.step(obs, f)
+            c2 = time.process_time()
+            if f:
+                cpu_fe, cpu_tr = cpu_fe + c1 - c0, cpu_tr + c2 - c1
+                errs.append(float(np.linalg.norm(r.joints - truth[i], axis=-1).mean()))
+        n = len(order) - 1
+        out.append(f"    level {k} {level}: front end {1e3 * cpu_fe / n:.0f} ms, tracking {1e3 * cpu_tr / n:.0f} ms CPU "
+                   f"per frame; joint error mean {np.mean(errs):.1f} mm, max {np.max(errs):.1f} mm")
+        print(out[-1], flush=True)
+    pool.shutdown()
+    return out
+
+
 def main(argv=None):
     from hybridtrack.body import BodyDimensions
     from hybridtrack.cameras import Rig
@@ -181,6 +225,8 @@ def main(argv=None):
     ap.add_argument("--budgets", default="off,auto", help="which budgets to run: off, auto or both")
     ap.add_argument("--no-faults", action="store_true", help="skip the run with a stalled and a dead camera")
     ap.add_argument("--minutes", type=float, default=0.0, help="then one long run (2 threads, budget auto) for memory")
+    ap.add_argument("--levels", metavar="FILE", help="only the budget levels' cost and accuracy, on the bench's "
+                    "walk and a held-out one, written to FILE (bench/results/live_levels.txt)")
     ap.add_argument("--work", default=str(ROOT / "bench" / "work" / "live"))
     ap.add_argument("--out", default=str(ROOT / "bench" / "results" / "live.txt"))
     args = ap.parse_args(argv)
@@ -193,6 +239,20 @@ def main(argv=None):
     prior = VQPCAPrior(n_regions=20, n_dims=3, random_state=0).fit(procedural.generate("walk", 200, FPS, seed=1, body=body).poses)
     prior.body = body
     seq = Sequence.open(seq_dir)
+    if args.levels:
+        held = Path(args.work) / "heldout"
+        if not (held / "ground_truth.npz").exists():
+            clip, _ = center_clip(procedural.generate("walk", 30, fps=FPS, seed=5, body=body))
+            render_sequence(clip, held, rig=Rig.default(7, (640, 480)), config=SynthConfig(seed=7), overwrite=True)
+        lines = [f"budget levels held fixed, 7 cameras x 640 x 480, hybrid (40 particles), 2 threads; load average "
+                 f"{os.getloadavg()[0]:.2f} (CPU times are inflated by the load)",
+                 "  the bench's walk (procedural seed 2, render seed 0; the levels were chosen on it):"]
+        lines += levels_table(seq, prior)
+        lines.append("  held out: another walk (procedural seed 5, render seed 7), not used to choose the levels:")
+        lines += levels_table(Sequence.open(held), prior)
+        Path(args.levels).write_text("\n".join(lines) + "\n")
+        print(f"written to {args.levels}")
+        return
     frames = [[seq.read_camera(i, n)[0] for i in range(seq.n_frames)] for n in seq.camera_names]
     truth = np.load(seq_dir / "ground_truth.npz")["joints"]
     lines = [f"live, hybrid (40 particles), 7 simulated cameras x 640 x 480 at {FPS:.0f} frames/s, {seconds:.0f} s "
