@@ -298,10 +298,12 @@ def test_budget_auto_degrades_when_behind_and_reports_its_levels(walk):
     levels = (BudgetLevel(), BudgetLevel(0.5), BudgetLevel(0.5, 0.5, 1, boundary=False))
     budget = BudgetConfig(levels=levels, high=0.01, low=0.005, dwell=0.0, min_particles=2)
     tracker = _tracker(walk)
-    run = LiveRun(_playback(walk, **{n: {"loop": True, "duration": 1.5} for n in walk["seq"].camera_names}),
+    # 3 s: enough instants (3 per level, then 3 more at the last) even on a machine loaded 20 times over.
+    run = LiveRun(_playback(walk, **{n: {"loop": True, "duration": 3.0} for n in walk["seq"].camera_names}),
                   walk["seq"].rig, tracker, LiveConfig(fps=FPS, budget=budget), background=walk["background"])
     summary = run.run()
     b = summary["live"]["budget"]
+    print(f"budget: {len(run.results)} instants tracked, per level {b['frames_at_level']}")
     assert b["final_level"] == 2 and b["changes"] == 2
     assert sum(b["frames_at_level"].values()) == len(run.results)
     lv = [r.timings["budget_level"] for r in run.results]

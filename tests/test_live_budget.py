@@ -184,12 +184,14 @@ def test_folder_frames_are_decoded_only_when_used_and_a_broken_one_is_left_out(t
     from hybridtrack.live.run import LiveFrontEnd
 
     img = np.full((8, 10, 3), 90, np.uint8)
-    src = FolderSource("C1", tmp_path, poll=0.005, stop_after=0.5)
-    got = []
-    src.start(got.append, time.monotonic())
+    src = FolderSource("C1", tmp_path, poll=0.005, stop_after=0.3)
+    # Written after the source opened (files there before are the past), before it starts: the
+    # first listing finds both, however late the thread runs.
     cv2.imwrite(str(tmp_path / ".000001.png"), img)
     (tmp_path / ".000001.png").rename(tmp_path / "000001.png")
     (tmp_path / "000002.png").write_bytes(b"not an image")
+    got = []
+    src.start(got.append, time.monotonic())
     src.join(10)
     assert src.done and src.error is None
     assert [p.index for p in got] == [1, 2] and all(isinstance(p.image, Deferred) for p in got)
