@@ -118,10 +118,19 @@ def cap_triangulation(seq: Sequence, frames) -> dict:
                                     for i, c in enumerate(seq.rig)}} if len(errs) else {"frames": 0}
 
 
-def run(seq_dir: Path, prior_path: Path, out: Path, stop: int | None, seed: int = 0) -> dict:
+def run(seq_dir: Path, prior_path: Path, out: Path, stop: int | None, seed: int = 0, second_pass: bool = True,
+        body_estimate: bool = True) -> dict:
+    """Track the take; with ``second_pass``, the background estimated again with the first
+    track's model (dilated) left out of the vote (``hybridtrack.background``, step 5: the plate's
+    ghost of a person who stays in one place), the person's body estimated from the new hull and
+    the first track's poses (``hybridtrack.calibrate.estimate_body``), and the take tracked again.
+    Returns both passes' IoU, the timings and what the last pass used."""
     import dataclasses
 
+    from hybridtrack.background import fit_from_take, person_regions_from_track
+    from hybridtrack.calibrate import estimate_body
     from hybridtrack.hull import HullConfig
+    from hybridtrack.overlay import MaskStore
     from hybridtrack.pipeline import FrontEnd, track
     from hybridtrack.tracker import TrackerConfig
 
@@ -129,22 +138,62 @@ def run(seq_dir: Path, prior_path: Path, out: Path, stop: int | None, seed: int 
     # 300 contour points per view, not the tracker's 150: on this take the mean IoU per camera
     # rose from 0.45-0.49 to 0.49-0.56 (the boxing prior, all 100 frames).
     config = dataclasses.replace(TrackerConfig(), silhouettes=_real_silhouettes(), hull=HullConfig(points_per_view=300))
-    tracker = make_tracker(load_prior(prior_path), "hybrid", threads=2, seed=seed, config=config,
-                           lost_distance=REAL_LOST_DISTANCE)
+    prior = load_prior(prior_path)
+
+    def tracker_for(body=None):
+        return make_tracker(prior, "hybrid", threads=2, seed=seed, config=config, lost_distance=REAL_LOST_DISTANCE,
+                            body=body)
+
+    tracker = tracker_for()
     t0 = time.perf_counter()
     fe = FrontEnd(seq, tracker.config.silhouettes, tracker.config.hull, background="auto", keep_masks=True, echo=print)
     t_bg = time.perf_counter() - t0
     t1 = time.perf_counter()
-    result, summary = track(seq, tracker, out_dir=out, stop=stop, front_end=fe)
+    result, summary = track(seq, tracker, out_dir=None if second_pass else out, stop=stop, front_end=fe)
     t_track = time.perf_counter() - t1
-    track_arrays = result.to_arrays()
-    ious = model_mask_iou(track_arrays, seq.rig, fe.masks, tracker.body)
-    t2 = time.perf_counter()
+    first = result.to_arrays()
+    ious_first = model_mask_iou(first, seq.rig, fe.masks, tracker.body)
+    passes = {"first": {"ious": ious_first, "seconds": t_track, "frames_per_second": len(first["frames"]) / t_track,
+                        "background_seconds": t_bg, "reinitialisations": summary.get("reinitialisations")}}
+    track_arrays, ious, body_report = first, ious_first, None
+    if second_pass:
+        t2 = time.perf_counter()
+
+        def read(i, name):
+            return seq.read_camera(i, name)[0]
+
+        exclude = person_regions_from_track(first, seq.rig, tracker.body, margin=0.03)
+        model, est = fit_from_take(seq.camera_names, read, seq.n_frames, tracker.config.silhouettes,
+                                   where=str(seq_dir), exclude=exclude)
+        fe.background, fe.background_estimate, fe.masks = model, est, MaskStore()
+        t_bg2 = time.perf_counter() - t2
+        t3 = time.perf_counter()
+        items = [(i, obs) for i, obs, _ in fe.observations(0, stop)]
+        t_fe2 = time.perf_counter() - t3
+        body = None
+        if body_estimate:
+            estimate = estimate_body([(o.points, o.normals) for _, o in items], first["pose"][:len(items)],
+                                     tracker.body, threads=2)
+            body = estimate.body
+            body_report = estimate.to_dict()
+            print(f"[real] body: {estimate.message}")
+        tracker = tracker_for(body)
+        t4 = time.perf_counter()
+        result, summary = track(items, tracker, out_dir=out)
+        t_tr2 = time.perf_counter() - t4
+        track_arrays = result.to_arrays()
+        ious = model_mask_iou(track_arrays, seq.rig, fe.masks, tracker.body)
+        n = len(track_arrays["frames"])
+        passes["second"] = {"ious": ious, "background_seconds": t_bg2, "front_end_seconds": t_fe2, "seconds": t_tr2,
+                            "frames_per_second": n / (t_fe2 + t_tr2), "reinitialisations": summary.get("reinitialisations"),
+                            "body": body_report}
+    t5 = time.perf_counter()
     write_overlay_videos(seq, track_arrays, out, fe.masks, tracker.body)
-    t_videos = time.perf_counter() - t2
+    t_videos = time.perf_counter() - t5
+    (out / "passes.json").write_text(json.dumps(passes, indent=1))
     return {"seq": seq, "track": track_arrays, "ious": ious, "masks": fe.masks, "body": tracker.body,
             "estimate": fe.background_estimate, "summary": summary, "n": len(track_arrays["frames"]),
-            "seconds": {"background": t_bg, "tracking": t_track, "videos": t_videos}}
+            "passes": passes, "seconds": {"background": t_bg, "tracking": t_track, "videos": t_videos}}
 
 
 #: The tracker's re-initialisation threshold on D (mm^2) for this footage: the cylinder model

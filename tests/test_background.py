@@ -184,3 +184,48 @@ def test_a_take_too_short_for_its_background_is_a_clear_error(tmp_path):
     prior = VQPCAPrior(n_regions=2, n_dims=2, random_state=0).fit(procedural.generate("walk", 40, seed=1).poses)
     with pytest.raises(BackgroundEstimateError, match=r"short.*no background/ and only 3 frames"):
         track_sequence(seq, prior, tmp_path / "out")
+
+
+def test_known_person_regions_remove_the_ghost_of_a_person_who_stays(renderer, box):
+    # Boxing on the spot: where the person covers a pixel in 50-90 % of the frames, the densest
+    # value is his (a ghost in the plate). Given where he is (here the renderer's masks, dilated
+    # by a pixel; on real footage the first track's model), the vote uses only the frames that
+    # show the scene. Measured (30 frames sampled): mean error there 48-81 grey levels without,
+    # 9-24 with; over the image 3.3-4.0 without, 1.6-1.9 with.
+    from hybridtrack.background import estimate_frames
+
+    _, frames = box
+    c = BackgroundEstimateConfig(max_frames=30)
+    kernel = np.ones((3, 3), np.uint8)
+
+    def read(i, name):
+        return frames[i].images[name]
+
+    without = estimate_frames(renderer.names, read, N, c)
+    given = estimate_frames(renderer.names, read, N, c,
+                            exclude=lambda i, n: cv2.dilate(frames[i].masks[n].astype(np.uint8) * 255, kernel))
+    for k, name in enumerate(renderer.names):
+        cover = np.mean([f.masks[name] for f in frames], axis=0)
+        ghost = (cover > 0.5) & (cover < 0.9)
+        assert ghost.sum() > 100
+        e0 = np.abs(without.cameras[name].plate - _truth(renderer, k)).mean(axis=2)
+        e1 = np.abs(given.cameras[name].plate - _truth(renderer, k)).mean(axis=2)
+        assert e0[ghost].mean() > 30.0, name
+        assert e1[ghost].mean() < 0.5 * e0[ghost].mean() and e1[ghost].mean() < 30.0, name
+        assert e1.mean() < e0.mean() and e1.mean() < 2.5, name
+
+
+def test_person_regions_from_a_track_cover_the_model(renderer, walk):
+    from hybridtrack.background import person_regions_from_track
+    from hybridtrack.overlay import model_silhouette
+
+    clip, _ = walk
+    rig = Rig.default(3, SIZE)
+    track = {"frames": np.arange(5), "pose": np.vstack([clip.poses[:4], np.full((1, clip.poses.shape[1]), np.nan)])}
+    exclude = person_regions_from_track(track, rig, clip.body, margin=0.05)
+    for name in rig.names:
+        m = exclude(2, name)
+        model = model_silhouette(clip.poses[2], rig[name], clip.body, 0.25)
+        assert m.shape == model.shape and model.any()
+        assert np.all(m[model > 0] > 0) and np.count_nonzero(m) > np.count_nonzero(model)
+        assert exclude(4, name) is None and exclude(99, name) is None

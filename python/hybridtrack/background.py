@@ -30,6 +30,13 @@ The background is then estimated per camera from the sequence's own frames, per 
    its per-pixel mixtures from them, so it sees the scene's real flicker and compression noise
    and never the person. A bystander who stands still is part of the densest value, hence of
    the background.
+5. Known person regions (``exclude``, e.g. the projected model of a first track, dilated:
+   :func:`person_regions_from_track`): a person who stays in one place for most of the take is
+   the densest value there, and the plate holds a ghost of him (on the Pose2Sim demo his torso
+   and shorts, in all four views: the same 3-D place, so the views' agreement cannot tell it
+   from him). Given where he is in each sampled frame, those pixels are left out of the vote
+   and of step 3, and the cleaned frames replace them; pixels covered in every sampled frame are
+   inpainted from around them (a guess at the scene that at least differs from the person).
 """
 
 from __future__ import annotations
@@ -135,8 +142,10 @@ def _distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return cv2.cvtColor(cv2.absdiff(a, b), cv2.COLOR_BGR2GRAY)
 
 
-def plate_mode(stack: np.ndarray, tolerance: float) -> tuple[np.ndarray, np.ndarray]:
-    """The densest value of each pixel of ``stack (K, h, w, 3)`` BGR uint8.
+def plate_mode(stack: np.ndarray, tolerance: float, valid: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The densest value of each pixel of ``stack (K, h, w, 3)`` BGR uint8 (only the samples
+    where ``valid (K, h, w)`` bool, when given, vote and count; a pixel valid in no frame gets
+    the vote of all its samples).
 
     ``n_t = #{s : d(v_s, v_t) <= tolerance}`` with ``d`` the luma-weighted mean absolute channel
     difference (:func:`_distance`); returns the mean of the values within ``tolerance`` of the
@@ -147,12 +156,19 @@ def plate_mode(stack: np.ndarray, tolerance: float) -> tuple[np.ndarray, np.ndar
     if K > 65535:
         raise ValueError("plate_mode: at most 65535 frames")
     tol = float(tolerance)
+    if valid is not None:
+        valid = np.asarray(valid, bool) | ~np.asarray(valid, bool).any(axis=0)[None]
     counts = np.ones((K,) + stack.shape[1:3], np.uint16)  # each value is near itself
     for t in range(K):
         for s in range(t + 1, K):
-            near = (_distance(stack[t], stack[s]) <= tol).view(np.uint8)
+            near = _distance(stack[t], stack[s]) <= tol
+            if valid is not None:
+                near &= valid[t] & valid[s]
+            near = near.view(np.uint8)
             counts[t] += near
             counts[s] += near
+    if valid is not None:
+        counts = np.where(valid, counts, 0).astype(np.uint16)
     arg = counts.argmax(axis=0)
     best = np.take_along_axis(counts, arg[None], axis=0)[0]
     centre = np.ascontiguousarray(np.take_along_axis(stack, arg[None, :, :, None], axis=0)[0])
@@ -160,6 +176,8 @@ def plate_mode(stack: np.ndarray, tolerance: float) -> tuple[np.ndarray, np.ndar
     n = np.zeros(stack.shape[1:3], np.float32)
     for s in range(K):
         near = _distance(stack[s], centre) <= tol
+        if valid is not None:
+            near &= valid[s]
         total[near] += stack[s][near]
         n += near
     return total / np.maximum(n, 1.0)[..., None], (best / K).astype(np.float32)
@@ -270,10 +288,9 @@ def _grow(masks: np.ndarray, radius_px: float) -> np.ndarray:
     return np.stack([cv2.dilate(m.view(np.uint8), k).view(bool) for m in masks])
 
 
-def estimate_camera(name: str, read, n_frames: int, config: BackgroundEstimateConfig | None = None) -> CameraBackground:
-    """Estimate camera ``name``'s background from frames ``read(i, name) -> BGR uint8``,
-    ``i < n_frames`` (steps 1-3 of the module's description)."""
-    c = config or BackgroundEstimateConfig()
+def _vote(name: str, read, n_frames: int, c: BackgroundEstimateConfig) -> dict:
+    """Steps 1-2 for camera ``name``: the sampled frames at the vote's resolution and the first
+    plate. Returns the state :func:`_finish` needs."""
     if n_frames < c.min_frames:
         raise BackgroundEstimateError(
             f"camera {name!r}: cannot estimate the background from {n_frames} frames (at least {c.min_frames} "
@@ -293,19 +310,40 @@ def estimate_camera(name: str, read, n_frames: int, config: BackgroundEstimateCo
     else:
         plate_low = plate_median(low)
         support = None
+    return {"idx": idx, "first": first, "low": low, "sigma": sigma, "tol": tol, "plate_low": plate_low,
+            "support": support}
+
+
+def _residuals(low: np.ndarray, plate_low: np.ndarray) -> np.ndarray:
     ref = np.clip(np.rint(plate_low), 0, 255).astype(np.uint8)
-    resid = np.stack([_distance(f, ref) for f in low])
+    return np.stack([_distance(f, ref) for f in low])
+
+
+def _finish(name: str, read, v: dict, c: BackgroundEstimateConfig, exclude: np.ndarray | None = None) -> CameraBackground:
+    """Step 3 for camera ``name`` from :func:`_vote`'s state ``v``. ``exclude (K, h', w')`` bool:
+    where the person is known to be in each sampled frame (the multi-view support, step 5),
+    left out of the plate in addition to the pixels far from it."""
+    idx, first, low, tol = v["idx"], v["first"], v["low"], v["tol"]
+    plate_low, support = v["plate_low"], v["support"]
+    resid = _residuals(low, plate_low)
     if support is None:
         support = np.mean(resid <= tol, axis=0).astype(np.float32)
     # Step 3: the person's pixels (farther than the threshold from the plate) and the plate again
     # from the frames' other pixels.
     threshold = c.threshold_k * tol
-    grown = _grow(resid > threshold, max(2.0, c.margin * low.shape[1]))
+    person = resid > threshold
+    if exclude is not None:
+        person = person | exclude
+    grown = _grow(person, max(2.0, c.margin * low.shape[1]))
     # The cleaned frames replace only what is surely the person (at least clean_min grey levels
     # off): pixels that flicker or catch reflections must keep their own values there, or the
     # subtractor learns them as still and flags them later.
-    person_low = np.stack([_person_regions(m, c.region_min_area, c.region_close)
-                           for m in resid > max(threshold, c.clean_min)])
+    far = resid > max(threshold, c.clean_min)
+    if exclude is not None:
+        far &= exclude
+    person_low = np.stack([_person_regions(m, c.region_min_area, c.region_close) for m in far])
+    if exclude is not None:
+        person_low &= exclude
     # The plate again, at full resolution, from the frames' pixels away from the person.
     h, w = first.shape[:2]
     total = np.zeros((h, w, 3), np.float32)
@@ -318,20 +356,71 @@ def estimate_camera(name: str, read, n_frames: int, config: BackgroundEstimateCo
     fallback = cv2.resize(plate_low, (w, h), interpolation=cv2.INTER_LINEAR)
     plate = np.where(seen[..., None] > 0, total / np.maximum(seen, 1.0)[..., None], fallback).astype(np.float32)
     seen = seen.astype(np.int32)
-    return CameraBackground(name, plate, seen, sigma, threshold, idx, person_low, support)
+    return CameraBackground(name, plate, seen, v["sigma"], threshold, idx, person_low, support)
+
+
+def estimate_camera(name: str, read, n_frames: int, config: BackgroundEstimateConfig | None = None) -> CameraBackground:
+    """Estimate camera ``name``'s background from frames ``read(i, name) -> BGR uint8``,
+    ``i < n_frames`` (steps 1-3 of the module's description)."""
+    c = config or BackgroundEstimateConfig()
+    return _finish(name, read, _vote(name, read, n_frames, c), c)
+
+
+def _replot(v: dict, exclude: np.ndarray, c: BackgroundEstimateConfig) -> dict:
+    """The first plate again with ``exclude`` (K, h', w') left out of the vote."""
+    v = dict(v)
+    if c.method == "mode":
+        plate, support = plate_mode(v["low"], v["tol"], valid=~exclude)
+    else:
+        stack = np.where(exclude[..., None], np.nan, v["low"].astype(np.float32))
+        with np.errstate(all="ignore"):
+            import warnings
+
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                plate = np.nanmedian(stack, axis=0)
+        plate = np.where(np.isfinite(plate), plate, v["plate_low"]).astype(np.float32)
+        support = None
+    # Pixels the person covers in every sampled frame: no frame shows their background, and the
+    # first vote's value there is the person's. Inpainted from around (Telea) instead: a guess at
+    # the scene that at least differs from the person.
+    never = exclude.all(axis=0)
+    plate = np.where(never[..., None], v["plate_low"], plate)
+    if never.any():
+        u8 = np.clip(np.rint(plate), 0, 255).astype(np.uint8)
+        plate = cv2.inpaint(u8, never.view(np.uint8), 5, cv2.INPAINT_TELEA).astype(np.float32)
+    v["plate_low"] = plate.astype(np.float32)
+    v["never"] = never
+    v["support"] = support
+    return v
 
 
 def estimate_frames(names, read, n_frames: int, config: BackgroundEstimateConfig | None = None,
-                    where: str = "the take") -> BackgroundEstimate:
+                    where: str = "the take", exclude=None) -> BackgroundEstimate:
     """Estimate the background of cameras ``names`` from frames ``read(i, name) -> BGR uint8``,
-    ``i < n_frames``; raises :class:`BackgroundEstimateError` naming ``where`` when too short."""
+    ``i < n_frames``; raises :class:`BackgroundEstimateError` naming ``where`` when too short.
+    ``exclude(i, name) -> mask or None`` (non-zero = the person, any resolution): step 5, the
+    person's known regions in frame ``i``, left out of the vote."""
     c = config or BackgroundEstimateConfig()
     if n_frames < c.min_frames:
         raise BackgroundEstimateError(
             f"{where}: has no background/ and only {n_frames} frames; estimating the empty scene from the take needs "
             f"at least {c.min_frames} frames with the person moving. Record the empty scene into background/<camera>/ "
             "or give silhouettes in masks/")
-    cams = {name: estimate_camera(name, read, n_frames, c) for name in names}
+    votes = {name: _vote(name, read, n_frames, c) for name in names}
+    known = {name: None for name in names}
+    if exclude is not None:
+        for name, v in votes.items():
+            h, w = v["low"].shape[1:3]
+            stack = np.zeros((len(v["idx"]), h, w), bool)
+            for k, i in enumerate(v["idx"]):
+                m = exclude(int(i), name)
+                if m is not None:
+                    stack[k] = cv2.resize(np.where(np.asarray(m) > 0, np.uint8(255), np.uint8(0)), (w, h),
+                                          interpolation=cv2.INTER_AREA) > 0
+            known[name] = stack
+            votes[name] = _replot(v, stack, c)
+    cams = {name: _finish(name, read, votes[name], c, known[name]) for name in names}
     k = len(next(iter(cams.values())).indices)
     return BackgroundEstimate(cams, k, c)
 
@@ -349,15 +438,38 @@ def estimate_background(sequence, config: BackgroundEstimateConfig | None = None
 
 
 def fit_from_take(names, read, n_frames: int, silhouettes=None, config: BackgroundEstimateConfig | None = None,
-                  where: str = "the take"):
+                  where: str = "the take", exclude=None):
     """``(BackgroundModel, BackgroundEstimate)``: the background estimated from the frames
     ``read(i, name)``, ``i < n_frames``, and a :class:`~hybridtrack.silhouettes.BackgroundModel`
     (``silhouettes``: its SilhouetteConfig) learnt from the estimate's cleaned frames."""
     from .silhouettes import BackgroundModel
 
-    est = estimate_frames(list(names), read, n_frames, config, where)
+    est = estimate_frames(list(names), read, n_frames, config, where, exclude)
     model = BackgroundModel(silhouettes).fit(list(names), est.frames(read))
     return model, est
+
+
+def person_regions_from_track(track: dict, rig, body=None, margin: float = 0.02):
+    """``exclude`` for :func:`estimate_frames` from a first track: ``(i, name) -> uint8 mask``,
+    the model's silhouette at frame ``i``'s estimate (:func:`hybridtrack.overlay.model_silhouette`,
+    at a quarter of the camera's resolution) dilated by ``margin`` of the image height (the
+    model is thinner than the person, and off by a few centimetres); ``None`` for a frame
+    without an estimate. ``track``: ``frames (T,)`` and ``pose (T, 25)``."""
+    from .overlay import model_silhouette
+
+    frames = [int(f) for f in np.asarray(track["frames"])]
+    poses = np.asarray(track["pose"], dtype=np.float64)
+    where = {f: k for k, f in enumerate(frames)}
+
+    def exclude(i, name):
+        k = where.get(int(i))
+        if k is None or not np.all(np.isfinite(poses[k])):
+            return None
+        m = model_silhouette(poses[k], rig[name], body, 0.25)
+        d = 2 * int(round(margin * m.shape[0] / 2)) + 1
+        return cv2.dilate(m, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (d, d))) if d >= 3 else m
+
+    return exclude
 
 
 BACKGROUND_MODES = ("auto", "plate", "estimate")
@@ -397,4 +509,4 @@ def background_for(sequence, silhouettes=None, mode: str = "auto", config: Backg
 
 
 __all__ = ["BACKGROUND_MODES", "BackgroundEstimate", "background_for", "BackgroundEstimateConfig", "BackgroundEstimateError", "CameraBackground",
-           "estimate_background", "estimate_camera", "estimate_frames", "fit_from_take", "plate_median", "plate_mode", "sample_indices"]
+           "estimate_background", "estimate_camera", "estimate_frames", "fit_from_take", "person_regions_from_track", "plate_median", "plate_mode", "sample_indices"]
