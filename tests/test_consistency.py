@@ -64,3 +64,20 @@ def test_config_is_validated():
         ConsistencyConfig(voxel_mm=0.0)
     with pytest.raises(InputDataError, match="no camera"):
         MultiViewConsistency(Rig.default(3, SIZE)).prune({"X": np.zeros((240, 320), np.uint8)})
+
+
+def test_reprojection_iou_is_high_for_consistent_masks_and_drops_for_a_bad_view(scene):
+    rig, masks = scene
+    mv = MultiViewConsistency(rig, ConsistencyConfig(voxel_mm=20.0, scale=1.0, half_width_mm=1200.0, slack_px=1))
+    good = mv.reprojection_iou(masks)
+    assert min(good.values()) > 0.75, good  # measured 0.82-0.85
+    bad = dict(masks)
+    m = masks["C3"].copy()
+    ys, xs = np.nonzero(m)
+    cv2.circle(m, (int(xs.max()) + 40, int(np.median(ys))), 25, 255, -1)  # a shadow beside the person
+    bad["C3"] = m
+    worse = mv.reprojection_iou(bad)
+    assert worse["C3"] < good["C3"] - 0.1, (good, worse)
+    empty = dict(masks)
+    empty["C1"] = np.zeros_like(masks["C1"])
+    assert np.isnan(mv.reprojection_iou(empty)["C1"])

@@ -197,6 +197,36 @@ class MultiViewConsistency:
             out = cv2.dilate(out, k)
         return out > 0
 
+    def reprojection_iou(self, masks: dict) -> dict[str, float]:
+        """A mask-quality measure that needs no ground truth: per view, the IoU (at the test's
+        scale) of its mask with the reprojection of the voxels inside every view's silhouette
+        (:meth:`occupancy`, no slack beyond ``slack_px``, no growth). Masks that are the
+        projections of one body give the grid's own discretisation error (measured on a rendered
+        walk's true masks, 4 views at 320 x 240, ``scale`` 1: 0.82-0.85 with 20 mm voxels and
+        ``slack_px`` 1; 0.66-0.72 with 25 mm and 2 px; 0.30-0.36 with the pruning's 50 mm and 12
+        px, too coarse for this); a false blob
+        in one view, a hole, or a view that disagrees with the others lowers it (``nan`` for an
+        empty view or when no voxel is occupied)."""
+        occ = self.occupancy(masks)
+        out = {}
+        for name, mask in masks.items():
+            small = self._small(name, mask)
+            if not occ.any() or not small.any():
+                out[name] = float("nan")
+                continue
+            ws, hs = self.small_sizes_[name]
+            p = self.pixels_[name]
+            rep = np.zeros(ws * hs, np.uint8)
+            rep[p[occ & (p >= 0)]] = 255
+            rep = rep.reshape(hs, ws)
+            depth = np.median(self.rig[name].depth(self.voxels_[occ]))
+            k = _disc(self.rig[name].K[0, 0] * self.config.voxel_mm / max(depth, 1.0) * self.config.scale)
+            if k is not None:
+                rep = cv2.dilate(rep, k)
+            rep = rep > 0
+            out[name] = float(np.count_nonzero(rep & small) / max(1, np.count_nonzero(rep | small)))
+        return out
+
     def prune(self, masks: dict) -> dict:
         """``masks`` cut to their multi-view support; components mostly outside it dropped.
         Returns ``name -> uint8 0/255`` at the masks' resolution."""
