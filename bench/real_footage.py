@@ -134,6 +134,9 @@ def run(seq_dir: Path, prior_path: Path, out: Path, stop: int | None, seed: int 
     from hybridtrack.pipeline import FrontEnd, track
     from hybridtrack.tracker import TrackerConfig
 
+    import shutil
+
+    shutil.rmtree(out, ignore_errors=True)  # the bench's own work folder, in the cache
     seq = Sequence.open(seq_dir)
     # 300 contour points per view, not the tracker's 150: on this take the mean IoU per camera
     # rose from 0.45-0.49 to 0.49-0.56 (the boxing prior, all 100 frames).
@@ -149,12 +152,13 @@ def run(seq_dir: Path, prior_path: Path, out: Path, stop: int | None, seed: int 
     fe = FrontEnd(seq, tracker.config.silhouettes, tracker.config.hull, background="auto", keep_masks=True, echo=print)
     t_bg = time.perf_counter() - t0
     t1 = time.perf_counter()
-    result, summary = track(seq, tracker, out_dir=None if second_pass else out, stop=stop, front_end=fe)
+    result, summary = track(seq, tracker, out_dir=out / "first_pass" if second_pass else out, stop=stop, front_end=fe)
     t_track = time.perf_counter() - t1
     first = result.to_arrays()
     ious_first = model_mask_iou(first, seq.rig, fe.masks, tracker.body)
     passes = {"first": {"ious": ious_first, "seconds": t_track, "frames_per_second": len(first["frames"]) / t_track,
-                        "background_seconds": t_bg, "reinitialisations": summary.get("reinitialisations")}}
+                        "background_seconds": t_bg, "reinitialisations": summary.get("reinitialisations"),
+                        "distance": [float(d) for d in first["distance"]]}}
     track_arrays, ious, body_report = first, ious_first, None
     if second_pass:
         t2 = time.perf_counter()
@@ -186,7 +190,7 @@ def run(seq_dir: Path, prior_path: Path, out: Path, stop: int | None, seed: int 
         n = len(track_arrays["frames"])
         passes["second"] = {"ious": ious, "background_seconds": t_bg2, "front_end_seconds": t_fe2, "seconds": t_tr2,
                             "frames_per_second": n / (t_fe2 + t_tr2), "reinitialisations": summary.get("reinitialisations"),
-                            "body": body_report}
+                            "body": body_report, "distance": [float(d) for d in track_arrays["distance"]]}
     t5 = time.perf_counter()
     write_overlay_videos(seq, track_arrays, out, fe.masks, tracker.body)
     t_videos = time.perf_counter() - t5
