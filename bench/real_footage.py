@@ -1,29 +1,36 @@
 """Real footage: Pose2Sim's 4-camera demo (BSD-3), tracked end to end with no empty-scene frames.
 
-    python bench/real_footage.py [--quick] [--prior walking|boxing|both] [--cache DIR]
+    python bench/real_footage.py [--quick] [--prior walking|boxing|both] [--colour] [--one-pass] [--cache DIR]
 
 Fetches ``pose2sim==0.10.49`` with pip (``pip download --no-deps``) into a cache folder (default
 ``~/.cache/hybridtrack/pose2sim``), unpacks ``Pose2Sim/Demo_SinglePerson/videos/cam0{1..4}.mp4``
 and ``calibration/Calib.qca.txt`` into a sequence folder there (never into the repository),
 trains motion priors on ``../shared/data/mocap`` (CMU 07_05 "slow walk"; CMU 135_06 karate kata
 for boxing), and tracks the take self-initialised, the background estimated from the take itself
-(the demo has no empty-scene frames). Writes to ``bench/results/``:
+(the demo has no empty-scene frames). Two passes: the first with the background of the take and
+the training skeleton's body; the second with the background estimated again, the first track's
+model left out of its vote (the person stays in one place for most of the take, and the first
+plate holds his ghost in every view), and the person's body estimated from the hull
+(``hybridtrack.calibrate.estimate_body``). Writes to ``bench/results/``:
 
-* ``real_footage.md``: per prior and camera the mean IoU of the projected model's silhouette
-  against the mask, the fraction of frames at IoU >= 0.7, frames/s, the background estimate and
-  the cap's triangulation (the calibration check);
-* ``real_footage_sheet.png``: a contact sheet, frames x 4 cameras, model in green, the mask's
+* ``real_footage.md`` / ``.json``: per prior, pass and camera the mean IoU of the projected
+  model's silhouette against the mask, the fraction of frames at IoU >= 0.7 (and with every
+  camera at once), frames/s, re-initialisations, D before and after frame 75, the masks'
+  multi-view agreement (``MultiViewConsistency.reprojection_iou``), the body estimate, the
+  background estimate and the cap's triangulation (the calibration check);
+* ``real_footage_sheet.png``: a contact sheet, 6 frames x 4 cameras, model in green, the mask's
   outline in red, each tile labelled with its IoU.
 
 There is no ground truth for this take: the IoU against the masks and the contact sheet are the
-measures, and nothing here was tuned on a held-out part (the silhouette settings were chosen by
-looking at frames 10, 50 and 90; every frame is reported).
+measures. Nothing is held out: it is one take, and the settings marked as this footage's
+(``REAL_LOST_DISTANCE``, ``_real_silhouettes``, the second pass's 3 % margin) were chosen on it.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import time
@@ -119,7 +126,7 @@ def cap_triangulation(seq: Sequence, frames) -> dict:
 
 
 def run(seq_dir: Path, prior_path: Path, out: Path, stop: int | None, seed: int = 0, second_pass: bool = True,
-        body_estimate: bool = True) -> dict:
+        body_estimate: bool = True, colour: bool = False) -> dict:
     """Track the take; with ``second_pass``, the background estimated again with the first
     track's model (dilated) left out of the vote (``hybridtrack.background``, step 5: the plate's
     ghost of a person who stays in one place), the person's body estimated from the new hull and
@@ -160,6 +167,7 @@ def run(seq_dir: Path, prior_path: Path, out: Path, stop: int | None, seed: int 
                         "background_seconds": t_bg, "reinitialisations": summary.get("reinitialisations"),
                         "distance": [float(d) for d in first["distance"]]}}
     track_arrays, ious, body_report = first, ious_first, None
+    masks_first = fe.masks
     if second_pass:
         t2 = time.perf_counter()
 
@@ -169,7 +177,12 @@ def run(seq_dir: Path, prior_path: Path, out: Path, stop: int | None, seed: int 
         exclude = person_regions_from_track(first, seq.rig, tracker.body, margin=0.03)
         model, est = fit_from_take(seq.camera_names, read, seq.n_frames, tracker.config.silhouettes,
                                    where=str(seq_dir), exclude=exclude)
+        masks_first = fe.masks
         fe.background, fe.background_estimate, fe.masks = model, est, MaskStore()
+        if colour:
+            from hybridtrack.personmask import refine_front_end
+
+            refine_front_end(fe)
         t_bg2 = time.perf_counter() - t2
         t3 = time.perf_counter()
         items = [(i, obs) for i, obs, _ in fe.observations(0, stop)]
@@ -187,6 +200,8 @@ def run(seq_dir: Path, prior_path: Path, out: Path, stop: int | None, seed: int 
         t_tr2 = time.perf_counter() - t4
         track_arrays = result.to_arrays()
         ious = model_mask_iou(track_arrays, seq.rig, fe.masks, tracker.body)
+        # the first track against the new masks: what the masks alone changed
+        passes["first"]["ious_on_new_masks"] = model_mask_iou(first, seq.rig, fe.masks, tracker_for().body)
         n = len(track_arrays["frames"])
         passes["second"] = {"ious": ious, "background_seconds": t_bg2, "front_end_seconds": t_fe2, "seconds": t_tr2,
                             "frames_per_second": n / (t_fe2 + t_tr2), "reinitialisations": summary.get("reinitialisations"),
@@ -194,10 +209,32 @@ def run(seq_dir: Path, prior_path: Path, out: Path, stop: int | None, seed: int 
     t5 = time.perf_counter()
     write_overlay_videos(seq, track_arrays, out, fe.masks, tracker.body)
     t_videos = time.perf_counter() - t5
+    quality = {"first": mask_quality(seq, masks_first, first), "last": mask_quality(seq, fe.masks, track_arrays)}
+    passes["mask_quality"] = quality
     (out / "passes.json").write_text(json.dumps(passes, indent=1))
-    return {"seq": seq, "track": track_arrays, "ious": ious, "masks": fe.masks, "body": tracker.body,
+    return {"seq": seq, "track": track_arrays, "ious": ious, "masks": fe.masks, "body": tracker.body, "quality": quality,
             "estimate": fe.background_estimate, "summary": summary, "n": len(track_arrays["frames"]),
             "passes": passes, "seconds": {"background": t_bg, "tracking": t_track, "videos": t_videos}}
+
+
+def mask_quality(seq: Sequence, masks, track_arrays, every: int = 10) -> dict:
+    """Per camera, the mean over every ``every``-th frame of the mask's IoU with the
+    reprojection of the voxels inside all four masks (``MultiViewConsistency.reprojection_iou``,
+    25 mm voxels, 8 px slack, at the stored masks' quarter resolution, on a 3 m box around the
+    track's mean pelvis): a measure of the masks' agreement, with no ground truth."""
+    from hybridtrack.consistency import ConsistencyConfig, MultiViewConsistency
+
+    centre = np.nanmean(np.asarray(track_arrays["pose"])[:, :3], axis=0)
+    cfg = ConsistencyConfig(voxel_mm=25.0, half_width_mm=1500.0, z_range_mm=(-100.0, 2300.0), scale=0.25, slack_px=8)
+    mvc = MultiViewConsistency(seq.rig, cfg, center=np.array([centre[0], centre[1], 0.0]))
+    vals = {c.name: [] for c in seq.rig}
+    for f in np.asarray(track_arrays["frames"]).astype(int)[::every]:
+        ms = {c.name: masks.get(int(f), c.name) for c in seq.rig}
+        if any(m is None for m in ms.values()):
+            continue
+        for k, v in mvc.reprojection_iou(ms).items():
+            vals[k].append(v)
+    return {k: float(np.nanmean(v)) if v else None for k, v in vals.items()}
 
 
 #: The tracker's re-initialisation threshold on D (mm^2) for this footage: the cylinder model
@@ -213,56 +250,107 @@ def _real_silhouettes():
     return SilhouetteConfig(close_px=9, max_hole_area_px=3000)
 
 
+def _mean_iou(per_frame: dict) -> float:
+    return float(np.nanmean([v for vals in per_frame.values() for v in vals if v is not None]))
+
+
+def _all_cameras_at_least(per_frame: dict, threshold: float = 0.7) -> float:
+    """The fraction of frames at which every camera's IoU is at least ``threshold``."""
+    v = np.array([[np.nan if x is None else x for x in vals] for vals in per_frame.values()], dtype=float)
+    return float(np.mean(np.all(np.nan_to_num(v, nan=0.0) >= threshold, axis=0)))
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="the first 30 frames, the boxing prior only")
     ap.add_argument("--prior", choices=("walking", "boxing", "both"), default="both")
+    ap.add_argument("--colour", action="store_true", help="refine the second pass's masks by colour (GrabCut)")
+    ap.add_argument("--one-pass", action="store_true", help="no second pass (the background and body of the first)")
     ap.add_argument("--cache", type=Path, default=Path.home() / ".cache" / "hybridtrack" / "pose2sim")
     ap.add_argument("--results", type=Path, default=ROOT / "bench" / "results")
     args = ap.parse_args(argv)
     stop = 30 if args.quick else None
-    priors = ["boxing"] if args.quick else (["walking", "boxing"] if args.prior == "both" else [args.prior])
+    priors = ["boxing"] if args.quick else (["boxing", "walking"] if args.prior == "both" else [args.prior])
     seq_dir = fetch(args.cache)
     work = args.cache / "work"
     runs = {}
+    t_all = time.perf_counter()
     for p in priors:
-        print(f"[real] tracking with the {p} prior")
-        runs[p] = run(seq_dir, train(p, work), work / f"out_{p}", stop)
-    means = {p: np.nanmean([v for vals in r["ious"].values() for v in vals if v is not None]) for p, r in runs.items()}
+        print(f"[real] tracking with the {p} prior", flush=True)
+        runs[p] = run(seq_dir, train(p, work), work / f"out_{p}", stop, second_pass=not args.one_pass,
+                      colour=args.colour)
+    t_all = time.perf_counter() - t_all
+    means = {p: _mean_iou(r["ious"]) for p, r in runs.items()}
     best = max(means, key=means.get)
     r = runs[best]
     n = r["n"]
     frames = [int(f) for f in np.asarray(r["track"]["frames"])]
-    picks = [frames[int(round(k))] for k in np.linspace(0, len(frames) - 1, 5)]
+    picks = [frames[int(round(k))] for k in np.linspace(0, len(frames) - 1, 6)]
     args.results.mkdir(parents=True, exist_ok=True)
-    sheet = contact_sheet(r["seq"], r["track"], picks, args.results / "real_footage_sheet.png", r["masks"], r["body"], 300, r["ious"])
+    suffix = "_quick" if args.quick else ""
+    sheet = contact_sheet(r["seq"], r["track"], picks, args.results / f"real_footage_sheet{suffix}.png", r["masks"], r["body"],
+                          300, r["ious"])
     cap = cap_triangulation(r["seq"], range(0, n, 5))
+    two = not args.one_pass
     lines = ["# Real footage: Pose2Sim's Demo_SinglePerson (4 x 1088/1080 x 1920, 60 fps, no empty scene)", "",
-             f"`python bench/real_footage.py{' --quick' if args.quick else ''}`; {n} frames; the background estimated "
+             f"`python bench/real_footage.py{' --quick' if args.quick else ''}{' --colour' if args.colour else ''}"
+             f"{' --one-pass' if args.one_pass else ''}`; {n} frames; hybrid filter (40 particles), self-initialised, "
+             f"`lost_distance` {REAL_LOST_DISTANCE:.0f}, 300 contour points per view. First pass: the background estimated "
              "from the take (per-pixel mode, `hybridtrack.background`), multi-view consistency pruning and hole filling "
-             "(`hybridtrack.consistency`), hybrid filter (40 particles), self-initialised, "
-             f"`lost_distance` {REAL_LOST_DISTANCE:.0f}, 300 contour points per view. No ground truth exists: the IoU is the projected cylinder model's "
-             "silhouette against the mask the tracker used, at a quarter of the resolution.", "",
-             "| prior | camera | mean IoU | min IoU | frames with IoU >= 0.7 |", "|---|---|---|---|---|"]
+             "(`hybridtrack.consistency`), the training skeleton's body."
+             + (" Second pass: the background estimated again with the first track's model (dilated by 3 % of the image "
+                "height) left out of the vote (step 5 of `hybridtrack.background`), the body estimated from the new hull "
+                "and the first track (`hybridtrack.calibrate.estimate_body`), tracked again"
+                + (", masks refined by colour (`hybridtrack.personmask`)" if args.colour else "") + "." if two else "")
+             + " No ground truth exists: the IoU is the projected cylinder model's silhouette against the mask the tracker "
+             "used, at a quarter of the resolution; nothing is held out (one take; every frame is reported).", "",
+             "| prior | pass | camera | mean IoU | min IoU | frames with IoU >= 0.7 |", "|---|---|---|---|---|---|"]
     for p, rr in runs.items():
-        for name, s in iou_summary(rr["ious"]).items():
-            lines.append(f"| {p} | {name} | {s['mean']:.3f} | {s['min']:.3f} | {100 * s['fraction_at_least_0.7']:.0f} % |")
-    lines += ["", "| prior | frames/s (wall, front end + tracking) | re-initialisations | background estimate s | mean IoU |",
-              "|---|---|---|---|---|"]
+        for k, pas in rr["passes"].items():
+            if k == "mask_quality":
+                continue
+            for name, st in iou_summary(pas["ious"]).items():
+                lines.append(f"| {p} | {k} | {name} | {st['mean']:.3f} | {st['min']:.3f} | "
+                             f"{100 * st['fraction_at_least_0.7']:.0f} % |")
+    lines += ["", "| prior | pass | mean IoU | frames with every camera >= 0.7 | first track on the new masks | "
+              "frames/s (front end + tracking) | re-initialisations | mean D frames 0-74 / 75-99 (mm^2) |",
+              "|---|---|---|---|---|---|---|---|"]
     for p, rr in runs.items():
-        t = rr["summary"].get("timing", {})
-        lines.append(f"| {p} | {t.get('frames_per_second_wall', float('nan')):.2f} | {rr['summary'].get('reinitialisations')} | "
-                     f"{rr['seconds']['background']:.0f} | {means[p]:.3f} |")
+        for k, pas in rr["passes"].items():
+            if k == "mask_quality":
+                continue
+            d = np.asarray(pas["distance"])
+            cross = f"{_mean_iou(pas['ious_on_new_masks']):.3f}" if "ious_on_new_masks" in pas else ""
+            lines.append(f"| {p} | {k} | {_mean_iou(pas['ious']):.3f} | {100 * _all_cameras_at_least(pas['ious']):.0f} % | "
+                         f"{cross} | {pas['frames_per_second']:.2f} | {pas['reinitialisations']} | "
+                         f"{np.mean(d[:75]):.0f} / {np.mean(d[75:]) if len(d) > 75 else float('nan'):.0f} |")
+    q = r["quality"]
+    lines += ["", f"Mask quality without ground truth ({best} prior's run): per camera, the mean over every 10th frame "
+              "of the mask's IoU with the reprojection of the voxels inside all four masks (25 mm voxels; 0.82-0.85 for "
+              "a render's true masks at 20 mm): first pass "
+              + ", ".join(f"{k} {v:.3f}" for k, v in q["first"].items() if v is not None) + "; last pass "
+              + ", ".join(f"{k} {v:.3f}" for k, v in q["last"].items() if v is not None) + "."]
+    body = r["passes"].get("second", {}).get("body")
+    if body:
+        lines += ["", f"Body estimate: {body.get('message', '')} Factors: "
+                  + ", ".join(f"{k} {v:.3f}" for k, v in body.get("factors", {}).items()) + "."]
     est = r["estimate"]
-    lines += ["", f"Better prior: **{best}** (mean IoU over cameras and frames {means[best]:.3f}).", "",
-              f"Background: {est.n_frames} frames per camera; camera noise (median step between frames) "
+    lines += ["", f"Better prior: **{best}** (mean IoU over cameras and frames "
+              + ", ".join(f"{p} {m:.3f}" for p, m in means.items()) + f"). Whole bench {t_all / 60:.1f} min "
+              f"(load average {os.getloadavg()[0]:.0f} on {os.cpu_count()} cores at the end).", "",
+              f"Background (last pass): {est.n_frames} frames per camera; camera noise (median step between frames) "
               + ", ".join(f"{n_}: {c.sigma:.1f}" for n_, c in est.cameras.items()) + "; pixels never seen uncovered "
               + ", ".join(f"{n_}: {100 * c.unseen_fraction:.2f} %" for n_, c in est.cameras.items()) + ".", "",
               f"Calibration check (cap centroid triangulated from the 4 views, {cap.get('frames', 0)} frames): reprojection "
               "error median / 90th percentile px " + ", ".join(f"{k}: {v[0]:.1f} / {v[1]:.1f}" for k, v in cap.items() if k != "frames")
               + " (the centroid of a cap's visible part moves with the viewpoint, so this bounds the calibration's error from above).",
-              "", f"Contact sheet: `{sheet.relative_to(ROOT)}` (frames {picks}, the {best} prior)."]
-    (args.results / "real_footage.md").write_text("\n".join(lines) + "\n")
+              "", f"Contact sheet: `{sheet.relative_to(ROOT)}` (frames {picks}, the {best} prior, last pass)."]
+    (args.results / f"real_footage{suffix}.md").write_text("\n".join(lines) + "\n")
+    summary = {p: {k: ({"per_camera": iou_summary(v["ious"]), "mean_iou": _mean_iou(v["ious"]),
+                        "all_cameras_at_least_0.7": _all_cameras_at_least(v["ious"]),
+                        "frames_per_second": v["frames_per_second"], "reinitialisations": v["reinitialisations"]}
+                       if k != "mask_quality" else v) for k, v in rr["passes"].items()} for p, rr in runs.items()}
+    (args.results / f"real_footage{suffix}.json").write_text(json.dumps(summary, indent=1))
     print("\n".join(lines))
     return 0
 
