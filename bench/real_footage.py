@@ -126,7 +126,7 @@ def cap_triangulation(seq: Sequence, frames) -> dict:
 
 
 def run(seq_dir: Path, prior_path: Path, out: Path, stop: int | None, seed: int = 0, second_pass: bool = True,
-        body_estimate: bool = True, colour: bool = False) -> dict:
+        body_estimate: bool | str = True, colour: bool = False) -> dict:
     """Track the take; with ``second_pass``, the background estimated again with the first
     track's model (dilated) left out of the vote (``hybridtrack.background``, step 5: the plate's
     ghost of a person who stays in one place), the person's body estimated from the new hull and
@@ -188,7 +188,21 @@ def run(seq_dir: Path, prior_path: Path, out: Path, stop: int | None, seed: int 
         items = [(i, obs) for i, obs, _ in fe.observations(0, stop)]
         t_fe2 = time.perf_counter() - t3
         body = None
-        if body_estimate:
+        if body_estimate == "stature":
+            # The training skeleton scaled to the hull's tallest top (the person standing, his cap
+            # the crown): stature alone, no proportions or girth.
+            from hybridtrack.body import JOINT_INDEX, forward_kinematics
+            from hybridtrack.calibrate import body_from_factors
+
+            tops = [np.percentile(o.points[:, 2], 99.5) for _, o in items if len(o.points) >= 200]
+            floor = np.percentile(np.concatenate([o.points[:, 2] for _, o in items if len(o.points)]), 0.5)
+            j = forward_kinematics(np.zeros((1, 25)), tracker.body).joints[0]
+            height = j[JOINT_INDEX["head"], 2] - (j[JOINT_INDEX["r_ankle"], 2] - tracker.body.foot_height)
+            ratio = float((max(tops) - floor) / height)
+            body = body_from_factors(tracker.body, {"scale": ratio})
+            body_report = {"message": f"stature from the hull's tallest top: x{ratio:.3f}", "factors": {"scale": ratio}}
+            print(f"[real] body: {body_report['message']}", flush=True)
+        elif body_estimate:
             estimate = estimate_body([(o.points, o.normals) for _, o in items], first["pose"][:len(items)],
                                      tracker.body, threads=2)
             body = estimate.body
@@ -266,6 +280,9 @@ def main(argv=None) -> int:
     ap.add_argument("--prior", choices=("walking", "boxing", "both"), default="both")
     ap.add_argument("--colour", action="store_true", help="refine the second pass's masks by colour (GrabCut)")
     ap.add_argument("--one-pass", action="store_true", help="no second pass (the background and body of the first)")
+    ap.add_argument("--body", choices=("estimate", "stature", "model"), default="estimate",
+                    help="the second pass's body: estimate_body, the training skeleton scaled to the hull's top, or as is")
+    ap.add_argument("--tag", default="", help="a suffix for the results' file names (a variant's run)")
     ap.add_argument("--cache", type=Path, default=Path.home() / ".cache" / "hybridtrack" / "pose2sim")
     ap.add_argument("--results", type=Path, default=ROOT / "bench" / "results")
     args = ap.parse_args(argv)
@@ -277,9 +294,14 @@ def main(argv=None) -> int:
     t_all = time.perf_counter()
     for p in priors:
         print(f"[real] tracking with the {p} prior", flush=True)
-        runs[p] = run(seq_dir, train(p, work), work / f"out_{p}", stop, second_pass=not args.one_pass,
-                      colour=args.colour)
-    t_all = time.perf_counter() - t_all
+        runs[p] = run(seq_dir, train(p, work), work / f"out_{p}{args.tag}", stop, second_pass=not args.one_pass,
+                      colour=args.colour, body_estimate={"estimate": True, "stature": "stature", "model": False}[args.body])
+        report(runs, args, time.perf_counter() - t_all)  # after each prior: a long run keeps what it finished
+    return 0
+
+
+def report(runs: dict, args, t_all: float) -> None:
+    """Write ``real_footage.md``, ``.json`` and the contact sheet for the priors run so far."""
     means = {p: _mean_iou(r["ious"]) for p, r in runs.items()}
     best = max(means, key=means.get)
     r = runs[best]
@@ -287,20 +309,23 @@ def main(argv=None) -> int:
     frames = [int(f) for f in np.asarray(r["track"]["frames"])]
     picks = [frames[int(round(k))] for k in np.linspace(0, len(frames) - 1, 6)]
     args.results.mkdir(parents=True, exist_ok=True)
-    suffix = "_quick" if args.quick else ""
+    suffix = ("_quick" if args.quick else "") + args.tag
     sheet = contact_sheet(r["seq"], r["track"], picks, args.results / f"real_footage_sheet{suffix}.png", r["masks"], r["body"],
                           300, r["ious"])
     cap = cap_triangulation(r["seq"], range(0, n, 5))
     two = not args.one_pass
     lines = ["# Real footage: Pose2Sim's Demo_SinglePerson (4 x 1088/1080 x 1920, 60 fps, no empty scene)", "",
              f"`python bench/real_footage.py{' --quick' if args.quick else ''}{' --colour' if args.colour else ''}"
-             f"{' --one-pass' if args.one_pass else ''}`; {n} frames; hybrid filter (40 particles), self-initialised, "
+             f"{' --one-pass' if args.one_pass else ''}{' --body ' + args.body if args.body != 'estimate' else ''}"
+             f"{' --tag ' + args.tag if args.tag else ''}`; {n} frames; hybrid filter (40 particles), self-initialised, "
              f"`lost_distance` {REAL_LOST_DISTANCE:.0f}, 300 contour points per view. First pass: the background estimated "
              "from the take (per-pixel mode, `hybridtrack.background`), multi-view consistency pruning and hole filling "
              "(`hybridtrack.consistency`), the training skeleton's body."
              + (" Second pass: the background estimated again with the first track's model (dilated by 3 % of the image "
-                "height) left out of the vote (step 5 of `hybridtrack.background`), the body estimated from the new hull "
-                "and the first track (`hybridtrack.calibrate.estimate_body`), tracked again"
+                "height) left out of the vote (step 5 of `hybridtrack.background`), "
+                + {"estimate": "the body estimated from the new hull and the first track (`hybridtrack.calibrate.estimate_body`)",
+                   "stature": "the training skeleton scaled to the hull's tallest top (stature only)",
+                   "model": "the training skeleton's body"}[args.body] + ", tracked again"
                 + (", masks refined by colour (`hybridtrack.personmask`)" if args.colour else "") + "." if two else "")
              + " No ground truth exists: the IoU is the projected cylinder model's silhouette against the mask the tracker "
              "used, at a quarter of the resolution; nothing is held out (one take; every frame is reported).", "",
@@ -351,8 +376,7 @@ def main(argv=None) -> int:
                         "frames_per_second": v["frames_per_second"], "reinitialisations": v["reinitialisations"]}
                        if k != "mask_quality" else v) for k, v in rr["passes"].items()} for p, rr in runs.items()}
     (args.results / f"real_footage{suffix}.json").write_text(json.dumps(summary, indent=1))
-    print("\n".join(lines))
-    return 0
+    print("\n".join(lines), flush=True)
 
 
 if __name__ == "__main__":
