@@ -66,7 +66,12 @@ MOTIONS = {
     "kicks": {"train": [("boxing/dataset-1_punch_normal_001.bvh", None, None)],
               "test": ("boxing/135_06.amc", "boxing/135.asf", (240, 480))},
 }
-CONDITIONS = ("60Hz", "30Hz", "15Hz", "4 cams", "3 cams", "damaged 10%", "damaged 25%", "camera missing", "occluder")
+CONDITIONS = ("60Hz", "30Hz", "15Hz", "4 cams", "3 cams", "damaged 10%", "damaged 25%", "camera missing", "occluder",
+              "occluder estimated", "occluder unmasked")
+# The occluder conditions: the same carved masks; "occluder" gives the hull the bollard's masks
+# (SEQ/occluders/<cam>.png), "occluder estimated" the masks estimated from the take
+# (occlusion.estimate_occluders), "occluder unmasked" nothing (the plain visual hull).
+OCCLUDER_CONDITIONS = ("occluder", "occluder estimated", "occluder unmasked")
 METHODS = ("hybrid", "icp", "pf", "apf", "hybrid-uniform", "hybrid-diffused")
 FPS = 60.0
 N_CAMERAS = 7
@@ -220,9 +225,10 @@ def observations(motion: str, test, work: Path, n_frames: int) -> dict:
     from hybridtrack.cameras import Rig
     from hybridtrack.frames import Observation
     from hybridtrack.hull import HullConfig, visual_hull
+    from hybridtrack.occlusion import estimate_occluders, occlusion_aware_hull
     from hybridtrack.synth import Renderer, SynthConfig, body_scale
 
-    path = work / f"obs_{motion}_{n_frames}.npz"
+    path = work / f"obs2_{motion}_{n_frames}.npz"
     own = [c for c in CONDITIONS if c not in STRIDES]
     if not path.exists():
         t0 = time.perf_counter()
@@ -236,6 +242,7 @@ def observations(motion: str, test, work: Path, n_frames: int) -> dict:
         poles = occluder_masks(rig, test, n_frames)
         obs = {c: [] for c in own}
         hidden = []
+        carved = []
         for t in range(n_frames):
             masks = renderer.render_frame(test.joints[t], {k: v[t] for k, v in test.extras.items()}, t).masks
             sets = {"60Hz": masks}
@@ -254,19 +261,41 @@ def observations(motion: str, test, work: Path, n_frames: int) -> dict:
                         hidden.append(float((m & pm).sum() / max(m.sum(), 1)))
                         m = m & ~pm
                 occ[n] = m
-            sets["occluder"] = occ
+            carved.append(occ)
             for c in own:
+                if c in OCCLUDER_CONDITIONS:
+                    continue
                 h = visual_hull(sets[c], rigs.get(c, rig), hull_cfg)
+                obs[c].append(Observation(h.points, h.normals))
+        given = {n: pm for n, (pm, _) in poles.items()}
+        # The carved masks and the bollard's, kept (bit-packed) for studying the occluder estimate.
+        np.savez_compressed(work / f"occmasks_{motion}_{n_frames}.npz", names=np.array(names),
+                            masks=np.packbits(np.stack([[occ[n] for n in names] for occ in carved]), axis=-1),
+                            given=np.packbits(np.stack([given.get(n, np.zeros_like(carved[0][n])) for n in names]), axis=-1))
+        t1 = time.perf_counter()
+        estimated = estimate_occluders(carved, rig, hull_cfg)
+        est_seconds = time.perf_counter() - t1
+        for c, occluders in (("occluder", given), ("occluder estimated", estimated), ("occluder unmasked", {})):
+            for occ in carved:
+                h = occlusion_aware_hull(occ, rig, occluders, hull_cfg)
                 obs[c].append(Observation(h.points, h.normals))
         arrays = {}
         for c in own:
             for k, v in _pack(obs[c]).items():
                 arrays[f"{c}/{k}"] = v
         arrays["occluded_fraction"] = np.array(hidden)
+        # How well the estimate found the bollard, per occluded camera: IoU with its true mask.
+        arrays["occluder_iou"] = np.array([(given[n] & estimated.get(n, given[n] & False)).sum()
+                                           / max((given[n] | estimated.get(n, given[n] & False)).sum(), 1)
+                                           for n in given])
+        arrays["occluder_false_px"] = np.array(sum(int((m & ~given.get(n, m & False)).sum())
+                                                   for n, m in estimated.items()))
         np.savez(path, **arrays)
         log(f"  {motion}: rendered {n_frames} frames x {N_CAMERAS} cameras and built {len(own)} conditions' hulls "
             f"in {time.perf_counter() - t0:.0f} s; the bollard hides {100 * np.mean(hidden):.0f}% of the silhouette "
-            f"in the views it stands in")
+            f"in the views it stands in; occluders estimated in {est_seconds:.0f} s (cameras "
+            f"{sorted(estimated)}, IoU with the bollard {np.round(arrays['occluder_iou'], 2).tolist()}, "
+            f"{int(arrays['occluder_false_px'])} px outside it)")
     with np.load(path) as f:
         base = {c: _unpack({k: f[f"{c}/{k}"] for k in ("counts", "points", "normals")}) for c in own}
     out = {c: list(enumerate(base[c])) for c in own}

@@ -70,9 +70,13 @@ class FrontEnd:
 
             config = consistency if isinstance(consistency, ConsistencyConfig) else None
             self.consistency = MultiViewConsistency(sequence.rig, config)
+        from .occlusion import load_occluders
         from .overlay import MaskStore
 
         self.masks = MaskStore() if keep_masks else None
+        # SEQ/occluders/<cam>.png: where a camera cannot see the person (the occlusion-aware hull).
+        folder = getattr(sequence, "folder", None)
+        self.occluders = load_occluders(folder, sequence.rig) if folder is not None else {}
 
     def _finish(self, i: int, masks: dict) -> dict:
         """The masks of frame ``i`` pruned across views (when on) and kept (when asked)."""
@@ -85,12 +89,12 @@ class FrontEnd:
 
     def observe(self, frame):
         """``(Observation, seconds)`` for one :class:`hybridtrack.sequence.Frame`."""
-        from .hull import visual_hull
+        from .occlusion import occlusion_aware_hull
 
         t0 = time.perf_counter()
         masks = frame.masks if frame.masks else self.background.segment(frame.images)
         masks = self._finish(frame.index, masks)
-        hull = visual_hull(masks, self.sequence.rig, self.hull_config)
+        hull = occlusion_aware_hull(masks, self.sequence.rig, self.occluders, self.hull_config)
         return Observation(hull.points, hull.normals), time.perf_counter() - t0
 
     def _camera(self, i: int, name: str):
@@ -106,7 +110,7 @@ class FrontEnd:
     def observe_index(self, i: int, pool=None):
         """``(Observation, seconds, problems)`` for frame ``i``, the cameras read and segmented
         on ``pool`` (OpenCV releases the GIL, so two cameras go at once on two cores)."""
-        from .hull import visual_hull
+        from .occlusion import occlusion_aware_hull
 
         t0 = time.perf_counter()
         names = self.sequence.camera_names
@@ -117,7 +121,7 @@ class FrontEnd:
             problems.append(f"frame {i}: fewer than two cameras usable; no hull points")
             return Observation(np.zeros((0, 3)), np.zeros((0, 3))), time.perf_counter() - t0, problems
         masks = self._finish(i, masks)
-        hull = visual_hull(masks, self.sequence.rig, self.hull_config)
+        hull = occlusion_aware_hull(masks, self.sequence.rig, self.occluders, self.hull_config)
         return Observation(hull.points, hull.normals), time.perf_counter() - t0, problems
 
     def observations(self, start: int = 0, stop: int | None = None, prefetch: bool = True):
