@@ -329,7 +329,11 @@ def run(method, prior, body, items, gt, seed, threads, overrides=None):
     # depend on (seed, step), whatever the frame rate.
     result, _ = track([(k, obs) for k, (_, obs) in enumerate(items)], tracker)
     frames = np.array([i for i, _ in items])
-    err = np.linalg.norm(result.joints - gt[frames], axis=2).mean(axis=1)
+    # The filter's own estimates (FrameResult.joints), not track()'s smoothed joints: the bench
+    # compares filters, and the smoother (which takes these items to be 60 Hz) would blur the
+    # 30 / 15 Hz conditions for every method alike.
+    joints = np.stack([r.joints for r in result.frames])
+    err = np.linalg.norm(joints - gt[frames], axis=2).mean(axis=1)
     secs = result.seconds
     return {"mpjpe": float(err.mean()), "worst": float(err.max()), "over100": int((err > 100).sum()),
             "reinit": int(sum(r.reinitialised for r in result.frames)) - 1,

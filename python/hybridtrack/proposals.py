@@ -90,8 +90,28 @@ class HybridConfig:
     #: sample every frame (the paper). 1.1: see the README's robustness section.
     gate: float | None = 1.1
     gate_window: int = 15
+    #: With the gate open: refine only the first ``stage`` sampled particles, and the rest only
+    #: if the best of those fits clearly better than particle 0 (D below ``stage_gain`` times its
+    #: D): a frame where sampling finds nothing better costs ``stage`` refinements, not N - 1.
+    #: ``None``: refine all (the particles and their random numbers are the same either way).
+    stage: int | None = None
+    stage_gain: float = 0.97
+    #: Also sample when particle 0's D exceeds this many mm^2, however the recent frames fit: a
+    #: track that starts wrong (or stays wrong) has a steady D, which the relative gate never sees.
+    gate_distance: float | None = None
+    #: With the gate open, this many of the sampled particles are particle 0's prediction with one
+    #: limb (shoulder + elbow or hip + knee) replaced: by the other side's limb mirrored (a
+    #: left/right swap) or by a region centre's (a limb the refinement cannot move out of a wrong
+    #: basin: beside the torso, inside another limb's hull).
+    limb_resets: int = 0
 
     def __post_init__(self) -> None:
+        if self.stage is not None and not self.stage >= 1:
+            raise InputDataError(f"HybridConfig: stage must be None or >= 1, got {self.stage}")
+        if self.limb_resets < 0:
+            raise InputDataError(f"HybridConfig: limb_resets must be >= 0, got {self.limb_resets}")
+        if not 0 < self.stage_gain <= 1:
+            raise InputDataError(f"HybridConfig: stage_gain must lie in (0, 1], got {self.stage_gain}")
         if self.gate is not None and not self.gate > 0:
             raise InputDataError(f"HybridConfig: gate must be > 0, got {self.gate}")
         if self.anchor_iterations is not None and self.anchor_iterations < 1:
@@ -166,21 +186,85 @@ class _Anchored:
             X, d = model.refine(model.limits.clamp(Xn), obs)
             return X, d, s
         # Particle 0: refinement alone from the predicted last estimate (what icp does).
-        x0 = model.dynamics.predict(history[-1][None, :], history, rng, noise=False)
-        x0, d0 = model.refine(model.limits.clamp(x0), obs, c.anchor_iterations)
+        x_pred = model.dynamics.predict(history[-1][None, :], history, rng, noise=False)
+        x0, d0 = model.refine(model.limits.clamp(x_pred), obs, c.anchor_iterations)
         recent = self._recent[-c.gate_window:]
-        if c.gate is not None and recent and d0[0] <= c.gate * float(np.median(recent)):
+        steady = c.gate_distance is None or d0[0] <= c.gate_distance
+        if c.gate is not None and recent and steady and d0[0] <= c.gate * float(np.median(recent)):
             # Refinement alone explains the frame as well as the recent ones: no sampling.
             self._recent = recent + [float(d0[0])]
             return x0, d0, model.assign(x0)
         Xn, s = self._sample(X, s, history, rng, model)
-        # Step 4: refinement of the sampled particles.
-        Xr, dr = model.refine(model.limits.clamp(Xn[1:]), obs)
+        if c.limb_resets and model.prior is not None:
+            Xn = limb_resets(Xn, x_pred[0], min(c.limb_resets, len(Xn) - 1), model.prior, rng)
+        # Step 4: refinement of the sampled particles (in stages: see HybridConfig.stage).
+        Xs = model.limits.clamp(Xn[1:])
+        k = len(Xs) if c.stage is None else min(c.stage, len(Xs))
+        Xr, dr = model.refine(Xs[:k], obs)
+        if k < len(Xs) and dr.min() < c.stage_gain * d0[0]:
+            Xr2, dr2 = model.refine(Xs[k:], obs)
+            Xr, dr = np.vstack([Xr, Xr2]), np.r_[dr, dr2]
         X, d = np.vstack([x0, Xr]), np.r_[d0, dr]
-        s = s.copy()
+        s = s[:len(X)].copy()
         s[0] = model.assign(x0)[0]
         self._recent = recent + [float(d.min())]
         return X, d, s
+
+
+#: DoF indices of each limb (shoulder x, y, z + elbow; hip x, y, z + knee), and its other side.
+LIMBS = {"r_arm": (6, 7, 8, 9), "l_arm": (10, 11, 12, 13), "r_leg": (14, 15, 16, 17), "l_leg": (18, 19, 20, 21)}
+_OTHER_SIDE = {"r_arm": "l_arm", "l_arm": "r_arm", "r_leg": "l_leg", "l_leg": "r_leg"}
+# Mirroring through the body's sagittal plane (x = 0 of the torso frame): rx and the elbow or
+# knee stay, ry and rz change sign.
+_MIRROR = np.array([1.0, -1.0, -1.0, 1.0])
+
+
+def limb_resets(X: np.ndarray, x: np.ndarray, k: int, prior, rng: np.random.Generator) -> np.ndarray:
+    """``X (N, 25)`` with rows 1..k replaced by the pose ``x (25,)`` with one limb's four
+    angles changed, the limbs in turn: first the other side's limb mirrored (a left/right swap),
+    then a random region centre's limb (:meth:`VQPCAPrior.typical_poses`)."""
+    out = X.copy()
+    names = list(LIMBS)
+    centres = prior.typical_poses(len(prior.centers_))
+    for j in range(k):
+        limb = names[j % len(names)]
+        y = x.copy()
+        if j < len(names):
+            y[list(LIMBS[limb])] = x[list(LIMBS[_OTHER_SIDE[limb]])] * _MIRROR
+        else:
+            y[list(LIMBS[limb])] = centres[int(rng.integers(len(centres))), list(LIMBS[limb])]
+        out[1 + j] = y
+    return out
+
+
+def limb_search(x: np.ndarray, d: float, refine_fn, prior, rounds: int = 1) -> tuple[np.ndarray, float]:
+    """Coordinate search over limbs from the pose ``x (25,)`` of D ``d``: every limb in turn set
+    to the other side's mirrored, to every region centre's and to the rest pose's angles (the
+    rest of ``x`` kept), and all four limbs at rest at once,
+    all candidates refined by ``refine_fn(poses (K, 25)) -> (poses, D)``; the best replaces ``x``
+    if its D is lower. ``rounds`` passes. Returns ``(pose (25,), D)``."""
+    centres = prior.typical_poses(len(prior.centers_)) if prior is not None else np.zeros((0, N_DOF))
+    # The rest pose's limbs too (arms hanging, legs straight: a typical start the training
+    # take may lack).
+    centres = np.vstack([centres, np.zeros((1, N_DOF))])
+    for _ in range(rounds):
+        rest = x.copy()
+        rest[6:22] = 0.0
+        cands = [rest]
+        for limb, dofs in LIMBS.items():
+            y = x.copy()
+            y[list(dofs)] = x[list(LIMBS[_OTHER_SIDE[limb]])] * _MIRROR
+            cands.append(y)
+            for c in centres:
+                y = x.copy()
+                y[list(dofs)] = c[list(dofs)]
+                cands.append(y)
+        Xr, dr = refine_fn(np.asarray(cands))
+        b = int(np.argmin(dr))
+        if not dr[b] < d:
+            break
+        x, d = Xr[b].copy(), float(dr[b])
+    return x, d
 
 
 class HybridProposal(_Anchored):
@@ -309,4 +393,4 @@ PROPOSALS: dict[str, type] = {cls.name: cls for cls in (HybridProposal, IcpPropo
 
 __all__ = ["Proposal", "HybridConfig", "IcpConfig", "DiffusionConfig", "AnnealingConfig", "HybridProposal",
            "IcpProposal", "DiffusionProposal", "AnnealedProposal", "DiffusedRefineProposal", "PROPOSALS", "diffuse",
-           "proposal_state", "restore_proposal"]
+           "proposal_state", "restore_proposal", "limb_resets", "limb_search", "LIMBS"]

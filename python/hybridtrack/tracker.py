@@ -40,6 +40,7 @@ from .proposals import (
     IcpConfig,
     IcpProposal,
     Proposal,
+    limb_search,
     proposal_state,
     restore_proposal,
 )
@@ -58,7 +59,8 @@ class FilterConfig:
     ``method``: a name in :data:`hybridtrack.proposals.PROPOSALS`. ``estimate``: the MAP
     particle or the weighted mean. ``translation_sigma``, ``heading_sigma``,
     ``velocity_damping``: :class:`hybridtrack.model.DynamicsConfig`. ``subspace_scale``,
-    ``keep_residual``, ``keep_previous``, ``anchor_iterations``, ``gate``, ``gate_window``:
+    ``keep_residual``, ``keep_previous``, ``anchor_iterations``, ``gate``, ``gate_window``, ``stage``,
+    ``stage_gain``, ``gate_distance``, ``limb_resets``:
     :class:`hybridtrack.proposals.HybridConfig`.
     ``pf_sigma_*``: :class:`hybridtrack.proposals.DiffusionConfig` of the full-space baselines;
     ``apf_layers``, ``apf_alpha``: :class:`hybridtrack.proposals.AnnealingConfig`;
@@ -69,6 +71,8 @@ class FilterConfig:
     or an effective sample size below ``lost_ess`` of the particles, marks the track lost and
     re-initialises it; with ``reinit_if_better`` the global search's pose replaces the track
     only if its D is lower (else the track goes on: a search is not a better answer by itself).
+    ``limb_search``: rounds of :func:`hybridtrack.proposals.limb_search` on the search's best pose
+    at every (re-)initialisation (0: off).
     """
 
     method: str = "hybrid"
@@ -83,6 +87,11 @@ class FilterConfig:
     anchor_iterations: int | None = HybridConfig.anchor_iterations
     gate: float | None = HybridConfig.gate
     gate_window: int = HybridConfig.gate_window
+    stage: int | None = HybridConfig.stage
+    stage_gain: float = HybridConfig.stage_gain
+    gate_distance: float | None = HybridConfig.gate_distance
+    limb_resets: int = HybridConfig.limb_resets
+    limb_search: int = 0
     pf_sigma_translation: float = DiffusionConfig.sigma_translation
     pf_sigma_angle: float = DiffusionConfig.sigma_angle
     apf_layers: int = AnnealingConfig.layers
@@ -114,7 +123,9 @@ class FilterConfig:
         diffusion = DiffusionConfig(self.pf_sigma_translation, self.pf_sigma_angle)
         configs = {
             HybridProposal: lambda: HybridConfig(self.subspace_scale, self.keep_residual, self.keep_previous,
-                                                 self.anchor_iterations, self.gate, self.gate_window),
+                                                 self.anchor_iterations, self.gate, self.gate_window,
+                                                 self.stage, self.stage_gain, self.gate_distance,
+                                                 self.limb_resets),
             IcpProposal: lambda: IcpConfig(self.icp_iterations),
             DiffusionProposal: lambda: diffusion,
             AnnealedProposal: lambda: AnnealingConfig(self.apf_layers, self.apf_alpha, diffusion),
@@ -236,9 +247,12 @@ class Tracker:
             d = self.model.distance(best, obs)
         else:
             it = self.config.init.iterations
-            best, d = global_search(obs.points, obs.normals, self.body, self.limits, self.prior,
-                                    lambda X: self.model.refine(X, obs, it),
+            refine_fn = lambda X: self.model.refine(self.limits.clamp(X), obs, it)  # noqa: E731
+            best, d = global_search(obs.points, obs.normals, self.body, self.limits, self.prior, refine_fn,
                                     self.config.init, around=around, keep=min(n, 8))
+            if self.config.filter.limb_search:
+                # The search's best pose, limb by limb (a limb the refinement left in a wrong basin).
+                best[0], d[0] = limb_search(best[0], float(d[0]), refine_fn, self.prior, self.config.filter.limb_search)
         if hasattr(self.proposal, "reset"):
             self.proposal.reset()  # a new track: the proposal forgets the old one
         reps = int(np.ceil(n / len(best)))
