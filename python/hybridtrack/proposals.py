@@ -98,18 +98,21 @@ class HybridConfig:
     stage_gain: float = 0.97
     #: Also sample when particle 0's D exceeds this many mm^2, however the recent frames fit: a
     #: track that starts wrong (or stays wrong) has a steady D, which the relative gate never sees.
-    gate_distance: float | None = None
-    #: With the gate open, this many of the sampled particles are particle 0's prediction with one
-    #: limb (shoulder + elbow or hip + knee) replaced: by the other side's limb mirrored (a
-    #: left/right swap) or by a region centre's (a limb the refinement cannot move out of a wrong
-    #: basin: beside the torso, inside another limb's hull).
-    limb_resets: int = 0
+    gate_distance: float | None = 600.0
+    #: With the gate open, this many of the sampled particles are hypotheses about particle 0's
+    #: prediction (:func:`limb_resets`): its legs swapped, its arms swapped (left/right), and one
+    #: limb (shoulder + elbow or hip + knee) at a time set to a region centre's (a limb the
+    #: refinement cannot move out of a wrong basin: beside the torso, inside another limb's hull).
+    limb_resets: int = 8
+    #: Rounds of :func:`limb_search` on the global search's best pose at every (re-)initialisation.
+    limb_search: int = 2
 
     def __post_init__(self) -> None:
         if self.stage is not None and not self.stage >= 1:
             raise InputDataError(f"HybridConfig: stage must be None or >= 1, got {self.stage}")
-        if self.limb_resets < 0:
-            raise InputDataError(f"HybridConfig: limb_resets must be >= 0, got {self.limb_resets}")
+        if self.limb_resets < 0 or self.limb_search < 0:
+            raise InputDataError(f"HybridConfig: limb_resets and limb_search must be >= 0, got "
+                                 f"{self.limb_resets}, {self.limb_search}")
         if not 0 < self.stage_gain <= 1:
             raise InputDataError(f"HybridConfig: stage_gain must lie in (0, 1], got {self.stage_gain}")
         if self.gate is not None and not self.gate > 0:
@@ -170,6 +173,13 @@ class _Anchored:
     def _sample(self, X, s, history, rng, model) -> tuple[np.ndarray, np.ndarray]:
         raise NotImplementedError
 
+    def improve_start(self, x: np.ndarray, d: float, refine_fn, prior) -> tuple[np.ndarray, float]:
+        """The initialisation's best pose ``x (25,)`` (D ``d``) after ``config.limb_search``
+        rounds of :func:`limb_search`."""
+        if not self.config.limb_search:
+            return x, d
+        return limb_search(x, d, refine_fn, prior, self.config.limb_search)
+
     def propose(self, X, s, history, obs, rng, model):
         c, n = self.config, self.n_particles
         if len(X) < n:
@@ -219,19 +229,29 @@ _OTHER_SIDE = {"r_arm": "l_arm", "l_arm": "r_arm", "r_leg": "l_leg", "l_leg": "r
 _MIRROR = np.array([1.0, -1.0, -1.0, 1.0])
 
 
+def swapped(x: np.ndarray, pair: str) -> np.ndarray:
+    """The pose ``x (25,)`` with its legs (``pair="legs"``) or arms (``"arms"``) exchanged,
+    each mirrored onto the other side: the left/right confusion a cylinder model's hull allows."""
+    a, b = ("r_leg", "l_leg") if pair == "legs" else ("r_arm", "l_arm")
+    y = x.copy()
+    y[list(LIMBS[a])] = x[list(LIMBS[b])] * _MIRROR
+    y[list(LIMBS[b])] = x[list(LIMBS[a])] * _MIRROR
+    return y
+
+
 def limb_resets(X: np.ndarray, x: np.ndarray, k: int, prior, rng: np.random.Generator) -> np.ndarray:
-    """``X (N, 25)`` with rows 1..k replaced by the pose ``x (25,)`` with one limb's four
-    angles changed, the limbs in turn: first the other side's limb mirrored (a left/right swap),
-    then a random region centre's limb (:meth:`VQPCAPrior.typical_poses`)."""
+    """``X (N, 25)`` with rows 1..k replaced by hypotheses about the pose ``x (25,)``: its legs
+    swapped, its arms swapped (:func:`swapped`), then one limb at a time (the limbs in turn) set
+    to a random region centre's angles (:meth:`VQPCAPrior.typical_poses`)."""
     out = X.copy()
     names = list(LIMBS)
     centres = prior.typical_poses(len(prior.centers_))
     for j in range(k):
-        limb = names[j % len(names)]
-        y = x.copy()
-        if j < len(names):
-            y[list(LIMBS[limb])] = x[list(LIMBS[_OTHER_SIDE[limb]])] * _MIRROR
+        if j < 2:
+            y = swapped(x, ("legs", "arms")[j])
         else:
+            limb = names[(j - 2) % len(names)]
+            y = x.copy()
             y[list(LIMBS[limb])] = centres[int(rng.integers(len(centres))), list(LIMBS[limb])]
         out[1 + j] = y
     return out
@@ -240,7 +260,7 @@ def limb_resets(X: np.ndarray, x: np.ndarray, k: int, prior, rng: np.random.Gene
 def limb_search(x: np.ndarray, d: float, refine_fn, prior, rounds: int = 1) -> tuple[np.ndarray, float]:
     """Coordinate search over limbs from the pose ``x (25,)`` of D ``d``: every limb in turn set
     to the other side's mirrored, to every region centre's and to the rest pose's angles (the
-    rest of ``x`` kept), and all four limbs at rest at once,
+    rest of ``x`` kept), all four limbs at rest at once, the legs and the arms swapped,
     all candidates refined by ``refine_fn(poses (K, 25)) -> (poses, D)``; the best replaces ``x``
     if its D is lower. ``rounds`` passes. Returns ``(pose (25,), D)``."""
     centres = prior.typical_poses(len(prior.centers_)) if prior is not None else np.zeros((0, N_DOF))
@@ -250,7 +270,7 @@ def limb_search(x: np.ndarray, d: float, refine_fn, prior, rounds: int = 1) -> t
     for _ in range(rounds):
         rest = x.copy()
         rest[6:22] = 0.0
-        cands = [rest]
+        cands = [rest, swapped(x, "legs"), swapped(x, "arms")]
         for limb, dofs in LIMBS.items():
             y = x.copy()
             y[list(dofs)] = x[list(LIMBS[_OTHER_SIDE[limb]])] * _MIRROR
@@ -393,4 +413,4 @@ PROPOSALS: dict[str, type] = {cls.name: cls for cls in (HybridProposal, IcpPropo
 
 __all__ = ["Proposal", "HybridConfig", "IcpConfig", "DiffusionConfig", "AnnealingConfig", "HybridProposal",
            "IcpProposal", "DiffusionProposal", "AnnealedProposal", "DiffusedRefineProposal", "PROPOSALS", "diffuse",
-           "proposal_state", "restore_proposal", "limb_resets", "limb_search", "LIMBS"]
+           "proposal_state", "restore_proposal", "limb_resets", "limb_search", "swapped", "LIMBS"]

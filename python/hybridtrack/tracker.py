@@ -40,7 +40,6 @@ from .proposals import (
     IcpConfig,
     IcpProposal,
     Proposal,
-    limb_search,
     proposal_state,
     restore_proposal,
 )
@@ -60,7 +59,7 @@ class FilterConfig:
     particle or the weighted mean. ``translation_sigma``, ``heading_sigma``,
     ``velocity_damping``: :class:`hybridtrack.model.DynamicsConfig`. ``subspace_scale``,
     ``keep_residual``, ``keep_previous``, ``anchor_iterations``, ``gate``, ``gate_window``, ``stage``,
-    ``stage_gain``, ``gate_distance``, ``limb_resets``:
+    ``stage_gain``, ``gate_distance``, ``limb_resets``, ``limb_search``:
     :class:`hybridtrack.proposals.HybridConfig`.
     ``pf_sigma_*``: :class:`hybridtrack.proposals.DiffusionConfig` of the full-space baselines;
     ``apf_layers``, ``apf_alpha``: :class:`hybridtrack.proposals.AnnealingConfig`;
@@ -71,8 +70,6 @@ class FilterConfig:
     or an effective sample size below ``lost_ess`` of the particles, marks the track lost and
     re-initialises it; with ``reinit_if_better`` the global search's pose replaces the track
     only if its D is lower (else the track goes on: a search is not a better answer by itself).
-    ``limb_search``: rounds of :func:`hybridtrack.proposals.limb_search` on the search's best pose
-    at every (re-)initialisation (0: off).
     """
 
     method: str = "hybrid"
@@ -91,7 +88,7 @@ class FilterConfig:
     stage_gain: float = HybridConfig.stage_gain
     gate_distance: float | None = HybridConfig.gate_distance
     limb_resets: int = HybridConfig.limb_resets
-    limb_search: int = 0
+    limb_search: int = HybridConfig.limb_search
     pf_sigma_translation: float = DiffusionConfig.sigma_translation
     pf_sigma_angle: float = DiffusionConfig.sigma_angle
     apf_layers: int = AnnealingConfig.layers
@@ -125,7 +122,7 @@ class FilterConfig:
             HybridProposal: lambda: HybridConfig(self.subspace_scale, self.keep_residual, self.keep_previous,
                                                  self.anchor_iterations, self.gate, self.gate_window,
                                                  self.stage, self.stage_gain, self.gate_distance,
-                                                 self.limb_resets),
+                                                 self.limb_resets, self.limb_search),
             IcpProposal: lambda: IcpConfig(self.icp_iterations),
             DiffusionProposal: lambda: diffusion,
             AnnealedProposal: lambda: AnnealingConfig(self.apf_layers, self.apf_alpha, diffusion),
@@ -250,9 +247,9 @@ class Tracker:
             refine_fn = lambda X: self.model.refine(self.limits.clamp(X), obs, it)  # noqa: E731
             best, d = global_search(obs.points, obs.normals, self.body, self.limits, self.prior, refine_fn,
                                     self.config.init, around=around, keep=min(n, 8))
-            if self.config.filter.limb_search:
-                # The search's best pose, limb by limb (a limb the refinement left in a wrong basin).
-                best[0], d[0] = limb_search(best[0], float(d[0]), refine_fn, self.prior, self.config.filter.limb_search)
+            if hasattr(self.proposal, "improve_start"):
+                # The hybrid filter searches the best pose's limbs too (HybridConfig.limb_search).
+                best[0], d[0] = self.proposal.improve_start(best[0], float(d[0]), refine_fn, self.prior)
         if hasattr(self.proposal, "reset"):
             self.proposal.reset()  # a new track: the proposal forgets the old one
         reps = int(np.ceil(n / len(best)))
