@@ -17,7 +17,11 @@ a 7-camera studio, 640 x 480, 60 Hz), then seen under the conditions users meet:
   the person towards two of the cameras, hiding the legs in those views. It is carved from the
   true masks by its projection (where it is nearer to the camera than the person), which is
   what background subtraction gives with a static object that is part of the background; the
-  renderer is not changed.
+  renderer is not changed. Three conditions see the same carved masks: ``occluder`` gives the
+  hull the bollard's image masks (what ``SEQ/occluders/<camera>.png`` does; the
+  occlusion-aware hull of :mod:`hybridtrack.occlusion`), ``occluder estimated`` masks estimated
+  from the take itself (:func:`hybridtrack.occlusion.estimate_occluders`), ``occluder
+  unmasked`` nothing (the plain visual hull, which carves the legs away).
 
 Every method is self-initialised. The motion prior is trained on another actor than the test
 (held out): walking trains on CMU subject 35 and tests on CMU subject 07; jogging trains on HDM05
@@ -31,8 +35,10 @@ methods x seeds track the cached observations (``pipeline.track`` takes ``(frame
 Methods: ``hybrid``, ``icp``, ``pf``, ``apf`` and two ablations of hybrid: ``hybrid-uniform``
 (the learned transitions a_ij replaced by uniform ones) and ``hybrid-diffused`` (no subspace
 sampling: the selected particles diffused in the full space, then refined). Per run: mean joint
-error (MPJPE, mm), worst frame, frames over 100 mm, lost-track re-initialisations, tracking
-seconds per frame (the first, initialising frame excluded). Seeds: mean +- sd; icp is
+error (MPJPE, mm) of the filter's own estimates (no smoothing), worst frame, frames over 100 mm,
+lost-track re-initialisations, tracking seconds per frame (wall clock, the first, initialising
+frame excluded), CPU seconds per frame (the process's threads, initialisation included: the
+fairer figure on a shared machine), and the frames where hybrid's gate opened (sampled). Seeds: mean +- sd; icp is
 deterministic (one run); pf and apf run ``--pf-seeds`` seeds.
 
 Results: bench/results/robustness.md and robustness.json.
@@ -327,7 +333,11 @@ def run(method, prior, body, items, gt, seed, threads, overrides=None):
     tracker = make(method, prior, body, seed, threads, overrides)
     # The tracker's frame numbers are the items' positions, so that each frame's random numbers
     # depend on (seed, step), whatever the frame rate.
+    cpu0 = time.process_time()
     result, _ = track([(k, obs) for k, (_, obs) in enumerate(items)], tracker)
+    # CPU seconds of this process (all its threads) per frame, the initialisation included: on a
+    # machine shared with other jobs the wall clock says more about the others than about us.
+    cpu = (time.process_time() - cpu0) / len(items)
     frames = np.array([i for i, _ in items])
     # The filter's own estimates (FrameResult.joints), not track()'s smoothed joints: the bench
     # compares filters, and the smoother (which takes these items to be 60 Hz) would blur the
@@ -337,13 +347,16 @@ def run(method, prior, body, items, gt, seed, threads, overrides=None):
     secs = result.seconds
     return {"mpjpe": float(err.mean()), "worst": float(err.max()), "over100": int((err > 100).sum()),
             "reinit": int(sum(r.reinitialised for r in result.frames)) - 1,
-            "seconds": float(secs[1:].mean() if len(secs) > 1 else secs[0]), "errors": err.round(1).tolist()}
+            "seconds": float(secs[1:].mean() if len(secs) > 1 else secs[0]), "cpu": float(cpu),
+            # Frames where the gate opened (more than one particle: ESS above 1).
+            "sampled": int(sum(bool(r.ess > 1.0 + 1e-9) for r in result.frames[1:])),
+            "errors": err.round(1).tolist()}
 
 
 def summarise(rows):
     out = {}
-    for k in ("mpjpe", "worst", "over100", "reinit", "seconds"):
-        v = np.array([r[k] for r in rows], dtype=float)
+    for k in ("mpjpe", "worst", "over100", "reinit", "seconds", "cpu", "sampled"):
+        v = np.array([r.get(k, np.nan) for r in rows], dtype=float)
         out[k] = [float(v.mean()), float(v.std())]
     out["seeds"] = len(rows)
     return out
@@ -360,7 +373,9 @@ def targets(res: dict) -> dict:
         ok = h["mpjpe"][0] <= 0.5 * i["mpjpe"][0] and h["over100"][0] == 0
     else:
         ok = h["mpjpe"][0] <= i["mpjpe"][0] + 1.0
-    return {"icp_fails": bool(hard), "accuracy_ok": bool(ok), "time_ratio": h["seconds"][0] / max(i["seconds"][0], 1e-9)}
+    cpu = h.get("cpu", [np.nan])[0] / max(i.get("cpu", [np.nan])[0], 1e-9)
+    return {"icp_fails": bool(hard), "accuracy_ok": bool(ok), "time_ratio": h["seconds"][0] / max(i["seconds"][0], 1e-9),
+            "cpu_ratio": float(cpu)}
 
 
 def _cell(s):
@@ -379,8 +394,9 @@ def write_report(results: dict, out: Path, tag: str = "robustness") -> None:
              "over seeds. `ok`: the issue's accuracy target for hybrid against icp.", "",
              "Held-out splits: " + "; ".join(f"{m}: {t}" for m, t in results["splits"].items()), "",
              "Seeds: " + ", ".join(f"{m} {n}" for m, n in results["seeds"].items()), ""]
-    head = "| motion | condition | " + " | ".join(methods) + " | ok | hybrid/icp time |"
-    lines += [head, "|" + "---|" * (len(methods) + 4)]
+    head = ("| motion | condition | " + " | ".join(methods) + " | ok | hybrid/icp wall time | hybrid/icp CPU time "
+            "| hybrid frames sampled |")
+    lines += [head, "|" + "---|" * (len(methods) + 6)]
     summary = {c: {m: [] for m in methods} for c in CONDITIONS}
     order = {c: i for i, c in enumerate(CONDITIONS)}
     for key, res in sorted(runs.items(), key=lambda kv: (list(MOTIONS).index(kv[0].split("|")[0]),
@@ -389,12 +405,14 @@ def write_report(results: dict, out: Path, tag: str = "robustness") -> None:
         t = targets(res) if "hybrid" in res and "icp" in res else None
         cells = [(_cell(res[m]) if m in res else "") for m in methods]
         flag = "" if t is None else ("yes" if t["accuracy_ok"] else "**no**") + (" (icp fails)" if t["icp_fails"] else "")
-        ratio = "" if t is None else f"{t['time_ratio']:.2f}"
-        lines.append(f"| {motion} | {cond} | " + " | ".join(cells) + f" | {flag} | {ratio} |")
+        ratio = "" if t is None else f"{t['time_ratio']:.2f} | {t['cpu_ratio']:.2f}"
+        sampled = f"{res['hybrid']['sampled'][0]:.0f} / {len(res['hybrid']['per_seed'][0]['errors']) - 1}" if "hybrid" in res else ""
+        lines.append(f"| {motion} | {cond} | " + " | ".join(cells) + f" | {flag} | {ratio} | {sampled} |")
         for m in methods:
             if m in res:
                 summary[cond][m].append(res[m])
-    lines += ["", "Mean over motions per condition: MPJPE mm (frames over 100 mm, summed), tracking ms per frame:", "",
+    lines += ["", "Mean over motions per condition: MPJPE mm (frames over 100 mm, summed), CPU ms per frame (this "
+              "process's threads, initialisation included):", "",
               "| condition | " + " | ".join(methods) + " |", "|" + "---|" * (len(methods) + 1)]
     for c in CONDITIONS:
         if not any(summary[c].values()):
@@ -403,7 +421,7 @@ def write_report(results: dict, out: Path, tag: str = "robustness") -> None:
         for m in methods:
             rows = summary[c][m]
             cells.append("" if not rows else f"{np.mean([r['mpjpe'][0] for r in rows]):.1f} "
-                         f"({sum(r['over100'][0] for r in rows):.0f}) {1000 * np.mean([r['seconds'][0] for r in rows]):.0f} ms")
+                         f"({sum(r['over100'][0] for r in rows):.0f}) {1000 * np.mean([r['cpu'][0] for r in rows]):.0f} ms")
         lines.append(f"| {c} | " + " | ".join(cells) + " |")
     (out / f"{tag}.md").write_text("\n".join(lines) + "\n")
 

@@ -41,12 +41,14 @@ def test_limb_resets_replace_the_first_particles_only():
 
     X = np.zeros((10, 25))
     x = np.arange(25, dtype=float)
-    out = limb_resets(X, x, 4, _Prior(), np.random.default_rng(0))
+    out = limb_resets(X, x, 7, _Prior(), np.random.default_rng(0))
     np.testing.assert_array_equal(out[1], swapped(x, "legs"))
     np.testing.assert_array_equal(out[2], swapped(x, "arms"))
-    assert np.all(out[3, 6:10] > 0) and np.all(out[3, 6:10] < 0.4)  # r_arm from a centre
+    np.testing.assert_array_equal(out[3, 6:10], x[10:14] * [1, -1, -1, 1])  # r_arm := l_arm mirrored
     np.testing.assert_array_equal(out[3, 10:], x[10:])
-    np.testing.assert_array_equal(out[[0, 5, 9]], X[[0, 5, 9]])
+    assert np.all(out[7, 6:10] > 0) and np.all(out[7, 6:10] < 0.4)  # r_arm from a centre
+    np.testing.assert_array_equal(out[7, 10:], x[10:])
+    np.testing.assert_array_equal(out[[0, 8, 9]], X[[0, 8, 9]])
     with pytest.raises(InputDataError, match="limb_resets"):
         HybridConfig(limb_resets=-1)
 

@@ -100,10 +100,15 @@ class HybridConfig:
     #: track that starts wrong (or stays wrong) has a steady D, which the relative gate never sees.
     gate_distance: float | None = 600.0
     #: With the gate open, this many of the sampled particles are hypotheses about particle 0's
-    #: prediction (:func:`limb_resets`): its legs swapped, its arms swapped (left/right), and one
-    #: limb (shoulder + elbow or hip + knee) at a time set to a region centre's (a limb the
+    #: prediction (:func:`limb_resets`): its legs swapped, its arms swapped (left/right), a limb
+    #: mirrored from the other side, and one limb (shoulder + elbow or hip + knee) at a time set
+    #: to a region centre's (a limb the
     #: refinement cannot move out of a wrong basin: beside the torso, inside another limb's hull).
     limb_resets: int = 8
+    #: Whether the limb resets start with the two whole swaps (legs, arms). Off: on the bench
+    #: (kicks and jogging on 3 cameras, 2 seeds) they cost the slots of two region-centre limbs
+    #: and did no better (kicks 51.8 against 45.8 mm with 8 resets, 46.1 with 12).
+    swaps: bool = False
     #: Rounds of :func:`limb_search` on the global search's best pose at every (re-)initialisation.
     limb_search: int = 2
 
@@ -206,7 +211,7 @@ class _Anchored:
             return x0, d0, model.assign(x0)
         Xn, s = self._sample(X, s, history, rng, model)
         if c.limb_resets and model.prior is not None:
-            Xn = limb_resets(Xn, x_pred[0], min(c.limb_resets, len(Xn) - 1), model.prior, rng)
+            Xn = limb_resets(Xn, x_pred[0], min(c.limb_resets, len(Xn) - 1), model.prior, rng, c.swaps)
         # Step 4: refinement of the sampled particles (in stages: see HybridConfig.stage).
         Xs = model.limits.clamp(Xn[1:])
         k = len(Xs) if c.stage is None else min(c.stage, len(Xs))
@@ -239,18 +244,25 @@ def swapped(x: np.ndarray, pair: str) -> np.ndarray:
     return y
 
 
-def limb_resets(X: np.ndarray, x: np.ndarray, k: int, prior, rng: np.random.Generator) -> np.ndarray:
+def limb_resets(X: np.ndarray, x: np.ndarray, k: int, prior, rng: np.random.Generator, swaps: bool = True) -> np.ndarray:
     """``X (N, 25)`` with rows 1..k replaced by hypotheses about the pose ``x (25,)``: its legs
-    swapped, its arms swapped (:func:`swapped`), then one limb at a time (the limbs in turn) set
-    to a random region centre's angles (:meth:`VQPCAPrior.typical_poses`)."""
+    swapped, its arms swapped (:func:`swapped`; with ``swaps``), each limb in turn set to the other side's
+    mirrored, then one limb at a time set to a random region centre's angles
+    (:meth:`VQPCAPrior.typical_poses`)."""
     out = X.copy()
     names = list(LIMBS)
     centres = prior.typical_poses(len(prior.centers_))
+    first = 2 if swaps else 0
     for j in range(k):
-        if j < 2:
+        if j < first:
             y = swapped(x, ("legs", "arms")[j])
+        elif j < first + len(names):
+            # One limb set to the other side's, mirrored (both legs or both arms alike).
+            limb = names[j - first]
+            y = x.copy()
+            y[list(LIMBS[limb])] = x[list(LIMBS[_OTHER_SIDE[limb]])] * _MIRROR
         else:
-            limb = names[(j - 2) % len(names)]
+            limb = names[(j - first) % len(names)]
             y = x.copy()
             y[list(LIMBS[limb])] = centres[int(rng.integers(len(centres))), list(LIMBS[limb])]
         out[1 + j] = y
