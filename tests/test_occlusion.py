@@ -99,3 +99,19 @@ def test_occluder_files_are_read_and_bad_ones_named(tmp_path, rig, scene):
         occlusion_aware_hull(scene[1], rig, {"X9": occ["C1"]}, CFG)
     with pytest.raises(InputDataError, match="min_missing_fraction"):
         OcclusionConfig(min_missing_fraction=0.0)
+
+
+def test_the_front_end_uses_the_sequence_occluders(tmp_path, rig, scene):
+    """``SEQ/occluders/<camera>.png`` reaches the hull that ``track`` builds."""
+    from types import SimpleNamespace
+
+    from hybridtrack.pipeline import FrontEnd
+
+    masks, carved, occ = scene
+    (tmp_path / "occluders").mkdir()
+    cv2.imwrite(str(tmp_path / "occluders" / "C1.png"), occ["C1"].astype(np.uint8) * 255)
+    front = FrontEnd(SimpleNamespace(folder=tmp_path, rig=rig, has_masks=True), hull=CFG)
+    assert set(front.occluders) == {"C1"}
+    frame = SimpleNamespace(index=0, masks={n: m.astype(np.uint8) * 255 for n, m in carved.items()}, images={})
+    obs, _ = front.observe(frame)
+    assert len(_low(obs.points)) > 0.7 * len(_low(visual_hull(masks, rig, CFG).points))
