@@ -72,7 +72,8 @@ def test_every_method_is_a_proposal_configured_from_the_flat_filter_config():
     assert {k: v for k, v in new.items() if k in old} == old
     # Settings added since (issue 12) take their defaults.
     assert set(new) - set(old) == {"anchor_iterations", "gate", "gate_window", "lost_ratio", "reinit_if_better",
-                                   "stage", "stage_gain", "gate_distance", "limb_resets", "swaps", "limb_search"}
+                                   "stage", "stage_gain", "gate_distance", "limb_resets", "reset_penalty", "swaps",
+                                   "limb_search"}
     assert {k: new[k] for k in set(new) - set(old)} == {k: getattr(FilterConfig(), k) for k in set(new) - set(old)}
 
 

@@ -105,6 +105,11 @@ class HybridConfig:
     #: to a region centre's (a limb the
     #: refinement cannot move out of a wrong basin: beside the torso, inside another limb's hull).
     limb_resets: int = 8
+    #: The limb hypotheses' D counts this fraction higher (a prior against limb jumps: with the
+    #: occluder masks estimated from the take, a leg hypothesis fitted the carved hull better
+    #: than the true leg and stuck: walking 19.0 mm without resets, 29.4 with resets and no
+    #: penalty, 29.4 at 0.05, 19.2 at 0.1).
+    reset_penalty: float = 0.1
     #: Whether the limb resets start with the two whole swaps (legs, arms). Off: on the bench
     #: (kicks and jogging on 3 cameras, 2 seeds) they cost the slots of two region-centre limbs
     #: and did no better (kicks 51.8 against 45.8 mm with 8 resets, 46.1 with 12).
@@ -115,9 +120,9 @@ class HybridConfig:
     def __post_init__(self) -> None:
         if self.stage is not None and not self.stage >= 1:
             raise InputDataError(f"HybridConfig: stage must be None or >= 1, got {self.stage}")
-        if self.limb_resets < 0 or self.limb_search < 0:
-            raise InputDataError(f"HybridConfig: limb_resets and limb_search must be >= 0, got "
-                                 f"{self.limb_resets}, {self.limb_search}")
+        if self.limb_resets < 0 or self.limb_search < 0 or not self.reset_penalty >= 0:
+            raise InputDataError(f"HybridConfig: limb_resets, limb_search and reset_penalty must be >= 0, got "
+                                 f"{self.limb_resets}, {self.limb_search}, {self.reset_penalty}")
         if not 0 < self.stage_gain <= 1:
             raise InputDataError(f"HybridConfig: stage_gain must lie in (0, 1], got {self.stage_gain}")
         if self.gate is not None and not self.gate > 0:
@@ -220,6 +225,12 @@ class _Anchored:
             Xr2, dr2 = model.refine(Xs[k:], obs)
             Xr, dr = np.vstack([Xr, Xr2]), np.r_[dr, dr2]
         X, d = np.vstack([x0, Xr]), np.r_[d0, dr]
+        if c.limb_resets and c.reset_penalty and model.prior is not None:
+            # A whole limb moved must earn it: the hypotheses' D counts reset_penalty higher (a
+            # prior against limb jumps), so a hypothesis wins only where it fits clearly better.
+            k = min(c.limb_resets, len(X) - 1)
+            d = d.copy()
+            d[1:1 + k] *= 1.0 + c.reset_penalty
         s = s[:len(X)].copy()
         s[0] = model.assign(x0)[0]
         self._recent = recent + [float(d.min())]

@@ -59,7 +59,8 @@ class FilterConfig:
     particle or the weighted mean. ``translation_sigma``, ``heading_sigma``,
     ``velocity_damping``: :class:`hybridtrack.model.DynamicsConfig`. ``subspace_scale``,
     ``keep_residual``, ``keep_previous``, ``anchor_iterations``, ``gate``, ``gate_window``, ``stage``,
-    ``stage_gain``, ``gate_distance``, ``limb_resets``, ``swaps``, ``limb_search``:
+    ``stage_gain``, ``gate_distance``, ``limb_resets``, ``reset_penalty``, ``swaps``,
+    ``limb_search``:
     :class:`hybridtrack.proposals.HybridConfig`.
     ``pf_sigma_*``: :class:`hybridtrack.proposals.DiffusionConfig` of the full-space baselines;
     ``apf_layers``, ``apf_alpha``: :class:`hybridtrack.proposals.AnnealingConfig`;
@@ -88,6 +89,7 @@ class FilterConfig:
     stage_gain: float = HybridConfig.stage_gain
     gate_distance: float | None = HybridConfig.gate_distance
     limb_resets: int = HybridConfig.limb_resets
+    reset_penalty: float = HybridConfig.reset_penalty
     swaps: bool = HybridConfig.swaps
     limb_search: int = HybridConfig.limb_search
     pf_sigma_translation: float = DiffusionConfig.sigma_translation
@@ -123,7 +125,8 @@ class FilterConfig:
             HybridProposal: lambda: HybridConfig(self.subspace_scale, self.keep_residual, self.keep_previous,
                                                  self.anchor_iterations, self.gate, self.gate_window,
                                                  self.stage, self.stage_gain, self.gate_distance,
-                                                 self.limb_resets, self.swaps, self.limb_search),
+                                                 self.limb_resets, self.reset_penalty, self.swaps,
+                                                 self.limb_search),
             IcpProposal: lambda: IcpConfig(self.icp_iterations),
             DiffusionProposal: lambda: diffusion,
             AnnealedProposal: lambda: AnnealingConfig(self.apf_layers, self.apf_alpha, diffusion),
