@@ -248,7 +248,10 @@ class Tracker:
             d = self.model.distance(best, obs)
         else:
             it = self.config.init.iterations
-            refine_fn = lambda X: self.model.refine(self.limits.clamp(X), obs, it)  # noqa: E731
+
+            def refine_fn(X):
+                return self.model.refine(self.limits.clamp(X), obs, it)
+
             best, d = global_search(obs.points, obs.normals, self.body, self.limits, self.prior, refine_fn,
                                     self.config.init, around=around, keep=min(n, 8))
             if hasattr(self.proposal, "improve_start"):
