@@ -17,7 +17,11 @@ a 7-camera studio, 640 x 480, 60 Hz), then seen under the conditions users meet:
   the person towards two of the cameras, hiding the legs in those views. It is carved from the
   true masks by its projection (where it is nearer to the camera than the person), which is
   what background subtraction gives with a static object that is part of the background; the
-  renderer is not changed.
+  renderer is not changed. Three conditions see the same carved masks: ``occluder`` gives the
+  hull the bollard's image masks (what ``SEQ/occluders/<camera>.png`` does; the
+  occlusion-aware hull of :mod:`hybridtrack.occlusion`), ``occluder estimated`` masks estimated
+  from the take itself (:func:`hybridtrack.occlusion.estimate_occluders`), ``occluder
+  unmasked`` nothing (the plain visual hull, which carves the legs away).
 
 Every method is self-initialised. The motion prior is trained on another actor than the test
 (held out): walking trains on CMU subject 35 and tests on CMU subject 07; jogging trains on HDM05
@@ -31,8 +35,10 @@ methods x seeds track the cached observations (``pipeline.track`` takes ``(frame
 Methods: ``hybrid``, ``icp``, ``pf``, ``apf`` and two ablations of hybrid: ``hybrid-uniform``
 (the learned transitions a_ij replaced by uniform ones) and ``hybrid-diffused`` (no subspace
 sampling: the selected particles diffused in the full space, then refined). Per run: mean joint
-error (MPJPE, mm), worst frame, frames over 100 mm, lost-track re-initialisations, tracking
-seconds per frame (the first, initialising frame excluded). Seeds: mean +- sd; icp is
+error (MPJPE, mm) of the filter's own estimates (no smoothing), worst frame, frames over 100 mm,
+lost-track re-initialisations, tracking seconds per frame (wall clock, the first, initialising
+frame excluded), CPU seconds per frame (the process's threads, initialisation included: the
+fairer figure on a shared machine), and the frames where hybrid's gate opened (sampled). Seeds: mean +- sd; icp is
 deterministic (one run); pf and apf run ``--pf-seeds`` seeds.
 
 Results: bench/results/robustness.md and robustness.json.
@@ -66,7 +72,12 @@ MOTIONS = {
     "kicks": {"train": [("boxing/dataset-1_punch_normal_001.bvh", None, None)],
               "test": ("boxing/135_06.amc", "boxing/135.asf", (240, 480))},
 }
-CONDITIONS = ("60Hz", "30Hz", "15Hz", "4 cams", "3 cams", "damaged 10%", "damaged 25%", "camera missing", "occluder")
+CONDITIONS = ("60Hz", "30Hz", "15Hz", "4 cams", "3 cams", "damaged 10%", "damaged 25%", "camera missing", "occluder",
+              "occluder estimated", "occluder unmasked")
+# The occluder conditions: the same carved masks; "occluder" gives the hull the bollard's masks
+# (SEQ/occluders/<cam>.png), "occluder estimated" the masks estimated from the take
+# (occlusion.estimate_occluders), "occluder unmasked" nothing (the plain visual hull).
+OCCLUDER_CONDITIONS = ("occluder", "occluder estimated", "occluder unmasked")
 METHODS = ("hybrid", "icp", "pf", "apf", "hybrid-uniform", "hybrid-diffused")
 FPS = 60.0
 N_CAMERAS = 7
@@ -220,9 +231,10 @@ def observations(motion: str, test, work: Path, n_frames: int) -> dict:
     from hybridtrack.cameras import Rig
     from hybridtrack.frames import Observation
     from hybridtrack.hull import HullConfig, visual_hull
+    from hybridtrack.occlusion import estimate_occluders, occlusion_aware_hull
     from hybridtrack.synth import Renderer, SynthConfig, body_scale
 
-    path = work / f"obs_{motion}_{n_frames}.npz"
+    path = work / f"obs2_{motion}_{n_frames}.npz"
     own = [c for c in CONDITIONS if c not in STRIDES]
     if not path.exists():
         t0 = time.perf_counter()
@@ -236,6 +248,7 @@ def observations(motion: str, test, work: Path, n_frames: int) -> dict:
         poles = occluder_masks(rig, test, n_frames)
         obs = {c: [] for c in own}
         hidden = []
+        carved = []
         for t in range(n_frames):
             masks = renderer.render_frame(test.joints[t], {k: v[t] for k, v in test.extras.items()}, t).masks
             sets = {"60Hz": masks}
@@ -254,19 +267,41 @@ def observations(motion: str, test, work: Path, n_frames: int) -> dict:
                         hidden.append(float((m & pm).sum() / max(m.sum(), 1)))
                         m = m & ~pm
                 occ[n] = m
-            sets["occluder"] = occ
+            carved.append(occ)
             for c in own:
+                if c in OCCLUDER_CONDITIONS:
+                    continue
                 h = visual_hull(sets[c], rigs.get(c, rig), hull_cfg)
+                obs[c].append(Observation(h.points, h.normals))
+        given = {n: pm for n, (pm, _) in poles.items()}
+        # The carved masks and the bollard's, kept (bit-packed) for studying the occluder estimate.
+        np.savez_compressed(work / f"occmasks_{motion}_{n_frames}.npz", names=np.array(names),
+                            masks=np.packbits(np.stack([[occ[n] for n in names] for occ in carved]), axis=-1),
+                            given=np.packbits(np.stack([given.get(n, np.zeros_like(carved[0][n])) for n in names]), axis=-1))
+        t1 = time.perf_counter()
+        estimated = estimate_occluders(carved, rig, hull_cfg)
+        est_seconds = time.perf_counter() - t1
+        for c, occluders in (("occluder", given), ("occluder estimated", estimated), ("occluder unmasked", {})):
+            for occ in carved:
+                h = occlusion_aware_hull(occ, rig, occluders, hull_cfg)
                 obs[c].append(Observation(h.points, h.normals))
         arrays = {}
         for c in own:
             for k, v in _pack(obs[c]).items():
                 arrays[f"{c}/{k}"] = v
         arrays["occluded_fraction"] = np.array(hidden)
+        # How well the estimate found the bollard, per occluded camera: IoU with its true mask.
+        arrays["occluder_iou"] = np.array([(given[n] & estimated.get(n, given[n] & False)).sum()
+                                           / max((given[n] | estimated.get(n, given[n] & False)).sum(), 1)
+                                           for n in given])
+        arrays["occluder_false_px"] = np.array(sum(int((m & ~given.get(n, m & False)).sum())
+                                                   for n, m in estimated.items()))
         np.savez(path, **arrays)
         log(f"  {motion}: rendered {n_frames} frames x {N_CAMERAS} cameras and built {len(own)} conditions' hulls "
             f"in {time.perf_counter() - t0:.0f} s; the bollard hides {100 * np.mean(hidden):.0f}% of the silhouette "
-            f"in the views it stands in")
+            f"in the views it stands in; occluders estimated in {est_seconds:.0f} s (cameras "
+            f"{sorted(estimated)}, IoU with the bollard {np.round(arrays['occluder_iou'], 2).tolist()}, "
+            f"{int(arrays['occluder_false_px'])} px outside it)")
     with np.load(path) as f:
         base = {c: _unpack({k: f[f"{c}/{k}"] for k in ("counts", "points", "normals")}) for c in own}
     out = {c: list(enumerate(base[c])) for c in own}
@@ -298,19 +333,30 @@ def run(method, prior, body, items, gt, seed, threads, overrides=None):
     tracker = make(method, prior, body, seed, threads, overrides)
     # The tracker's frame numbers are the items' positions, so that each frame's random numbers
     # depend on (seed, step), whatever the frame rate.
+    cpu0 = time.process_time()
     result, _ = track([(k, obs) for k, (_, obs) in enumerate(items)], tracker)
+    # CPU seconds of this process (all its threads) per frame, the initialisation included: on a
+    # machine shared with other jobs the wall clock says more about the others than about us.
+    cpu = (time.process_time() - cpu0) / len(items)
     frames = np.array([i for i, _ in items])
-    err = np.linalg.norm(result.joints - gt[frames], axis=2).mean(axis=1)
+    # The filter's own estimates (FrameResult.joints), not track()'s smoothed joints: the bench
+    # compares filters, and the smoother (which takes these items to be 60 Hz) would blur the
+    # 30 / 15 Hz conditions for every method alike.
+    joints = np.stack([r.joints for r in result.frames])
+    err = np.linalg.norm(joints - gt[frames], axis=2).mean(axis=1)
     secs = result.seconds
     return {"mpjpe": float(err.mean()), "worst": float(err.max()), "over100": int((err > 100).sum()),
             "reinit": int(sum(r.reinitialised for r in result.frames)) - 1,
-            "seconds": float(secs[1:].mean() if len(secs) > 1 else secs[0]), "errors": err.round(1).tolist()}
+            "seconds": float(secs[1:].mean() if len(secs) > 1 else secs[0]), "cpu": float(cpu),
+            # Frames where the gate opened (more than one particle: ESS above 1).
+            "sampled": int(sum(bool(r.ess > 1.0 + 1e-9) for r in result.frames[1:])),
+            "errors": err.round(1).tolist()}
 
 
 def summarise(rows):
     out = {}
-    for k in ("mpjpe", "worst", "over100", "reinit", "seconds"):
-        v = np.array([r[k] for r in rows], dtype=float)
+    for k in ("mpjpe", "worst", "over100", "reinit", "seconds", "cpu", "sampled"):
+        v = np.array([r.get(k, np.nan) for r in rows], dtype=float)
         out[k] = [float(v.mean()), float(v.std())]
     out["seeds"] = len(rows)
     return out
@@ -327,7 +373,9 @@ def targets(res: dict) -> dict:
         ok = h["mpjpe"][0] <= 0.5 * i["mpjpe"][0] and h["over100"][0] == 0
     else:
         ok = h["mpjpe"][0] <= i["mpjpe"][0] + 1.0
-    return {"icp_fails": bool(hard), "accuracy_ok": bool(ok), "time_ratio": h["seconds"][0] / max(i["seconds"][0], 1e-9)}
+    cpu = h.get("cpu", [np.nan])[0] / max(i.get("cpu", [np.nan])[0], 1e-9)
+    return {"icp_fails": bool(hard), "accuracy_ok": bool(ok), "time_ratio": h["seconds"][0] / max(i["seconds"][0], 1e-9),
+            "cpu_ratio": float(cpu)}
 
 
 def _cell(s):
@@ -346,8 +394,9 @@ def write_report(results: dict, out: Path, tag: str = "robustness") -> None:
              "over seeds. `ok`: the issue's accuracy target for hybrid against icp.", "",
              "Held-out splits: " + "; ".join(f"{m}: {t}" for m, t in results["splits"].items()), "",
              "Seeds: " + ", ".join(f"{m} {n}" for m, n in results["seeds"].items()), ""]
-    head = "| motion | condition | " + " | ".join(methods) + " | ok | hybrid/icp time |"
-    lines += [head, "|" + "---|" * (len(methods) + 4)]
+    head = ("| motion | condition | " + " | ".join(methods) + " | ok | hybrid/icp wall time | hybrid/icp CPU time "
+            "| hybrid frames sampled |")
+    lines += [head, "|" + "---|" * (len(methods) + 6)]
     summary = {c: {m: [] for m in methods} for c in CONDITIONS}
     order = {c: i for i, c in enumerate(CONDITIONS)}
     for key, res in sorted(runs.items(), key=lambda kv: (list(MOTIONS).index(kv[0].split("|")[0]),
@@ -356,12 +405,14 @@ def write_report(results: dict, out: Path, tag: str = "robustness") -> None:
         t = targets(res) if "hybrid" in res and "icp" in res else None
         cells = [(_cell(res[m]) if m in res else "") for m in methods]
         flag = "" if t is None else ("yes" if t["accuracy_ok"] else "**no**") + (" (icp fails)" if t["icp_fails"] else "")
-        ratio = "" if t is None else f"{t['time_ratio']:.2f}"
-        lines.append(f"| {motion} | {cond} | " + " | ".join(cells) + f" | {flag} | {ratio} |")
+        ratio = "" if t is None else f"{t['time_ratio']:.2f} | {t['cpu_ratio']:.2f}"
+        sampled = f"{res['hybrid']['sampled'][0]:.0f} / {len(res['hybrid']['per_seed'][0]['errors']) - 1}" if "hybrid" in res else ""
+        lines.append(f"| {motion} | {cond} | " + " | ".join(cells) + f" | {flag} | {ratio} | {sampled} |")
         for m in methods:
             if m in res:
                 summary[cond][m].append(res[m])
-    lines += ["", "Mean over motions per condition: MPJPE mm (frames over 100 mm, summed), tracking ms per frame:", "",
+    lines += ["", "Mean over motions per condition: MPJPE mm (frames over 100 mm, summed), CPU ms per frame (this "
+              "process's threads, initialisation included):", "",
               "| condition | " + " | ".join(methods) + " |", "|" + "---|" * (len(methods) + 1)]
     for c in CONDITIONS:
         if not any(summary[c].values()):
@@ -370,7 +421,7 @@ def write_report(results: dict, out: Path, tag: str = "robustness") -> None:
         for m in methods:
             rows = summary[c][m]
             cells.append("" if not rows else f"{np.mean([r['mpjpe'][0] for r in rows]):.1f} "
-                         f"({sum(r['over100'][0] for r in rows):.0f}) {1000 * np.mean([r['seconds'][0] for r in rows]):.0f} ms")
+                         f"({sum(r['over100'][0] for r in rows):.0f}) {1000 * np.mean([r['cpu'][0] for r in rows]):.0f} ms")
         lines.append(f"| {c} | " + " | ".join(cells) + " |")
     (out / f"{tag}.md").write_text("\n".join(lines) + "\n")
 

@@ -74,9 +74,13 @@ class FrontEnd:
 
             config = consistency if isinstance(consistency, ConsistencyConfig) else None
             self.consistency = MultiViewConsistency(sequence.rig, config)
+        from .occlusion import load_occluders
         from .overlay import MaskStore
 
         self.masks = MaskStore() if keep_masks else None
+        # SEQ/occluders/<cam>.png: where a camera cannot see the person (the occlusion-aware hull).
+        folder = getattr(sequence, "folder", None)
+        self.occluders = load_occluders(folder, sequence.rig) if folder is not None else {}
 
     def _finish(self, i: int, masks: dict) -> dict:
         """The masks of frame ``i`` pruned across views (when on) and kept (when asked)."""
@@ -89,12 +93,12 @@ class FrontEnd:
 
     def observe(self, frame):
         """``(Observation, seconds)`` for one :class:`hybridtrack.sequence.Frame`."""
-        from .hull import visual_hull
+        from .occlusion import occlusion_aware_hull
 
         t0 = time.perf_counter()
         masks = frame.masks if frame.masks else self.background.segment(frame.images)
         masks = self._finish(frame.index, masks)
-        hull = visual_hull(masks, self.sequence.rig, self.hull_config)
+        hull = occlusion_aware_hull(masks, self.sequence.rig, self.occluders, self.hull_config)
         return Observation(hull.points, hull.normals), time.perf_counter() - t0
 
     def _camera(self, i: int, name: str):
@@ -135,7 +139,7 @@ class FrontEnd:
 
     def _hull(self, i: int, results: list):
         """``(Observation, problems, stages)`` of frame ``i`` from its cameras' :meth:`_camera` results."""
-        from .hull import visual_hull
+        from .occlusion import occlusion_aware_hull
 
         masks = {r[0]: r[1] for r in results if r[1] is not None}
         problems = [r[2] for r in results if r[2] is not None]
@@ -147,7 +151,7 @@ class FrontEnd:
         c1 = time.thread_time()
         masks = self._finish(i, masks)
         prepared = {r[0]: r[6] for r in results if r[1] is not None} if self.consistency is None else None
-        hull = visual_hull(masks, self.sequence.rig, self.hull_config, prepared=prepared)
+        hull = occlusion_aware_hull(masks, self.sequence.rig, self.occluders, self.hull_config, prepared=prepared)
         stages["hull"] += time.thread_time() - c1
         return Observation(hull.points, hull.normals), problems, stages
 

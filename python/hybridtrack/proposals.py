@@ -90,8 +90,41 @@ class HybridConfig:
     #: sample every frame (the paper). 1.1: see the README's robustness section.
     gate: float | None = 1.1
     gate_window: int = 15
+    #: With the gate open: refine only the first ``stage`` sampled particles, and the rest only
+    #: if the best of those fits clearly better than particle 0 (D below ``stage_gain`` times its
+    #: D): a frame where sampling finds nothing better costs ``stage`` refinements, not N - 1.
+    #: ``None``: refine all (the particles and their random numbers are the same either way).
+    stage: int | None = None
+    stage_gain: float = 0.97
+    #: Also sample when particle 0's D exceeds this many mm^2, however the recent frames fit: a
+    #: track that starts wrong (or stays wrong) has a steady D, which the relative gate never sees.
+    gate_distance: float | None = 600.0
+    #: With the gate open, this many of the sampled particles are hypotheses about particle 0's
+    #: prediction (:func:`limb_resets`): its legs swapped, its arms swapped (left/right), a limb
+    #: mirrored from the other side, and one limb (shoulder + elbow or hip + knee) at a time set
+    #: to a region centre's (a limb the
+    #: refinement cannot move out of a wrong basin: beside the torso, inside another limb's hull).
+    limb_resets: int = 8
+    #: The limb hypotheses' D counts this fraction higher (a prior against limb jumps: with the
+    #: occluder masks estimated from the take, a leg hypothesis fitted the carved hull better
+    #: than the true leg and stuck: walking 19.0 mm without resets, 29.4 with resets and no
+    #: penalty, 29.4 at 0.05, 19.2 at 0.1).
+    reset_penalty: float = 0.1
+    #: Whether the limb resets start with the two whole swaps (legs, arms). Off: on the bench
+    #: (kicks and jogging on 3 cameras, 2 seeds) they cost the slots of two region-centre limbs
+    #: and did no better (kicks 51.8 against 45.8 mm with 8 resets, 46.1 with 12).
+    swaps: bool = False
+    #: Rounds of :func:`limb_search` on the global search's best pose at every (re-)initialisation.
+    limb_search: int = 2
 
     def __post_init__(self) -> None:
+        if self.stage is not None and not self.stage >= 1:
+            raise InputDataError(f"HybridConfig: stage must be None or >= 1, got {self.stage}")
+        if self.limb_resets < 0 or self.limb_search < 0 or not self.reset_penalty >= 0:
+            raise InputDataError(f"HybridConfig: limb_resets, limb_search and reset_penalty must be >= 0, got "
+                                 f"{self.limb_resets}, {self.limb_search}, {self.reset_penalty}")
+        if not 0 < self.stage_gain <= 1:
+            raise InputDataError(f"HybridConfig: stage_gain must lie in (0, 1], got {self.stage_gain}")
         if self.gate is not None and not self.gate > 0:
             raise InputDataError(f"HybridConfig: gate must be > 0, got {self.gate}")
         if self.anchor_iterations is not None and self.anchor_iterations < 1:
@@ -150,6 +183,13 @@ class _Anchored:
     def _sample(self, X, s, history, rng, model) -> tuple[np.ndarray, np.ndarray]:
         raise NotImplementedError
 
+    def improve_start(self, x: np.ndarray, d: float, refine_fn, prior) -> tuple[np.ndarray, float]:
+        """The initialisation's best pose ``x (25,)`` (D ``d``) after ``config.limb_search``
+        rounds of :func:`limb_search`."""
+        if not self.config.limb_search:
+            return x, d
+        return limb_search(x, d, refine_fn, prior, self.config.limb_search)
+
     def propose(self, X, s, history, obs, rng, model):
         c, n = self.config, self.n_particles
         if len(X) < n:
@@ -166,21 +206,108 @@ class _Anchored:
             X, d = model.refine(model.limits.clamp(Xn), obs)
             return X, d, s
         # Particle 0: refinement alone from the predicted last estimate (what icp does).
-        x0 = model.dynamics.predict(history[-1][None, :], history, rng, noise=False)
-        x0, d0 = model.refine(model.limits.clamp(x0), obs, c.anchor_iterations)
+        x_pred = model.dynamics.predict(history[-1][None, :], history, rng, noise=False)
+        x0, d0 = model.refine(model.limits.clamp(x_pred), obs, c.anchor_iterations)
         recent = self._recent[-c.gate_window:]
-        if c.gate is not None and recent and d0[0] <= c.gate * float(np.median(recent)):
+        steady = c.gate_distance is None or d0[0] <= c.gate_distance
+        if c.gate is not None and recent and steady and d0[0] <= c.gate * float(np.median(recent)):
             # Refinement alone explains the frame as well as the recent ones: no sampling.
             self._recent = recent + [float(d0[0])]
             return x0, d0, model.assign(x0)
         Xn, s = self._sample(X, s, history, rng, model)
-        # Step 4: refinement of the sampled particles.
-        Xr, dr = model.refine(model.limits.clamp(Xn[1:]), obs)
+        if c.limb_resets and model.prior is not None:
+            Xn = limb_resets(Xn, x_pred[0], min(c.limb_resets, len(Xn) - 1), model.prior, rng, c.swaps)
+        # Step 4: refinement of the sampled particles (in stages: see HybridConfig.stage).
+        Xs = model.limits.clamp(Xn[1:])
+        k = len(Xs) if c.stage is None else min(c.stage, len(Xs))
+        Xr, dr = model.refine(Xs[:k], obs)
+        if k < len(Xs) and dr.min() < c.stage_gain * d0[0]:
+            Xr2, dr2 = model.refine(Xs[k:], obs)
+            Xr, dr = np.vstack([Xr, Xr2]), np.r_[dr, dr2]
         X, d = np.vstack([x0, Xr]), np.r_[d0, dr]
-        s = s.copy()
+        if c.limb_resets and c.reset_penalty and model.prior is not None:
+            # A whole limb moved must earn it: the hypotheses' D counts reset_penalty higher (a
+            # prior against limb jumps), so a hypothesis wins only where it fits clearly better.
+            k = min(c.limb_resets, len(X) - 1)
+            d = d.copy()
+            d[1:1 + k] *= 1.0 + c.reset_penalty
+        s = s[:len(X)].copy()
         s[0] = model.assign(x0)[0]
         self._recent = recent + [float(d.min())]
         return X, d, s
+
+
+#: DoF indices of each limb (shoulder x, y, z + elbow; hip x, y, z + knee), and its other side.
+LIMBS = {"r_arm": (6, 7, 8, 9), "l_arm": (10, 11, 12, 13), "r_leg": (14, 15, 16, 17), "l_leg": (18, 19, 20, 21)}
+_OTHER_SIDE = {"r_arm": "l_arm", "l_arm": "r_arm", "r_leg": "l_leg", "l_leg": "r_leg"}
+# Mirroring through the body's sagittal plane (x = 0 of the torso frame): rx and the elbow or
+# knee stay, ry and rz change sign.
+_MIRROR = np.array([1.0, -1.0, -1.0, 1.0])
+
+
+def swapped(x: np.ndarray, pair: str) -> np.ndarray:
+    """The pose ``x (25,)`` with its legs (``pair="legs"``) or arms (``"arms"``) exchanged,
+    each mirrored onto the other side: the left/right confusion a cylinder model's hull allows."""
+    a, b = ("r_leg", "l_leg") if pair == "legs" else ("r_arm", "l_arm")
+    y = x.copy()
+    y[list(LIMBS[a])] = x[list(LIMBS[b])] * _MIRROR
+    y[list(LIMBS[b])] = x[list(LIMBS[a])] * _MIRROR
+    return y
+
+
+def limb_resets(X: np.ndarray, x: np.ndarray, k: int, prior, rng: np.random.Generator, swaps: bool = True) -> np.ndarray:
+    """``X (N, 25)`` with rows 1..k replaced by hypotheses about the pose ``x (25,)``: its legs
+    swapped, its arms swapped (:func:`swapped`; with ``swaps``), each limb in turn set to the other side's
+    mirrored, then one limb at a time set to a random region centre's angles
+    (:meth:`VQPCAPrior.typical_poses`)."""
+    out = X.copy()
+    names = list(LIMBS)
+    centres = prior.typical_poses(len(prior.centers_))
+    first = 2 if swaps else 0
+    for j in range(k):
+        if j < first:
+            y = swapped(x, ("legs", "arms")[j])
+        elif j < first + len(names):
+            # One limb set to the other side's, mirrored (both legs or both arms alike).
+            limb = names[j - first]
+            y = x.copy()
+            y[list(LIMBS[limb])] = x[list(LIMBS[_OTHER_SIDE[limb]])] * _MIRROR
+        else:
+            limb = names[(j - first) % len(names)]
+            y = x.copy()
+            y[list(LIMBS[limb])] = centres[int(rng.integers(len(centres))), list(LIMBS[limb])]
+        out[1 + j] = y
+    return out
+
+
+def limb_search(x: np.ndarray, d: float, refine_fn, prior, rounds: int = 1) -> tuple[np.ndarray, float]:
+    """Coordinate search over limbs from the pose ``x (25,)`` of D ``d``: every limb in turn set
+    to the other side's mirrored, to every region centre's and to the rest pose's angles (the
+    rest of ``x`` kept), all four limbs at rest at once, the legs and the arms swapped,
+    all candidates refined by ``refine_fn(poses (K, 25)) -> (poses, D)``; the best replaces ``x``
+    if its D is lower. ``rounds`` passes. Returns ``(pose (25,), D)``."""
+    centres = prior.typical_poses(len(prior.centers_)) if prior is not None else np.zeros((0, N_DOF))
+    # The rest pose's limbs too (arms hanging, legs straight: a typical start the training
+    # take may lack).
+    centres = np.vstack([centres, np.zeros((1, N_DOF))])
+    for _ in range(rounds):
+        rest = x.copy()
+        rest[6:22] = 0.0
+        cands = [rest, swapped(x, "legs"), swapped(x, "arms")]
+        for limb, dofs in LIMBS.items():
+            y = x.copy()
+            y[list(dofs)] = x[list(LIMBS[_OTHER_SIDE[limb]])] * _MIRROR
+            cands.append(y)
+            for c in centres:
+                y = x.copy()
+                y[list(dofs)] = c[list(dofs)]
+                cands.append(y)
+        Xr, dr = refine_fn(np.asarray(cands))
+        b = int(np.argmin(dr))
+        if not dr[b] < d:
+            break
+        x, d = Xr[b].copy(), float(dr[b])
+    return x, d
 
 
 class HybridProposal(_Anchored):
@@ -309,4 +436,4 @@ PROPOSALS: dict[str, type] = {cls.name: cls for cls in (HybridProposal, IcpPropo
 
 __all__ = ["Proposal", "HybridConfig", "IcpConfig", "DiffusionConfig", "AnnealingConfig", "HybridProposal",
            "IcpProposal", "DiffusionProposal", "AnnealedProposal", "DiffusedRefineProposal", "PROPOSALS", "diffuse",
-           "proposal_state", "restore_proposal"]
+           "proposal_state", "restore_proposal", "limb_resets", "limb_search", "swapped", "LIMBS"]

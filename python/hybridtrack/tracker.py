@@ -58,7 +58,9 @@ class FilterConfig:
     ``method``: a name in :data:`hybridtrack.proposals.PROPOSALS`. ``estimate``: the MAP
     particle or the weighted mean. ``translation_sigma``, ``heading_sigma``,
     ``velocity_damping``: :class:`hybridtrack.model.DynamicsConfig`. ``subspace_scale``,
-    ``keep_residual``, ``keep_previous``, ``anchor_iterations``, ``gate``, ``gate_window``:
+    ``keep_residual``, ``keep_previous``, ``anchor_iterations``, ``gate``, ``gate_window``, ``stage``,
+    ``stage_gain``, ``gate_distance``, ``limb_resets``, ``reset_penalty``, ``swaps``,
+    ``limb_search``:
     :class:`hybridtrack.proposals.HybridConfig`.
     ``pf_sigma_*``: :class:`hybridtrack.proposals.DiffusionConfig` of the full-space baselines;
     ``apf_layers``, ``apf_alpha``: :class:`hybridtrack.proposals.AnnealingConfig`;
@@ -83,6 +85,13 @@ class FilterConfig:
     anchor_iterations: int | None = HybridConfig.anchor_iterations
     gate: float | None = HybridConfig.gate
     gate_window: int = HybridConfig.gate_window
+    stage: int | None = HybridConfig.stage
+    stage_gain: float = HybridConfig.stage_gain
+    gate_distance: float | None = HybridConfig.gate_distance
+    limb_resets: int = HybridConfig.limb_resets
+    reset_penalty: float = HybridConfig.reset_penalty
+    swaps: bool = HybridConfig.swaps
+    limb_search: int = HybridConfig.limb_search
     pf_sigma_translation: float = DiffusionConfig.sigma_translation
     pf_sigma_angle: float = DiffusionConfig.sigma_angle
     apf_layers: int = AnnealingConfig.layers
@@ -114,7 +123,10 @@ class FilterConfig:
         diffusion = DiffusionConfig(self.pf_sigma_translation, self.pf_sigma_angle)
         configs = {
             HybridProposal: lambda: HybridConfig(self.subspace_scale, self.keep_residual, self.keep_previous,
-                                                 self.anchor_iterations, self.gate, self.gate_window),
+                                                 self.anchor_iterations, self.gate, self.gate_window,
+                                                 self.stage, self.stage_gain, self.gate_distance,
+                                                 self.limb_resets, self.reset_penalty, self.swaps,
+                                                 self.limb_search),
             IcpProposal: lambda: IcpConfig(self.icp_iterations),
             DiffusionProposal: lambda: diffusion,
             AnnealedProposal: lambda: AnnealingConfig(self.apf_layers, self.apf_alpha, diffusion),
@@ -236,9 +248,15 @@ class Tracker:
             d = self.model.distance(best, obs)
         else:
             it = self.config.init.iterations
-            best, d = global_search(obs.points, obs.normals, self.body, self.limits, self.prior,
-                                    lambda X: self.model.refine(X, obs, it),
+
+            def refine_fn(X):
+                return self.model.refine(self.limits.clamp(X), obs, it)
+
+            best, d = global_search(obs.points, obs.normals, self.body, self.limits, self.prior, refine_fn,
                                     self.config.init, around=around, keep=min(n, 8))
+            if hasattr(self.proposal, "improve_start"):
+                # The hybrid filter searches the best pose's limbs too (HybridConfig.limb_search).
+                best[0], d[0] = self.proposal.improve_start(best[0], float(d[0]), refine_fn, self.prior)
         if hasattr(self.proposal, "reset"):
             self.proposal.reset()  # a new track: the proposal forgets the old one
         reps = int(np.ceil(n / len(best)))
