@@ -2,7 +2,8 @@
 on another actor.
 
     nice -n 10 python bench/bench_shape.py [--quick] [--frames 40] [--builds all] [--models cylinders]
-                                           [--bodies default,skeleton,oracle] [--work bench/work/shape]
+                                           [--bodies default,skeleton,oracle,estimated] [--work bench/work/shape]
+                                           [--models cylinders,rounded]
 
 For each motion a test take of one actor is resized to every build of ``hybridtrack synth
 --shape`` (the ground truth is the resized mocap skeleton's joints) and rendered by the synth
@@ -175,7 +176,24 @@ class Cylinders:
         return result.joints, result.poses
 
 
-MODELS = {"cylinders": Cylinders}
+class Rounded(Cylinders):
+    """The rounded model (hybridtrack.body BODY_MODELS "rounded": round-cone limbs, a tapered
+    slab torso, feet, a round head) with the same dimensions, joints and DoF."""
+
+    name = "rounded"
+
+    def bodies(self, prior, gt_joints):
+        return {k: v.with_model("rounded") for k, v in super().bodies(prior, gt_joints).items()}
+
+    def estimate(self, prior, obs, threads):
+        from hybridtrack.calibrate import estimate_body
+
+        reference = prior.body.with_model("rounded")
+        _, poses = self.track(prior, obs, reference, threads)
+        return estimate_body(obs, poses, reference, threads=threads)
+
+
+MODELS = {"cylinders": Cylinders, "rounded": Rounded}
 
 
 def main(argv=None):

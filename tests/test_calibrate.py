@@ -10,7 +10,8 @@ import pytest
 
 from hybridtrack.body import DOF_INDEX, BodyDimensions
 from hybridtrack.calibrate import (
-    FACTORS, PRIOR_SD, BodyEstimate, CalibrateConfig, body_from_factors, estimate_body, save_body,
+    FACTORS, OFFSETS, PRIOR_SD, BodyEstimate, CalibrateConfig, body_from_factors, estimate_body, load_estimate,
+    neutral_value, prior_range, save_body,
 )
 from hybridtrack.geometry import sample_surface
 
@@ -40,7 +41,7 @@ def poses_for(body, n=6):
 
 
 def in_range(est: BodyEstimate) -> bool:
-    return all(math.exp(-3 * PRIOR_SD[k]) - 1e-9 <= est.factors[k] <= math.exp(3 * PRIOR_SD[k]) + 1e-9 for k in FACTORS)
+    return all(prior_range(k)[0] - 1e-6 <= est.factors[k] <= prior_range(k)[1] + 1e-6 for k in FACTORS)
 
 
 def test_a_body_the_model_represents_is_recovered_from_its_own_hull():
@@ -78,12 +79,14 @@ def test_another_actors_body_20_percent_off_converges_towards_the_truth():
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_estimation_never_raises_d_and_stays_in_the_priors_range(seed):
     rng = np.random.default_rng(seed)
-    f = {k: float(np.exp(rng.normal(0.0, 1.5 * PRIOR_SD[k]))) for k in FACTORS}  # some outside the range
+    # Some outside the range; every factor free, offsets too.
+    f = {k: float(rng.normal(0.0, 1.5 * PRIOR_SD[k]) if k in OFFSETS else np.exp(rng.normal(0.0, 1.5 * PRIOR_SD[k])))
+         for k in FACTORS}
     body = body_from_factors(REFERENCE, f)
     X = poses_for(body, 4)
     obs = hull_of(body, X, seed=seed, n=800)
     start = X + rng.normal(0.0, 0.05, X.shape) * np.r_[np.full(3, 300.0), np.ones(22)]
-    est = estimate_body(obs, start, REFERENCE, config=CalibrateConfig(n_frames=4))
+    est = estimate_body(obs, start, REFERENCE, config=CalibrateConfig(n_frames=4, free=FACTORS))
     assert in_range(est)
     if est.accepted:
         assert est.d_after < est.d_before
@@ -121,7 +124,7 @@ def test_body_json_round_trips_and_track_uses_it(tmp_path):
     from hybridtrack.api import make_tracker
 
     body = body_from_factors(REFERENCE, {"scale": 0.93, "girth": 1.1})
-    est = BodyEstimate(body, True, {k: 1.0 for k in FACTORS}, {k: True for k in FACTORS}, 300.0, 200.0, [0],
+    est = BodyEstimate(body, True, {k: neutral_value(k) for k in FACTORS}, {k: True for k in FACTORS}, 300.0, 200.0, [0],
                        "test", 0.1, REFERENCE)
     path = tmp_path / "body.json"
     save_body(est, path)
@@ -129,6 +132,26 @@ def test_body_json_round_trips_and_track_uses_it(tmp_path):
     assert BodyDimensions.load(path) == body
     tracker = make_tracker(None, method="icp", body=str(path))
     assert tracker.body == body
+    # What a resumed 'track' reads back instead of estimating again.
+    again = load_estimate(path)
+    assert again.body == body and again.accepted and again.factors == est.factors and again.message == "test"
+    BodyDimensions().save(tmp_path / "plain.json")
+    assert load_estimate(tmp_path / "plain.json") is None
+
+
+def test_offsets_and_segments_move_the_joints_they_name():
+    from hybridtrack.body import JOINT_INDEX, forward_kinematics, rest_pose
+
+    x = rest_pose(1000.0)
+    j0 = forward_kinematics(x, REFERENCE).joints
+    j = forward_kinematics(x, body_from_factors(REFERENCE, {"shoulder_forward": 20.0, "hip_height": 10.0,
+                                                            "shanks": 1.1})).joints
+    assert j[JOINT_INDEX["r_shoulder"], 1] - j0[JOINT_INDEX["r_shoulder"], 1] == pytest.approx(20.0)
+    assert j[JOINT_INDEX["r_hip"], 2] - j0[JOINT_INDEX["r_hip"], 2] == pytest.approx(-10.0)
+    shank = lambda jj: np.linalg.norm(jj[JOINT_INDEX["r_knee"]] - jj[JOINT_INDEX["r_ankle"]])  # noqa: E731
+    assert shank(j) == pytest.approx(1.1 * shank(j0))
+    with pytest.raises(Exception, match="free must name"):
+        CalibrateConfig(free=("legs",))
 
 
 def test_cli_calibrate_writes_a_body_that_track_reads(tmp_path, capsys):

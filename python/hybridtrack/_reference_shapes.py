@@ -172,3 +172,65 @@ def project_ellipsoid(p, centre, radii, iterations: int = 200):
 
 
 __all__ = ["project_round_cone", "project_tapered_slab", "project_ellipsoid"]
+
+
+# The rounded body model (rust/src/body/rounded.rs), rebuilt from its description: each part's
+# primitives in its local frame, derived from the cylinder model's dimensions.
+TAPER = {1: 0.8, 3: 0.8, 2: 0.65, 4: 0.65, 5: 0.72, 7: 0.72, 6: 0.6, 8: 0.6}
+FOOT_FORWARD, FOOT_RADIUS = 1.7, 0.55
+TORSO_ROUNDING, TORSO_WAIST = 0.7, 0.85
+NECK_RADIUS, NECK_START = 0.55, 0.15
+
+
+def rounded_parts(body) -> list[list[tuple]]:
+    """Per part, its primitives as ``("round_cone", a, b, ra, rb)`` or ``("tapered_slab", z0, z1,
+    w0, w1, cy, t, r)`` in the part's frame (``body``: a :class:`hybridtrack.body.BodyDimensions`)."""
+    out = []
+    for k in range(10):
+        r = body.radii[k]
+        L = body.lengths[k]
+        if k == 0:
+            rx, ry = body.radii[0], body.torso_radius_y
+            rnd = max(min(TORSO_ROUNDING * ry, 0.9 * rx, 0.45 * L), 1e-3)
+            z0, z1 = 0.5 * rnd, max(L - rnd, 0.5 * rnd + 1e-3)
+            out.append([("tapered_slab", z0, z1, max(TORSO_WAIST * rx - rnd, 0.0), max(rx - rnd, 0.0), 0.0,
+                         max(ry - rnd, 0.0), rnd)])
+        elif k == 9:
+            top = max(L - r, NECK_START * L + 1e-3)
+            out.append([("round_cone", np.array([0, 0, NECK_START * L]), np.array([0, 0, top]), NECK_RADIUS * r, r)])
+        elif k in (1, 3, 5, 7):
+            out.append([("round_cone", np.zeros(3), np.array([0, 0, -L]), r, TAPER[k] * r)])
+        else:
+            rb = TAPER[k] * r
+            end = body.surface_length(k)
+            cone = ("round_cone", np.zeros(3), np.array([0, 0, -max(end - rb, 1e-3)]), r, rb)
+            if k in (2, 4):
+                out.append([cone])
+            else:
+                rf = min(FOOT_RADIUS * r, 0.5 * max(body.foot_height, 1.0))
+                heel = np.array([0.0, 0.0, -(end - rf)])
+                toe = np.array([0.0, FOOT_FORWARD * body.foot_height, -(end - rf)])
+                out.append([cone, ("round_cone", heel, toe, rf, rf)])
+    return out
+
+
+def nearest_rounded(pose, points, body):
+    """Nearest points of ``points (S, 3)`` (world) on the rounded body at ``pose``: the nearest
+    part's nearest primitive, by brute force over every part. Returns ``(point, normal, part,
+    distance)``."""
+    from ._reference import forward_kinematics
+
+    R, t, _ = forward_kinematics(np.asarray(pose, dtype=np.float64), body)
+    p = np.atleast_2d(np.asarray(points, dtype=np.float64))
+    best = (np.full(len(p), np.inf), np.zeros((len(p), 3)), np.zeros((len(p), 3)), np.zeros(len(p), int))
+    for k, prims in enumerate(rounded_parts(body)):
+        local = (p - t[k]) @ R[k]
+        for prim in prims:
+            fn = project_round_cone if prim[0] == "round_cone" else project_tapered_slab
+            q, n, d, _ = fn(local, *prim[1:])
+            better = d < best[0]
+            best[0][better] = d[better]
+            best[1][better] = (q @ R[k].T + t[k])[better]
+            best[2][better] = (n @ R[k].T)[better]
+            best[3][better] = k
+    return best[1], best[2], best[3], best[0]

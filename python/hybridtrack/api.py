@@ -23,15 +23,17 @@ def load_prior(path):
 
 
 def make_tracker(prior, method="hybrid", particles=None, threads=0, seed=0, body=None, config=None,
-                 **filter_overrides):
-    """A :class:`Tracker` for ``method``; ``config`` (a TrackerConfig) gives every other setting."""
+                 body_model=None, **filter_overrides):
+    """A :class:`Tracker` for ``method``; ``config`` (a TrackerConfig) gives every other setting;
+    ``body_model`` (``"cylinders"``/``"rounded"``, None: the config's) the body's surface model."""
     from .tracker import Tracker, TrackerConfig
 
     if isinstance(body, (str, Path)):
         body = BodyDimensions.load(body)
     base = config or TrackerConfig()
     filt = dataclasses.replace(base.filter, method=method, n_particles=particles, **filter_overrides)
-    cfg = dataclasses.replace(base, filter=filt, threads=threads, seed=seed)
+    cfg = dataclasses.replace(base, filter=filt, threads=threads, seed=seed,
+                              body_model=base.body_model if body_model is None else body_model)
     return Tracker(cfg, prior=prior, body=body)
 
 
@@ -51,7 +53,7 @@ def check_frames(start: int, stop: int | None, n_frames: int) -> tuple[int, int]
 def track_sequence(sequence, model, out, method="hybrid", particles=None, threads=0, seed=0, start=0, stop=None,
                    body=None, init_from_ground_truth=False, overlays=None, plots=False, progress=False,
                    config=None, resume=False, overwrite=False, export=(), post_filter=None, background="auto",
-                   videos=False, echo=None) -> dict:
+                   videos=False, echo=None, body_model=None) -> dict:
     """Track a sequence folder and write ``out``; returns the summary (also in summary.json).
 
     An ``out`` that holds a run is refused unless ``resume`` (continue it after its last
@@ -61,15 +63,20 @@ def track_sequence(sequence, model, out, method="hybrid", particles=None, thread
     ``post_filter``: a :mod:`hybridtrack.smoothing` filter config for the whole track at the end.
     Nothing is written when the arguments are wrong.
 
-    ``body``: a :class:`BodyDimensions`, a body file, None (the model's), or ``"estimate"``: the
-    person's body estimated from the first seconds (:func:`hybridtrack.calibrate.calibrate_sequence`,
-    self-initialised, the model's body when the hull is poor), written to ``OUT/body.json`` and
-    reported in the summary under ``"body_estimate"``.
+    ``body``: a :class:`BodyDimensions`, a body file, None or ``"model"`` (the model's), or
+    ``"estimate"`` (what ``hybridtrack track`` does unless told): the person's body estimated from
+    the first seconds (:func:`hybridtrack.calibrate.calibrate_sequence`, self-initialised, the
+    model's body when the hull is poor or the estimate does not fit better), written to
+    ``OUT/body.json`` and reported in the summary under ``"body_estimate"``; a resumed run reuses
+    ``OUT/body.json``. The library's default stays the model's body (bench/table2.py's Table II
+    and the demo track with the training skeleton's, as they were measured).
 
     ``background``: ``"auto"`` (``background/``, or estimated from the take when it is missing;
     ``echo`` gets the message), ``"plate"`` or ``"estimate"``. The summary holds the IoU of the
     projected model against the masks per camera per frame (``model_iou``) and how the background
-    was made (``background``); ``videos`` writes ``out/overlay_<camera>.mp4``."""
+    was made (``background``); ``videos`` writes ``out/overlay_<camera>.mp4``. ``body_model``: the
+    body's surface model (``"cylinders"``, the paper's and the default, or ``"rounded"``), recorded
+    in the summary's config."""
     import json
 
     from .evaluate import plot_joint_angles
@@ -86,12 +93,19 @@ def track_sequence(sequence, model, out, method="hybrid", particles=None, thread
     check_frames(start, stop, seq.n_frames)
     prior = model if hasattr(model, "assign") else load_prior(model)
     estimate = None
+    if isinstance(body, str) and body == "model":
+        body = None
     if isinstance(body, str) and body == "estimate":
-        from .calibrate import calibrate_sequence
+        from .calibrate import calibrate_sequence, load_estimate
 
-        estimate = calibrate_sequence(seq, prior, frames=(start, stop), threads=threads, seed=seed)
+        saved = Path(out) / "body.json"
+        # A resumed run tracks on with the body its first part estimated (the same numbers).
+        estimate = load_estimate(saved) if resume and saved.exists() else None
+        if estimate is None:
+            estimate = calibrate_sequence(seq, prior, frames=(start, stop), threads=threads, seed=seed,
+                                          body_model=body_model or (config.body_model if config else None))
         body = estimate.body
-    tracker = make_tracker(prior, method, particles, threads, seed, body, config=config)
+    tracker = make_tracker(prior, method, particles, threads, seed, body, config=config, body_model=body_model)
     # The front end first: a take too short for its own background is refused before anything
     # is written.
     fe = FrontEnd(seq, tracker.config.silhouettes, tracker.config.hull, background=background, keep_masks=True, echo=echo)

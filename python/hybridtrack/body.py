@@ -58,10 +58,21 @@ _ATTACH = ("r_shoulder", "l_shoulder", "r_hip", "l_hip", "neck")
 _LAYOUT: dict[str, slice] = {name: slice(start, start + count) for name, start, count in _core.BODY_LAYOUT}
 
 
+#: The surface models a body can have (the flat array's ``model`` entry is the index): the
+#: paper's cylinders, or the rounded model (``rust/src/body/rounded.rs``: round cones, a tapered
+#: slab for the torso, feet).
+BODY_MODELS: tuple[str, ...] = ("cylinders", "rounded")
+
+
 def _fields(a: np.ndarray) -> dict:
     """The flat array's fields by name: a float for a one-entry field, else a tuple."""
     out = {name: tuple(float(v) for v in a[sl]) for name, sl in _LAYOUT.items()}
-    return {name: v[0] if len(v) == 1 else v for name, v in out.items()}
+    out = {name: v[0] if len(v) == 1 else v for name, v in out.items()}
+    m = out.get("model", 0.0)
+    if m not in (0.0, 1.0):
+        raise ModelFileError(f"body dimensions: the model entry must be 0 (cylinders) or 1 (rounded), got {m}")
+    out["model"] = BODY_MODELS[int(m)]
+    return out
 
 
 #: The default body, defined once in Rust (``BodyDims::default``).
@@ -98,8 +109,14 @@ class BodyDimensions:
     #: feet drag the limbs' end caps onto themselves (the body sank 30 mm onto its feet).
     hand_length: float = _DEFAULT["hand_length"]
     foot_height: float = _DEFAULT["foot_height"]
+    #: The parts' surfaces, one of :data:`BODY_MODELS`: ``"cylinders"`` (the paper's) or
+    #: ``"rounded"`` (tapered round-ended limbs, a rounded tapering torso, feet reaching forward,
+    #: a rounded head; the same dimensions, joints and DoF).
+    model: str = "cylinders"
 
     def __post_init__(self) -> None:
+        if self.model not in BODY_MODELS:
+            raise ModelFileError(f"body dimensions: model must be one of {', '.join(BODY_MODELS)}, got {self.model!r}")
         for name in ("lengths", "radii"):
             vals = tuple(float(v) for v in getattr(self, name))
             if len(vals) != N_PARTS or not all(math.isfinite(v) and v > 0 for v in vals):
@@ -128,10 +145,10 @@ class BodyDimensions:
         return self.lengths[index] + extra.get(index, 0.0)
 
     def to_array(self) -> np.ndarray:
-        """The flat ``(38,)`` layout the Rust core takes (``_core.BODY_LAYOUT``)."""
+        """The flat ``(39,)`` layout the Rust core takes (``_core.BODY_LAYOUT``)."""
         out = np.empty(_core.N_BODY_PARAMS, dtype=np.float64)
         for name, sl in _LAYOUT.items():
-            out[sl] = getattr(self, name)
+            out[sl] = BODY_MODELS.index(self.model) if name == "model" else getattr(self, name)
         return out
 
     @classmethod
@@ -152,6 +169,8 @@ class BodyDimensions:
         }
         d.update({name: list(getattr(self, name)) for name in _ATTACH})
         d.update(hand_length=self.hand_length, foot_height=self.foot_height)
+        if self.model != "cylinders":  # a cylinder body's file is as it always was
+            d["model"] = self.model
         return d
 
     @classmethod
@@ -166,6 +185,8 @@ class BodyDimensions:
             for name in ("hand_length", "foot_height"):
                 if name in d:
                     kwargs[name] = float(d[name])
+            if "model" in d:
+                kwargs["model"] = str(d["model"])
         except (KeyError, TypeError, ValueError, OverflowError) as exc:
             raise ModelFileError(f"{source}: missing or malformed entry {exc}") from None
         try:
@@ -186,6 +207,10 @@ class BodyDimensions:
         except (OSError, json.JSONDecodeError, UnicodeDecodeError) as exc:
             raise ModelFileError(f"{path}: not a readable JSON body file ({exc})") from None
         return cls.from_dict(d, source=str(path))
+
+    def with_model(self, model: str) -> "BodyDimensions":
+        """The same dimensions with the surface model ``model`` (one of :data:`BODY_MODELS`)."""
+        return replace(self, model=model)
 
     def scaled(self, factor: float) -> "BodyDimensions":
         """Every length and offset times ``factor``."""
@@ -316,6 +341,6 @@ def standing_height(body: BodyDimensions) -> float:
 __all__ = [
     "DOF_NAMES", "JOINT_NAMES", "PART_NAMES", "PART_PARENT", "N_DOF", "N_JOINTS", "N_PARTS",
     "DOF_INDEX", "JOINT_INDEX", "PART_DOF_SLICE", "GLOBAL_DOFS",
-    "BodyDimensions", "JointLimits", "Kinematics", "forward_kinematics", "joint_positions",
+    "BODY_MODELS", "BodyDimensions", "JointLimits", "Kinematics", "forward_kinematics", "joint_positions",
     "rest_pose", "standing_height",
 ]

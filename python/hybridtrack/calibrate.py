@@ -40,15 +40,43 @@ from .body import BodyDimensions, JointLimits
 from .errors import InputDataError
 
 #: The shape factors, in order.
-FACTORS = ("scale", "torso", "legs", "arms", "shoulders", "shoulder_height", "hips", "girth")
-#: Prior spread (standard deviation of the log factor). Stature varies by ~7 % among adults of
-#: one sex and far more across ages (a child of 1.3 m is 0.76 of a 1.7 m adult, a tall man of
-#: 1.95 m 1.15): 0.2, and the hull sees it plainly; segment lengths relative to stature by
-#: 3-5 %; the joint centres' widths by ~10 % (skeletons place the shoulder joints 10 to 23 cm
-#: from the midline) and the shoulders' height on the torso by ~5 %; girth relative to stature by
-#: ~25 % (body mass index 18 to 35).
-PRIOR_SD = {"scale": 0.2, "torso": 0.05, "legs": 0.04, "arms": 0.05, "shoulders": 0.1, "shoulder_height": 0.05,
-            "hips": 0.1, "girth": 0.25}
+FACTORS = ("scale", "torso", "head", "legs", "shanks", "arms", "forearms", "shoulders", "shoulder_height",
+           "shoulder_forward", "hips", "hip_height", "hip_forward", "girth")
+#: Factors that are offsets in mm (added, in the torso frame, after the stature's scaling); all
+#: others are ratios (multiplied).
+OFFSETS = frozenset({"shoulder_forward", "hip_height", "hip_forward"})
+#: Prior spread: the standard deviation of the log ratio, or of the offset in mm. Stature varies
+#: by ~7 % among adults of one sex and far more across ages (a child of 1.3 m is 0.76 of a 1.7 m
+#: adult, a tall man of 1.95 m 1.15): 0.2, and the hull sees it plainly. Segment lengths relative
+#: to stature vary by 3-5 % among people (thigh, shank, upper arm, forearm; torso and head ~6-8 %).
+#: Where a skeleton puts its joint centres varies more than bodies do: shoulder joints sit 10 to
+#: 23 cm from the midline in common mocap skeletons (0.2), their height on the torso by ~5 %, and
+#: 0-60 mm before or behind the spine's line (25 mm); hip joints 7-11 cm from the midline (0.15),
+#: 0-100 mm below the pelvis joint and 0-40 mm before it (25 and 20 mm). Girth relative to stature
+#: by ~25 % (body mass index 18 to 35).
+PRIOR_SD = {"scale": 0.2, "torso": 0.07, "head": 0.08, "legs": 0.04, "shanks": 0.04, "arms": 0.05, "forearms": 0.05,
+            "shoulders": 0.2, "shoulder_height": 0.05, "shoulder_forward": 25.0, "hips": 0.15, "hip_height": 25.0,
+            "hip_forward": 20.0, "girth": 0.25}
+
+
+def neutral_value(name: str) -> float:
+    """The prior's centre of a factor: 1 for a ratio, 0 mm for an offset."""
+    return 0.0 if name in OFFSETS else 1.0
+
+
+def prior_range(name: str) -> tuple[float, float]:
+    """The priors' range of a factor: three spreads either side of its centre."""
+    sd = PRIOR_SD[name]
+    return (-3 * sd, 3 * sd) if name in OFFSETS else (math.exp(-3 * sd), math.exp(3 * sd))
+
+
+def _to_u(name: str, value: float) -> float:
+    """A factor in the search's coordinates (log ratio, or the offset in mm)."""
+    return float(value) if name in OFFSETS else math.log(value)
+
+
+def _from_u(name: str, u: float) -> float:
+    return float(u) if name in OFFSETS else math.exp(u)
 
 
 @dataclass(frozen=True)
@@ -57,7 +85,9 @@ class CalibrateConfig:
     ``prior_weight``: lambda (mm^2 per point per squared prior spread). ``rounds``: alternations
     of shape and poses. ``min_points``: a frame with fewer hull points is not used; fewer than
     ``min_frames`` usable frames: the reference body is kept. ``identifiable``: a factor whose
-    data curvature is below this fraction of its prior's is reset to the prior."""
+    data curvature is below this fraction of its prior's is reset to the prior. ``free``: the
+    factors searched (the others stay at their prior's centre); the default was chosen by joint
+    error in bench/bench_shape.py, not by D."""
 
     n_frames: int = 6
     span: int = 120
@@ -70,8 +100,12 @@ class CalibrateConfig:
     stature_sd: float = 15.0
     max_points: int = 300
     max_iter: int = 12
+    free: tuple[str, ...] = ("scale", "torso", "legs", "arms", "shoulders", "shoulder_height", "hips", "girth")
 
     def __post_init__(self) -> None:
+        unknown = [k for k in self.free if k not in FACTORS]
+        if unknown or "scale" not in self.free:
+            raise InputDataError(f"CalibrateConfig.free must name factors of {FACTORS}, 'scale' among them; got {self.free!r}")
         if not (isinstance(self.n_frames, int) and self.n_frames >= 1):
             raise InputDataError(f"CalibrateConfig.n_frames must be a whole number >= 1, got {self.n_frames!r}")
         if not (math.isfinite(self.prior_weight) and self.prior_weight > 0):
@@ -103,23 +137,28 @@ class BodyEstimate:
 
 
 def body_from_factors(reference: BodyDimensions, f: dict) -> BodyDimensions:
-    """The reference body changed by the factors ``f`` (missing ones are 1)."""
-    g = {k: float(f.get(k, 1.0)) for k in FACTORS}
+    """The reference body changed by the factors ``f`` (missing ones at their prior's centre)."""
+    g = {k: float(f.get(k, neutral_value(k))) for k in FACTORS}
     s = g["scale"]
     lengths = list(reference.lengths)
     lengths[0] *= s * g["torso"]
-    lengths[9] *= s
-    for k in (1, 2, 3, 4):
+    lengths[9] *= s * g["head"]
+    for k in (1, 3):
         lengths[k] *= s * g["arms"]
-    for k in (5, 6, 7, 8):
+    for k in (2, 4):
+        lengths[k] *= s * g["arms"] * g["forearms"]
+    for k in (5, 7):
         lengths[k] *= s * g["legs"]
+    for k in (6, 8):
+        lengths[k] *= s * g["legs"] * g["shanks"]
     radii = [r * s * g["girth"] for r in reference.radii]
 
     def shoulder(v):
-        return (v[0] * s * g["shoulders"], v[1] * s, v[2] * s * g["torso"] * g["shoulder_height"])
+        return (v[0] * s * g["shoulders"], v[1] * s + g["shoulder_forward"],
+                v[2] * s * g["torso"] * g["shoulder_height"])
 
     def hip(v):
-        return (v[0] * s * g["hips"], v[1] * s, v[2] * s)
+        return (v[0] * s * g["hips"], v[1] * s + g["hip_forward"], v[2] * s - g["hip_height"])
 
     n = reference.neck
     return replace(reference, lengths=tuple(lengths), radii=tuple(radii),
@@ -127,11 +166,12 @@ def body_from_factors(reference: BodyDimensions, f: dict) -> BodyDimensions:
                    r_shoulder=shoulder(reference.r_shoulder), l_shoulder=shoulder(reference.l_shoulder),
                    r_hip=hip(reference.r_hip), l_hip=hip(reference.l_hip),
                    neck=(n[0] * s, n[1] * s, n[2] * s * g["torso"]),
-                   hand_length=reference.hand_length * s * g["arms"], foot_height=reference.foot_height * s * g["legs"])
+                   hand_length=reference.hand_length * s * g["arms"],
+                   foot_height=reference.foot_height * s * g["legs"])
 
 
 def _bounds(name: str) -> tuple[float, float]:
-    return math.exp(-3 * PRIOR_SD[name]), math.exp(3 * PRIOR_SD[name])
+    return prior_range(name)
 
 
 def estimate_body(observations, poses, reference: BodyDimensions, *, config: CalibrateConfig | None = None,
@@ -155,7 +195,7 @@ def estimate_body(observations, poses, reference: BodyDimensions, *, config: Cal
     T = min(len(observations), config.span)
     candidates = np.unique(np.linspace(0, T - 1, config.n_frames).round().astype(int)) if T else np.array([], int)
     frames = [int(t) for t in candidates if len(observations[t][0]) >= config.min_points and np.all(np.isfinite(poses[t]))]
-    neutral = {k: 1.0 for k in FACTORS}
+    neutral = {k: neutral_value(k) for k in FACTORS}
 
     def fallback(msg: str, d=float("nan")) -> BodyEstimate:
         return BodyEstimate(reference, False, neutral, {k: False for k in FACTORS}, d, d, frames,
@@ -196,7 +236,7 @@ def estimate_body(observations, poses, reference: BodyDimensions, *, config: Cal
         return hull_term(X, body) + stature_term(X, body)
 
     def prior_term(f: dict) -> float:
-        return config.prior_weight * sum((math.log(f[k]) / PRIOR_SD[k]) ** 2 for k in FACTORS)
+        return config.prior_weight * sum((_to_u(k, f[k]) / PRIOR_SD[k]) ** 2 for k in FACTORS)
 
     def refit(X, body):
         return np.array([refine(x, p, n, body=body, limits=limits, config=refine_config, likelihood=likelihood).poses
@@ -235,36 +275,41 @@ def estimate_body(observations, poses, reference: BodyDimensions, *, config: Cal
             best = (j, float(s), X)
     f = dict(neutral, scale=best[1])
     X = best[2]
-    # 2. All factors with the poses held, then the poses again; a few rounds.
-    names = list(FACTORS)
-    bounds = [tuple(math.log(b) for b in _bounds(k)) for k in names]
+    # 2. All free factors with the poses held, then the poses again; a few rounds.
+    names = [k for k in FACTORS if k in config.free]
+    # The search runs in the prior's whitened coordinates (each factor's log ratio or offset over
+    # its spread), so that mm offsets and ratios are steps of one scale.
+    sd = np.array([PRIOR_SD[k] for k in names])
+    bounds = [tuple(_to_u(k, b) / PRIOR_SD[k] for b in _bounds(k)) for k in names]
     for _ in range(config.rounds):
-        def J(u, X=X):
-            g = dict(zip(names, np.exp(u)))
+        def J(v, X=X):
+            g = dict(f, **{k: _from_u(k, x) for k, x in zip(names, v * sd)})
             return data(X, body_from_factors(reference, g)) + prior_term(g)
 
-        u0 = np.log([f[k] for k in names])
-        res = minimize(J, u0, method="L-BFGS-B", bounds=bounds, options={"maxiter": config.max_iter, "eps": 1e-2})
-        f = dict(zip(names, (float(v) for v in np.exp(res.x))))
+        v0 = np.array([_to_u(k, f[k]) for k in names]) / sd
+        res = minimize(J, v0, method="L-BFGS-B", bounds=bounds, options={"maxiter": config.max_iter, "eps": 0.05})
+        f = dict(f, **{k: _from_u(k, x) for k, x in zip(names, res.x * sd)})
         X = refit(X, body_from_factors(reference, f))
-    # 3. Identifiability: the data's curvature along each log factor against the prior's.
-    identified = {}
-    h = 0.02
+    # 3. Identifiability: the data's curvature along each factor (its search coordinate) against
+    # the prior's.
+    identified = {k: False for k in FACTORS}
     body = body_from_factors(reference, f)
     d0 = data(X, body)
     for k in names:
+        h = 0.02 * (PRIOR_SD[k] / 0.05 if k in OFFSETS else 1.0)
         up, dn = dict(f), dict(f)
-        up[k] *= math.exp(h)
-        dn[k] *= math.exp(-h)
+        up[k] = _from_u(k, _to_u(k, f[k]) + h)
+        dn[k] = _from_u(k, _to_u(k, f[k]) - h)
         curv = (data(X, body_from_factors(reference, up)) - 2 * d0 + data(X, body_from_factors(reference, dn))) / h**2
         identified[k] = bool(curv >= config.identifiable * 2 * config.prior_weight / PRIOR_SD[k] ** 2)
-    if not all(identified.values()):
-        f = {k: (f[k] if identified[k] else 1.0) for k in names}
+    if not all(identified[k] for k in names):
+        f = {k: (f[k] if identified[k] else neutral_value(k)) for k in FACTORS}
         body = body_from_factors(reference, f)
         X = refit(X, body)
     d_after = hull_term(X, body)
-    inside = all(_bounds(k)[0] * (1 - 1e-9) <= f[k] <= _bounds(k)[1] * (1 + 1e-9) for k in names)
-    factors = {k: round(f[k], 4) for k in names}
+    inside = all(_bounds(k)[0] - 1e-9 * abs(_bounds(k)[0]) - 1e-9 <= f[k] <= _bounds(k)[1] * (1 + 1e-9) + 1e-9
+                 for k in FACTORS)
+    factors = {k: round(f[k], 4) for k in FACTORS}
     if not inside:
         return BodyEstimate(reference, False, factors, identified, d_before, d_after, frames,
                             "body estimate rejected: it leaves the priors' range; keeping the model's body",
@@ -279,13 +324,14 @@ def estimate_body(observations, poses, reference: BodyDimensions, *, config: Cal
     return BodyEstimate(body, True, factors, identified, d_before, d_after, frames, msg, time.perf_counter() - t0, reference)
 
 
-__all__ = ["FACTORS", "PRIOR_SD", "CalibrateConfig", "BodyEstimate", "body_from_factors", "estimate_body"]
+__all__ = ["FACTORS", "OFFSETS", "PRIOR_SD", "neutral_value", "prior_range", "CalibrateConfig", "BodyEstimate", "body_from_factors", "estimate_body"]
 
 
 def calibrate_sequence(sequence, model, *, frames: tuple[int, int | None] | None = None, threads: int = 0,
-                       seed: int = 0, config: CalibrateConfig | None = None) -> BodyEstimate:
+                       seed: int = 0, config: CalibrateConfig | None = None, body_model: str | None = None) -> BodyEstimate:
     """Estimate the body of the person in ``sequence`` (a folder or a
-    :class:`hybridtrack.sequence.Sequence`) with the motion prior ``model`` (a path or a prior):
+    :class:`hybridtrack.sequence.Sequence`) with the motion prior ``model`` (a path or a prior)
+    and the body's surface ``body_model`` (None: the prior's body's, the paper's cylinders):
     the frames ``frames = (A, B)``, at most ``config.span`` of them (default: the first), are tracked with the
     prior's body, self-initialised, and :func:`estimate_body` runs on that track."""
     import dataclasses
@@ -306,6 +352,8 @@ def calibrate_sequence(sequence, model, *, frames: tuple[int, int | None] | None
             raise ModelFileError(f"{model}: model file not found (make one with 'hybridtrack train MOTION --out {model}')")
         prior = VQPCAPrior.load(model)
     reference = prior.body if getattr(prior, "body", None) is not None else BodyDimensions()
+    if body_model is not None:
+        reference = reference.with_model(body_model)
     start, stop = frames if frames is not None else (0, None)
     stop = min(seq.n_frames, start + config.span, seq.n_frames if stop is None else stop)
     if not 0 <= start < stop:
@@ -331,4 +379,25 @@ def save_body(estimate: BodyEstimate, path) -> None:
     Path(path).write_text(json.dumps(d, indent=2))
 
 
-__all__ += ["calibrate_sequence", "save_body"]
+def load_estimate(path) -> BodyEstimate | None:
+    """The estimate :func:`save_body` wrote to ``path`` (its body, and its report if it has one);
+    None when the file holds no estimate's report."""
+    import json
+    from pathlib import Path
+
+    body = BodyDimensions.load(path)
+    try:
+        report = json.loads(Path(path).read_text()).get("estimate")
+    except (OSError, ValueError, AttributeError):
+        report = None
+    if not isinstance(report, dict):
+        return None
+    try:
+        return BodyEstimate(body, bool(report["accepted"]), dict(report["factors"]), dict(report["identified"]),
+                            float(report["d_per_point_before"]), float(report["d_per_point_after"]),
+                            list(report["frames"]), str(report["message"]), float(report["seconds"]), None)
+    except (KeyError, TypeError, ValueError):
+        return None
+
+
+__all__ += ["calibrate_sequence", "save_body", "load_estimate"]

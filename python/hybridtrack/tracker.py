@@ -162,6 +162,9 @@ class TrackerConfig:
     smoother: SmootherConfig = field(default_factory=SmootherConfig)
     threads: int = 0
     seed: int = 0
+    #: The body's surface model, ``"cylinders"`` or ``"rounded"`` (hybridtrack.body.BODY_MODELS);
+    #: None keeps the body's own (a body file's, else the paper's cylinders).
+    body_model: str | None = None
 
     def to_dict(self) -> dict:
         return {k: dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v for k, v in
@@ -207,6 +210,8 @@ class Tracker:
         self.config = config or TrackerConfig()
         self.prior = prior
         self.body = body or getattr(prior, "body", None) or BodyDimensions()
+        if self.config.body_model is not None:
+            self.body = self.body.with_model(self.config.body_model)
         self.limits = limits or JointLimits()
         self.proposal = proposal or self.config.filter.proposal()
         self.model = TrackingModel(self.body, self.limits, prior, self.config.likelihood, self.config.refine,

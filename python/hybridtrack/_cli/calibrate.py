@@ -20,13 +20,16 @@ def add_parser(sub):
                    help="frames to use (default: the first 120, two seconds at 60 Hz)")
     p.add_argument("--threads", type=non_negative_int, default=0, help="worker threads (0 = one per core)")
     p.add_argument("--seed", type=int, default=0, help="seed of the tracker (default 0)")
+    p.add_argument("--body-model", choices=("cylinders", "rounded"), default=None,
+                   help="the body's surface: the paper's 'cylinders' (default) or 'rounded' (written to the body file)")
     return p
 
 
 def run(args) -> int:
     from ..calibrate import calibrate_sequence, save_body
 
-    est = calibrate_sequence(args.sequence, args.model, frames=args.frames, threads=args.threads, seed=args.seed)
+    est = calibrate_sequence(args.sequence, args.model, frames=args.frames, threads=args.threads, seed=args.seed,
+                             body_model=args.body_model)
     save_body(est, args.out)
     print(f"{est.message} ({est.seconds:.1f} s); wrote {args.out}")
     return 0

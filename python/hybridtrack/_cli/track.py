@@ -44,10 +44,14 @@ def add_parser(sub):
                    help="seed of the filter's random numbers: the same seed gives the same track (default: 0)")
     p.add_argument("--frames", type=parse_frames, default=(0, None), metavar="A:B",
                    help="track frames A up to, not including, B; 'A:' to the end (default: all)")
-    p.add_argument("--body", metavar="FILE|estimate",
-                   help="body dimensions JSON overriding the model's (e.g. from 'hybridtrack calibrate'), or "
-                        "'estimate': estimate the person's body from the first 2 s first and write OUT/body.json "
-                        "(default: the model's body, the training skeleton's)")
+    p.add_argument("--body", metavar="FILE|estimate|model", default="estimate",
+                   help="'estimate' (default): estimate the person's body from the first 2 s first (the model's "
+                        "body if the hull is poor or the estimate fits no better) and write OUT/body.json; "
+                        "'model': the model's body, the training skeleton's; or a body JSON that fixes a known "
+                        "body (e.g. from 'hybridtrack calibrate')")
+    p.add_argument("--body-model", choices=("cylinders", "rounded"), default=None,
+                   help="the body's surface: the paper's 'cylinders' (default, unless the body file says "
+                        "'rounded') or 'rounded' (tapered round-ended limbs, a rounded torso, feet)")
     p.add_argument("--init-from-ground-truth", action="store_true",
                    help="start from SEQ/ground_truth.npz's first pose (experiments only)")
     p.add_argument("--overlays", type=positive_int, metavar="EVERY", help="write an overlay PNG every EVERY frames")
@@ -83,6 +87,7 @@ def run(args) -> int:
         overlays=args.overlays, plots=args.plots, progress=not args.quiet, resume=args.resume,
         overwrite=args.overwrite, export=args.export, background=args.background, videos=args.videos, echo=print,
         config=TrackerConfig(smoother=SmootherConfig(lag=args.lag)), post_filter=post_filter,
+        body_model=args.body_model,
     )
     if "body_estimate" in summary:
         print(summary["body_estimate"]["message"])

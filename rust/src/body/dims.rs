@@ -14,12 +14,13 @@ pub const ATTACH_L_HIP: usize = 3;
 pub const ATTACH_NECK: usize = 4;
 
 /// Length of the flat parameter array: lengths (10), radii (10), torso semi-axis along y (1),
-/// attachment points (5 x 3), hand length and foot height (2).
-pub const N_BODY_PARAMS: usize = N_PARTS + N_PARTS + 1 + 3 * N_ATTACH + 2;
+/// attachment points (5 x 3), hand length and foot height (2), the surface model (1: 0 the
+/// paper's cylinders, 1 the rounded model of `body::rounded`).
+pub const N_BODY_PARAMS: usize = N_PARTS + N_PARTS + 1 + 3 * N_ATTACH + 3;
 
 /// The flat parameter array's fields in order: `(name, first index, count)`, the names those of
 /// Python's `BodyDimensions` (which reads this table).
-pub const BODY_LAYOUT: [(&str, usize, usize); 10] = [
+pub const BODY_LAYOUT: [(&str, usize, usize); 11] = [
     ("lengths", 0, N_PARTS),
     ("radii", N_PARTS, N_PARTS),
     ("torso_radius_y", 2 * N_PARTS, 1),
@@ -30,7 +31,17 @@ pub const BODY_LAYOUT: [(&str, usize, usize); 10] = [
     ("neck", 2 * N_PARTS + 1 + 3 * ATTACH_NECK, 3),
     ("hand_length", 2 * N_PARTS + 1 + 3 * N_ATTACH, 1),
     ("foot_height", 2 * N_PARTS + 2 + 3 * N_ATTACH, 1),
+    ("model", 2 * N_PARTS + 3 + 3 * N_ATTACH, 1),
 ];
+
+/// Which surfaces the parts have: the paper's flat-ended cylinders (an elliptic one for the
+/// torso), or the rounded model (`body::rounded`: round cones, a tapered slab, a foot).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum BodyModel {
+    #[default]
+    Cylinders,
+    Rounded,
+}
 
 /// Body dimensions in millimetres.
 ///
@@ -47,6 +58,8 @@ pub struct BodyDims {
     pub hand_length: f64,
     /// How far the lower legs' surfaces run on past the ankles (the heel, down to the sole), mm.
     pub foot_height: f64,
+    /// The parts' surfaces.
+    pub model: BodyModel,
 }
 
 impl BodyDims {
@@ -77,7 +90,17 @@ impl BodyDims {
                 reason: format!("hand length and foot height must be >= 0, got {hand_length} and {foot_height}"),
             });
         }
-        Ok(Self { length, radius, torso_radius_y, attach, hand_length, foot_height })
+        let model = match p[base + 3 * N_ATTACH + 2] {
+            m if m == 0.0 => BodyModel::Cylinders,
+            m if m == 1.0 => BodyModel::Rounded,
+            m => {
+                return Err(CoreError::Invalid {
+                    what: "body parameters",
+                    reason: format!("the body model must be 0 (cylinders) or 1 (rounded), got {m}"),
+                })
+            }
+        };
+        Ok(Self { length, radius, torso_radius_y, attach, hand_length, foot_height, model })
     }
 
     pub fn to_vec(&self) -> Vec<f64> {
@@ -90,6 +113,10 @@ impl BodyDims {
         }
         v.push(self.hand_length);
         v.push(self.foot_height);
+        v.push(match self.model {
+            BodyModel::Cylinders => 0.0,
+            BodyModel::Rounded => 1.0,
+        });
         v
     }
 
@@ -150,6 +177,7 @@ impl Default for BodyDims {
             ],
             hand_length: 80.0,
             foot_height: 70.0,
+            model: BodyModel::Cylinders,
         }
     }
 }

@@ -11,8 +11,9 @@ pub mod dims;
 pub mod dof;
 pub mod kinematics;
 pub mod limits;
+pub mod rounded;
 
-pub use dims::BodyDims;
+pub use dims::{BodyDims, BodyModel};
 pub use dof::*;
 pub use kinematics::{forward_kinematics, joints_from_frames, BodyFrames};
 pub use limits::JointLimits;

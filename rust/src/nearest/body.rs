@@ -10,7 +10,8 @@
 use super::cylinder::project_local_point_cylinder;
 use super::elliptic_cylinder::project_local_point_elliptic_cylinder;
 use super::SurfaceProjection;
-use crate::body::{points_down, BodyDims, BodyFrames, N_PARTS, TORSO};
+use crate::body::rounded::{project_local_point_rounded, rounded_bound};
+use crate::body::{points_down, BodyDims, BodyFrames, BodyModel, N_PARTS, TORSO};
 use crate::math::{Rigid, Vector};
 
 /// A body in one pose, ready for many point queries.
@@ -79,8 +80,16 @@ impl PosedBody {
         for k in 0..N_PARTS {
             let f = &frames.part[k];
             let axis = f.rotation * Vector::new(0.0, 0.0, if points_down(k) { -1.0 } else { 1.0 });
+            // The rounded model's parts reach past the joint and the far end (round caps, feet).
+            let s0 = if dims.model == BodyModel::Rounded {
+                let (s0, s1, r) = rounded_bound(&dims, k);
+                (bounds.length[k], bounds.radius[k]) = (s1 - s0, r);
+                s0
+            } else {
+                0.0
+            };
             for c in 0..3 {
-                bounds.base[c][k] = f.translation[c];
+                bounds.base[c][k] = f.translation[c] + s0 * axis[c];
                 bounds.axis[c][k] = axis[c];
             }
         }
@@ -96,6 +105,9 @@ impl PosedBody {
     #[inline]
     pub fn project_local_point_part(&self, part: usize, p_local: &Vector) -> SurfaceProjection {
         let d = &self.dims;
+        if d.model == BodyModel::Rounded {
+            return project_local_point_rounded(d, part, p_local);
+        }
         if part == TORSO {
             project_local_point_elliptic_cylinder(p_local, d.length[TORSO], d.radius[TORSO], d.torso_radius_y)
         } else {
