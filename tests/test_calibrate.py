@@ -184,7 +184,8 @@ def test_cli_calibrate_writes_a_body_that_track_reads(tmp_path, capsys):
 
 
 def test_track_body_estimate_writes_out_body_json(tmp_path, capsys):
-    """``track --body estimate``: the body estimated first, written to OUT/body.json, reported."""
+    """``track`` (``--body estimate``, the default): the body estimated first, written to
+    OUT/body.json, reported."""
     from hybridtrack.cameras import Rig
     from hybridtrack.cli import main
     from hybridtrack.mocap import MocapClip
@@ -198,9 +199,28 @@ def test_track_body_estimate_writes_out_body_json(tmp_path, capsys):
     prior.body = BodyDimensions().scaled(0.87)
     prior.save(tmp_path / "model.npz")
     out = tmp_path / "OUT"
-    assert main(["track", str(seq), "--model", str(tmp_path / "model.npz"), "--out", str(out), "--body", "estimate",
+    assert main(["track", str(seq), "--model", str(tmp_path / "model.npz"), "--out", str(out),
                  "--threads", "1", "--quiet"]) == 0
     assert "body estimated from" in capsys.readouterr().out
     summary = json.loads((out / "summary.json").read_text())
     assert summary["body_estimate"]["accepted"] and summary["body_estimate"]["factors"]["scale"] > 1.05
     assert BodyDimensions.load(out / "body.json") != prior.body
+
+
+def test_track_body_model_and_body_model_options_reach_the_library(tmp_path, monkeypatch):
+    """``--body model`` keeps the model's body, ``--body-model rounded`` selects the surface."""
+    import hybridtrack.api
+    from hybridtrack.cli import main
+
+    seen = {}
+
+    def fake(sequence, model, out, **kw):
+        seen.update(kw)
+        return {"frames_done": 0}
+
+    monkeypatch.setattr(hybridtrack.api, "track_sequence", fake)
+    assert main(["track", str(tmp_path), "--model", "m.npz", "--out", str(tmp_path / "o"), "--quiet"]) == 0
+    assert seen["body"] == "estimate" and seen["body_model"] is None
+    assert main(["track", str(tmp_path), "--model", "m.npz", "--out", str(tmp_path / "o"), "--quiet", "--body", "model",
+                 "--body-model", "rounded"]) == 0
+    assert seen["body"] == "model" and seen["body_model"] == "rounded"

@@ -93,7 +93,7 @@ def test_resume_after_a_kill(scene, tmp_path):
         "sys.exit(main(sys.argv[1:]))\n")
     env = dict(os.environ, PYTHONPATH=str(Path(hybridtrack.__file__).resolve().parents[1]))
     argv = ["track", str(scene["seq"]), "--model", str(scene["model"]), "--out", str(out), "--particles", "12",
-            "--seed", "3", "--quiet"]
+            "--seed", "3", "--quiet", "--body", "model"]
     proc = subprocess.run([sys.executable, "-c", script, *argv], env=env, capture_output=True, timeout=300)
     assert proc.returncode == -9, proc.stderr.decode()[-2000:]
     assert not (out / "summary.json").exists() and len((out / "frames.jsonl").read_text().splitlines()) == 6

@@ -110,6 +110,11 @@ def track_sequence(sequence, model, out, method="hybrid", particles=None, thread
     # is written.
     fe = FrontEnd(seq, tracker.config.silhouettes, tracker.config.hull, background=background, keep_masks=True, echo=echo)
     mode = prepare_out_dir(out, resume=resume, overwrite=overwrite)
+    if estimate is not None:
+        from .calibrate import save_body
+
+        # Written before tracking, so that a run killed midway resumes with this body.
+        save_body(estimate, Path(out) / "body.json")
     first, end = check_frames(start, stop, seq.n_frames)
     run_info = {
         "model": None if hasattr(model, "assign") else str(Path(model).resolve()),
@@ -131,9 +136,6 @@ def track_sequence(sequence, model, out, method="hybrid", particles=None, thread
         per_frame = model_mask_iou(arrays, seq.rig, fe.masks, tracker.body)
         summary["model_iou"] = {"max_height_px": fe.masks.max_height, "summary": iou_summary(per_frame), "per_frame": per_frame}
     if estimate is not None:
-        from .calibrate import save_body
-
-        save_body(estimate, Path(out) / "body.json")
         summary["body_estimate"] = estimate.to_dict()
     (Path(out) / "summary.json").write_text(json.dumps(summary, indent=2))
     for fmt in export:
