@@ -211,6 +211,8 @@ def main(argv=None):
     ap.add_argument("--work", default=str(ROOT / "bench" / "work" / "shape"))
     ap.add_argument("--out", default=str(ROOT / "bench" / "results"))
     ap.add_argument("--tag", default="shape", help="results file stem (default shape)")
+    ap.add_argument("--merge", default="", help="results JSON files (comma-separated) whose rows join this one's")
+    ap.add_argument("--report-only", action="store_true", help="run nothing: merge and write the report")
     args = ap.parse_args(argv)
     if not DATA.exists():
         sys.exit(f"the mocap data is not at {DATA}")
@@ -230,6 +232,15 @@ def main(argv=None):
         if old.get("frames") == n_frames:
             results["rows"] = old["rows"]
             results["splits"] = {**old.get("splits", {}), **results["splits"]}
+    for extra in filter(None, args.merge.split(",")):
+        other = json.loads(Path(extra).read_text())
+        keys = {tuple(r[k] for k in ("motion", "build", "model", "body")) for r in other["rows"]}
+        results["rows"] = [r for r in results["rows"] if tuple(r[k] for k in ("motion", "build", "model", "body")) not in keys]
+        results["rows"] += other["rows"]
+        results["splits"] = {**other.get("splits", {}), **results["splits"]}
+    if args.report_only:
+        motions = []
+        json_path.write_text(json.dumps(results, indent=1))
     for motion in motions:
         log(f"== {motion}")
         prior = train_prior(motion)
@@ -285,6 +296,21 @@ def write_report(results, path):
         tr = (f"{t['mpjpe_mm']:.1f} | {t['worst_frame_mm']:.1f} | {t['frames_over_100mm']}" if t else "- | - | -")
         lines.append(f"| {r['motion']} | {r['build']} | {r['model']} | {r['body']} | {r['refine']['mpjpe_mm']:.1f} | "
                      f"{r['refine']['worst_frame_mm']:.1f} | {tr} |")
+    # Per motion, per model and body, over the builds.
+    lines += ["", "## Per motion: mean over the builds (min-max)", "",
+              "| motion | model | body | builds | refine from truth | tracker | worst frame | frames > 100 mm |",
+              "|---|---|---|---|---|---|---|---|"]
+    per = {}
+    for r in rows:
+        per.setdefault((order.get(r["motion"], 9), r["motion"], r["model"], r["body"]), []).append(r)
+    for (_, motion, model, body), rs in sorted(per.items()):
+        ref = np.array([r["refine"]["mpjpe_mm"] for r in rs])
+        tr = [r["track"] for r in rs if "track" in r]
+        trm = np.array([t["mpjpe_mm"] for t in tr]) if tr else np.array([np.nan])
+        lines.append(f"| {motion} | {model} | {body} | {len(rs)} | {ref.mean():.1f} ({ref.min():.1f}-{ref.max():.1f}) | "
+                     f"{np.nanmean(trm):.1f} ({np.nanmin(trm):.1f}-{np.nanmax(trm):.1f}) | "
+                     f"{max((t['worst_frame_mm'] for t in tr), default=float('nan')):.0f} | "
+                     f"{sum(t['frames_over_100mm'] for t in tr)} |")
     # Over every build and motion, per model and body.
     lines += ["", "## Summary over builds and motions", "",
               "| model | body | takes | refine MPJPE mean (max) | tracker MPJPE mean (max) | worst frame | frames > 100 mm |",
