@@ -90,15 +90,16 @@ impl BodyDims {
                 reason: format!("hand length and foot height must be >= 0, got {hand_length} and {foot_height}"),
             });
         }
-        let model = match p[base + 3 * N_ATTACH + 2] {
-            m if m == 0.0 => BodyModel::Cylinders,
-            m if m == 1.0 => BodyModel::Rounded,
-            m => {
-                return Err(CoreError::Invalid {
-                    what: "body parameters",
-                    reason: format!("the body model must be 0 (cylinders) or 1 (rounded), got {m}"),
-                })
-            }
+        let m = p[base + 3 * N_ATTACH + 2];
+        let model = if m == 0.0 {
+            BodyModel::Cylinders
+        } else if m == 1.0 {
+            BodyModel::Rounded
+        } else {
+            return Err(CoreError::Invalid {
+                what: "body parameters",
+                reason: format!("the body model must be 0 (cylinders) or 1 (rounded), got {m}"),
+            });
         };
         Ok(Self { length, radius, torso_radius_y, attach, hand_length, foot_height, model })
     }
