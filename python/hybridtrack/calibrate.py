@@ -1,7 +1,7 @@
 """Shape from the person (issue 11): the body's dimensions estimated from the hull jointly with
 the poses of a few frames, under anthropometric priors.
 
-The unknowns are eight factors ``f`` of a reference body (the training skeleton's, from the
+The unknowns are factors ``f`` (eight by default) of a reference body (the training skeleton's, from the
 model file), not its 38 numbers: D alone does not identify a cylinder body's shape (fitting ten
 free shape numbers to the hull cut D by 2.7x but distorted the body: limbs 1.4x thicker, the
 torso 1.7x deeper), so the estimate keeps the reference's proportions and lets them move only
@@ -11,7 +11,12 @@ as people differ:
 * ``torso``, ``legs``, ``arms``: the segments' lengths relative to the stature;
 * ``shoulders``, ``hips``: the widths between the shoulder and the hip joints;
 * ``shoulder_height``: where the shoulder joints sit on the torso;
-* ``girth``: every radius relative to the stature.
+* ``girth``: every radius relative to the stature;
+
+and six more, searched only when ``CalibrateConfig.free`` names them (they lower D but not the
+joint error, bench/bench_shape.py): ``head`` (its length), ``shanks`` and ``forearms`` (the
+distal segment's share of the leg and arm), ``shoulder_forward``, ``hip_forward`` and
+``hip_height`` (where the shoulder and hip joints sit, in mm: offsets, not ratios).
 
 Each factor has a log-normal prior centred on the reference (1) with the spread of that
 proportion among adults (:data:`PRIOR_SD`), and stays within three spreads of it (the priors'
