@@ -238,7 +238,8 @@ class Tracker:
             it = self.config.init.iterations
             best, d = global_search(obs.points, obs.normals, self.body, self.limits, self.prior,
                                     lambda X: self.model.refine(X, obs, it),
-                                    self.config.init, around=around, keep=min(n, 8))
+                                    self.config.init, around=around, keep=min(n, 8),
+                                    coarse_fn=lambda X, p, q, k: self.model.refine(X, Observation(p, q), k))
         if hasattr(self.proposal, "reset"):
             self.proposal.reset()  # a new track: the proposal forgets the old one
         reps = int(np.ceil(n / len(best)))
