@@ -72,6 +72,20 @@ def child(obs_path: str, method: str, threads: int, frames: int) -> dict:
     from hybridtrack.prior import VQPCAPrior
     from hybridtrack.tracker import FilterConfig, Tracker, TrackerConfig
 
+    # The refinement's own share: CPU time, particles and iterations of every call into the core.
+    import importlib
+
+    refine_module = importlib.import_module("hybridtrack.refine")
+    calls: list[tuple[int, float, float, int]] = []
+    core_refine = refine_module._core.refine_poses
+
+    def timed_refine(x, *args):
+        c0, w0 = time.process_time(), time.perf_counter()
+        out = core_refine(x, *args)
+        calls.append((len(x), time.process_time() - c0, time.perf_counter() - w0, int(out[2].sum())))
+        return out
+
+    refine_module._core = _CoreWithRefine(refine_module._core, timed_refine)
     data = dict(np.load(obs_path))
     edges = np.r_[0, np.cumsum(data["counts"])]
     n = min(frames, len(data["counts"]))
@@ -82,18 +96,35 @@ def child(obs_path: str, method: str, threads: int, frames: int) -> dict:
     tracker = Tracker(TrackerConfig(filter=FilterConfig(method=method), threads=threads, seed=0), prior)
     tracker.step(obs[0], 0)  # warm up the pools and caches, then start again
     tracker.reset()
+    calls.clear()
     cpu, wall, poses = [], [], []
+    first_calls = 0
     for i, o in enumerate(obs):
         c0, w0 = time.process_time(), time.perf_counter()
         r = tracker.step(o, i)
         cpu.append(time.process_time() - c0)
         wall.append(time.perf_counter() - w0)
         poses.append(r.pose)
+        if i == 0:
+            first_calls = len(calls)
+    steady = np.array(calls[first_calls:], dtype=np.float64).reshape(-1, 4)
     joints = joint_positions(np.asarray(poses), body)
     err = np.linalg.norm(joints - data["joints"][:n], axis=-1)
     return {"tree": str(Path(hybridtrack.__file__).parents[1]), "cpu": cpu, "wall": wall,
             "rmse": float(np.sqrt(np.mean(err ** 2))), "mean_error": float(err.mean()),
+            "refine_particles": float(steady[:, 0].sum()), "refine_cpu": float(steady[:, 1].sum()),
+            "refine_wall": float(steady[:, 2].sum()), "refine_iterations": float(steady[:, 3].sum()),
             "poses": np.asarray(poses).tolist()}
+
+
+class _CoreWithRefine:
+    """The compiled core with ``refine_poses`` timed (everything else passed through)."""
+
+    def __init__(self, core, refine_poses):
+        self._core, self.refine_poses = core, refine_poses
+
+    def __getattr__(self, name):
+        return getattr(self._core, name)
 
 
 def run_child(pythonpath: str, obs_path: Path, method: str, threads: int, frames: int) -> dict:
@@ -110,8 +141,13 @@ def summary(runs: list[dict]) -> dict:
     wall = min(float(np.mean(r["wall"][1:])) for r in runs)
     first_cpu = min(r["cpu"][0] for r in runs)
     first_wall = min(r["wall"][0] for r in runs)
+    r = min(runs, key=lambda r: r["refine_cpu"])
     return {"cpu": cpu, "wall": wall, "first_cpu": first_cpu, "first_wall": first_wall, "rmse": runs[0]["rmse"],
-            "poses": np.asarray(runs[0]["poses"])}
+            "poses": np.asarray(runs[0]["poses"]), "refine_ms_per_particle": 1e3 * r["refine_cpu"] / r["refine_particles"],
+            "refine_wall_ms_per_particle": 1e3 * r["refine_wall"] / r["refine_particles"],
+            "iterations": r["refine_iterations"] / r["refine_particles"],
+            "refine_ms_per_frame": 1e3 * r["refine_cpu"] / (len(r["cpu"]) - 1),
+            "particles_per_frame": r["refine_particles"] / (len(r["cpu"]) - 1)}
 
 
 def main(argv=None):
@@ -155,6 +191,9 @@ def main(argv=None):
             lines.append(f"  {method:6s} {name:9s} {threads} thread(s): {s['cpu'] * 1e3:6.1f} CPU ms, {s['wall'] * 1e3:6.1f} "
                          f"wall ms per frame (steady); first frame {s['first_cpu']:.3f} CPU s, {s['first_wall']:.3f} wall s; "
                          f"RMSE {s['rmse']:.2f} mm")
+            lines.append(f"  {'':6s} {'':9s}   refinement: {s['refine_ms_per_frame']:.1f} CPU ms per frame, "
+                         f"{s['particles_per_frame']:.1f} particles per frame, {s['refine_ms_per_particle']:.3f} CPU ms "
+                         f"({s['refine_wall_ms_per_particle']:.3f} wall ms) per particle, {s['iterations']:.2f} iterations per particle")
         for name in trees:
             a, b = res[(name, 1)], res[(name, 2)]
             same = np.array_equal(a["poses"], b["poses"])
@@ -162,6 +201,8 @@ def main(argv=None):
         if args.compare:
             for threads in (1, 2):
                 a, b = res[("this tree", threads)], res[("compare", threads)]
+                lines.append(f"  {method:6s} {threads} thread(s): refinement CPU per particle this tree / compare = "
+                             f"{a['refine_ms_per_particle'] / b['refine_ms_per_particle']:.2f}x")
                 lines.append(f"  {method:6s} {threads} thread(s): this tree / compare = {a['cpu'] / b['cpu']:.2f}x CPU, "
                              f"{a['wall'] / b['wall']:.2f}x wall, first frame {a['first_wall'] / b['first_wall']:.2f}x wall; "
                              f"RMSE {a['rmse']:.2f} against {b['rmse']:.2f} mm")

@@ -36,6 +36,7 @@ __all__ = [
     "project_points_primitive",
     "refine_poses",
     "refine_step",
+    "time_nearest_passes",
 ]
 
 _F = NDArray[np.float64]
@@ -107,6 +108,11 @@ def refine_poses(poses: _F, body: _F, points: _F, normals: _F, lower: _F, upper:
 def refine_step(pose: _F, body: _F, points: _F, normals: _F, lower: _F, upper: _F, likelihood: LikelihoodConfig,
                 config: RefineConfig) -> _F:
     """One refinement iteration of pose (25,), without the line search (parity tests)."""
+
+def time_nearest_passes(pose: _F, body: _F, points: _F, normals: _F, likelihood: LikelihoodConfig,
+                        repeats: int = 20) -> tuple[float, float, float, float]:
+    """ns per point at pose (25,) over points, normals (S, 3), best of repeats: the scalar twin,
+    the pass, the hinted pass, the refinement's pass (nearest points, D and force sums)."""
 
 def hull_intervals(origin: _F, directions: _F, rotations: _F, translations: _F, vertices: _F,
                    next: NDArray[np.int64], offsets: NDArray[np.int64], complement: NDArray[np.bool_], need: int,

@@ -441,6 +441,30 @@ fn refine_step<'py>(
     Ok(Array1::from(out.to_vec()).into_pyarray(py))
 }
 
+/// Nanoseconds per scene point of the nearest-point passes at `pose: (25,)` over `points,
+/// normals: (S, 3)`, each the best of `repeats`: `(scalar twin, pass, hinted pass, refinement
+/// pass)`, the last the nearest points with D and the force sums (bench/bench_nearest.py).
+#[pyfunction]
+#[pyo3(signature = (pose, body, points, normals, likelihood, repeats=20))]
+fn time_nearest_passes(
+    py: Python<'_>,
+    pose: PyReadonlyArray1<'_, f64>,
+    body: PyReadonlyArray1<'_, f64>,
+    points: PyReadonlyArray2<'_, f64>,
+    normals: PyReadonlyArray2<'_, f64>,
+    likelihood: PyRef<'_, PyLikelihoodConfig>,
+    repeats: usize,
+) -> PyResult<(f64, f64, f64, f64)> {
+    let dims = body_from(py, &body)?;
+    let scene = scene_from(py, &points, &normals)?;
+    let posed = PosedBody::new(forward_kinematics(&vec1(&pose), &dims).or_py(py)?, dims);
+    let cfg = likelihood.0;
+    Ok(py.detach(|| {
+        let t = crate::nearest::scalar::time_passes(&posed, &scene.points, repeats);
+        (t.scalar, t.pass, t.hinted, crate::refine::time_evaluate(&posed, &scene, &cfg, repeats))
+    }))
+}
+
 /// The default body's flat parameter array, `(38,)` (layout: `BODY_LAYOUT`).
 #[pyfunction]
 fn default_body<'py>(py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
@@ -511,6 +535,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(default_body, m)?)?;
     m.add_function(wrap_pyfunction!(refine_poses, m)?)?;
     m.add_function(wrap_pyfunction!(refine_step, m)?)?;
+    m.add_function(wrap_pyfunction!(time_nearest_passes, m)?)?;
     m.add_function(wrap_pyfunction!(hull_intervals, m)?)?;
     m.add_function(wrap_pyfunction!(project_points_primitive, m)?)?;
     Ok(())

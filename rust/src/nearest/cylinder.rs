@@ -36,7 +36,13 @@ pub fn project_local_point_cylinder(p_local: &Vector, length: f64, radius: f64, 
         };
         return SurfaceProjection { point, normal, distance, is_inside: true };
     }
-    // Case: outside; clamp the height to the cylinder and the radius to the lateral face.
+    if within_height {
+        // Case: beside the lateral face (the most common one): the distance is the radial
+        // excess and the normal the radial direction, no second square root.
+        let point = Vector::new(radial.x * radius, radial.y * radius, p_local.z);
+        return SurfaceProjection { point, normal: radial, distance: r_p - radius, is_inside: false };
+    }
+    // Case: beyond a cap; clamp the height to the cylinder and the radius to the lateral face.
     let hc = h.clamp(0.0, length);
     let point = if r_p <= radius {
         Vector::new(p_local.x, p_local.y, sign * hc)

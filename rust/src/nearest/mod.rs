@@ -9,6 +9,7 @@ pub mod ellipse;
 pub mod ellipsoid;
 pub mod elliptic_cylinder;
 pub mod round_cone;
+pub mod scalar;
 pub mod shapes;
 pub mod support_map;
 pub mod tapered_slab;

@@ -79,9 +79,11 @@ mod pull;
 mod search;
 mod step;
 mod sums;
+mod timing;
 
 pub use config::{RefineConfig, RefineOutcome, Solver, StopReason};
 pub use search::RefineProblem;
+pub use timing::time_evaluate;
 
 use crate::body::N_DOF;
 use crate::math::na;

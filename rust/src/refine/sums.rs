@@ -71,18 +71,45 @@ pub(super) fn evaluate(body: &PosedBody, scene: &Scene, lk: &LikelihoodConfig, h
         let st = &mut stats[c.part];
         st.w += m_f;
         st.s1 += m_f * q;
-        st.s2 += (m_f * q) * q.transpose();
+        add_upper(&mut st.s2, m_f, &q);
         let n_m = proj.normal;
         let u = q.cross(&n_m);
-        st.nn += (m_f * n_m) * n_m.transpose();
+        add_upper(&mut st.nn, m_f, &n_m);
         st.un += (m_f * u) * n_m.transpose();
-        st.uu += (m_f * u) * u.transpose();
+        add_upper(&mut st.uu, m_f, &u);
         st.f += force;
         // Eq. 33 (about the part's own origin; moved to other joints in `accumulate`).
         st.tq += q.cross(&force);
     }
+    // The symmetric sums were accumulated in their upper triangles only.
+    for st in stats.iter_mut() {
+        for m in [&mut st.s2, &mut st.nn, &mut st.uu] {
+            mirror_upper(m);
+        }
+    }
     // Eq. 30
     sum / scene.len() as f64
+}
+
+/// `m += (w a) a^T` in the upper triangle only (the sum is symmetric; see [`mirror_upper`]).
+#[inline(always)]
+fn add_upper(m: &mut Matrix3, w: f64, a: &Vector) {
+    let wa = w * a;
+    for r in 0..3 {
+        for c in r..3 {
+            m[(r, c)] += wa[r] * a[c];
+        }
+    }
+}
+
+/// Copy the upper triangle of `m` into its lower one.
+#[inline]
+fn mirror_upper(m: &mut Matrix3) {
+    for r in 1..3 {
+        for c in 0..r {
+            m[(r, c)] = m[(c, r)];
+        }
+    }
 }
 
 #[inline]
