@@ -11,9 +11,10 @@ filter can still resolve an ambiguity over the next frames.
 
 Coarse to fine: most candidates are far from any fit, and telling them apart takes neither all
 the points nor all the iterations. Given a ``coarse_fn``, every candidate is first refined for
-``coarse_iterations`` against every ``coarse_stride``-th point, and only the ``coarse_keep``
-lowest D go on to the full refinement with all the points (``bench/bench_tracking.py``: the
-first frame's search costs a fifth of the all-candidates search, for the same track).
+``coarse_iterations`` against every ``coarse_stride``-th point (at least ``coarse_min_points``
+of them), and only the ``coarse_keep`` lowest D go on to the full refinement with all the points
+(``bench/bench_tracking.py``: the first frame's search costs a quarter of the all-candidates
+search, for the same track).
 """
 
 from __future__ import annotations
@@ -31,10 +32,11 @@ class InitConfig:
     """``headings``: evenly spaced headings tried; ``poses_per_heading``: prior poses tried at
     each (region centres, most populated first); ``iterations``: refinement iterations per
     candidate; ``ankle_height``: mm from the sole to the ankle, to place the pelvis.
-    ``coarse_stride``, ``coarse_iterations``, ``coarse_keep``: the coarse stage (module docs):
-    every candidate refined for ``coarse_iterations`` against every ``coarse_stride``-th point,
-    the ``coarse_keep`` best refined fully; ``coarse_stride = 1`` with ``coarse_keep = 0``
-    refines every candidate fully (the search without a coarse stage)."""
+    ``coarse_stride``, ``coarse_iterations``, ``coarse_keep``, ``coarse_min_points``: the coarse
+    stage (module docs): every candidate refined for ``coarse_iterations`` against every
+    ``coarse_stride``-th point (fewer strides where that would leave under ``coarse_min_points``
+    points: a small hull keeps them all), the ``coarse_keep`` best refined fully;
+    ``coarse_keep = 0`` refines every candidate fully (the search without a coarse stage)."""
 
     headings: int = 12
     poses_per_heading: int = 12
@@ -43,9 +45,11 @@ class InitConfig:
     coarse_stride: int = 4
     coarse_iterations: int = 5
     coarse_keep: int = 24
+    coarse_min_points: int = 250
 
     def __post_init__(self) -> None:
-        for name in ("headings", "poses_per_heading", "iterations", "coarse_stride", "coarse_iterations"):
+        for name in ("headings", "poses_per_heading", "iterations", "coarse_stride", "coarse_iterations",
+                     "coarse_min_points"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
                 raise InputDataError(f"InitConfig.{name} must be a whole number >= 1, got {v!r}")
@@ -91,8 +95,10 @@ def global_search(points, normals, body: BodyDimensions, limits: JointLimits, pr
                 x[5] = h
                 cands.append(x)
     cands = limits.clamp(np.asarray(cands))
-    stride, n_fine = config.coarse_stride, max(config.coarse_keep, keep)
-    if coarse_fn is not None and n_fine < len(cands) and len(points) >= 8 * stride:
+    # Every stride-th point, but never fewer than coarse_min_points of them.
+    stride = max(1, min(config.coarse_stride, len(points) // config.coarse_min_points))
+    n_fine = max(config.coarse_keep, keep)
+    if coarse_fn is not None and config.coarse_keep > 0 and n_fine < len(cands):
         # The coarse stage: every candidate on a subsample, the best few go on.
         normals = np.asarray(normals)
         coarse, d_coarse = coarse_fn(cands, points[::stride], normals[::stride], config.coarse_iterations)
