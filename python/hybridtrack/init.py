@@ -34,8 +34,9 @@ class InitConfig:
     candidate; ``ankle_height``: mm from the sole to the ankle, to place the pelvis.
     ``coarse_stride``, ``coarse_iterations``, ``coarse_keep``, ``coarse_min_points``: the coarse
     stage (module docs): every candidate refined for ``coarse_iterations`` against every
-    ``coarse_stride``-th point (fewer strides where that would leave under ``coarse_min_points``
-    points: a small hull keeps them all), the ``coarse_keep`` best refined fully;
+    ``coarse_stride``-th point (a smaller stride where that would leave under
+    ``coarse_min_points`` points; a hull too small to thin out at all is searched fully), the
+    ``coarse_keep`` best refined fully;
     ``coarse_keep = 0`` refines every candidate fully (the search without a coarse stage)."""
 
     headings: int = 12
@@ -95,10 +96,11 @@ def global_search(points, normals, body: BodyDimensions, limits: JointLimits, pr
                 x[5] = h
                 cands.append(x)
     cands = limits.clamp(np.asarray(cands))
-    # Every stride-th point, but never fewer than coarse_min_points of them.
+    # Every stride-th point, but never fewer than coarse_min_points of them; a hull too small to
+    # thin out is searched fully (measured on 3 cameras at 320 x 240: the full search's start).
     stride = max(1, min(config.coarse_stride, len(points) // config.coarse_min_points))
     n_fine = max(config.coarse_keep, keep)
-    if coarse_fn is not None and config.coarse_keep > 0 and n_fine < len(cands):
+    if coarse_fn is not None and config.coarse_keep > 0 and n_fine < len(cands) and stride > 1:
         # The coarse stage: every candidate on a subsample, the best few go on.
         normals = np.asarray(normals)
         coarse, d_coarse = coarse_fn(cands, points[::stride], normals[::stride], config.coarse_iterations)
