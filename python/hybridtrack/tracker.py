@@ -258,7 +258,8 @@ class Tracker:
                 return self.model.refine(self.limits.clamp(X), obs, it)
 
             best, d = global_search(obs.points, obs.normals, self.body, self.limits, self.prior, refine_fn,
-                                    self.config.init, around=around, keep=min(n, 8))
+                                    self.config.init, around=around, keep=min(n, 8),
+                                    coarse_fn=lambda X, p, q, k: self.model.refine(X, Observation(p, q), k))
             if hasattr(self.proposal, "improve_start"):
                 # The hybrid filter searches the best pose's limbs too (HybridConfig.limb_search).
                 best[0], d[0] = self.proposal.improve_start(best[0], float(d[0]), refine_fn, self.prior)
