@@ -42,10 +42,10 @@ def add_parser(sub):
     p.add_argument("--folder-timeout", type=positive_float, metavar="SECONDS",
                    help="a folder source ends after this long without a new frame (default: it waits)")
     p.add_argument("--consume", action="store_true", help="delete each frame file of a folder source once read")
-    p.add_argument("--budget", choices=("off", "auto"), default="off",
-                   help="auto: when tracking cannot keep up, use fewer particles, hull points and cameras on the "
-                        "instants where it is behind (fewer drops, less accuracy), restored when it catches up "
-                        "(default off: the poses are offline track's)")
+    p.add_argument("--budget", choices=("off", "auto"), default="auto",
+                   help="auto (default): when tracking cannot keep up, use fewer particles, hull points and cameras "
+                        "on the instants where it is behind (fewer drops, less accuracy), restored when it catches "
+                        "up; off: every tracked instant gets offline track's work and pose (more drops)")
     p.add_argument("--method", choices=tuple(PROPOSALS), default="hybrid")
     p.add_argument("--particles", type=positive_int, default=None, help="particles (default 40 hybrid)")
     p.add_argument("--threads", type=non_negative_int, default=0, help="worker threads (0 = one per core)")
