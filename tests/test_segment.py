@@ -86,3 +86,34 @@ def test_bad_input_is_an_input_error():
         _core.Mog2(4, 5, 3, n_mixtures=0)
     with pytest.raises(InputDataError, match="backend"):
         SilhouetteConfig(backend="cuda")
+
+
+@pytest.mark.parametrize("band_px,shadows,mixed_pixels", [(1, True, True), (2, False, True), (1, True, False)])
+def test_boundary_refinement_matches_the_numpy_reference(scene, band_px, shadows, mixed_pixels):
+    backgrounds, frames = scene
+    model = BackgroundModel(SilhouetteConfig(band_px=band_px, shadows=shadows, mixed_pixels=mixed_pixels)).fit(["cam"], {"cam": backgrounds})
+    mean, var = model.full_res_["cam"]
+    changed = 0
+    for img in frames:
+        # A coarse mask (the upsampled one is already close): the person's box, a few pixels wide.
+        for mask in (model.segment_one("cam", img), cv2.dilate(model.segment_one("cam", img), np.ones((7, 7), np.uint8))):
+            a, b = model._refine_numpy(mask, img, mean, var), model._refine(mask, img, mean, var)
+            assert a.dtype == b.dtype == np.uint8 and a.shape == b.shape
+            assert np.array_equal(a, b)
+            changed += int(np.sum(a != mask))
+    assert changed > 0   # the refinement did decide pixels again
+    grey = [cv2.cvtColor(f, cv2.COLOR_BGR2GRAY) for f in backgrounds]
+    model = BackgroundModel(SilhouetteConfig(band_px=band_px)).fit(["cam"], {"cam": grey})
+    img = cv2.cvtColor(frames[0], cv2.COLOR_BGR2GRAY)
+    mask = cv2.dilate(model.segment_one("cam", img), np.ones((5, 5), np.uint8))
+    assert np.array_equal(model._refine_numpy(mask, img, *model.full_res_["cam"]), model._refine(mask, img, *model.full_res_["cam"]))
+    empty = np.zeros_like(mask)
+    assert np.array_equal(model._refine(empty, img, *model.full_res_["cam"]), empty)
+
+
+def test_boundary_refinement_bad_shapes_are_input_errors():
+    mean, var = np.zeros((4, 5, 3), np.float32), np.full((4, 5), 4.0, np.float32)
+    with pytest.raises(InputDataError, match="boundary mask"):
+        _core.refine_boundary(np.zeros((4, 6), np.uint8), np.zeros((4, 5, 3), np.uint8), mean, var, 1, 9.0, True, 0.5, True, 4.0)
+    with pytest.raises(InputDataError, match="background mean"):
+        _core.refine_boundary(np.zeros((4, 5), np.uint8), np.zeros((4, 5, 1), np.uint8), mean, var, 1, 9.0, True, 0.5, True, 4.0)

@@ -24,6 +24,7 @@ from typing import Iterable, Mapping, Sequence
 import cv2
 import numpy as np
 
+from . import _core
 from .cameras import Rig
 from .errors import InputDataError, SequenceError
 
@@ -89,6 +90,8 @@ class SilhouetteConfig:
     #: OpenCV's bit for bit on the tests' scenes and the bench's walk, a third of its CPU time,
     #: no threads of its own, the GIL released) or ``"opencv"``
     #: (``cv2.createBackgroundSubtractorMOG2``, the tested reference). KNN is OpenCV's either way.
+    #: With ``"rust"`` the boundary refinement is the core's too (rust/src/segment/band.rs, the
+    #: same masks bit for bit as the NumPy reference ``BackgroundModel._refine_numpy``).
     backend: str = "rust"
 
     def __post_init__(self) -> None:
@@ -308,6 +311,18 @@ class BackgroundModel:
         Gaussian), unless it is a shadow: brightness ratio ``a = x.mu / mu.mu`` in
         ``[shadow_threshold, 1]`` and ``|x - a mu|^2 < var_threshold * var * a^2`` (MOG2's test).
         """
+        c = self.config
+        if c.backend == "rust":
+            # The core's (rust/src/segment/band.rs): the same masks bit for bit (the same f32
+            # operations in the same order, exact integer box sums), the GIL released.
+            h, w = mask.shape
+            image = np.ascontiguousarray(img.reshape(h, w, -1))
+            return _core.refine_boundary(np.ascontiguousarray(mask), image, mean, var, c.band_px, c.var_threshold,
+                                         c.shadows, c.shadow_threshold, c.mixed_pixels, _VAR_MIN)
+        return self._refine_numpy(mask, img, mean, var)
+
+    def _refine_numpy(self, mask: np.ndarray, img: np.ndarray, mean: np.ndarray, var: np.ndarray) -> np.ndarray:
+        """:meth:`_refine` in NumPy (the tested reference of the core's, and ``backend="opencv"``'s)."""
         c = self.config
         k = cv2.getStructuringElement(cv2.MORPH_RECT, (2 * c.band_px + 1, 2 * c.band_px + 1))
         # The band lies within band_px of the mask's bounding box: dilate and erode that crop

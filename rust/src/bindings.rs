@@ -27,7 +27,7 @@ use crate::math::Vector;
 use crate::nearest::shapes::{project_points_shape, Shape};
 use crate::nearest::PosedBody;
 use crate::refine::{RefineConfig, RefineProblem, Solver};
-use crate::segment::{Mog2, Mog2Config};
+use crate::segment::{refine_boundary as core_refine_boundary, BandConfig, Mog2, Mog2Config, Planes};
 
 /// `CoreError` -> `hybridtrack.errors.InputDataError` (a `ValueError`), or a plain `ValueError`
 /// if the Python package cannot be imported.
@@ -472,6 +472,35 @@ fn default_body<'py>(py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
     Array1::from(BodyDims::default().to_vec()).into_pyarray(py)
 }
 
+/// The boundary of `mask: (h, w)` uint8 0/255 decided again at full resolution
+/// (rust/src/segment/band.rs) from `image: (h, w, c)` uint8 and the background's
+/// `mean: (h, w, c)`, `variance: (h, w)` float32, all C-contiguous. Returns the mask `(h, w)`.
+#[pyfunction]
+#[pyo3(signature = (mask, image, mean, variance, band_px, var_threshold, shadows, shadow_threshold, mixed_pixels, var_min))]
+#[allow(clippy::too_many_arguments)]
+fn refine_boundary<'py>(
+    py: Python<'py>,
+    mask: PyReadonlyArray2<'py, u8>,
+    image: PyReadonlyArray3<'py, u8>,
+    mean: PyReadonlyArray3<'py, f32>,
+    variance: PyReadonlyArray2<'py, f32>,
+    band_px: usize,
+    var_threshold: f32,
+    shadows: bool,
+    shadow_threshold: f32,
+    mixed_pixels: bool,
+    var_min: f32,
+) -> PyResult<Bound<'py, PyArray2<u8>>> {
+    let shape = image.as_array().shape().to_vec();
+    let strided = |_| to_py(py, CoreError::Shape { what: "boundary refinement inputs", expected: "C-contiguous arrays".into(), got: "a strided view".into() });
+    let (m, im, mu, var) = (mask.as_slice().map_err(strided)?, image.as_slice().map_err(strided)?, mean.as_slice().map_err(strided)?, variance.as_slice().map_err(strided)?);
+    let planes = Planes { height: shape[0], width: shape[1], channels: shape[2], image: im, mean: mu, variance: var };
+    let config = BandConfig { band_px, var_threshold, shadows, shadow_threshold, mixed_pixels, var_min };
+    let out = py.detach(|| core_refine_boundary(m, &planes, &config)).or_py(py)?;
+    let a = Array2::from_shape_vec((shape[0], shape[1]), out).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    Ok(a.into_pyarray(py))
+}
+
 /// Visual hull: the first interval of each ray `origin: (3,)` + t `directions: (P, 3)` (world mm)
 /// inside at least `need` of V target cones. Cone j: camera `rotations[j]: (3, 3)`,
 /// `translations[j]: (3,)` (X_cam = R X_world + T), polygon vertices `vertices[offsets[j]:offsets[j+1]]`
@@ -611,6 +640,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(refine_step, m)?)?;
     m.add_function(wrap_pyfunction!(time_nearest_passes, m)?)?;
     m.add_function(wrap_pyfunction!(hull_intervals, m)?)?;
+    m.add_function(wrap_pyfunction!(refine_boundary, m)?)?;
     m.add_function(wrap_pyfunction!(project_points_primitive, m)?)?;
     Ok(())
 }

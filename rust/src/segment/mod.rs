@@ -3,9 +3,13 @@
 //! `BackgroundSubtractorMOG2` (python/hybridtrack/silhouettes.py keeps OpenCV as the tested
 //! reference: `SilhouetteConfig(backend="opencv")`; tests/test_segment.py compares the masks).
 //!
-//! `mog2.rs` holds the model; it knows nothing of Python or of threads: a frame's cameras are
+//! `band.rs` decides the mask's boundary band again at full resolution (silhouettes.py's
+//! `BackgroundModel._refine`, its NumPy reference). `mog2.rs` holds the model; it knows nothing of Python or of threads: a frame's cameras are
 //! segmented side by side by the caller (the front end's scheduler), one model per camera.
 
+pub mod band;
 pub mod mog2;
+
+pub use band::{refine_boundary, BandConfig, Planes};
 
 pub use mog2::{Mog2, Mog2Config, BACKGROUND, FOREGROUND, SHADOW};
