@@ -35,6 +35,7 @@ __all__ = [
     "hull_intervals",
     "nearest_points",
     "project_points_primitive",
+    "refine_boundary",
     "refine_poses",
     "refine_step",
     "time_nearest_passes",
@@ -120,6 +121,11 @@ def hull_intervals(origin: _F, directions: _F, rotations: _F, translations: _F, 
                    threads: int = 1) -> tuple[_F, _F]:
     """origin (3,), directions (P, 3); V cones: rotations (V, 3, 3), translations (V, 3), vertices (M, 2)
     (normalised), next (M,), offsets (V + 1,), complement (V,) -> first interval t0, t1 (P,) in >= need cones."""
+
+def refine_boundary(mask: NDArray[np.uint8], image: NDArray[np.uint8], mean: NDArray[np.float32],
+                    variance: NDArray[np.float32], band_px: int, var_threshold: float, shadows: bool,
+                    shadow_threshold: float, mixed_pixels: bool, var_min: float) -> NDArray[np.uint8]:
+    """mask (h, w) 0/255 with its boundary decided again from image (h, w, c), mean (h, w, c), variance (h, w)."""
 
 @final
 class Mog2:
