@@ -31,6 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
+from _report import report  # bench/_report.py: this script's folder is first on sys.path
+
 ROOT = Path(__file__).resolve().parents[1]
 N_TAKES = 6
 
@@ -161,10 +163,7 @@ def main(argv=None):
         + (": the machine was busy with other work, so the wall clocks (and takes/hour) say as much about it as "
            "about this bench; Ray's workers run at a lower priority (a higher nice) than the serial runs" if load > (os.cpu_count() or 1) else ""),
     ]
-    text = "\n".join(lines)
-    print(text)
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(text + "\n")
+    report(lines, args.out)
 
 
 if __name__ == "__main__":

@@ -32,6 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
+from _report import report  # bench/_report.py: this script's folder is first on sys.path
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -231,10 +233,7 @@ def main(argv=None):
         lines.append(f"  memory: a {long['frames']}-frame looped take (now, 2 threads, after the timed runs): peak RSS "
                      f"{long['peak_rss_mb']:.0f} MB against {now2['peak_rss_mb']:.0f} MB for {now2['frames']} frames "
                      f"({long['steady']:.1f} frames/s there)")
-    text = "\n".join(lines)
-    print(text)
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(text + "\n")
+    report(lines, args.out)
 
 
 if __name__ == "__main__":

@@ -17,6 +17,8 @@ from hybridtrack import _reference as ref
 from hybridtrack.body import N_DOF, BodyDimensions
 from hybridtrack.geometry import distance_term
 
+from _report import report  # bench/_report.py: this script's folder is first on sys.path
+
 S, N = 2000, 40
 BODY = BodyDimensions()
 
@@ -75,11 +77,7 @@ def main():
         f"  speed-up 2 vs 1 thread: {t1 / t2:.2f}x;  Rust (1 thread) vs NumPy: {tr / t1:.0f}x",
         f"  max |D_rust - D_reference| over 4 poses: {np.abs(d_rust - d_ref).max():.2e}",
     ]
-    text = "\n".join(lines)
-    print(text)
-    out = Path(__file__).resolve().parent / "results" / "geometry.txt"
-    out.parent.mkdir(exist_ok=True)
-    out.write_text(text + "\n")
+    report(lines, Path(__file__).resolve().parent / "results" / "geometry.txt")
 
 
 if __name__ == "__main__":

@@ -31,6 +31,8 @@ from hybridtrack._reference import hull_crossings_all as _crossings_all, hull_fi
 from hybridtrack.hull import HullConfig, _first_intervals_rust, _prepare, visual_hull
 from hybridtrack.silhouettes import BackgroundModel, SilhouetteConfig, iou
 
+from _report import report  # bench/_report.py: this script's folder is first on sys.path
+
 SEED = 7
 NOISE = 3.0
 
@@ -274,10 +276,7 @@ def main(argv=None) -> int:
             hp = visual_hull(masks, rig, cfg)
         lines.append(f"  points_per_view={ppv}: {(time.process_time() - t0) / 3 * 1000:.1f} ms CPU, {len(hp)} points")
     lines.append(f"load average after the run: {os.getloadavg()[0]:.2f}")
-    text = "\n".join(lines) + "\n"
-    print(text, end="")
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(text)
+    report(lines, args.out)
     return 0
 
 

@@ -22,6 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
+from _report import report  # bench/_report.py: this script's folder is first on sys.path
+
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "bench"))
 
@@ -66,10 +68,7 @@ def main(argv=None):
     row("synthetic, true pose (2000 points)", truth_pose(), pts, nrm)
     row("synthetic, a perturbed start", particles(1)[0], pts, nrm)
     lines.append(f"load average at end {os.getloadavg()[0]:.2f}")
-    text = "\n".join(lines)
-    print(text)
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(text + "\n")
+    report(lines, args.out)
 
 
 if __name__ == "__main__":

@@ -22,6 +22,8 @@ from hybridtrack import _reference as ref  # noqa: E402
 from hybridtrack.body import JointLimits, joint_positions  # noqa: E402
 from hybridtrack.refine import RefineConfig, refine, refine_step  # noqa: E402
 
+from _report import report  # bench/_report.py: this script's folder is first on sys.path
+
 S, N = 2000, 40
 LIMITS = JointLimits()
 
@@ -94,11 +96,7 @@ def main():
     lines += [f"  N = {m:4d}: {t * 1e3:7.1f} ms" for m, t in zip(counts, tn)]
     lines.append(f"  log-log slope: {slope(counts, tn):.2f}")
     lines.append(f"load average at end {os.getloadavg()[0]:.2f}")
-    text = "\n".join(lines)
-    print(text)
-    out = Path(__file__).resolve().parent / "results" / "refine.txt"
-    out.parent.mkdir(exist_ok=True)
-    out.write_text(text + "\n")
+    report(lines, Path(__file__).resolve().parent / "results" / "refine.txt")
 
 
 if __name__ == "__main__":

@@ -39,6 +39,8 @@ from hybridtrack.cameras import Rig  # noqa: E402
 from hybridtrack.mocap import MocapClip  # noqa: E402
 from hybridtrack.synth import Renderer, SynthConfig, body_scale, center_clip, render_sequence  # noqa: E402
 
+from _report import report  # bench/_report.py: this script's folder is first on sys.path
+
 
 def sine_walk(n: int, fps: float = 60.0) -> MocapClip:
     t = np.arange(n) / fps
@@ -107,11 +109,7 @@ def main() -> None:
     if args.iou:
         lines = [f"bench_synth --iou: {clip.name}, frames 0..{clip.n_frames - 1} step 12, 7 x 640 x 480, "
                  "default SilhouetteConfig (MOG2), JPEG round trip"] + segmentation_iou(clip, rig)
-        text = "\n".join(lines)
-        print(text)
-        if args.out is not None:
-            args.out.parent.mkdir(parents=True, exist_ok=True)
-            args.out.write_text(text + "\n")
+        report(lines, args.out)
         return
     lines = [f"bench_synth: {clip.name}, {clip.n_frames} frames, 7 x 640 x 480, noise={args.noise}, "
              f"python {platform.python_version()}, numpy {np.__version__}, opencv {cv2.__version__}, "
@@ -157,11 +155,7 @@ def main() -> None:
         f"frames = {total / clip.n_frames:.3f} s per frame; {size_mb:.1f} MB written",
         f"projected for 3 motions x 300 frames: {3 * 300 * total / clip.n_frames / 60:.1f} min",
     ]
-    text = "\n".join(lines)
-    print(text)
-    if args.out is not None:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text + "\n")
+    report(lines, args.out)
 
 
 if __name__ == "__main__":

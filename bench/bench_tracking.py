@@ -28,6 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
+from _report import report  # bench/_report.py: this script's folder is first on sys.path
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -207,10 +209,7 @@ def main(argv=None):
                              f"{a['wall'] / b['wall']:.2f}x wall, first frame {a['first_wall'] / b['first_wall']:.2f}x wall; "
                              f"RMSE {a['rmse']:.2f} against {b['rmse']:.2f} mm")
     lines.append(f"load average at end {os.getloadavg()[0]:.2f}")
-    text = "\n".join(lines)
-    print(text)
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(text + "\n")
+    report(lines, args.out)
 
 
 if __name__ == "__main__":

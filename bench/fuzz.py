@@ -26,7 +26,6 @@ from __future__ import annotations
 import argparse
 import faulthandler
 import json
-import math
 import re
 import signal
 import sys

@@ -47,7 +47,6 @@ Results: bench/results/robustness.md and robustness.json.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import os
 import sys

@@ -77,8 +77,6 @@ def track_sequence(sequence, model, out, method="hybrid", particles=None, thread
     was made (``background``); ``videos`` writes ``out/overlay_<camera>.mp4``. ``body_model``: the
     body's surface model (``"cylinders"``, the paper's and the default, or ``"rounded"``), recorded
     in the summary's config."""
-    import json
-
     from .evaluate import plot_joint_angles
     from .export import FORMATS, export_run
     from .overlay import iou_summary, model_mask_iou, write_overlay_videos
