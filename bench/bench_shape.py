@@ -69,14 +69,15 @@ def load(spec):
     return clip.slice(a, min(b, clip.n_frames)).resample(FPS)
 
 
-def observations(motion, build_name, n_frames, work, force=False):
-    """The build's ground truth and hull observations of ``n_frames`` (cached)."""
+def observations(motion, build_name, n_frames, work, force=False, cameras=7):
+    """The build's ground truth and hull observations of ``n_frames`` seen by ``cameras`` of the
+    studio rig (cached)."""
     from hybridtrack.cameras import Rig
     from hybridtrack.hull import visual_hull
     from hybridtrack.synth import BUILDS, Renderer, SynthConfig, body_scale, build_clip, center_clip
     from hybridtrack.tracker import _default_hull
 
-    cache = work / f"{motion}_{build_name}_{n_frames}.npz"
+    cache = work / (f"{motion}_{build_name}_{n_frames}" + ("" if cameras == 7 else f"_{cameras}cams") + ".npz")
     if cache.exists() and not force:
         z = np.load(cache, allow_pickle=False)
         obs = [(z[f"points_{t}"], z[f"normals_{t}"]) for t in range(int(z["n"]))]
@@ -86,7 +87,7 @@ def observations(motion, build_name, n_frames, work, force=False):
     clip, _ = center_clip(clip)
     build = BUILDS[build_name]
     clip = build_clip(clip, build)
-    rig = Rig.default(7, (640, 480), **STUDIO)
+    rig = Rig.default(cameras, (640, 480), **STUDIO)
     renderer = Renderer(rig, SynthConfig(noise="none", seed=0), scale=body_scale(clip.joints), build=build)
     hull_config = _default_hull()
     obs = []
@@ -148,13 +149,13 @@ class Cylinders:
 
         return {"default": BodyDimensions(), "skeleton": prior.body, "oracle": estimate_body(gt_joints)}
 
-    def estimate(self, prior, obs, threads):
+    def estimate(self, prior, obs, threads, config=None):
         """The body from the person: a self-initialised track with the prior's body, then
         hybridtrack.calibrate.estimate_body on its poses (no ground truth)."""
         from hybridtrack.calibrate import estimate_body
 
         _, poses = self.track(prior, obs, prior.body, threads)
-        return estimate_body(obs, poses, prior.body, threads=threads)
+        return estimate_body(obs, poses, prior.body, threads=threads, config=config)
 
     def refine_from_truth(self, poses, obs, body):
         from hybridtrack.body import forward_kinematics
@@ -185,15 +186,26 @@ class Rounded(Cylinders):
     def bodies(self, prior, gt_joints):
         return {k: v.with_model("rounded") for k, v in super().bodies(prior, gt_joints).items()}
 
-    def estimate(self, prior, obs, threads):
+    def estimate(self, prior, obs, threads, config=None):
         from hybridtrack.calibrate import estimate_body
 
         reference = prior.body.with_model("rounded")
         _, poses = self.track(prior, obs, reference, threads)
-        return estimate_body(obs, poses, reference, threads=threads)
+        return estimate_body(obs, poses, reference, threads=threads, config=config)
 
 
 MODELS = {"cylinders": Cylinders, "rounded": Rounded}
+
+
+def _estimates():
+    from hybridtrack.calibrate import CalibrateConfig
+
+    # "estimated": the estimator's defaults; "estimated_d": every dimension from D, the girth too
+    # (the estimator before the contact girth).
+    return {"estimated": CalibrateConfig(), "estimated_d": CalibrateConfig(contact_quantile=None)}
+
+
+ESTIMATES = _estimates()
 
 
 def main(argv=None):
@@ -208,6 +220,7 @@ def main(argv=None):
     ap.add_argument("--bodies", default="default,skeleton,oracle,estimated")
     ap.add_argument("--no-track", action="store_true", help="refinement from the truth only")
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--cameras", type=int, default=7, help="cameras of the studio rig (default 7; 4: a sparse rig's loose hull)")
     ap.add_argument("--work", default=str(ROOT / "bench" / "work" / "shape"))
     ap.add_argument("--out", default=str(ROOT / "bench" / "results"))
     ap.add_argument("--tag", default="shape", help="results file stem (default shape)")
@@ -223,13 +236,13 @@ def main(argv=None):
         builds, motions, n_frames = ["default", "heavy", "child"], ["walking"], 15
     work, out = Path(args.work), Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    results = {"frames": n_frames, "builds": builds, "motions": motions, "rows": [], "machine": {"cores": os.cpu_count()},
+    results = {"frames": n_frames, "cameras": args.cameras, "builds": builds, "motions": motions, "rows": [], "machine": {"cores": os.cpu_count()},
                "splits": {m: {"test": MOTIONS[m]["test"][0], "train": [s[0] for s in MOTIONS[m]["train"]]} for m in motions}}
     json_path = out / f"{args.tag}.json"
     if json_path.exists():
         # Rows of earlier runs (other models or bodies) are kept; the same row is replaced.
         old = json.loads(json_path.read_text())
-        if old.get("frames") == n_frames:
+        if old.get("frames") == n_frames and old.get("cameras", 7) == args.cameras:
             results["rows"] = old["rows"]
             results["splits"] = {**old.get("splits", {}), **results["splits"]}
     for extra in filter(None, args.merge.split(",")):
@@ -245,7 +258,7 @@ def main(argv=None):
         log(f"== {motion}")
         prior = train_prior(motion)
         for build in builds:
-            data = observations(motion, build, n_frames, work)
+            data = observations(motion, build, n_frames, work, cameras=args.cameras)
             gt = data["joints"]
             for model_name in args.models.split(","):
                 model = MODELS[model_name]()
@@ -253,8 +266,8 @@ def main(argv=None):
                 for body_name in args.bodies.split(","):
                     row = {"motion": motion, "build": build, "model": model_name, "body": body_name,
                            "stature_mm": data["stature"]}
-                    if body_name == "estimated":
-                        est = model.estimate(prior, data["observations"], args.threads)
+                    if body_name in ESTIMATES:
+                        est = model.estimate(prior, data["observations"], args.threads, ESTIMATES[body_name])
                         body = est.body
                         row["estimate"] = est.to_dict()
                         row["dims"] = {"estimated": dims(body), "true": dims(bodies["oracle"]), "prior": dims(prior.body)}
@@ -282,7 +295,7 @@ def main(argv=None):
 
 def write_report(results, path):
     lines = [f"# Body shape bench (issue 11): `python bench/bench_shape.py`, {results['frames']} frames per take at 60 Hz", "",
-             "Sequences: the test actor's take resized to each build and rendered by the synth renderer (7 x 640 x 480, "
+             f"Sequences: the test actor's take resized to each build and rendered by the synth renderer ({results.get('cameras', 7)} x 640 x 480, "
              "hull from the true silhouettes); the prior trained on another actor. MPJPE in mm; worst = the worst "
              "frame's mean joint error; >100 = frames whose mean error exceeds 100 mm.", ""]
     for m, s in results["splits"].items():

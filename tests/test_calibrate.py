@@ -89,7 +89,9 @@ def test_estimation_never_raises_d_and_stays_in_the_priors_range(seed):
     est = estimate_body(obs, start, REFERENCE, config=CalibrateConfig(n_frames=4, free=FACTORS))
     assert in_range(est)
     if est.accepted:
-        assert est.d_after < est.d_before
+        # The D-fitted body's D (the acceptance test's); the contact girth after it may trade D
+        # for the girth the hull's contact points give.
+        assert est.d_fit < est.d_before
     else:
         assert est.body == REFERENCE and "keeping the model's body" in est.message
 

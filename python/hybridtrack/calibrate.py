@@ -31,6 +31,15 @@ poses refined again (:func:`hybridtrack.refine.refine`). A factor the hull barel
 identifiability, checked. The estimate is accepted only when it lowers D over the K frames and
 lies inside the priors' range; otherwise (or when too few frames have a usable hull) the
 reference body is kept, with a message saying why.
+
+Then the girth of an accepted estimate is taken from the hull's *contact points*, not from D
+(``CalibrateConfig.contact_quantile``): a visual hull is the body plus the volume no camera
+carves away, so D, a mean over every point, makes the body too thick (1.09-1.28x on seven
+views, 1.34-1.58x on four in bench/bench_shape.py); where a contour touches the body the hull
+is its surface, so the girth is scaled until the 10th percentile of the points' signed
+distances to the model is zero. That raises D (the ghost volume is no longer fitted) and lowers
+the joint error (bench/results/shape.md), so ``d_after`` is the final body's D and the
+acceptance test uses ``d_fit``, the D-fitted body's.
 """
 
 from __future__ import annotations
@@ -92,7 +101,9 @@ class CalibrateConfig:
     ``min_frames`` usable frames: the reference body is kept. ``identifiable``: a factor whose
     data curvature is below this fraction of its prior's is reset to the prior. ``free``: the
     factors searched (the others stay at their prior's centre); the default was chosen by joint
-    error in bench/bench_shape.py, not by D."""
+    error in bench/bench_shape.py, not by D. ``contact_quantile``: the girth is then set so that
+    this quantile of the hull points' signed distances to the model is zero (the hull's contact
+    points, not its mean, give the girth; None: the girth D found)."""
 
     n_frames: int = 6
     span: int = 120
@@ -105,6 +116,7 @@ class CalibrateConfig:
     stature_sd: float = 15.0
     max_points: int = 300
     max_iter: int = 12
+    contact_quantile: float | None = 0.1
     free: tuple[str, ...] = ("scale", "torso", "legs", "arms", "shoulders", "shoulder_height", "hips", "girth")
 
     def __post_init__(self) -> None:
@@ -113,6 +125,8 @@ class CalibrateConfig:
             raise InputDataError(f"CalibrateConfig.free must name factors of {FACTORS}, 'scale' among them; got {self.free!r}")
         if not (isinstance(self.n_frames, int) and self.n_frames >= 1):
             raise InputDataError(f"CalibrateConfig.n_frames must be a whole number >= 1, got {self.n_frames!r}")
+        if self.contact_quantile is not None and not 0.0 < self.contact_quantile < 1.0:
+            raise InputDataError(f"CalibrateConfig.contact_quantile must be in (0, 1) or None, got {self.contact_quantile!r}")
         if not (math.isfinite(self.prior_weight) and self.prior_weight > 0):
             raise InputDataError(f"CalibrateConfig.prior_weight must be positive, got {self.prior_weight!r}")
 
@@ -134,11 +148,16 @@ class BodyEstimate:
     message: str
     seconds: float
     reference: BodyDimensions = field(repr=False, default=None)
+    #: The girth's change by the hull's contact points (1: none), and D per point of the body D
+    #: fitted before it (the acceptance test's).
+    contact: float = 1.0
+    d_fit: float = float("nan")
 
     def to_dict(self) -> dict:
         return {"accepted": self.accepted, "factors": self.factors, "identified": self.identified,
                 "d_per_point_before": self.d_before, "d_per_point_after": self.d_after, "frames": self.frames,
-                "message": self.message, "seconds": round(self.seconds, 3)}
+                "message": self.message, "seconds": round(self.seconds, 3), "contact_girth": round(self.contact, 4),
+                "d_per_point_fit": self.d_fit}
 
 
 def body_from_factors(reference: BodyDimensions, f: dict) -> BodyDimensions:
@@ -186,7 +205,7 @@ def estimate_body(observations, poses, reference: BodyDimensions, *, config: Cal
     frames spread over the first ``config.span``. See the module docstring."""
     from scipy.optimize import minimize
 
-    from .geometry import LikelihoodConfig, distance_term
+    from .geometry import LikelihoodConfig, distance_term, nearest_points
     from .refine import RefineConfig, refine
 
     t0 = time.perf_counter()
@@ -318,15 +337,49 @@ def estimate_body(observations, poses, reference: BodyDimensions, *, config: Cal
     if not inside:
         return BodyEstimate(reference, False, factors, identified, d_before, d_after, frames,
                             "body estimate rejected: it leaves the priors' range; keeping the model's body",
-                            time.perf_counter() - t0, reference)
-    if not d_after < d_before:
+                            time.perf_counter() - t0, reference, d_fit=d_after)
+    if not d_after < d_before:  # the D-fitted body's D (the contact girth comes after)
         return BodyEstimate(reference, False, factors, identified, d_before, d_after, frames,
                             f"body estimate rejected: it does not lower D ({d_after:.1f} >= {d_before:.1f} mm^2 per point); "
-                            "keeping the model's body", time.perf_counter() - t0, reference)
+                            "keeping the model's body", time.perf_counter() - t0, reference, d_fit=d_after)
+    d_fit = d_after
+    contact = 1.0
+    if config.contact_quantile is not None and "girth" in names and identified["girth"]:
+        # 4. The girth from the hull's contact points. A hull is the body plus what no camera
+        # could carve away (between the legs, beside the torso, and more with fewer views: on
+        # four views the girth D found was 1.3-1.6x), so D, a mean over every point, finds the
+        # body too thick; where a camera's contour touches the body the hull *is* the surface.
+        # The girth is scaled so that the contact_quantile-th signed distance of each part's
+        # points (limbs and torso; < 0 inside) is zero: each part's radius r asks (r + q) / r,
+        # and the points' count weighs the parts.
+        ratios, counts = [], []
+        for x, (p, _) in zip(X, obs):
+            near = nearest_points(x, p, body)
+            signed = np.where(near.inside, -near.distance, near.distance)
+            for part in range(9):
+                sd_part = signed[near.part == part]
+                if len(sd_part) >= 10:
+                    r = body.radii[part]
+                    ratios.append(max(r + float(np.quantile(sd_part, config.contact_quantile)), 0.25 * r) / r)
+                    counts.append(len(sd_part))
+        if ratios:
+            lo, hi = _bounds("girth")
+            g = min(max(f["girth"] * float(np.average(ratios, weights=counts)), lo), hi)
+            # D rises (the ghost volume is no longer fitted): judged by joint error, and
+            # accepted on the fit above (bench/bench_shape.py).
+            contact = g / f["girth"]
+            f = dict(f, girth=g)
+            factors = {k: round(f[k], 4) for k in FACTORS}
+            body = body_from_factors(reference, f)
+            X = refit(X, body)
+            d_after = hull_term(X, body)
     unseen = [k for k in names if not identified[k]]
-    msg = (f"body estimated from {len(frames)} frames: stature x{f['scale']:.3f}, D per point {d_before:.1f} -> "
-           f"{d_after:.1f} mm^2" + (f"; kept at the prior (not seen by the hull): {', '.join(unseen)}" if unseen else ""))
-    return BodyEstimate(body, True, factors, identified, d_before, d_after, frames, msg, time.perf_counter() - t0, reference)
+    msg = (f"body estimated from {len(frames)} frames: stature x{f['scale']:.3f}, girth x{f['girth']:.3f}"
+           + (f" ({contact:.2f} of D's, from the hull's contact points)" if contact != 1.0 else "")
+           + f", D per point {d_before:.1f} -> {d_fit:.1f} mm^2"
+           + (f"; kept at the prior (not seen by the hull): {', '.join(unseen)}" if unseen else ""))
+    return BodyEstimate(body, True, factors, identified, d_before, d_after, frames, msg, time.perf_counter() - t0,
+                        reference, contact, d_fit)
 
 
 __all__ = ["FACTORS", "OFFSETS", "PRIOR_SD", "neutral_value", "prior_range", "CalibrateConfig", "BodyEstimate", "body_from_factors", "estimate_body"]
