@@ -135,7 +135,14 @@ def dims(body) -> dict:
             "legs": round(0.5 * (L[5] + L[6] + L[7] + L[8]), 1), "arms": round(0.5 * (L[1] + L[2] + L[3] + L[4]), 1),
             "torso": round(L[0], 1), "head": round(L[9], 1),
             "shoulder_width": round(body.r_shoulder[0] - body.l_shoulder[0], 1),
-            "limb_radius": round(float(np.mean(body.radii[1:9])), 1)}
+            "limb_radius": round(float(np.mean(body.radii[1:9])), 1),
+            "thigh": round(0.5 * (L[5] + L[7]), 1), "shank": round(0.5 * (L[6] + L[8]), 1),
+            "upper_arm": round(0.5 * (L[1] + L[3]), 1), "forearm": round(0.5 * (L[2] + L[4]), 1),
+            "shoulder_forward": round(0.5 * (body.r_shoulder[1] + body.l_shoulder[1]), 1),
+            "shoulder_height": round(0.5 * (body.r_shoulder[2] + body.l_shoulder[2]), 1),
+            "hip_width": round(body.r_hip[0] - body.l_hip[0], 1),
+            "hip_forward": round(0.5 * (body.r_hip[1] + body.l_hip[1]), 1),
+            "hip_height": round(0.5 * (body.r_hip[2] + body.l_hip[2]), 1)}
 
 
 class Cylinders:
@@ -149,12 +156,23 @@ class Cylinders:
 
         return {"default": BodyDimensions(), "skeleton": prior.body, "oracle": estimate_body(gt_joints)}
 
+    _tracks: dict = {}
+
+    def start_poses(self, prior, obs, reference, threads):
+        """The self-initialised track with the reference body the estimate starts from (one per
+        take, shared by the estimate's variants)."""
+        key = (id(obs), self.name)
+        if key not in Cylinders._tracks:
+            Cylinders._tracks.clear()
+            Cylinders._tracks[key] = self.track(prior, obs, reference, threads)[1]
+        return Cylinders._tracks[key]
+
     def estimate(self, prior, obs, threads, config=None):
         """The body from the person: a self-initialised track with the prior's body, then
         hybridtrack.calibrate.estimate_body on its poses (no ground truth)."""
         from hybridtrack.calibrate import estimate_body
 
-        _, poses = self.track(prior, obs, prior.body, threads)
+        poses = self.start_poses(prior, obs, prior.body, threads)
         return estimate_body(obs, poses, prior.body, threads=threads, config=config)
 
     def refine_from_truth(self, poses, obs, body):
@@ -190,7 +208,7 @@ class Rounded(Cylinders):
         from hybridtrack.calibrate import estimate_body
 
         reference = prior.body.with_model("rounded")
-        _, poses = self.track(prior, obs, reference, threads)
+        poses = self.start_poses(prior, obs, reference, threads)
         return estimate_body(obs, poses, reference, threads=threads, config=config)
 
 
@@ -200,9 +218,9 @@ MODELS = {"cylinders": Cylinders, "rounded": Rounded}
 def _estimates():
     from hybridtrack.calibrate import CalibrateConfig
 
-    # "estimated": the estimator's defaults; "estimated_d": every dimension from D, the girth too
-    # (the estimator before the contact girth).
-    return {"estimated": CalibrateConfig(), "estimated_d": CalibrateConfig(contact_quantile=None)}
+    # "estimated": the estimator's defaults; "estimated_d": every dimension from D, the girth too,
+    # accepted on D alone (the estimator before the contact girth and the hull-extent acceptance).
+    return {"estimated": CalibrateConfig(), "estimated_d": CalibrateConfig(contact_quantile=None, accept_on="d")}
 
 
 ESTIMATES = _estimates()
@@ -267,7 +285,9 @@ def main(argv=None):
                     row = {"motion": motion, "build": build, "model": model_name, "body": body_name,
                            "stature_mm": data["stature"]}
                     if body_name in ESTIMATES:
+                        cpu = time.process_time()
                         est = model.estimate(prior, data["observations"], args.threads, ESTIMATES[body_name])
+                        row["estimate_cpu_s"] = time.process_time() - cpu  # the start track too, if not shared
                         body = est.body
                         row["estimate"] = est.to_dict()
                         row["dims"] = {"estimated": dims(body), "true": dims(bodies["oracle"]), "prior": dims(prior.body)}
@@ -275,7 +295,9 @@ def main(argv=None):
                     else:
                         body = bodies[body_name]
                     t0 = time.perf_counter()
-                    row["refine"] = summary(per_frame_errors(model.refine_from_truth(data["poses"], data["observations"], body), gt))
+                    refined = model.refine_from_truth(data["poses"], data["observations"], body)
+                    row["refine"] = summary(per_frame_errors(refined, gt))
+                    row["refine"]["per_joint_mm"] = [round(float(v), 1) for v in np.linalg.norm(refined - gt, axis=-1).mean(axis=0)]
                     row["refine_seconds"] = time.perf_counter() - t0
                     if not args.no_track:
                         t0 = time.perf_counter()
@@ -339,8 +361,34 @@ def write_report(results, path):
         over = sum(t["frames_over_100mm"] for t in tr)
         lines.append(f"| {model} | {body} | {len(rs)} | {ref.mean():.1f} ({ref.max():.1f}) | {np.nanmean(trm):.1f} "
                      f"({np.nanmax(trm):.1f}) | {worst:.1f} | {over} |")
+    # Which joints carry the error: refinement from the truth, per joint, mean over the builds.
+    from hybridtrack.body import JOINT_NAMES
+
+    pj = {}
+    for r in rows:
+        if "per_joint_mm" in r["refine"]:
+            pj.setdefault((order.get(r["motion"], 9), r["motion"], r["model"], r["body"]), []).append(r["refine"]["per_joint_mm"])
+    if pj:
+        lines += ["", "## Refinement from the truth, per joint (mm, mean over the builds)", "",
+                  "| motion | model | body | builds | " + " | ".join(JOINT_NAMES) + " |",
+                  "|---|---|---|---|" + "---|" * len(JOINT_NAMES)]
+        for (_, motion, model, body), v in sorted(pj.items()):
+            m = np.mean(v, axis=0)
+            lines.append(f"| {motion} | {model} | {body} | {len(v)} | " + " | ".join(f"{x:.0f}" for x in m) + " |")
     est = [r for r in rows if "dims" in r]
     if est:
+        keys = ["thigh", "shank", "upper_arm", "forearm", "torso", "head", "shoulder_forward", "shoulder_height",
+                "hip_width", "hip_forward", "hip_height"]
+        lines += ["", "## The estimate's skeleton against the true one: estimated - true (mm)", "",
+                  "| motion | build | body | " + " | ".join(keys) + " |", "|---|---|---|" + "---|" * len(keys)]
+        for r in est:
+            d = r["dims"]
+            if "thigh" not in d["true"]:
+                continue
+            lines.append(f"| {r['motion']} | {r['build']} | {r['body']} | "
+                         + " | ".join(f"{d['estimated'][k] - d['true'][k]:+.0f}" for k in keys) + " |")
+        lines.append(f"| | | prior (training skeleton), walking default | "
+                     + " | ".join(f"{est[0]['dims']['prior'][k] - est[0]['dims']['true'][k]:+.0f}" if "thigh" in est[0]["dims"]["true"] else "-" for k in keys) + " |")
         lines += ["", "## Estimated dimensions against the true skeleton's (mm)", "",
                   "| motion | build | accepted | stature est / true / prior | legs est / true / prior | "
                   "torso est / true / prior | shoulder width est / true / prior | limb radius est / prior | s |",
@@ -351,7 +399,7 @@ def write_report(results, path):
             def trio(k):
                 return f"{d['estimated'][k]:.0f} / {d['true'][k]:.0f} / {d['prior'][k]:.0f}"
 
-            lines.append(f"| {r['motion']} | {r['build']} | {'yes' if r['estimate']['accepted'] else 'no'} | "
+            lines.append(f"| {r['motion']} | {r['build']} {'' if r['body'] == 'estimated' else '(' + r['body'] + ')'} | {'yes' if r['estimate']['accepted'] else 'no'} | "
                          f"{trio('stature')} | {trio('legs')} | {trio('torso')} | {trio('shoulder_width')} | "
                          f"{d['estimated']['limb_radius']:.0f} / {d['prior']['limb_radius']:.0f} | {r['estimate']['seconds']:.1f} |")
         lines += ["", "(true = the test skeleton's own lengths, `mocap.retarget.estimate_body` of the ground truth; "

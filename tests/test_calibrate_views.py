@@ -52,3 +52,28 @@ def test_four_views_do_not_inflate_the_girth(hulls):
     # ... the contact points do not, and the girth stays near the renderer's (the reference's).
     assert girth["contact", 4] < 1.12 * girth["contact", 7]
     assert girth["contact", 4] < girth["d", 4]
+
+
+@pytest.mark.parametrize("kwargs", [{"contact_quantile": 0.0}, {"contact_quantile": 1.5}, {"accept_on": "girth"}])
+def test_bad_settings_get_a_clear_error(kwargs):
+    from hybridtrack.errors import InputDataError
+
+    with pytest.raises(InputDataError, match="CalibrateConfig"):
+        CalibrateConfig(**kwargs)
+
+
+def test_the_contact_girth_of_a_tight_hull_is_the_bodys(hulls):
+    """On the model's own surface (a hull with no ghost volume) the contact points are the
+    surface: the girth stays what D found, within a few per cent."""
+    from hybridtrack.geometry import sample_surface
+
+    poses, _ = hulls
+    body = BodyDimensions()
+    obs = []
+    for t, x in enumerate(poses):
+        s = sample_surface(x, 1200, body, rng=np.random.default_rng([7, t]))
+        obs.append((s.points, s.normals))
+    est = estimate_body(obs, poses, body)
+    assert est.accepted
+    assert est.contact == pytest.approx(1.0, abs=0.04)
+    assert est.factors["girth"] == pytest.approx(1.0, abs=0.05)

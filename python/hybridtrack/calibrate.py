@@ -28,7 +28,8 @@ range). The objective over the factors and the poses ``x_k`` of K frames is
 the poses refined at each trial, then all factors by L-BFGS-B with the poses held, then the
 poses refined again (:func:`hybridtrack.refine.refine`). A factor the hull barely constrains
 (the data's curvature along it below a tenth of the prior's) is put back to its prior:
-identifiability, checked. The estimate is accepted only when it lowers D over the K frames and
+identifiability, checked. The estimate is accepted only when it lowers the data term (D and
+the hull's top and floor; ``CalibrateConfig.accept_on="d"``: D alone) over the K frames and
 lies inside the priors' range; otherwise (or when too few frames have a usable hull) the
 reference body is kept, with a message saying why.
 
@@ -103,7 +104,11 @@ class CalibrateConfig:
     factors searched (the others stay at their prior's centre); the default was chosen by joint
     error in bench/bench_shape.py, not by D. ``contact_quantile``: the girth is then set so that
     this quantile of the hull points' signed distances to the model is zero (the hull's contact
-    points, not its mean, give the girth; None: the girth D found)."""
+    points, not its mean, give the girth; None: the girth D found). ``accept_on``: the estimate is
+    accepted when it lowers ``"data"``, D plus the hull's top and floor term (the default), or
+    ``"d"``, D alone (a body far from the reference, a child's, refined from a track with the
+    reference's, may keep a higher D in the poses' local minimum although its size is plainly
+    the hull's)."""
 
     n_frames: int = 6
     span: int = 120
@@ -117,6 +122,7 @@ class CalibrateConfig:
     max_points: int = 300
     max_iter: int = 12
     contact_quantile: float | None = 0.1
+    accept_on: str = "data"
     free: tuple[str, ...] = ("scale", "torso", "legs", "arms", "shoulders", "shoulder_height", "hips", "girth")
 
     def __post_init__(self) -> None:
@@ -125,6 +131,8 @@ class CalibrateConfig:
             raise InputDataError(f"CalibrateConfig.free must name factors of {FACTORS}, 'scale' among them; got {self.free!r}")
         if not (isinstance(self.n_frames, int) and self.n_frames >= 1):
             raise InputDataError(f"CalibrateConfig.n_frames must be a whole number >= 1, got {self.n_frames!r}")
+        if self.accept_on not in ("data", "d"):
+            raise InputDataError(f"CalibrateConfig.accept_on must be 'data' or 'd', got {self.accept_on!r}")
         if self.contact_quantile is not None and not 0.0 < self.contact_quantile < 1.0:
             raise InputDataError(f"CalibrateConfig.contact_quantile must be in (0, 1) or None, got {self.contact_quantile!r}")
         if not (math.isfinite(self.prior_weight) and self.prior_weight > 0):
@@ -268,6 +276,7 @@ def estimate_body(observations, poses, reference: BodyDimensions, *, config: Cal
 
     X_ref = refit(X0, reference)
     d_before = hull_term(X_ref, reference)
+    data_before = data(X_ref, reference)
     # Floor: where the lowest scene points are, so that a rescaled body stands on it.
     floor = float(np.percentile(np.concatenate([p[:, 2] for p, _ in obs]), 1.0))
 
@@ -338,10 +347,17 @@ def estimate_body(observations, poses, reference: BodyDimensions, *, config: Cal
         return BodyEstimate(reference, False, factors, identified, d_before, d_after, frames,
                             "body estimate rejected: it leaves the priors' range; keeping the model's body",
                             time.perf_counter() - t0, reference, d_fit=d_after)
-    if not d_after < d_before:  # the D-fitted body's D (the contact girth comes after)
+    # The D-fitted body's (the contact girth comes after).
+    data_after = data(X, body)
+    if config.accept_on == "d" and not d_after < d_before:
         return BodyEstimate(reference, False, factors, identified, d_before, d_after, frames,
                             f"body estimate rejected: it does not lower D ({d_after:.1f} >= {d_before:.1f} mm^2 per point); "
                             "keeping the model's body", time.perf_counter() - t0, reference, d_fit=d_after)
+    if config.accept_on == "data" and not data_after < data_before:
+        return BodyEstimate(reference, False, factors, identified, d_before, d_after, frames,
+                            f"body estimate rejected: it does not lower D with the hull's top and floor ({data_after:.1f} >= "
+                            f"{data_before:.1f} mm^2 per point); keeping the model's body", time.perf_counter() - t0,
+                            reference, d_fit=d_after)
     d_fit = d_after
     contact = 1.0
     if config.contact_quantile is not None and "girth" in names and identified["girth"]:
@@ -376,7 +392,8 @@ def estimate_body(observations, poses, reference: BodyDimensions, *, config: Cal
     unseen = [k for k in names if not identified[k]]
     msg = (f"body estimated from {len(frames)} frames: stature x{f['scale']:.3f}, girth x{f['girth']:.3f}"
            + (f" ({contact:.2f} of D's, from the hull's contact points)" if contact != 1.0 else "")
-           + f", D per point {d_before:.1f} -> {d_fit:.1f} mm^2"
+           + f", D per point {d_before:.1f} -> {d_fit:.1f} mm^2 (with the hull's top and floor {data_before:.1f} -> "
+             f"{data_after:.1f})"
            + (f"; kept at the prior (not seen by the hull): {', '.join(unseen)}" if unseen else ""))
     return BodyEstimate(body, True, factors, identified, d_before, d_after, frames, msg, time.perf_counter() - t0,
                         reference, contact, d_fit)
