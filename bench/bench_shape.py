@@ -2,8 +2,8 @@
 on another actor.
 
     nice -n 10 python bench/bench_shape.py [--quick] [--frames 40] [--builds all] [--models cylinders]
-                                           [--bodies default,skeleton,oracle,estimated] [--work bench/work/shape]
-                                           [--models cylinders,rounded]
+                                           [--bodies default,skeleton,oracle,estimated,estimated_d]
+                                           [--cameras 7] [--work bench/work/shape] [--models cylinders,rounded]
 
 For each motion a test take of one actor is resized to every build of ``hybridtrack synth
 --shape`` (the ground truth is the resized mocap skeleton's joints) and rendered by the synth
@@ -22,7 +22,11 @@ exceeds 100 mm. Judged by joint error, never by D. Bodies: ``default`` (BodyDime
 ``oracle`` (the test skeleton's own lengths, from the ground truth: not available to a user,
 the floor of the model's shape alone), ``estimated`` (hybridtrack.calibrate.estimate_body on a
 self-initialised track with the prior's body: shape from the person, no ground truth; its
-dimensions against the true skeleton's are in the JSON). Results: bench/results/shape.json and shape.md.
+dimensions against the true skeleton's are in the JSON), ``estimated_d`` (the same with every
+dimension from D and accepted on D alone: the estimator before the contact girth). Per joint
+refinement errors and the estimate's skeleton offsets against the truth are reported too.
+``--cameras 4``: the same studio with four cameras (a looser hull). Results:
+bench/results/shape*.json and .md (``--tag``).
 
 Held out: the test actors (CMU 07, HDM05 bd, CMU 135) never train the prior (CMU 35, HDM05 dg,
 Bandai Namco set 1); nothing in the model or the builds was tuned on these frames.
