@@ -2,8 +2,8 @@
 on another actor.
 
     nice -n 10 python bench/bench_shape.py [--quick] [--frames 40] [--builds all] [--models cylinders]
-                                           [--bodies default,skeleton,oracle,estimated] [--work bench/work/shape]
-                                           [--models cylinders,rounded]
+                                           [--bodies default,skeleton,oracle,estimated,estimated_d]
+                                           [--cameras 7] [--work bench/work/shape] [--models cylinders,rounded]
 
 For each motion a test take of one actor is resized to every build of ``hybridtrack synth
 --shape`` (the ground truth is the resized mocap skeleton's joints) and rendered by the synth
@@ -22,7 +22,11 @@ exceeds 100 mm. Judged by joint error, never by D. Bodies: ``default`` (BodyDime
 ``oracle`` (the test skeleton's own lengths, from the ground truth: not available to a user,
 the floor of the model's shape alone), ``estimated`` (hybridtrack.calibrate.estimate_body on a
 self-initialised track with the prior's body: shape from the person, no ground truth; its
-dimensions against the true skeleton's are in the JSON). Results: bench/results/shape.json and shape.md.
+dimensions against the true skeleton's are in the JSON), ``estimated_d`` (the same with every
+dimension from D and accepted on D alone: the estimator before the contact girth). Per joint
+refinement errors and the estimate's skeleton offsets against the truth are reported too.
+``--cameras 4``: the same studio with four cameras (a looser hull). Results:
+bench/results/shape*.json and .md (``--tag``).
 
 Held out: the test actors (CMU 07, HDM05 bd, CMU 135) never train the prior (CMU 35, HDM05 dg,
 Bandai Namco set 1); nothing in the model or the builds was tuned on these frames.
@@ -69,14 +73,15 @@ def load(spec):
     return clip.slice(a, min(b, clip.n_frames)).resample(FPS)
 
 
-def observations(motion, build_name, n_frames, work, force=False):
-    """The build's ground truth and hull observations of ``n_frames`` (cached)."""
+def observations(motion, build_name, n_frames, work, force=False, cameras=7):
+    """The build's ground truth and hull observations of ``n_frames`` seen by ``cameras`` of the
+    studio rig (cached)."""
     from hybridtrack.cameras import Rig
     from hybridtrack.hull import visual_hull
     from hybridtrack.synth import BUILDS, Renderer, SynthConfig, body_scale, build_clip, center_clip
     from hybridtrack.tracker import _default_hull
 
-    cache = work / f"{motion}_{build_name}_{n_frames}.npz"
+    cache = work / (f"{motion}_{build_name}_{n_frames}" + ("" if cameras == 7 else f"_{cameras}cams") + ".npz")
     if cache.exists() and not force:
         z = np.load(cache, allow_pickle=False)
         obs = [(z[f"points_{t}"], z[f"normals_{t}"]) for t in range(int(z["n"]))]
@@ -86,7 +91,7 @@ def observations(motion, build_name, n_frames, work, force=False):
     clip, _ = center_clip(clip)
     build = BUILDS[build_name]
     clip = build_clip(clip, build)
-    rig = Rig.default(7, (640, 480), **STUDIO)
+    rig = Rig.default(cameras, (640, 480), **STUDIO)
     renderer = Renderer(rig, SynthConfig(noise="none", seed=0), scale=body_scale(clip.joints), build=build)
     hull_config = _default_hull()
     obs = []
@@ -134,7 +139,14 @@ def dims(body) -> dict:
             "legs": round(0.5 * (L[5] + L[6] + L[7] + L[8]), 1), "arms": round(0.5 * (L[1] + L[2] + L[3] + L[4]), 1),
             "torso": round(L[0], 1), "head": round(L[9], 1),
             "shoulder_width": round(body.r_shoulder[0] - body.l_shoulder[0], 1),
-            "limb_radius": round(float(np.mean(body.radii[1:9])), 1)}
+            "limb_radius": round(float(np.mean(body.radii[1:9])), 1),
+            "thigh": round(0.5 * (L[5] + L[7]), 1), "shank": round(0.5 * (L[6] + L[8]), 1),
+            "upper_arm": round(0.5 * (L[1] + L[3]), 1), "forearm": round(0.5 * (L[2] + L[4]), 1),
+            "shoulder_forward": round(0.5 * (body.r_shoulder[1] + body.l_shoulder[1]), 1),
+            "shoulder_height": round(0.5 * (body.r_shoulder[2] + body.l_shoulder[2]), 1),
+            "hip_width": round(body.r_hip[0] - body.l_hip[0], 1),
+            "hip_forward": round(0.5 * (body.r_hip[1] + body.l_hip[1]), 1),
+            "hip_height": round(0.5 * (body.r_hip[2] + body.l_hip[2]), 1)}
 
 
 class Cylinders:
@@ -148,13 +160,24 @@ class Cylinders:
 
         return {"default": BodyDimensions(), "skeleton": prior.body, "oracle": estimate_body(gt_joints)}
 
-    def estimate(self, prior, obs, threads):
+    _tracks: dict = {}
+
+    def start_poses(self, prior, obs, reference, threads):
+        """The self-initialised track with the reference body the estimate starts from (one per
+        take, shared by the estimate's variants)."""
+        key = (id(obs), self.name)
+        if key not in Cylinders._tracks:
+            Cylinders._tracks.clear()
+            Cylinders._tracks[key] = self.track(prior, obs, reference, threads)[1]
+        return Cylinders._tracks[key]
+
+    def estimate(self, prior, obs, threads, config=None):
         """The body from the person: a self-initialised track with the prior's body, then
         hybridtrack.calibrate.estimate_body on its poses (no ground truth)."""
         from hybridtrack.calibrate import estimate_body
 
-        _, poses = self.track(prior, obs, prior.body, threads)
-        return estimate_body(obs, poses, prior.body, threads=threads)
+        poses = self.start_poses(prior, obs, prior.body, threads)
+        return estimate_body(obs, poses, prior.body, threads=threads, config=config)
 
     def refine_from_truth(self, poses, obs, body):
         from hybridtrack.body import forward_kinematics
@@ -185,15 +208,26 @@ class Rounded(Cylinders):
     def bodies(self, prior, gt_joints):
         return {k: v.with_model("rounded") for k, v in super().bodies(prior, gt_joints).items()}
 
-    def estimate(self, prior, obs, threads):
+    def estimate(self, prior, obs, threads, config=None):
         from hybridtrack.calibrate import estimate_body
 
         reference = prior.body.with_model("rounded")
-        _, poses = self.track(prior, obs, reference, threads)
-        return estimate_body(obs, poses, reference, threads=threads)
+        poses = self.start_poses(prior, obs, reference, threads)
+        return estimate_body(obs, poses, reference, threads=threads, config=config)
 
 
 MODELS = {"cylinders": Cylinders, "rounded": Rounded}
+
+
+def _estimates():
+    from hybridtrack.calibrate import CalibrateConfig
+
+    # "estimated": the estimator's defaults; "estimated_d": every dimension from D, the girth too,
+    # accepted on D alone (the estimator before the contact girth and the hull-extent acceptance).
+    return {"estimated": CalibrateConfig(), "estimated_d": CalibrateConfig(contact_quantile=None, accept_on="d")}
+
+
+ESTIMATES = _estimates()
 
 
 def main(argv=None):
@@ -208,6 +242,7 @@ def main(argv=None):
     ap.add_argument("--bodies", default="default,skeleton,oracle,estimated")
     ap.add_argument("--no-track", action="store_true", help="refinement from the truth only")
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--cameras", type=int, default=7, help="cameras of the studio rig (default 7; 4: a sparse rig's loose hull)")
     ap.add_argument("--work", default=str(ROOT / "bench" / "work" / "shape"))
     ap.add_argument("--out", default=str(ROOT / "bench" / "results"))
     ap.add_argument("--tag", default="shape", help="results file stem (default shape)")
@@ -223,13 +258,13 @@ def main(argv=None):
         builds, motions, n_frames = ["default", "heavy", "child"], ["walking"], 15
     work, out = Path(args.work), Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    results = {"frames": n_frames, "builds": builds, "motions": motions, "rows": [], "machine": {"cores": os.cpu_count()},
+    results = {"frames": n_frames, "cameras": args.cameras, "builds": builds, "motions": motions, "rows": [], "machine": {"cores": os.cpu_count()},
                "splits": {m: {"test": MOTIONS[m]["test"][0], "train": [s[0] for s in MOTIONS[m]["train"]]} for m in motions}}
     json_path = out / f"{args.tag}.json"
     if json_path.exists():
         # Rows of earlier runs (other models or bodies) are kept; the same row is replaced.
         old = json.loads(json_path.read_text())
-        if old.get("frames") == n_frames:
+        if old.get("frames") == n_frames and old.get("cameras", 7) == args.cameras:
             results["rows"] = old["rows"]
             results["splits"] = {**old.get("splits", {}), **results["splits"]}
     for extra in filter(None, args.merge.split(",")):
@@ -245,7 +280,7 @@ def main(argv=None):
         log(f"== {motion}")
         prior = train_prior(motion)
         for build in builds:
-            data = observations(motion, build, n_frames, work)
+            data = observations(motion, build, n_frames, work, cameras=args.cameras)
             gt = data["joints"]
             for model_name in args.models.split(","):
                 model = MODELS[model_name]()
@@ -253,8 +288,10 @@ def main(argv=None):
                 for body_name in args.bodies.split(","):
                     row = {"motion": motion, "build": build, "model": model_name, "body": body_name,
                            "stature_mm": data["stature"]}
-                    if body_name == "estimated":
-                        est = model.estimate(prior, data["observations"], args.threads)
+                    if body_name in ESTIMATES:
+                        cpu = time.process_time()
+                        est = model.estimate(prior, data["observations"], args.threads, ESTIMATES[body_name])
+                        row["estimate_cpu_s"] = time.process_time() - cpu  # the start track too, if not shared
                         body = est.body
                         row["estimate"] = est.to_dict()
                         row["dims"] = {"estimated": dims(body), "true": dims(bodies["oracle"]), "prior": dims(prior.body)}
@@ -262,7 +299,9 @@ def main(argv=None):
                     else:
                         body = bodies[body_name]
                     t0 = time.perf_counter()
-                    row["refine"] = summary(per_frame_errors(model.refine_from_truth(data["poses"], data["observations"], body), gt))
+                    refined = model.refine_from_truth(data["poses"], data["observations"], body)
+                    row["refine"] = summary(per_frame_errors(refined, gt))
+                    row["refine"]["per_joint_mm"] = [round(float(v), 1) for v in np.linalg.norm(refined - gt, axis=-1).mean(axis=0)]
                     row["refine_seconds"] = time.perf_counter() - t0
                     if not args.no_track:
                         t0 = time.perf_counter()
@@ -282,7 +321,7 @@ def main(argv=None):
 
 def write_report(results, path):
     lines = [f"# Body shape bench (issue 11): `python bench/bench_shape.py`, {results['frames']} frames per take at 60 Hz", "",
-             "Sequences: the test actor's take resized to each build and rendered by the synth renderer (7 x 640 x 480, "
+             f"Sequences: the test actor's take resized to each build and rendered by the synth renderer ({results.get('cameras', 7)} x 640 x 480, "
              "hull from the true silhouettes); the prior trained on another actor. MPJPE in mm; worst = the worst "
              "frame's mean joint error; >100 = frames whose mean error exceeds 100 mm.", ""]
     for m, s in results["splits"].items():
@@ -326,8 +365,34 @@ def write_report(results, path):
         over = sum(t["frames_over_100mm"] for t in tr)
         lines.append(f"| {model} | {body} | {len(rs)} | {ref.mean():.1f} ({ref.max():.1f}) | {np.nanmean(trm):.1f} "
                      f"({np.nanmax(trm):.1f}) | {worst:.1f} | {over} |")
+    # Which joints carry the error: refinement from the truth, per joint, mean over the builds.
+    from hybridtrack.body import JOINT_NAMES
+
+    pj = {}
+    for r in rows:
+        if "per_joint_mm" in r["refine"]:
+            pj.setdefault((order.get(r["motion"], 9), r["motion"], r["model"], r["body"]), []).append(r["refine"]["per_joint_mm"])
+    if pj:
+        lines += ["", "## Refinement from the truth, per joint (mm, mean over the builds)", "",
+                  "| motion | model | body | builds | " + " | ".join(JOINT_NAMES) + " |",
+                  "|---|---|---|---|" + "---|" * len(JOINT_NAMES)]
+        for (_, motion, model, body), v in sorted(pj.items()):
+            m = np.mean(v, axis=0)
+            lines.append(f"| {motion} | {model} | {body} | {len(v)} | " + " | ".join(f"{x:.0f}" for x in m) + " |")
     est = [r for r in rows if "dims" in r]
     if est:
+        keys = ["thigh", "shank", "upper_arm", "forearm", "torso", "head", "shoulder_forward", "shoulder_height",
+                "hip_width", "hip_forward", "hip_height"]
+        lines += ["", "## The estimate's skeleton against the true one: estimated - true (mm)", "",
+                  "| motion | build | body | " + " | ".join(keys) + " |", "|---|---|---|" + "---|" * len(keys)]
+        for r in est:
+            d = r["dims"]
+            if "thigh" not in d["true"]:
+                continue
+            lines.append(f"| {r['motion']} | {r['build']} | {r['body']} | "
+                         + " | ".join(f"{d['estimated'][k] - d['true'][k]:+.0f}" for k in keys) + " |")
+        lines.append(f"| | | prior (training skeleton), walking default | "
+                     + " | ".join(f"{est[0]['dims']['prior'][k] - est[0]['dims']['true'][k]:+.0f}" if "thigh" in est[0]["dims"]["true"] else "-" for k in keys) + " |")
         lines += ["", "## Estimated dimensions against the true skeleton's (mm)", "",
                   "| motion | build | accepted | stature est / true / prior | legs est / true / prior | "
                   "torso est / true / prior | shoulder width est / true / prior | limb radius est / prior | s |",
@@ -338,7 +403,7 @@ def write_report(results, path):
             def trio(k):
                 return f"{d['estimated'][k]:.0f} / {d['true'][k]:.0f} / {d['prior'][k]:.0f}"
 
-            lines.append(f"| {r['motion']} | {r['build']} | {'yes' if r['estimate']['accepted'] else 'no'} | "
+            lines.append(f"| {r['motion']} | {r['build']} {'' if r['body'] == 'estimated' else '(' + r['body'] + ')'} | {'yes' if r['estimate']['accepted'] else 'no'} | "
                          f"{trio('stature')} | {trio('legs')} | {trio('torso')} | {trio('shoulder_width')} | "
                          f"{d['estimated']['limb_radius']:.0f} / {d['prior']['limb_radius']:.0f} | {r['estimate']['seconds']:.1f} |")
         lines += ["", "(true = the test skeleton's own lengths, `mocap.retarget.estimate_body` of the ground truth; "
