@@ -192,3 +192,83 @@ def test_has_background_and_forward_skips_in_videos(tmp_path):
         for p in (tmp_path / "background" / "C3").iterdir():
             p.unlink()
         assert not seq.has_background  # an empty camera folder is no background
+
+
+# --- JPEG decoding: simplejpeg where it gives OpenCV's pixels, OpenCV everywhere else ------------
+
+def _smooth_image(seed: int, h: int = 96, w: int = 128) -> np.ndarray:
+    """Blurred noise: a JPEG of it has real chroma and AC content to up-sample and transform."""
+    rng = np.random.default_rng(seed)
+    return cv2.GaussianBlur(rng.integers(0, 256, size=(h, w, 3), dtype=np.uint8), (7, 7), 2.0)
+
+
+@pytest.mark.parametrize("params", [
+    [cv2.IMWRITE_JPEG_QUALITY, 90],                                                          # 4:2:0, as the synth writer
+    [cv2.IMWRITE_JPEG_QUALITY, 95, cv2.IMWRITE_JPEG_SAMPLING_FACTOR, cv2.IMWRITE_JPEG_SAMPLING_FACTOR_444],
+    [cv2.IMWRITE_JPEG_QUALITY, 70, cv2.IMWRITE_JPEG_SAMPLING_FACTOR, cv2.IMWRITE_JPEG_SAMPLING_FACTOR_422],
+    [cv2.IMWRITE_JPEG_PROGRESSIVE, 1],
+    [cv2.IMWRITE_JPEG_OPTIMIZE, 1, cv2.IMWRITE_JPEG_RST_INTERVAL, 4],
+    "gray",
+])
+def test_jpeg_pixels_are_opencvs(tmp_path, params):
+    pytest.importorskip("simplejpeg")
+    from hybridtrack.sequence import _decode_jpeg, read_image
+
+    img = _smooth_image(3, 97, 131)        # odd sizes: partial MCUs at the right and bottom edges
+    if params == "gray":
+        img, params = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY), []
+    p = tmp_path / "x.jpg"
+    assert cv2.imwrite(str(p), img, params)
+    assert _decode_jpeg(p.read_bytes()) is not None          # simplejpeg did decode it
+    got, ref = read_image(p), cv2.imread(str(p), cv2.IMREAD_COLOR)
+    assert got.dtype == np.uint8 and got.shape == ref.shape == (97, 131, 3)
+    assert np.array_equal(got, ref)
+
+
+def test_synth_writer_jpegs_decode_to_opencvs_pixels(tmp_path):
+    pytest.importorskip("simplejpeg")
+    from hybridtrack.sequence import _decode_jpeg, read_image
+    from hybridtrack.synth.writer import _write_jpeg
+
+    p = tmp_path / "000000.jpg"
+    _write_jpeg(p, _smooth_image(4, 120, 160), 90)
+    assert _decode_jpeg(p.read_bytes()) is not None
+    assert np.array_equal(read_image(p), cv2.imread(str(p), cv2.IMREAD_COLOR))
+
+
+def _with_exif_orientation(jpeg: bytes, orientation: int) -> bytes:
+    """The JPEG with an APP1 EXIF block (little-endian TIFF, one IFD entry: Orientation) after SOI."""
+    import struct
+
+    tiff = b"II*\x00" + struct.pack("<I", 8) + struct.pack("<H", 1) + struct.pack("<HHIHH", 0x0112, 3, 1, orientation, 0) + struct.pack("<I", 0)
+    body = b"Exif\x00\x00" + tiff
+    return jpeg[:2] + b"\xff\xe1" + struct.pack(">H", len(body) + 2) + body + jpeg[2:]
+
+
+def test_exif_orientation_and_odd_files_are_left_to_opencv(tmp_path):
+    from hybridtrack.sequence import _decode_jpeg, read_image
+
+    img = _smooth_image(5, 64, 96)
+    ok, buf = cv2.imencode(".jpg", img)
+    assert ok
+    # Rotated by its EXIF tag (6: 90 degrees clockwise): OpenCV turns it, so OpenCV reads it.
+    p = tmp_path / "turned.jpg"
+    p.write_bytes(_with_exif_orientation(buf.tobytes(), 6))
+    assert _decode_jpeg(p.read_bytes()) is None
+    got = read_image(p)
+    assert got.shape == (96, 64, 3) and np.array_equal(got, cv2.imread(str(p), cv2.IMREAD_COLOR))
+    # A PNG named .jpg is still read (by its content), a truncated JPEG as OpenCV reads it.
+    q = tmp_path / "png_really.jpg"
+    ok, png = cv2.imencode(".png", img)
+    q.write_bytes(png.tobytes())
+    assert _decode_jpeg(q.read_bytes()) is None and np.array_equal(read_image(q), img)
+    r = tmp_path / "cut.jpg"
+    r.write_bytes(buf.tobytes()[: len(buf) // 2])
+    ref = cv2.imread(str(r), cv2.IMREAD_COLOR)
+    if ref is not None:
+        assert np.array_equal(read_image(r), ref)
+    # Garbage: the project's error naming the file, not simplejpeg's or OpenCV's.
+    g = tmp_path / "garbage.jpg"
+    g.write_bytes(b"\xff\xd8\xff\xe0 not a jpeg at all")
+    with pytest.raises(SequenceError, match="garbage.jpg"):
+        read_image(g)

@@ -28,6 +28,11 @@ from .body import JOINT_NAMES
 from .cameras import Rig
 from .errors import CalibrationError, SequenceError
 
+try:  # libjpeg-turbo without OpenCV's layers: the same pixels as cv2.imread, ~18 % less CPU (README, "Speed")
+    import simplejpeg as _simplejpeg
+except ImportError:  # pragma: no cover - a declared dependency; OpenCV decodes JPEGs without it
+    _simplejpeg = None
+
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff")
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv")
 DEFAULT_FPS = 60.0
@@ -126,10 +131,36 @@ def _find_video(folder: Path, name: str) -> Path | None:
     return None
 
 
+_JPEG_SUFFIXES = (".jpg", ".jpeg")
+
+
+def _decode_jpeg(data: bytes) -> np.ndarray | None:
+    """``(h, w, 3)`` BGR uint8 of a colour JPEG's bytes by simplejpeg, or ``None`` when OpenCV
+    must decode it: simplejpeg missing, an EXIF block (``cv2.imread`` turns the image by its
+    orientation tag; simplejpeg does not), or a JPEG simplejpeg does not read (CMYK, corrupt).
+    Both run libjpeg-turbo's default (accurate integer) IDCT and fancy upsampling, so the pixels
+    are the same (tests/test_sequence.py)."""
+    if _simplejpeg is None or data.find(b"Exif\x00\x00", 0, 65536) >= 0:
+        return None
+    try:
+        return _simplejpeg.decode_jpeg(data, colorspace="BGR")
+    except ValueError:
+        return None
+
+
 def read_image(path: Path, flags: int = cv2.IMREAD_COLOR) -> np.ndarray:
-    """Read an image or raise :class:`SequenceError` naming the file."""
+    """Read an image or raise :class:`SequenceError` naming the file. Colour JPEGs are
+    decoded by simplejpeg when it can (:func:`_decode_jpeg`), everything else by OpenCV."""
     if not path.is_file():
         raise SequenceError(f"{path}: image file missing")
+    if flags == cv2.IMREAD_COLOR and path.suffix.lower() in _JPEG_SUFFIXES:
+        try:
+            data = path.read_bytes()
+        except OSError as exc:
+            raise SequenceError(f"{path}: unreadable image ({exc})") from exc
+        img = _decode_jpeg(data)
+        if img is not None:
+            return img
     img = cv2.imread(str(path), flags)
     if img is None or img.size == 0:
         raise SequenceError(f"{path}: unreadable or corrupt image")
