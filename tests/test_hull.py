@@ -445,3 +445,30 @@ def test_the_core_rejects_malformed_polygons_with_input_errors():
         args.update(b)
         with pytest.raises(InputDataError):
             _core.hull_intervals(**args)
+
+
+def test_isolation_rule_in_the_core_matches_the_kd_tree():
+    """_core.hull_dense (the default backend's isolation rule) against cKDTree's k-th neighbour
+    within the radius: clusters, scattered points, duplicates, pairs exactly one radius apart."""
+    from scipy.spatial import cKDTree
+
+    from hybridtrack import _core
+
+    rng = np.random.default_rng(11)
+    centres = rng.uniform(-1000, 1000, size=(12, 3))
+    pts = np.concatenate([c + rng.normal(0, 40, size=(60, 3)) for c in centres] + [rng.uniform(-1500, 1500, size=(300, 3))])
+    pts = np.concatenate([pts, pts[:5], [[0.0, 0.0, 5000.0], [60.0, 0.0, 5000.0], [0.0, 60.0, 5000.0]]])
+    for radius in (25.0, 60.0, 150.0):
+        for k in (1, 2, 3, 6):
+            ref = np.isfinite(cKDTree(pts).query(pts, k=k, distance_upper_bound=radius)[0].reshape(len(pts), -1)[:, -1])
+            got = _core.hull_dense(pts, radius, k)
+            assert got.dtype == bool and got.shape == (len(pts),)
+            np.testing.assert_array_equal(got, ref)
+            assert 0 < got.sum() < len(pts) or k == 1
+    assert not _core.hull_dense(pts, 60.0, 2)[-3:].any()  # exactly 60 mm apart is not within 60 mm
+    with pytest.raises(InputDataError, match="not finite"):
+        _core.hull_dense(np.array([[0.0, np.nan, 0.0]]), 60.0, 3)
+    with pytest.raises(InputDataError, match="radius"):
+        _core.hull_dense(pts, 0.0, 3)
+    with pytest.raises(InputDataError):
+        _core.hull_dense(pts[:, :2].copy(), 60.0, 3)

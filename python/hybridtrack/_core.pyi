@@ -32,6 +32,7 @@ __all__ = [
     "default_body",
     "distance_terms",
     "forward_kinematics_batch",
+    "hull_dense",
     "hull_intervals",
     "nearest_points",
     "project_points_primitive",
@@ -115,6 +116,9 @@ def time_nearest_passes(pose: _F, body: _F, points: _F, normals: _F, likelihood:
                         repeats: int = 20) -> tuple[float, float, float, float]:
     """ns per point at pose (25,) over points, normals (S, 3), best of repeats: the scalar twin,
     the pass, the hinted pass, the refinement's pass (nearest points, D and force sums)."""
+
+def hull_dense(points: _F, radius: float, need: int) -> NDArray[np.bool_]:
+    """points (S, 3) -> (S,) bool: at least need points (itself included) closer than radius."""
 
 def hull_intervals(origin: _F, directions: _F, rotations: _F, translations: _F, vertices: _F,
                    next: NDArray[np.int64], offsets: NDArray[np.int64], complement: NDArray[np.bool_], need: int,

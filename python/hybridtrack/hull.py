@@ -43,7 +43,10 @@ Steps 2 and 3 run in the Rust core by default (``hybridtrack._core.hull_interval
 rust/src/hull.rs: the exact side test of ``_reference.hull_crossings``, applied to each edge only for the
 rays whose angle about the epipole can reach it); ``HullConfig(backend="numpy")`` selects the
 vectorised NumPy form (``_reference.hull_crossings_all`` + ``hull_first_intervals``), kept as the parity
-reference (tests/test_hull.py: the same points to 1e-6 mm). The rest is NumPy and OpenCV; ``bench/bench_hull.py`` gives the time per frame.
+reference (tests/test_hull.py: the same points to 1e-6 mm). The isolation rule runs in the core
+too (``_core.hull_dense``: a grid of radius-sized cells, the same test as ``cKDTree``'s k-th
+neighbour within the radius, which the numpy backend keeps). The rest is NumPy and OpenCV;
+``bench/bench_hull.py`` gives the time per frame.
 """
 
 from __future__ import annotations
@@ -410,8 +413,11 @@ def visual_hull(masks: dict, rig: Rig, config: HullConfig | None = None, prepare
         k = config.min_neighbours + 1
         if len(points) < k:
             return HullPoints.empty()
-        dist, _ = cKDTree(points).query(points, k=k, distance_upper_bound=config.isolation_radius_mm)
-        keep = np.isfinite(dist[:, -1])
+        if config.backend == "rust":
+            keep = _core.hull_dense(points, config.isolation_radius_mm, k)
+        else:
+            dist, _ = cKDTree(points).query(points, k=k, distance_upper_bound=config.isolation_radius_mm)
+            keep = np.isfinite(dist[:, -1])
         points, normals, view, interval = points[keep], normals[keep], view[keep], interval[keep]
     return HullPoints(np.ascontiguousarray(points), np.ascontiguousarray(normals), view, interval)
 

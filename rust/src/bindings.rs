@@ -543,6 +543,16 @@ fn hull_intervals<'py>(
     Ok((Array1::from(t0).into_pyarray(py), Array1::from(t1).into_pyarray(py)))
 }
 
+/// Visual hull's isolation rule: `(S,)` bool, true where at least `need` of `points: (S, 3)`
+/// (the point itself included) lie closer than `radius` (mm) to it; the GIL is released.
+#[pyfunction]
+fn hull_dense<'py>(py: Python<'py>, points: PyReadonlyArray2<'py, f64>, radius: f64, need: usize) -> PyResult<Bound<'py, PyArray1<bool>>> {
+    let (_, p) = rows(py, &points, "hull points", 3)?;
+    let pts = points_from_rows("hull points", &p).or_py(py)?;
+    let out = py.detach(|| crate::hull::dense_points(&pts, radius, need)).or_py(py)?;
+    Ok(Array1::from(out).into_pyarray(py))
+}
+
 /// One camera's MOG2 background model (rust/src/segment/mog2.rs) for `(h, w, c)` uint8 images,
 /// `c` 1 or 3: `learn(image, learning_rate=-1)` updates it (negative = automatic rate),
 /// `classify(image)` tests without learning; both return the mask `(h, w)` uint8 (0 background,
@@ -640,6 +650,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(refine_step, m)?)?;
     m.add_function(wrap_pyfunction!(time_nearest_passes, m)?)?;
     m.add_function(wrap_pyfunction!(hull_intervals, m)?)?;
+    m.add_function(wrap_pyfunction!(hull_dense, m)?)?;
     m.add_function(wrap_pyfunction!(refine_boundary, m)?)?;
     m.add_function(wrap_pyfunction!(project_points_primitive, m)?)?;
     Ok(())

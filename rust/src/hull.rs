@@ -450,6 +450,57 @@ impl Cones {
     }
 }
 
+/// Which points have at least `need` points (themselves included) at a distance below `radius`
+/// (squared distances `dx*dx + dy*dy + dz*dz < radius^2`): hull.py's isolation rule, the same
+/// test as `cKDTree(points).query(points, k=need, distance_upper_bound=radius)` giving a finite
+/// `need`-th distance. A uniform grid of `radius`-sized cells, its points sorted by cell: each
+/// point scans the 27 cells around its own (9 runs of 3 cells, contiguous in the sort order)
+/// (its own first) and stops at `need`. The answer does not depend on the order of the points.
+pub fn dense_points(points: &[Vector], radius: f64, need: usize) -> Result<Vec<bool>> {
+    if !(radius.is_finite() && radius > 0.0) {
+        return Err(CoreError::Invalid { what: "hull isolation radius", reason: format!("must be finite and > 0, got {radius}") });
+    }
+    if let Some(p) = points.iter().position(|q| !q.iter().all(|v| v.is_finite())) {
+        return Err(CoreError::Invalid { what: "hull points", reason: format!("point {p} is not finite") });
+    }
+    if need == 0 {
+        return Ok(vec![true; points.len()]);
+    }
+    let r2 = radius * radius;
+    // Cell coordinates (floor(x / radius)); points within `radius` are in adjacent cells.
+    let cell = |q: &Vector| -> [i64; 3] { [(q.x / radius).floor() as i64, (q.y / radius).floor() as i64, (q.z / radius).floor() as i64] };
+    let cells: Vec<[i64; 3]> = points.iter().map(cell).collect();
+    let mut order: Vec<u32> = (0..points.len() as u32).collect();
+    order.sort_unstable_by_key(|&i| (cells[i as usize], i));
+    let keys: Vec<[i64; 3]> = order.iter().map(|&i| cells[i as usize]).collect();
+    let sorted: Vec<Vector> = order.iter().map(|&i| points[i as usize]).collect();
+    let mut out = vec![false; points.len()];
+    for (i, p) in points.iter().enumerate() {
+        let c = cells[i];
+        let mut count = 0usize;
+        // The point's own column of cells first: the likeliest to hold its neighbours.
+        'cells: for dx in [0, -1, 1_i64] {
+            for dy in [0, -1, 1_i64] {
+                let lo_key = [c[0] + dx, c[1] + dy, c[2] - 1];
+                let hi_key = [c[0] + dx, c[1] + dy, c[2] + 1];
+                let lo = keys.partition_point(|k| *k < lo_key);
+                let hi = lo + keys[lo..].partition_point(|k| *k <= hi_key);
+                for q in &sorted[lo..hi] {
+                    let (ex, ey, ez) = (q.x - p.x, q.y - p.y, q.z - p.z);
+                    if ex * ex + ey * ey + ez * ez < r2 {
+                        count += 1;
+                        if count >= need {
+                            break 'cells;
+                        }
+                    }
+                }
+            }
+        }
+        out[i] = count >= need;
+    }
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -625,5 +676,33 @@ mod tests {
         assert!(Cones::from_stacked(&r, &t, &w, &[1, 2, 3, 4, 5, 6, 7, 4], &[0, 4, 8], &[false, true]).is_err());
         assert!(Cones::from_stacked(&r[..9], &t, &w, &good_next, &[0, 4, 8], &[false, true]).is_err());
         assert!(Cones::from_stacked(&r, &t, &w[..15], &good_next, &[0, 4, 8], &[false, true]).is_err());
+    }
+    #[test]
+    fn dense_points_match_brute_force() {
+        let mut seed = 12345u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64) / ((1u64 << 53) as f64)
+        };
+        // Clustered and scattered points, some on cell boundaries and exactly `radius` apart.
+        let mut pts: Vec<Vector> = (0..400).map(|_| v3(400.0 * rnd() - 200.0, 300.0 * rnd(), -500.0 * rnd())).collect();
+        pts.extend([v3(0.0, 0.0, 0.0), v3(60.0, 0.0, 0.0), v3(0.0, -60.0, 0.0), v3(600.0, 600.0, 600.0), v3(600.0, 600.0, 600.0)]);
+        for need in [1usize, 2, 3, 5] {
+            let got = dense_points(&pts, 60.0, need).unwrap();
+            for (i, p) in pts.iter().enumerate() {
+                let n = pts.iter().filter(|q| {
+                    let (ex, ey, ez) = (q.x - p.x, q.y - p.y, q.z - p.z);
+                    ex * ex + ey * ey + ez * ez < 3600.0
+                }).count();
+                assert_eq!(got[i], n >= need, "point {i}, need {need}");
+            }
+        }
+        // Exactly 60 mm apart is not within 60 mm; the duplicated far point has its twin.
+        let got = dense_points(&pts, 60.0, 2).unwrap();
+        let k = pts.len();
+        assert!(got[k - 1] && got[k - 2]);
+        assert!(dense_points(&[], 60.0, 3).unwrap().is_empty());
+        assert!(dense_points(&pts, 0.0, 3).is_err());
+        assert!(dense_points(&[v3(f64::NAN, 0.0, 0.0)], 60.0, 3).is_err());
     }
 }
