@@ -64,6 +64,41 @@ def test_the_three_item_stream_is_kept_for_callers_that_unpack_three(scene):
     assert len(fe.observe_index(1)) == 3 and len(fe.observe_index(1, with_stages=True)) == 4
 
 
+def test_the_first_frame_is_tracked_before_the_next_is_read_then_one_is_read_ahead(scene):
+    """While the caller has the run's first frame (the tracker's global search), the next frame
+    is not read (its pose would wait through the search); from then on the helper reads the next
+    frame while the caller has the current one, and the observations are the same."""
+    import time
+
+    fe = FrontEnd(Sequence.open(scene["seq"]), threads=2)
+    read, lock = [], threading.Lock()
+    camera = fe._camera
+
+    def recording(i, name):
+        with lock:
+            read.append(i)
+        return camera(i, name)
+
+    fe._camera = recording
+    stream = fe.observations(0, 3)
+    i, _, _ = next(stream)
+    assert i == 0
+    time.sleep(0.3)                               # a helper reading ahead would have started by now
+    with lock:
+        assert set(read) == {0}, read
+    i, _, _ = next(stream)
+    assert i == 1
+    deadline = time.perf_counter() + 20.0         # the helper reads frame 2 while the caller holds 1
+    while time.perf_counter() < deadline:
+        with lock:
+            if 2 in read:
+                break
+        time.sleep(0.01)
+    with lock:
+        assert 2 in read, read
+    assert [t[0] for t in stream] == [2]
+
+
 def test_an_error_in_a_camera_reaches_the_caller(scene, monkeypatch):
     from hybridtrack.errors import InputDataError
 

@@ -169,7 +169,8 @@ class FrontEnd:
         caller tracks the current frame (with 2 threads, the tracking's own workers and one
         helper: never more than one thread over the cores), and the caller, back for the next
         frame, takes the cameras still left, side by side with the helpers; whoever finishes the
-        last camera builds the hull.
+        last camera builds the hull. The run's first frame is the exception: the next frame is
+        read only once the caller is back from it (its tracking is the tracker's global search).
         Without ``prefetch`` a frame's cameras go to ``threads`` workers. Only one frame is held
         ahead: memory stays flat, and a frame's pose follows its last image by at most about two
         frame periods. The observations are the same for any thread count.
@@ -221,10 +222,18 @@ class FrontEnd:
                 item = work.finish()                 # the caller joins in, then takes the frame
                 for r in running:
                     r.result()                       # the helpers' errors are the caller's
-                if i + 1 < stop:
-                    work = _FrameWork(self, i + 1)
+                running = []
+                work = _FrameWork(self, i + 1) if i + 1 < stop else None
+                # Not during the run's first frame: its tracking is the tracker's global search
+                # (many frame periods), and the next frame read meanwhile would wait through it
+                # (its pose 2-5 periods after its images; README, "Speed"). Once it is over,
+                # the caller and the helpers read that frame side by side.
+                if work is not None and i > start:
                     running = [pool.submit(work.help) for _ in range(helpers)]
                 yield emit(i, item)
+                if work is not None and not running:
+                    work.t0 = time.perf_counter()
+                    running = [pool.submit(work.help) for _ in range(helpers)]
 
 
 class _FrameWork:
