@@ -472,3 +472,41 @@ def test_isolation_rule_in_the_core_matches_the_kd_tree():
         _core.hull_dense(pts, 0.0, 3)
     with pytest.raises(InputDataError):
         _core.hull_dense(pts[:, :2].copy(), 60.0, 3)
+
+
+@pytest.mark.parametrize("cfg", [HullConfig(), HullConfig(points_per_view=5000, tangent_step_px=7, boundary_offset_px=1.25),
+                                 HullConfig(boundary_offset_px=0.0, polygon_tolerance_px=0.0)])
+def test_contour_sampling_in_the_core_is_numpys_bit_for_bit(rig, sphere, cylinder, cfg):
+    """_prepare's samples, tangent ends, outward directions and offset polygons, backend "rust"
+    (_core.hull_contour_samples / hull_offset_polygons) against "numpy": equal, not close; on
+    masks with holes, several contours and a silhouette cut by the image border."""
+    from dataclasses import replace
+
+    holed = cylinder["C2"].copy()
+    holed[200:230, 300:330] = 0                    # a hole: a contour with the other sign
+    holed[10:40, 10:60] = 255                      # a second blob
+    cols = np.flatnonzero(sphere["C1"].any(axis=0))
+    clipped = np.ascontiguousarray(sphere["C1"][:, (cols[0] + cols[-1]) // 2:])   # cut by the left border
+    body = _body_masks(rig, *_mid_stride())["C3"]
+    for mask in (sphere["C1"], holed, clipped, body):
+        ref = _prepare(rig["C1"], 0, mask, replace(cfg, backend="numpy"))
+        got = _prepare(rig["C1"], 0, mask, replace(cfg, backend="rust"))
+        assert len(got.samples) > 20
+        for field in ("samples", "outward", "before", "after", "W", "nxt", "edge_normals"):
+            np.testing.assert_array_equal(getattr(got, field), getattr(ref, field), err_msg=field)
+        assert (got.frame is None) == (ref.frame is None)
+    assert _prepare(rig["C1"], 0, clipped, cfg).frame is not None
+
+
+def test_the_core_rejects_malformed_contours():
+    from hybridtrack import _core
+
+    pts = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    with pytest.raises(InputDataError, match="add up"):
+        _core.hull_contour_samples(pts, np.array([3], dtype=np.int64), np.array([1.0]), 4, 1, 0.5, 10, 10)
+    with pytest.raises(InputDataError, match="signs"):
+        _core.hull_offset_polygons(pts, np.array([4], dtype=np.int64), np.array([1.0, -1.0]), 0.5)
+    with pytest.raises(InputDataError, match="negative"):
+        _core.hull_offset_polygons(pts, np.array([-4], dtype=np.int64), np.array([1.0]), 0.5)
+    with pytest.raises(InputDataError):
+        _core.hull_contour_samples(pts[:, :1].copy(), np.array([4], dtype=np.int64), np.array([1.0]), 4, 1, 0.5, 10, 10)

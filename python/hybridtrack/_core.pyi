@@ -32,8 +32,10 @@ __all__ = [
     "default_body",
     "distance_terms",
     "forward_kinematics_batch",
+    "hull_contour_samples",
     "hull_dense",
     "hull_intervals",
+    "hull_offset_polygons",
     "nearest_points",
     "project_points_primitive",
     "refine_boundary",
@@ -116,6 +118,13 @@ def time_nearest_passes(pose: _F, body: _F, points: _F, normals: _F, likelihood:
                         repeats: int = 20) -> tuple[float, float, float, float]:
     """ns per point at pose (25,) over points, normals (S, 3), best of repeats: the scalar twin,
     the pass, the hinted pass, the refinement's pass (nearest points, D and force sums)."""
+
+def hull_contour_samples(points: _F, lengths: NDArray[np.int64], signs: _F, n: int, step: int, offset: float,
+                         width: int, height: int) -> tuple[_F, _F, _F, _F]:
+    """contours points (L, 2), loop lengths (C,), signs (C,) -> samples, outward, before, after (P, 2)."""
+
+def hull_offset_polygons(vertices: _F, lengths: NDArray[np.int64], signs: _F, offset: float) -> _F:
+    """polygons vertices (M, 2), loop lengths (C,), signs (C,) -> (M, 2) moved offset px outwards."""
 
 def hull_dense(points: _F, radius: float, need: int) -> NDArray[np.bool_]:
     """points (S, 3) -> (S,) bool: at least need points (itself included) closer than radius."""

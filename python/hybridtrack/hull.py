@@ -45,7 +45,10 @@ rays whose angle about the epipole can reach it); ``HullConfig(backend="numpy")`
 vectorised NumPy form (``_reference.hull_crossings_all`` + ``hull_first_intervals``), kept as the parity
 reference (tests/test_hull.py: the same points to 1e-6 mm). The isolation rule runs in the core
 too (``_core.hull_dense``: a grid of radius-sized cells, the same test as ``cKDTree``'s k-th
-neighbour within the radius, which the numpy backend keeps). The rest is NumPy and OpenCV;
+neighbour within the radius, which the numpy backend keeps), and so does each view's contour
+sampling and polygon offset (``_core.hull_contour_samples``, ``_core.hull_offset_polygons``:
+the NumPy form's operations in its order, the same bits; ``_samples_numpy`` is the reference).
+The rest is NumPy and OpenCV;
 ``bench/bench_hull.py`` gives the time per frame.
 """
 
@@ -238,10 +241,17 @@ def _outward(tangent: np.ndarray, sign: float) -> np.ndarray:
     return nrm / np.where(norm > 0, norm, 1.0)
 
 
-def _prepare(cam: Camera, index: int, mask: np.ndarray, config: HullConfig) -> _View | None:
-    contours = _contours(mask, config.min_contour_area_px)
-    if not contours:
-        return None
+def _polygon(raw: np.ndarray, config: HullConfig) -> np.ndarray:
+    """The contour ``raw (L, 1, 2)`` int32 simplified to a polygon ``(M, 2)`` float64 pixels."""
+    poly = cv2.approxPolyDP(raw, config.polygon_tolerance_px, True).reshape(-1, 2) if config.polygon_tolerance_px > 0 else raw.reshape(-1, 2)
+    if len(poly) < 3:
+        poly = raw.reshape(-1, 2)
+    return poly.astype(np.float64)
+
+
+def _samples_numpy(contours: list, polys: list, config: HullConfig, w: int, h: int):
+    """``(samples, outward, before, after, vertices)`` of one view's contours (the NumPy form of
+    ``_core.hull_contour_samples`` and ``_core.hull_offset_polygons``, kept as their reference)."""
     lengths = np.array([len(p) for p, _, _ in contours])
     total = int(lengths.sum())
     n = min(config.points_per_view, total)
@@ -255,9 +265,8 @@ def _prepare(cam: Camera, index: int, mask: np.ndarray, config: HullConfig) -> _
     before = np.empty((n, 2))
     after = np.empty((n, 2))
     outward = np.empty((n, 2))
-    verts, nxt = [], []
-    offset = 0
-    for ci, (pts, sign, raw) in enumerate(contours):
+    verts = []
+    for ci, ((pts, sign, _), poly) in enumerate(zip(contours, polys)):
         sel = which == ci
         L = len(pts)
         idx = local[sel]
@@ -267,10 +276,6 @@ def _prepare(cam: Camera, index: int, mask: np.ndarray, config: HullConfig) -> _
         samples[sel] = pts[idx] + shift
         before[sel], after[sel] = b + shift, a + shift
         outward[sel] = out_dir
-        poly = cv2.approxPolyDP(raw, config.polygon_tolerance_px, True).reshape(-1, 2) if config.polygon_tolerance_px > 0 else raw.reshape(-1, 2)
-        if len(poly) < 3:
-            poly = raw.reshape(-1, 2)
-        poly = poly.astype(np.float64)
         if config.boundary_offset_px > 0:
             # Vertex normal: the mean of the two adjacent edges' outward normals.
             e_out = _outward(np.roll(poly, -1, axis=0) - poly, sign)
@@ -278,15 +283,41 @@ def _prepare(cam: Camera, index: int, mask: np.ndarray, config: HullConfig) -> _
             nv = np.linalg.norm(v_out, axis=1, keepdims=True)
             poly = poly + config.boundary_offset_px * v_out / np.where(nv > 1e-9, nv, 1.0)
         verts.append(poly)
-        nxt.append(offset + (np.arange(len(poly)) + 1) % len(poly))
-        offset += len(poly)
-    view = _polygon_view(cam, index, np.concatenate(verts), np.concatenate(nxt))
     # Contour pixels on the image border are where the image ends, not where the person does.
-    h, w = mask.shape
     raw_samples = samples - config.boundary_offset_px * outward
     on_border = (raw_samples[:, 0] < 0.5) | (raw_samples[:, 1] < 0.5) | (raw_samples[:, 0] > w - 1.5) | (raw_samples[:, 1] > h - 1.5)
     keep = ~on_border
-    view.samples, view.outward, view.before, view.after = samples[keep], outward[keep], before[keep], after[keep]
+    return samples[keep], outward[keep], before[keep], after[keep], np.concatenate(verts)
+
+
+def _samples_rust(contours: list, polys: list, config: HullConfig, w: int, h: int):
+    """:func:`_samples_numpy` in the core: the same operations, the same bits."""
+    signs = np.array([sign for _, sign, _ in contours])
+    pts = contours[0][0] if len(contours) == 1 else np.concatenate([p for p, _, _ in contours])
+    samples, outward, before, after = _core.hull_contour_samples(
+        pts, np.array([len(p) for p, _, _ in contours], dtype=np.int64), signs, int(config.points_per_view),
+        int(config.tangent_step_px), float(config.boundary_offset_px), w, h)
+    verts = polys[0] if len(polys) == 1 else np.concatenate(polys)
+    if config.boundary_offset_px > 0:
+        verts = _core.hull_offset_polygons(verts, np.array([len(p) for p in polys], dtype=np.int64), signs,
+                                           float(config.boundary_offset_px))
+    return samples, outward, before, after, verts
+
+
+def _prepare(cam: Camera, index: int, mask: np.ndarray, config: HullConfig) -> _View | None:
+    contours = _contours(mask, config.min_contour_area_px)
+    if not contours:
+        return None
+    h, w = mask.shape
+    polys = [_polygon(raw, config) for _, _, raw in contours]
+    sampler = _samples_rust if config.backend == "rust" else _samples_numpy
+    samples, outward, before, after, verts = sampler(contours, polys, config, w, h)
+    sizes = np.array([len(p) for p in polys])
+    ends = np.cumsum(sizes)
+    nxt = np.arange(int(ends[-1])) + 1
+    nxt[ends - 1] = ends - sizes            # each loop's last vertex goes back to its first
+    view = _polygon_view(cam, index, verts, nxt)
+    view.samples, view.outward, view.before, view.after = samples, outward, before, after
     touches = bool(mask[0].any() or mask[-1].any() or mask[:, 0].any() or mask[:, -1].any())
     if touches and config.beyond_image == "unknown":
         view.frame = _image_frame(cam, w, h)

@@ -553,6 +553,62 @@ fn hull_dense<'py>(py: Python<'py>, points: PyReadonlyArray2<'py, f64>, radius: 
     Ok(Array1::from(out).into_pyarray(py))
 }
 
+/// `(n, 2)` f64 rows as `[x, y]` pairs, or a shape error naming `what`.
+fn pairs(py: Python<'_>, a: &PyReadonlyArray2<'_, f64>, what: &'static str) -> PyResult<Vec<[f64; 2]>> {
+    let (_, v) = rows(py, a, what, 2)?;
+    Ok(v.chunks_exact(2).map(|c| [c[0], c[1]]).collect())
+}
+
+/// `(P, 2)` f64 array of `[x, y]` pairs.
+fn pairs_array<'py>(py: Python<'py>, v: &[[f64; 2]]) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let a = Array2::from_shape_vec((v.len(), 2), v.as_flattened().to_vec()).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    Ok(a.into_pyarray(py))
+}
+
+/// Non-negative loop lengths as `usize`, or an error naming `what`.
+fn loop_lengths(py: Python<'_>, a: &PyReadonlyArray1<'_, i64>, what: &'static str) -> PyResult<Vec<usize>> {
+    vec1(a).into_iter().map(|l| usize::try_from(l).map_err(|_| to_py(py, CoreError::Invalid { what, reason: format!("negative loop length {l}") }))).collect()
+}
+
+/// Visual hull, one view's contour sampling (hull.py's `_prepare`): contours `points: (L, 2)`
+/// pixels, loop `lengths: (C,)`, outward `signs: (C,)`; `n` samples, tangent `step`, boundary
+/// `offset` px, image `width`, `height`. Returns `(samples, outward, before, after)`, each `(P, 2)`.
+#[pyfunction]
+#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+fn hull_contour_samples<'py>(
+    py: Python<'py>,
+    points: PyReadonlyArray2<'py, f64>,
+    lengths: PyReadonlyArray1<'py, i64>,
+    signs: PyReadonlyArray1<'py, f64>,
+    n: usize,
+    step: usize,
+    offset: f64,
+    width: usize,
+    height: usize,
+) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>)> {
+    let p = pairs(py, &points, "hull contour points")?;
+    let l = loop_lengths(py, &lengths, "hull contours")?;
+    let s = vec1(&signs);
+    let out = crate::hull::contour_samples(&p, &l, &s, n, step, offset, width, height).or_py(py)?;
+    Ok((pairs_array(py, &out.samples)?, pairs_array(py, &out.outward)?, pairs_array(py, &out.before)?, pairs_array(py, &out.after)?))
+}
+
+/// Visual hull: polygons `vertices: (M, 2)` pixels (loops of `lengths: (C,)`, outward `signs: (C,)`)
+/// with each vertex moved `offset` px along its normal; `(M, 2)`.
+#[pyfunction]
+fn hull_offset_polygons<'py>(
+    py: Python<'py>,
+    vertices: PyReadonlyArray2<'py, f64>,
+    lengths: PyReadonlyArray1<'py, i64>,
+    signs: PyReadonlyArray1<'py, f64>,
+    offset: f64,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let v = pairs(py, &vertices, "hull polygon vertices")?;
+    let l = loop_lengths(py, &lengths, "hull polygons")?;
+    let out = crate::hull::offset_polygons(&v, &l, &vec1(&signs), offset).or_py(py)?;
+    pairs_array(py, &out)
+}
+
 /// One camera's MOG2 background model (rust/src/segment/mog2.rs) for `(h, w, c)` uint8 images,
 /// `c` 1 or 3: `learn(image, learning_rate=-1)` updates it (negative = automatic rate),
 /// `classify(image)` tests without learning; both return the mask `(h, w)` uint8 (0 background,
@@ -651,6 +707,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(time_nearest_passes, m)?)?;
     m.add_function(wrap_pyfunction!(hull_intervals, m)?)?;
     m.add_function(wrap_pyfunction!(hull_dense, m)?)?;
+    m.add_function(wrap_pyfunction!(hull_contour_samples, m)?)?;
+    m.add_function(wrap_pyfunction!(hull_offset_polygons, m)?)?;
     m.add_function(wrap_pyfunction!(refine_boundary, m)?)?;
     m.add_function(wrap_pyfunction!(project_points_primitive, m)?)?;
     Ok(())

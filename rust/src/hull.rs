@@ -501,6 +501,121 @@ pub fn dense_points(points: &[Vector], radius: f64, need: usize) -> Result<Vec<b
     Ok(out)
 }
 
+/// One view's sampled contour pixels (hull.py's `_prepare`): `samples`, the unit image
+/// directions `outward` from the silhouette, and the tangent chord's ends `before` / `after`,
+/// all moved outwards by the boundary offset; the samples on the image border left out.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ContourSamples {
+    pub samples: Vec<[f64; 2]>,
+    pub outward: Vec<[f64; 2]>,
+    pub before: Vec<[f64; 2]>,
+    pub after: Vec<[f64; 2]>,
+}
+
+/// Unit image normal of travel direction `t` (hull.py's `_outward`): `sign (t.y, -t.x)` over its
+/// length (left as it is when zero). The same operations as the NumPy form, so the same bits.
+#[inline]
+fn outward(t: [f64; 2], sign: f64) -> [f64; 2] {
+    let n = [sign * t[1], sign * (-t[0])];
+    let norm = (n[0] * n[0] + n[1] * n[1]).sqrt();
+    let d = if norm > 0.0 { norm } else { 1.0 };
+    [n[0] / d, n[1] / d]
+}
+
+fn check_loops(what: &'static str, n_points: usize, lengths: &[usize], signs: &[f64]) -> Result<()> {
+    if signs.len() != lengths.len() {
+        return Err(CoreError::Shape { what, expected: format!("{} signs (one per loop)", lengths.len()), got: format!("{}", signs.len()) });
+    }
+    if lengths.iter().sum::<usize>() != n_points || lengths.contains(&0) {
+        return Err(CoreError::Invalid { what, reason: format!("loop lengths {lengths:?} must be >= 1 and add up to the {n_points} points") });
+    }
+    Ok(())
+}
+
+/// `n` contour pixels sampled evenly over the concatenated closed contours `points` (loop `c`
+/// has `lengths[c]` pixels and outward sign `signs[c]`, +1 when the silhouette is on the left of
+/// travel), each with the chord between the pixels `step` before and after it (the tangent), the
+/// outward normal of that chord, everything moved `offset` px along it; samples whose unshifted
+/// pixel lies on the border of the `width x height` image are dropped. Mirrors hull.py's NumPy
+/// sampling operation for operation (tests/test_hull.py: the same bits).
+#[allow(clippy::too_many_arguments)]
+pub fn contour_samples(
+    points: &[[f64; 2]],
+    lengths: &[usize],
+    signs: &[f64],
+    n: usize,
+    step: usize,
+    offset: f64,
+    width: usize,
+    height: usize,
+) -> Result<ContourSamples> {
+    check_loops("hull contours", points.len(), lengths, signs)?;
+    check_finite("hull contour points", points.as_flattened())?;
+    let total = points.len();
+    let n = n.min(total);
+    let mut starts = Vec::with_capacity(lengths.len());
+    let mut acc = 0usize;
+    for &l in lengths {
+        starts.push(acc);
+        acc += l;
+    }
+    let (w, h) = (width as f64, height as f64);
+    let mut out = ContourSamples::default();
+    let mut which = 0usize;
+    for i in 0..n {
+        // The flat index floor((i + 1/2) total / n), then its loop and the place in it.
+        let flat = ((i as f64 + 0.5) * total as f64 / n as f64).floor() as usize;
+        while which + 1 < starts.len() && starts[which + 1] <= flat {
+            which += 1;
+        }
+        let (s0, len) = (starts[which], lengths[which]);
+        let local = flat - s0;
+        let pts = &points[s0..s0 + len];
+        let b = pts[(local + len - step % len) % len];
+        let a = pts[(local + step) % len];
+        let o = outward([a[0] - b[0], a[1] - b[1]], signs[which]);
+        let shift = [offset * o[0], offset * o[1]];
+        let p = pts[local];
+        let sample = [p[0] + shift[0], p[1] + shift[1]];
+        let raw = [sample[0] - offset * o[0], sample[1] - offset * o[1]];
+        if raw[0] < 0.5 || raw[1] < 0.5 || raw[0] > w - 1.5 || raw[1] > h - 1.5 {
+            continue;
+        }
+        out.samples.push(sample);
+        out.outward.push(o);
+        out.before.push([b[0] + shift[0], b[1] + shift[1]]);
+        out.after.push([a[0] + shift[0], a[1] + shift[1]]);
+    }
+    Ok(out)
+}
+
+/// The closed polygons `vertices` (loop `c`: `lengths[c]` vertices, outward sign `signs[c]`)
+/// with every vertex moved `offset` px along its normal, the mean of its two edges' outward
+/// normals (hull.py's polygon offset, the same bits).
+pub fn offset_polygons(vertices: &[[f64; 2]], lengths: &[usize], signs: &[f64], offset: f64) -> Result<Vec<[f64; 2]>> {
+    check_loops("hull polygons", vertices.len(), lengths, signs)?;
+    check_finite("hull polygon vertices", vertices.as_flattened())?;
+    let mut out = Vec::with_capacity(vertices.len());
+    let mut s0 = 0usize;
+    for (&len, &sign) in lengths.iter().zip(signs) {
+        let poly = &vertices[s0..s0 + len];
+        let edge = |k: usize| {
+            let (p, q) = (poly[k], poly[(k + 1) % len]);
+            outward([q[0] - p[0], q[1] - p[1]], sign)
+        };
+        for k in 0..len {
+            let (e, e_prev) = (edge(k), edge((k + len - 1) % len));
+            let v = [e[0] + e_prev[0], e[1] + e_prev[1]];
+            let nv = (v[0] * v[0] + v[1] * v[1]).sqrt();
+            let d = if nv > 1e-9 { nv } else { 1.0 };
+            let p = poly[k];
+            out.push([p[0] + offset * v[0] / d, p[1] + offset * v[1] / d]);
+        }
+        s0 += len;
+    }
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -704,5 +819,31 @@ mod tests {
         assert!(dense_points(&[], 60.0, 3).unwrap().is_empty());
         assert!(dense_points(&pts, 0.0, 3).is_err());
         assert!(dense_points(&[v3(f64::NAN, 0.0, 0.0)], 60.0, 3).is_err());
+    }
+    #[test]
+    fn contour_samples_cover_a_square_and_point_outwards() {
+        // A 10 x 10 square traversed with its interior on the left (sign +1), away from the border.
+        let mut sq = Vec::new();
+        for x in 0..10 { sq.push([20.0 + x as f64, 20.0]); }
+        for y in 0..10 { sq.push([30.0, 20.0 + y as f64]); }
+        for x in 0..10 { sq.push([30.0 - x as f64, 30.0]); }
+        for y in 0..10 { sq.push([20.0, 30.0 - y as f64]); }
+        // Sign +1 puts the outward normal at (dy, -dx): along y = 20 travelling +x that is -y,
+        // away from the square's centre, and so for every side.
+        let s = contour_samples(&sq, &[40], &[1.0], 8, 1, 0.5, 100, 100).unwrap();
+        assert_eq!(s.samples.len(), 8);
+        let c = [25.0, 25.0];
+        for (p, o) in s.samples.iter().zip(&s.outward) {
+            assert!(((o[0] * o[0] + o[1] * o[1]) - 1.0).abs() < 1e-12);
+            assert!((p[0] - c[0]) * o[0] + (p[1] - c[1]) * o[1] > 1.0, "sample {p:?} outward {o:?}");
+        }
+        let polys = offset_polygons(&[[20.0, 20.0], [30.0, 20.0], [30.0, 30.0], [20.0, 30.0]], &[4], &[1.0], 0.5).unwrap();
+        assert_eq!(polys.len(), 4);
+        // Near the border: all samples dropped; more samples than pixels: capped at the pixels.
+        assert!(contour_samples(&sq, &[40], &[1.0], 8, 1, 0.5, 31, 31).unwrap().samples.len() < 8);
+        assert_eq!(contour_samples(&sq, &[40], &[1.0], 100, 1, 0.5, 100, 100).unwrap().samples.len(), 40);
+        assert!(contour_samples(&sq, &[39], &[1.0], 8, 1, 0.5, 100, 100).is_err());
+        assert!(contour_samples(&sq, &[40], &[1.0, 1.0], 8, 1, 0.5, 100, 100).is_err());
+        assert!(offset_polygons(&[[f64::NAN, 0.0]], &[1], &[1.0], 0.5).is_err());
     }
 }
