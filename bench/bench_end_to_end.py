@@ -6,6 +6,7 @@ pose, and peak memory over a long (looped) take.
 
     python bench/bench_end_to_end.py [--frames 120] [--compare /work/wt/base/python] [--repeats 2]
                                      [--long 3000] [--quick] [--out bench/results/end_to_end.txt]
+    python bench/bench_end_to_end.py --stages-only 5 --compare /work/wt/base/python --out bench/results/front_end_stages.txt
 
 Every timed run is a fresh subprocess with one tree's ``python/`` first on ``PYTHONPATH``; with
 ``--compare`` the two trees' runs alternate (this tree, the other, this tree, ...) so that both
@@ -114,6 +115,13 @@ def child(args) -> None:
     prior.body = body
     seq = Sequence.open(args.seq)
     stop = args.frames
+    if args.stages_only:
+        from hybridtrack.tracker import TrackerConfig
+
+        cfg = TrackerConfig()
+        fe = FrontEnd(seq, cfg.silhouettes, cfg.hull)
+        print("RESULT " + json.dumps({"stages_serial_ms": _stages(seq, fe, cfg, min(30, stop))}))
+        return
     if args.long:
         seq, stop = _Looped(seq, args.long), args.long
     tracker = make_tracker(prior, "hybrid", None, args.threads, 0)
@@ -142,10 +150,10 @@ def child(args) -> None:
     print("RESULT " + json.dumps(out))
 
 
-def _run(tree_python: str, seq: Path, out: Path, threads: int, frames: int, long: int = 0) -> dict:
+def _run(tree_python: str, seq: Path, out: Path, threads: int, frames: int, long: int = 0, stages_only: bool = False) -> dict:
     env = dict(os.environ, PYTHONPATH=tree_python)
     cmd = [sys.executable, str(Path(__file__).resolve()), "--child", "--seq", str(seq), "--run-out", str(out),
-           "--threads", str(threads), "--frames", str(frames), "--long", str(long)]
+           "--threads", str(threads), "--frames", str(frames), "--long", str(long)] + (["--stages-only", "1"] if stages_only else [])
     proc = subprocess.run(cmd, env=env, capture_output=True, text=True)
     for line in proc.stdout.splitlines():
         if line.startswith("RESULT "):
@@ -174,6 +182,8 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="60 frames, one repeat, a 600-frame looped take")
     ap.add_argument("--work", default=str(ROOT / "bench" / "work" / "end_to_end"))
     ap.add_argument("--out", default=str(ROOT / "bench" / "results" / "end_to_end.txt"))
+    ap.add_argument("--stages-only", type=int, default=0, metavar="N",
+                    help="only the serial stage CPU times (30 frames), N alternating runs per tree: the figure a loaded machine distorts least")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--seq", help=argparse.SUPPRESS)
     ap.add_argument("--run-out", help=argparse.SUPPRESS)
@@ -188,6 +198,8 @@ def main(argv=None):
     here = str(ROOT / "python")
     trees = {"now": here} | ({"base": str(Path(args.compare).resolve())} if args.compare else {})
     load0 = os.getloadavg()
+    if args.stages_only:
+        return _stages_only(trees, seq_dir, work, args, load0)
     runs: dict[tuple[str, int], list[dict]] = {}
     for rep in range(args.repeats):
         for threads in (1, 2):
@@ -233,6 +245,29 @@ def main(argv=None):
         lines.append(f"  memory: a {long['frames']}-frame looped take (now, 2 threads, after the timed runs): peak RSS "
                      f"{long['peak_rss_mb']:.0f} MB against {now2['peak_rss_mb']:.0f} MB for {now2['frames']} frames "
                      f"({long['steady']:.1f} frames/s there)")
+    report(lines, args.out)
+
+
+def _stages_only(trees: dict, seq_dir: Path, work: Path, args, load0) -> None:
+    """The serial stages' CPU ms per frame, the trees alternating ``args.stages_only`` times; the
+    least of each tree's runs and the ratio to the other tree."""
+    got: dict[str, list[dict]] = {name: [] for name in trees}
+    for rep in range(args.stages_only):
+        for name, tree in trees.items():
+            r = _run(tree, seq_dir, work / f"run_{name}_stages", 1, args.frames, stages_only=True)["stages_serial_ms"]
+            got[name].append(r)
+            print(f"  [{rep}] {name}: " + ", ".join(f"{k} {v:.2f}" for k, v in r.items()), flush=True)
+    least = {name: {k: min(r[k] for r in rs) for k in ("read", "silhouettes", "hull")} for name, rs in got.items()}
+    load1 = os.getloadavg()
+    lines = [f"front-end stages one after another on one thread, CPU ms per frame (30 frames of the generated walk, 7 x 640 x 480), "
+             f"{args.stages_only} alternating runs per tree, the least; load average {load0[0]:.1f} at start, {load1[0]:.1f} at the end"]
+    for name, st in least.items():
+        lines.append(f"  {name:4s} read 7 JPEGs {st['read']:.2f}, silhouettes {st['silhouettes']:.2f}, hull {st['hull']:.2f}, "
+                     f"front end {sum(st.values()):.2f}")
+    if "base" in least:
+        n, b = least["now"], least["base"]
+        lines.append("  now against base: " + ", ".join(f"{k} {n[k] / b[k]:.3f}x" for k in n)
+                     + f", front end {sum(n.values()) / sum(b.values()):.3f}x")
     report(lines, args.out)
 
 

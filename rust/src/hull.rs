@@ -603,12 +603,11 @@ pub fn offset_polygons(vertices: &[[f64; 2]], lengths: &[usize], signs: &[f64], 
             let (p, q) = (poly[k], poly[(k + 1) % len]);
             outward([q[0] - p[0], q[1] - p[1]], sign)
         };
-        for k in 0..len {
+        for (k, p) in poly.iter().enumerate() {
             let (e, e_prev) = (edge(k), edge((k + len - 1) % len));
             let v = [e[0] + e_prev[0], e[1] + e_prev[1]];
             let nv = (v[0] * v[0] + v[1] * v[1]).sqrt();
             let d = if nv > 1e-9 { nv } else { 1.0 };
-            let p = poly[k];
             out.push([p[0] + offset * v[0] / d, p[1] + offset * v[1] / d]);
         }
         s0 += len;
