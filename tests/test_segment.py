@@ -117,3 +117,65 @@ def test_boundary_refinement_bad_shapes_are_input_errors():
         _core.refine_boundary(np.zeros((4, 6), np.uint8), np.zeros((4, 5, 3), np.uint8), mean, var, 1, 9.0, True, 0.5, True, 4.0)
     with pytest.raises(InputDataError, match="background mean"):
         _core.refine_boundary(np.zeros((4, 5), np.uint8), np.zeros((4, 5, 1), np.uint8), mean, var, 1, 9.0, True, 0.5, True, 4.0)
+
+
+def test_halving_is_opencvs_area_resize():
+    # The core's 2 x 2 means (Mog2.foreground(halve=True)) against cv2.resize INTER_AREA to half,
+    # through a model whose first mode explains nothing (every pixel takes the full test) and
+    # one learned from the image itself: the same masks as classify on OpenCV's half image.
+    rng = np.random.default_rng(SEED + 7)
+    for shape in [(48, 64, 3), (30, 98, 3), (40, 36)]:
+        img = rng.integers(0, 256, size=shape, dtype=np.uint8)
+        half = cv2.resize(img, (shape[1] // 2, shape[0] // 2), interpolation=cv2.INTER_AREA)
+        for bg in (rng.integers(0, 256, size=half.shape, dtype=np.uint8), half):
+            model = RustMog2(3, 200, 9.0, True, 0.5)
+            for _ in range(5):
+                model.apply(bg, learningRate=-1)
+            labels = model.apply(half, learningRate=0)
+            want = np.where(labels == 255, 255, 0).astype(np.uint8)
+            got = model.foreground(img, halve=True)
+            assert got.dtype == np.uint8 and np.array_equal(got, want)
+            assert np.array_equal(model.foreground(half), want)
+    with pytest.raises(InputDataError, match="MOG2 image"):
+        model.foreground(img[:-2], halve=True)
+    with pytest.raises(InputDataError, match="before any background"):
+        RustMog2(3, 200, 9.0, True, 0.5).foreground(img)
+
+
+def test_upsampled_refinement_is_opencvs_linear_resize_then_the_refinement(scene):
+    # Repeating each half-resolution pixel over its 2 x 2 block is cv2.resize INTER_LINEAR
+    # thresholded at 127, for 0/255 masks: random masks (every neighbourhood occurs), with the
+    # band's refinement on top, and the empty mask.
+    backgrounds, frames = scene
+    model = BackgroundModel(SilhouetteConfig()).fit(["cam"], {"cam": backgrounds})
+    mean, var = model.full_res_["cam"]
+    c = model.config
+    rng = np.random.default_rng(SEED + 8)
+    for half in (np.where(rng.random((H // 2, W // 2)) < 0.5, 255, 0).astype(np.uint8), np.zeros((H // 2, W // 2), np.uint8)):
+        up = cv2.threshold(cv2.resize(half, (W, H), interpolation=cv2.INTER_LINEAR), 127, 255, cv2.THRESH_BINARY)[1]
+        assert np.array_equal(np.repeat(np.repeat(half, 2, axis=0), 2, axis=1), up)
+        args = (c.band_px, c.var_threshold, c.shadows, c.shadow_threshold, c.mixed_pixels, 4.0)
+        a = _core.refine_boundary(up, frames[0], mean, var, *args)
+        b = _core.refine_boundary(half, frames[0], mean, var, *args, True)
+        assert np.array_equal(a, b)
+    with pytest.raises(InputDataError, match="boundary mask"):
+        _core.refine_boundary(half[:-1], frames[0], mean, var, *args, True)
+
+
+@pytest.mark.parametrize("config", [SilhouetteConfig(), SilhouetteConfig(shadows=False, band_px=2),
+                                    SilhouetteConfig(refine_boundary=False), SilhouetteConfig(mixed_pixels=False)],
+                         ids=["default", "no-shadows-band-2", "unrefined", "no-mixed-pixels"])
+def test_the_fused_chain_is_the_step_by_step_chain(scene, config):
+    # segment_one's fused path (the core halves, tests and refines from the half-resolution
+    # mask) against _segment_chain (OpenCV's resizes and thresholds between the stages): the
+    # same bytes, colour and grey, and an odd-sized image takes the step-by-step chain.
+    backgrounds, frames = scene
+    model = BackgroundModel(config).fit(["cam"], {"cam": backgrounds})
+    for img in frames:
+        a = model.segment_one("cam", img)
+        assert np.array_equal(a, model._segment_chain("cam", img)) and a.any()
+    grey = BackgroundModel(config).fit(["cam"], {"cam": [cv2.cvtColor(f, cv2.COLOR_BGR2GRAY) for f in backgrounds]})
+    img = cv2.cvtColor(frames[1], cv2.COLOR_BGR2GRAY)
+    assert np.array_equal(grey.segment_one("cam", img), grey._segment_chain("cam", img))
+    odd = BackgroundModel(config).fit(["cam"], {"cam": [f[:-1, :-1] for f in backgrounds]})
+    assert np.array_equal(odd.segment_one("cam", frames[0][:-1, :-1]), odd._segment_chain("cam", frames[0][:-1, :-1]))

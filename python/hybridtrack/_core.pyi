@@ -124,8 +124,9 @@ def hull_intervals(origin: _F, directions: _F, rotations: _F, translations: _F, 
 
 def refine_boundary(mask: NDArray[np.uint8], image: NDArray[np.uint8], mean: NDArray[np.float32],
                     variance: NDArray[np.float32], band_px: int, var_threshold: float, shadows: bool,
-                    shadow_threshold: float, mixed_pixels: bool, var_min: float) -> NDArray[np.uint8]:
-    """mask (h, w) 0/255 with its boundary decided again from image (h, w, c), mean (h, w, c), variance (h, w)."""
+                    shadow_threshold: float, mixed_pixels: bool, var_min: float, upsample: bool = False) -> NDArray[np.uint8]:
+    """mask (h, w) 0/255 with its boundary decided again from image (h, w, c), mean (h, w, c), variance (h, w);
+    upsample: mask (h/2, w/2), repeated over 2 x 2 blocks first."""
 
 @final
 class Mog2:
@@ -138,6 +139,8 @@ class Mog2:
         """Learn one frame (negative rate, the default -1, = automatic); its mask before the update."""
     def classify(self, image: NDArray[np.uint8]) -> NDArray[np.uint8]:
         """The mask of image against the model, which is left unchanged."""
+    def foreground(self, image: NDArray[np.uint8], halve: bool = False) -> NDArray[np.uint8]:
+        """255 where classify says foreground, else 0; halve: image (2h, 2w, c), 2 x 2 area-averaged first."""
     @property
     def shape(self) -> tuple[int, int, int]: ...
     @property

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import _core
+from .errors import InputDataError
 
 
 class RustMog2:
@@ -32,3 +33,12 @@ class RustMog2:
         if learningRate == 0 and self._model.frames > 0:
             return self._model.classify(img)
         return self._model.learn(img, float(learningRate))
+
+    def foreground(self, image: np.ndarray, halve: bool = False) -> np.ndarray:
+        """255 where ``apply(image, 0)`` gives 255, else 0 (shadows are background), from a
+        fitted model; ``halve``: ``image`` is twice the model's size and is halved first
+        (2 x 2 area means, ``cv2.resize(..., INTER_AREA)``'s bytes), all in one pass in the core."""
+        if self._model is None or self._model.frames == 0:
+            raise InputDataError("RustMog2.foreground called before any background frame was learned")
+        img = np.ascontiguousarray(image if image.ndim == 3 else image[:, :, None], dtype=np.uint8)
+        return self._model.foreground(img, bool(halve))

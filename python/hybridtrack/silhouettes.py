@@ -292,6 +292,24 @@ class BackgroundModel:
         img = _as_image(image, name)
         if img.shape != self.shapes_[name]:
             raise SequenceError(f"image of camera {name!r} has shape {img.shape}, its background frames {self.shapes_[name]}")
+        sub = self.subtractors_[name]
+        h, w = img.shape[:2]
+        if self.config.scale == 0.5 and h % 2 == 0 and w % 2 == 0 and hasattr(sub, "foreground"):
+            # The core's fused chain, the same bytes as _segment_chain's (tests/test_segment.py):
+            # the frame halved (2 x 2 area means = cv2.resize INTER_AREA to exactly half) and
+            # tested in one pass, foreground only (shadows are background); the mask's boundary
+            # band refined straight from the half-resolution mask (repeated over 2 x 2 blocks =
+            # cv2.resize INTER_LINEAR to full size thresholded at 127, for a 0/255 mask).
+            m = clean_mask(sub.foreground(img, halve=True), self.config, 0.5)
+            if name in self.full_res_:
+                return self._refine(m, img, *self.full_res_[name], upsample=True)
+            up = cv2.resize(m, (w, h), interpolation=cv2.INTER_LINEAR)
+            return cv2.threshold(up, 127, 255, cv2.THRESH_BINARY)[1]
+        return self._segment_chain(name, img)
+
+    def _segment_chain(self, name: str, img: np.ndarray) -> np.ndarray:
+        """:meth:`segment_one` step by step (OpenCV's resizes and thresholds between the stages): the
+        reference of the fused chain, and the path for other scales, odd sizes and OpenCV's backend."""
         fg = self.subtractors_[name].apply(self._resize(img), learningRate=0)
         # Shadows (127) are background. (cv2.threshold: the same 0/255 as np.where, 5x faster.)
         m = cv2.threshold(fg, 200, 255, cv2.THRESH_BINARY)[1]
@@ -304,21 +322,27 @@ class BackgroundModel:
                 m = self._refine(m, img, *self.full_res_[name])
         return m
 
-    def _refine(self, mask: np.ndarray, img: np.ndarray, mean: np.ndarray, var: np.ndarray) -> np.ndarray:
+    def _refine(self, mask: np.ndarray, img: np.ndarray, mean: np.ndarray, var: np.ndarray,
+                upsample: bool = False) -> np.ndarray:
         """Re-decide the pixels near the boundary of ``mask`` at full resolution.
 
         Foreground when ``|x - mu|^2 > var_threshold * var`` (MOG2's test against its one
         Gaussian), unless it is a shadow: brightness ratio ``a = x.mu / mu.mu`` in
         ``[shadow_threshold, 1]`` and ``|x - a mu|^2 < var_threshold * var * a^2`` (MOG2's test).
+        ``upsample`` (backend ``"rust"``): ``mask`` is the half-resolution 0/255 mask, upsampled
+        in the core (each pixel over its 2 x 2 block: see :meth:`segment_one`).
         """
         c = self.config
         if c.backend == "rust":
             # The core's (rust/src/segment/band.rs): the same masks bit for bit (the same f32
             # operations in the same order, exact integer box sums), the GIL released.
-            h, w = mask.shape
+            h, w = img.shape[:2]
             image = np.ascontiguousarray(img.reshape(h, w, -1))
             return _core.refine_boundary(np.ascontiguousarray(mask), image, mean, var, c.band_px, c.var_threshold,
-                                         c.shadows, c.shadow_threshold, c.mixed_pixels, _VAR_MIN)
+                                         c.shadows, c.shadow_threshold, c.mixed_pixels, _VAR_MIN, upsample)
+        if upsample:
+            h, w = img.shape[:2]
+            mask = cv2.threshold(cv2.resize(mask, (w, h), interpolation=cv2.INTER_LINEAR), 127, 255, cv2.THRESH_BINARY)[1]
         return self._refine_numpy(mask, img, mean, var)
 
     def _refine_numpy(self, mask: np.ndarray, img: np.ndarray, mean: np.ndarray, var: np.ndarray) -> np.ndarray:

@@ -27,7 +27,7 @@ use crate::math::Vector;
 use crate::nearest::shapes::{project_points_shape, Shape};
 use crate::nearest::PosedBody;
 use crate::refine::{RefineConfig, RefineProblem, Solver};
-use crate::segment::{refine_boundary as core_refine_boundary, BandConfig, Mog2, Mog2Config, Planes};
+use crate::segment::{refine_boundary as core_refine_boundary, refine_boundary_upsampled, BandConfig, Mog2, Mog2Config, Planes};
 
 /// `CoreError` -> `hybridtrack.errors.InputDataError` (a `ValueError`), or a plain `ValueError`
 /// if the Python package cannot be imported.
@@ -475,8 +475,10 @@ fn default_body<'py>(py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
 /// The boundary of `mask: (h, w)` uint8 0/255 decided again at full resolution
 /// (rust/src/segment/band.rs) from `image: (h, w, c)` uint8 and the background's
 /// `mean: (h, w, c)`, `variance: (h, w)` float32, all C-contiguous. Returns the mask `(h, w)`.
+/// With `upsample`, `mask` is `(h/2, w/2)` 0/255 and is first repeated over 2 x 2 blocks (for
+/// such a mask, `cv2.resize` to `(w, h)` with `INTER_LINEAR` thresholded at 127: the same bytes).
 #[pyfunction]
-#[pyo3(signature = (mask, image, mean, variance, band_px, var_threshold, shadows, shadow_threshold, mixed_pixels, var_min))]
+#[pyo3(signature = (mask, image, mean, variance, band_px, var_threshold, shadows, shadow_threshold, mixed_pixels, var_min, upsample=false))]
 #[allow(clippy::too_many_arguments)]
 fn refine_boundary<'py>(
     py: Python<'py>,
@@ -490,13 +492,16 @@ fn refine_boundary<'py>(
     shadow_threshold: f32,
     mixed_pixels: bool,
     var_min: f32,
+    upsample: bool,
 ) -> PyResult<Bound<'py, PyArray2<u8>>> {
     let shape = image.as_array().shape().to_vec();
     let strided = |_| to_py(py, CoreError::Shape { what: "boundary refinement inputs", expected: "C-contiguous arrays".into(), got: "a strided view".into() });
     let (m, im, mu, var) = (mask.as_slice().map_err(strided)?, image.as_slice().map_err(strided)?, mean.as_slice().map_err(strided)?, variance.as_slice().map_err(strided)?);
     let planes = Planes { height: shape[0], width: shape[1], channels: shape[2], image: im, mean: mu, variance: var };
     let config = BandConfig { band_px, var_threshold, shadows, shadow_threshold, mixed_pixels, var_min };
-    let out = py.detach(|| core_refine_boundary(m, &planes, &config)).or_py(py)?;
+    let out = py
+        .detach(|| if upsample { refine_boundary_upsampled(m, &planes, &config) } else { core_refine_boundary(m, &planes, &config) })
+        .or_py(py)?;
     let a = Array2::from_shape_vec((shape[0], shape[1]), out).map_err(|e| PyValueError::new_err(e.to_string()))?;
     Ok(a.into_pyarray(py))
 }
@@ -591,6 +596,16 @@ impl PyMog2 {
         let bytes = image_bytes(py, &image)?;
         let inner = &self.inner;
         let mask = py.detach(|| inner.classify(bytes)).or_py(py)?;
+        self.mask_array(py, mask)
+    }
+
+    /// 255 where `classify` says foreground, else 0; with `halve`, `image` is `(2 h, 2 w, c)`
+    /// and is averaged over 2 x 2 blocks first (`cv2.resize(..., INTER_AREA)` to half, the same bytes).
+    #[pyo3(signature = (image, halve=false))]
+    fn foreground<'py>(&self, py: Python<'py>, image: PyReadonlyArray3<'py, u8>, halve: bool) -> PyResult<Bound<'py, PyArray2<u8>>> {
+        let bytes = image_bytes(py, &image)?;
+        let inner = &self.inner;
+        let mask = py.detach(|| inner.foreground(bytes, halve)).or_py(py)?;
         self.mask_array(py, mask)
     }
 

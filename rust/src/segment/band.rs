@@ -71,7 +71,8 @@ type Rect = (usize, usize, usize, usize);
 
 /// Min and max of `mask` (`width` columns) over the square window of half-width `r` about every
 /// pixel of `out`, the window clipped to `clip` (OpenCV's erode and dilate ignore the outside);
-/// `out` lies within `clip`. Row-major over `out`. Separable: rows first, then columns.
+/// `out` lies within `clip`. Row-major over `out`. Separable: rows first (the window as `2 r`
+/// shifted copies of the row, whole slices at a time), then columns.
 fn window_min_max(mask: &[u8], width: usize, out: Rect, clip: Rect, r: usize) -> (Vec<u8>, Vec<u8>) {
     let (oy0, oy1, ox0, ox1) = out;
     let (cy0, cy1, cx0, cx1) = clip;
@@ -80,16 +81,29 @@ fn window_min_max(mask: &[u8], width: usize, out: Rect, clip: Rect, r: usize) ->
     let mut hmin = vec![0u8; (hy1 - hy0) * ow];
     let mut hmax = vec![0u8; (hy1 - hy0) * ow];
     for y in hy0..hy1 {
-        let row = &mask[y * width + cx0..y * width + cx1];
+        let row = &mask[y * width..(y + 1) * width];
         let o = (y - hy0) * ow;
         let (hmn, hmx) = (&mut hmin[o..o + ow], &mut hmax[o..o + ow]);
-        for (i, x) in (ox0..ox1).enumerate() {
-            let j = x - cx0;
-            let win = &row[j.saturating_sub(r)..(j + r + 1).min(row.len())];
-            // One pass for both (an empty window cannot occur: x lies within the clip).
-            let (mn, mx) = win.iter().fold((u8::MAX, u8::MIN), |(mn, mx), &v| (mn.min(v), mx.max(v)));
-            hmn[i] = mn;
-            hmx[i] = mx;
+        hmn.copy_from_slice(&row[ox0..ox1]);
+        hmx.copy_from_slice(&row[ox0..ox1]);
+        for s in 1..=r {
+            // The neighbour s to the left (x - s >= cx0), then s to the right (x + s < cx1).
+            let a = ox0.max(cx0 + s);
+            if a < ox1 {
+                let pairs = hmn[a - ox0..].iter_mut().zip(hmx[a - ox0..].iter_mut());
+                for ((mn, mx), &v) in pairs.zip(&row[a - s..ox1 - s]) {
+                    *mn = (*mn).min(v);
+                    *mx = (*mx).max(v);
+                }
+            }
+            let b = ox1.min(cx1.saturating_sub(s));
+            if b > ox0 {
+                let pairs = hmn[..b - ox0].iter_mut().zip(hmx[..b - ox0].iter_mut());
+                for ((mn, mx), &v) in pairs.zip(&row[ox0 + s..b + s]) {
+                    *mn = (*mn).min(v);
+                    *mx = (*mx).max(v);
+                }
+            }
         }
     }
     let mut lo = vec![u8::MAX; (oy1 - oy0) * ow];
@@ -112,39 +126,89 @@ fn window_min_max(mask: &[u8], width: usize, out: Rect, clip: Rect, r: usize) ->
 
 /// The bounding rectangle of the non-zero pixels of `mask`, or `None`.
 fn bounding_rect(mask: &[u8], height: usize, width: usize) -> Option<Rect> {
-    // An OR over the row (vectorised) rather than an early-exit search.
+    // ORs over whole rows (vectorised) rather than early-exit searches: the rows first, then
+    // the columns from the OR of the rows in between.
     let any = |row: &[u8]| row.iter().fold(0u8, |a, &v| a | v) != 0;
-    let rows = || (0..height).map(|y| &mask[y * width..(y + 1) * width]);
-    let y0 = rows().position(any)?;
-    let y1 = height - rows().rev().position(any).unwrap_or(0);
-    let mut x0 = width;
-    let mut x1 = 0;
-    for row in rows().take(y1).skip(y0) {
-        if let Some(a) = row.iter().position(|&v| v != 0) {
-            x0 = x0.min(a);
-            x1 = x1.max(width - row.iter().rev().position(|&v| v != 0).unwrap_or(0));
+    let y0 = mask.chunks_exact(width).position(any)?;
+    let y1 = height - mask.chunks_exact(width).rev().position(any).unwrap_or(0);
+    let mut cols = vec![0u8; width];
+    for row in mask[y0 * width..y1 * width].chunks_exact(width) {
+        for (a, &v) in cols.iter_mut().zip(row) {
+            *a |= v;
         }
     }
+    let x0 = cols.iter().position(|&v| v != 0)?;
+    let x1 = width - cols.iter().rev().position(|&v| v != 0).unwrap_or(0);
     Some((y0, y1, x0, x1))
 }
 
 /// `mask` (0/255, `h x w`) with its boundary band decided again; see the module's doc.
 pub fn refine_boundary(mask: &[u8], planes: &Planes<'_>, config: &BandConfig) -> Result<Vec<u8>> {
     planes.check(mask)?;
-    let (h, w, ch) = (planes.height, planes.width, planes.channels);
-    let b = config.band_px;
     let mut out = mask.to_vec();
-    // The band: where the dilation and the erosion differ, within b of the mask's bounding box.
-    let Some((y0, y1, x0, x1)) = bounding_rect(mask, h, w) else {
+    if let Some(rect) = bounding_rect(mask, planes.height, planes.width) {
+        refine_in_place(&mut out, rect, planes, config);
+    }
+    Ok(out)
+}
+
+/// [`refine_boundary`] of the half-resolution `half` (`h/2 x w/2`, `h` and `w` even) upsampled
+/// to the planes' size by repeating each pixel over its 2 x 2 block. For a 0/255 mask that is
+/// `cv2.resize(half, (w, h), INTER_LINEAR)` thresholded at 127 (the nearest source pixel has
+/// weight 9/16, the other three 7/16 together: the result is >= 143 exactly where the nearest is
+/// 255, <= 112 elsewhere); tests/test_segment.py checks it against OpenCV.
+pub fn refine_boundary_upsampled(half: &[u8], planes: &Planes<'_>, config: &BandConfig) -> Result<Vec<u8>> {
+    let (h, w) = (planes.height, planes.width);
+    if h % 2 != 0 || w % 2 != 0 || half.len() != (h / 2) * (w / 2) {
+        return Err(CoreError::Shape {
+            what: "boundary mask",
+            expected: format!("({}, {}) for a ({h}, {w}) image of even size", h / 2, w / 2),
+            got: format!("{} values", half.len()),
+        });
+    }
+    let mut out = vec![0u8; h * w];
+    planes.check(&out)?;
+    let (hw, ww) = (h / 2, w / 2);
+    let Some((y0, y1, x0, x1)) = bounding_rect(half, hw, ww) else {
         return Ok(out);
     };
+    // Outside the bounding rectangle both are 0.
+    for y in y0..y1 {
+        let src = &half[y * ww + x0..y * ww + x1];
+        let row = &mut out[2 * y * w + 2 * x0..2 * y * w + 2 * x1];
+        for (pair, &v) in row.chunks_exact_mut(2).zip(src) {
+            pair[0] = v;
+            pair[1] = v;
+        }
+        out.copy_within(2 * y * w + 2 * x0..2 * y * w + 2 * x1, (2 * y + 1) * w + 2 * x0);
+    }
+    refine_in_place(&mut out, (2 * y0, 2 * y1, 2 * x0, 2 * x1), planes, config);
+    Ok(out)
+}
+
+/// The band of `mask` (bounding rectangle `rect`) decided again, in place: every decision reads
+/// the mask as it came in (the band's pixels are written last).
+fn refine_in_place(mask: &mut [u8], rect: Rect, planes: &Planes<'_>, config: &BandConfig) {
+    let (h, w, ch) = (planes.height, planes.width, planes.channels);
+    let b = config.band_px;
+    let (y0, y1, x0, x1) = rect;
+    // The band: where the dilation and the erosion differ, within b of the mask's bounding box.
     let region = (y0.saturating_sub(b), (y1 + b).min(h), x0.saturating_sub(b), (x1 + b).min(w));
     let (lo, hi) = window_min_max(mask, w, region, (0, h, 0, w), b);
     let rw = region.3 - region.2;
-    let band: Vec<(usize, usize)> =
-        (0..lo.len()).filter(|&i| lo[i] != hi[i]).map(|i| (region.0 + i / rw, region.2 + i % rw)).collect();
+    let mut band: Vec<(usize, usize)> = Vec::new();
+    for (i, (l, u)) in lo.chunks_exact(rw).zip(hi.chunks_exact(rw)).enumerate() {
+        // 32 pixels at a time (an OR of XORs, vectorised): most of the region is inside or
+        // outside, not in the band.
+        for (k, (lc, uc)) in l.chunks(32).zip(u.chunks(32)).enumerate() {
+            if lc.iter().zip(uc).fold(0u8, |acc, (p, q)| acc | (p ^ q)) != 0 {
+                let x = region.2 + 32 * k;
+                band.extend(lc.iter().zip(uc).enumerate().filter(|(_, (p, q))| p != q).map(|(t, _)| (region.0 + i, x + t)));
+            }
+        }
+    }
     if band.is_empty() {
-        return Ok(out);
+        return;
     }
     let vt = config.var_threshold;
     let pixel = |y: usize, x: usize| -> [f32; 3] {
@@ -189,14 +253,13 @@ pub fn refine_boundary(mask: &[u8], planes: &Planes<'_>, config: &BandConfig) ->
         mostly_person(mask, planes, config, &band, &mut fg);
     }
     for (&(y, x), &f) in band.iter().zip(&fg) {
-        out[y * w + x] = if f { 255 } else { 0 };
+        mask[y * w + x] = if f { 255 } else { 0 };
     }
-    Ok(out)
 }
 
 /// `fg &= (the person covers at least half of the pixel)` where that can be told.
 fn mostly_person(mask: &[u8], planes: &Planes<'_>, config: &BandConfig, band: &[(usize, usize)], fg: &mut [bool]) {
-    let (h, w, ch) = (planes.height, planes.width, planes.channels);
+    let (h, w) = (planes.height, planes.width);
     let b = config.band_px;
     let r = 2 * b + 3;
     let (y0, y1) = (band.iter().map(|p| p.0).min().unwrap_or(0), band.iter().map(|p| p.0).max().unwrap_or(0) + 1);
@@ -204,57 +267,86 @@ fn mostly_person(mask: &[u8], planes: &Planes<'_>, config: &BandConfig, band: &[
     let crop = (y0.saturating_sub(r), (y1 + r).min(h), x0.saturating_sub(r), (x1 + r).min(w));
     let (cy0, cy1, cx0, cx1) = crop;
     let (ch_, cw) = (cy1 - cy0, cx1 - cx0);
-    // Integral images (one row and column of zeros in front) of the sure person pixels (the
-    // mask eroded within the crop) and of their colours.
+    // One integral image (a row and a column of zeros in front) of the sure person pixels (the
+    // mask eroded within the crop) and of their colours, packed per pixel: [count, c0, c1, c2].
     let stride = cw + 1;
-    let mut count = vec![0u32; (ch_ + 1) * stride];
-    let mut colour = vec![0u32; (ch_ + 1) * stride * ch];
     let (eroded, _) = window_min_max(mask, w, crop, crop, b);
+    // The table lives in a per-thread scratch buffer (about 0.6 MB for a standing person at
+    // 640 x 480): a fresh zeroed one per call costs more than the sums themselves. Every cell
+    // read below is written first: row 0 and column 0 here, the others by the row loop.
+    SCRATCH.with_borrow_mut(|table| {
+        let len = (ch_ + 1) * stride;
+        if table.len() < len {
+            table.resize(len, [0u32; 4]);
+        }
+        let table = &mut table[..len];
+        table[..stride].fill([0u32; 4]);
+        for row in table.chunks_exact_mut(stride) {
+            row[0] = [0u32; 4];
+        }
+        integral_and_test(table, &eroded, planes, config, crop, band, fg);
+    });
+}
+
+thread_local! {
+    static SCRATCH: std::cell::RefCell<Vec<[u32; 4]>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// `mostly_person`'s integral image of `eroded` over `crop` (in `table`), then its test at the band's pixels.
+fn integral_and_test(table: &mut [[u32; 4]], eroded: &[u8], planes: &Planes<'_>, config: &BandConfig, crop: Rect, band: &[(usize, usize)], fg: &mut [bool]) {
+    let (w, ch) = (planes.width, planes.channels);
+    let r = 2 * config.band_px + 3;
+    let (cy0, cy1, cx0, cx1) = crop;
+    let (ch_, cw) = (cy1 - cy0, cx1 - cx0);
+    let stride = cw + 1;
     // Row by row: a running sum along the row plus the row above (the same whole numbers as
-    // the four-term recurrence, with no index checks in the inner loop).
-    let mut run = [0u32; 3];
+    // the four-term recurrence, exact in any order).
     for yy in 0..ch_ {
-        let (above, here) = count.split_at_mut((yy + 1) * stride);
-        let (above, here) = (&above[yy * stride..], &mut here[..stride]);
-        let (cabove, chere) = colour.split_at_mut((yy + 1) * stride * ch);
-        let (cabove, chere) = (&cabove[yy * stride * ch..], &mut chere[..stride * ch]);
+        let (above, here) = table.split_at_mut((yy + 1) * stride);
+        let (above, here) = (&above[yy * stride + 1..], &mut here[1..stride]);
         let sure_row = &eroded[yy * cw..(yy + 1) * cw];
         let y = cy0 + yy;
         let img_row = &planes.image[(y * w + cx0) * ch..(y * w + cx1) * ch];
-        let mut n_run = 0u32;
-        run[..ch].fill(0);
-        for xx in 0..cw {
-            let sure = u32::from(sure_row[xx] > 0);
-            n_run += sure;
-            here[xx + 1] = n_run + above[xx + 1];
-            for c in 0..ch {
-                run[c] += sure * u32::from(img_row[xx * ch + c]);
-                chere[(xx + 1) * ch + c] = run[c] + cabove[(xx + 1) * ch + c];
+        let mut run = [0u32; 4];
+        let cells = here.iter_mut().zip(above).zip(sure_row);
+        if ch == 3 {
+            for (((cell, up), &sure), px) in cells.zip(img_row.chunks_exact(3)) {
+                let s = u32::from(sure > 0);
+                run[0] += s;
+                run[1] += s * u32::from(px[0]);
+                run[2] += s * u32::from(px[1]);
+                run[3] += s * u32::from(px[2]);
+                *cell = [run[0] + up[0], run[1] + up[1], run[2] + up[2], run[3] + up[3]];
+            }
+        } else {
+            for (((cell, up), &sure), &px) in cells.zip(img_row) {
+                let s = u32::from(sure > 0);
+                run[0] += s;
+                run[1] += s * u32::from(px);
+                *cell = [run[0] + up[0], run[1] + up[1], 0, 0];
             }
         }
     }
-    let boxed = |table: &[u32], c: usize, k: usize, y: usize, x: usize| -> f32 {
-        // The (2r + 1)^2 window about (y, x), crop coordinates, clipped to the crop.
-        let (ya, yb) = (y.saturating_sub(r), (y + r + 1).min(ch_));
-        let (xa, xb) = (x.saturating_sub(r), (x + r + 1).min(cw));
-        let at = |yy: usize, xx: usize| table[(yy * stride + xx) * k + c];
-        (at(yb, xb) + at(ya, xa) - at(ya, xb) - at(yb, xa)) as f32
-    };
     let vt = config.var_threshold;
     for (&(y, x), f) in band.iter().zip(fg.iter_mut()) {
         let (ly, lx) = (y - cy0, x - cx0);
-        let n = boxed(&count, 0, 1, ly, lx);
-        let p = y * w + x;
-        let mu = &planes.mean[p * ch..(p + 1) * ch];
+        // The (2r + 1)^2 window about (y, x), crop coordinates, clipped to the crop.
+        let (ya, yb) = (ly.saturating_sub(r), (ly + r + 1).min(ch_));
+        let (xa, xb) = (lx.saturating_sub(r), (lx + r + 1).min(cw));
+        let (p, q, u, v) = (table[yb * stride + xb], table[ya * stride + xa], table[ya * stride + xb], table[yb * stride + xa]);
+        let boxed = |k: usize| (p[k] + q[k] - u[k] - v[k]) as f32;
+        let n = boxed(0);
+        let pix = y * w + x;
+        let mu = &planes.mean[pix * ch..(pix + 1) * ch];
         let (mut dd, mut dot) = (0.0f32, 0.0f32);
         let mut dv = [0.0f32; 3];
         for c in 0..ch {
-            let fc = boxed(&colour, c, ch, ly, lx) / n.max(1.0);
+            let fc = boxed(1 + c) / n.max(1.0);
             dv[c] = fc - mu[c];
             dd += dv[c] * dv[c];
         }
         for c in 0..ch {
-            dot += (f32::from(planes.image[p * ch + c]) - mu[c]) * dv[c];
+            dot += (f32::from(planes.image[pix * ch + c]) - mu[c]) * dv[c];
         }
         let alpha = dot / dd.max(1e-6);
         let decided = n >= 1.0 && dd > vt * 4.0 * config.var_min;

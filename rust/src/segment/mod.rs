@@ -10,6 +10,6 @@
 pub mod band;
 pub mod mog2;
 
-pub use band::{refine_boundary, BandConfig, Planes};
+pub use band::{refine_boundary, refine_boundary_upsampled, BandConfig, Planes};
 
 pub use mog2::{Mog2, Mog2Config, BACKGROUND, FOREGROUND, SHADOW};
