@@ -198,12 +198,13 @@ fn refine_in_place(mask: &mut [u8], rect: Rect, planes: &Planes<'_>, config: &Ba
     let rw = region.3 - region.2;
     let mut band: Vec<(usize, usize)> = Vec::new();
     for (i, (l, u)) in lo.chunks_exact(rw).zip(hi.chunks_exact(rw)).enumerate() {
-        // 32 pixels at a time (an OR of XORs, vectorised): most of the region is inside or
-        // outside, not in the band.
+        // 32 pixels at a time: a bit per pixel where the two differ (vectorised), then the set
+        // bits in order; most of the region is inside or outside, not in the band.
         for (k, (lc, uc)) in l.chunks(32).zip(u.chunks(32)).enumerate() {
-            if lc.iter().zip(uc).fold(0u8, |acc, (p, q)| acc | (p ^ q)) != 0 {
-                let x = region.2 + 32 * k;
-                band.extend(lc.iter().zip(uc).enumerate().filter(|(_, (p, q))| p != q).map(|(t, _)| (region.0 + i, x + t)));
+            let mut bits = lc.iter().zip(uc).enumerate().fold(0u32, |acc, (t, (p, q))| acc | (u32::from(p != q) << t));
+            while bits != 0 {
+                band.push((region.0 + i, region.2 + 32 * k + bits.trailing_zeros() as usize));
+                bits &= bits - 1;
             }
         }
     }
@@ -303,27 +304,29 @@ fn integral_and_test(table: &mut [[u32; 4]], eroded: &[u8], planes: &Planes<'_>,
     // the four-term recurrence, exact in any order).
     for yy in 0..ch_ {
         let (above, here) = table.split_at_mut((yy + 1) * stride);
-        let (above, here) = (&above[yy * stride + 1..], &mut here[1..stride]);
+        let (above, here) = (&above[yy * stride + 1..(yy + 1) * stride], &mut here[1..stride]);
         let sure_row = &eroded[yy * cw..(yy + 1) * cw];
         let y = cy0 + yy;
         let img_row = &planes.image[(y * w + cx0) * ch..(y * w + cx1) * ch];
-        let mut run = [0u32; 4];
-        let cells = here.iter_mut().zip(above).zip(sure_row);
+        let (mut n, mut c0, mut c1, mut c2) = (0u32, 0u32, 0u32, 0u32);
         if ch == 3 {
-            for (((cell, up), &sure), px) in cells.zip(img_row.chunks_exact(3)) {
-                let s = u32::from(sure > 0);
-                run[0] += s;
-                run[1] += s * u32::from(px[0]);
-                run[2] += s * u32::from(px[1]);
-                run[3] += s * u32::from(px[2]);
-                *cell = [run[0] + up[0], run[1] + up[1], run[2] + up[2], run[3] + up[3]];
+            for x in 0..cw {
+                // All ones where sure, else zero: the pixel's colour or nothing, no branch.
+                let m = 0u32.wrapping_sub(u32::from(sure_row[x] > 0));
+                n += m & 1;
+                c0 += m & u32::from(img_row[3 * x]);
+                c1 += m & u32::from(img_row[3 * x + 1]);
+                c2 += m & u32::from(img_row[3 * x + 2]);
+                let up = above[x];
+                here[x] = [n + up[0], c0 + up[1], c1 + up[2], c2 + up[3]];
             }
         } else {
-            for (((cell, up), &sure), &px) in cells.zip(img_row) {
-                let s = u32::from(sure > 0);
-                run[0] += s;
-                run[1] += s * u32::from(px);
-                *cell = [run[0] + up[0], run[1] + up[1], 0, 0];
+            for x in 0..cw {
+                let m = 0u32.wrapping_sub(u32::from(sure_row[x] > 0));
+                n += m & 1;
+                c0 += m & u32::from(img_row[x]);
+                let up = above[x];
+                here[x] = [n + up[0], c0 + up[1], 0, 0];
             }
         }
     }
