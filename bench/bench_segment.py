@@ -8,16 +8,17 @@ whether the two trees' masks are the same bytes.
 Every timed run is a fresh subprocess with one tree's ``python/`` first on ``PYTHONPATH``; the
 trees alternate (this tree, the other, this tree, ...) so that both see the same machine, and
 the figure quoted for each is its least CPU time (``time.thread_time`` around each camera's
-``segment_one``; one thread, OpenCV's threads off). Each frame's images are read just before
-they are segmented, as the pipeline does. A run hashes every mask it makes: equal hashes mean
-bit-identical silhouettes. This tree's run also splits its time over the fused chain's stages
-(the core's halve-and-test, OpenCV's contour clean-up, the core's upsampled boundary
-refinement) and checks the fused chain against its step-by-step reference
+``segment_one``; one thread, OpenCV's threads off). Each camera's image is read just before it
+is segmented, as the pipeline's front end does (``FrontEnd._camera``). A run hashes every mask
+it makes: equal hashes mean bit-identical silhouettes. This tree's run also splits its time over
+the fused chain's stages (the core's halve-and-test, OpenCV's contour clean-up, the core's
+upsampled boundary refinement) and checks the fused chain against its step-by-step reference
 (``BackgroundModel._segment_chain``) on every view.
 
 Data: the end-to-end bench's generated walk (bench/bench_end_to_end.py's ``_sequence``: a
-procedural walk, seed 2, rendered by hybridtrack.synth into the default 7-camera rig). Nothing
-is fitted or tuned on it; the claims are speed and byte equality only, not accuracy.
+procedural walk, seed 2, rendered by hybridtrack.synth into the default 7-camera rig). No
+setting was tuned on it (the background model is fitted on its empty-scene frames, as in use);
+the claims are speed and byte equality only, not accuracy.
 """
 
 from __future__ import annotations
@@ -51,9 +52,8 @@ def child(args) -> None:
     per_camera = []
     digest = hashlib.sha256()
     for i in range(args.frames):
-        frame = seq.read_frame(i)
         for n in names:
-            img = frame.images[n]
+            img, _ = seq.read_camera(i, n)
             t0 = time.thread_time()
             mask = model.segment_one(n, img)
             per_camera.append(time.thread_time() - t0)
@@ -75,8 +75,8 @@ def _stages(seq, model, frames: int) -> dict:
     t = {"halve_and_test": 0.0, "clean": 0.0, "refine_upsampled": 0.0}
     same = views = 0
     for i in range(frames):
-        frame = seq.read_frame(i)
-        for n, img in frame.images.items():
+        for n in seq.camera_names:
+            img, _ = seq.read_camera(i, n)
             sub = model.subtractors_[n]
             t0 = time.thread_time()
             fg = sub.foreground(img, halve=True)

@@ -149,12 +149,12 @@ def clean_mask(mask: np.ndarray, config: SilhouetteConfig, scale: float = 1.0) -
     if hierarchy is None:
         return m
     parent = hierarchy[0][:, 3]
-    # Area enclosed by the contour through the boundary pixels' centres, plus the half pixel
-    # around it (perimeter / 2 + 1): a pixel-count estimate, also for thin or tiny regions.
-    area = np.array([cv2.contourArea(c) + 0.5 * cv2.arcLength(c, True) + 1.0 for c in contours])
     outer = np.flatnonzero(parent < 0)
     holes = np.flatnonzero(parent >= 0)
-    a_out = area[outer]
+    # Area enclosed by the contour through the boundary pixels' centres, plus the half pixel
+    # around it (perimeter / 2 + 1): a pixel-count estimate, also for thin or tiny regions.
+    # (Outer contours only: the holes' own estimate is below, for the kept components' holes.)
+    a_out = np.array([cv2.contourArea(contours[i]) + 0.5 * cv2.arcLength(contours[i], True) + 1.0 for i in outer])
     keep = a_out >= config.min_component_area_px * area_scale
     if config.keep == "largest":
         keep &= np.arange(len(a_out)) == int(np.argmax(a_out))
@@ -166,9 +166,9 @@ def clean_mask(mask: np.ndarray, config: SilhouetteConfig, scale: float = 1.0) -
     if config.max_hole_area_px > 0 and len(holes):
         # Hole contours trace the person's pixels around the hole: the hole's own area is about
         # the enclosed area minus the half pixel of boundary inside it.
-        hole_area = np.array([cv2.contourArea(contours[i]) - 0.5 * cv2.arcLength(contours[i], True) for i in holes])
-        small = [contours[i] for i, a, p in zip(holes, hole_area, parent[holes])
-                 if a <= config.max_hole_area_px * area_scale and p in set(outer[keep].tolist())]
+        kept = set(outer[keep].tolist())
+        small = [contours[i] for i, p in zip(holes.tolist(), parent[holes].tolist()) if p in kept
+                 and cv2.contourArea(contours[i]) - 0.5 * cv2.arcLength(contours[i], True) <= config.max_hole_area_px * area_scale]
         if small:
             cv2.drawContours(out, small, -1, 255, thickness=cv2.FILLED)
     return out

@@ -4,8 +4,13 @@
 //! reference: `SilhouetteConfig(backend="opencv")`; tests/test_segment.py compares the masks).
 //!
 //! `band.rs` decides the mask's boundary band again at full resolution (silhouettes.py's
-//! `BackgroundModel._refine`, its NumPy reference). `mog2.rs` holds the model; it knows nothing of Python or of threads: a frame's cameras are
-//! segmented side by side by the caller (the front end's scheduler), one model per camera.
+//! `BackgroundModel._refine`, its NumPy reference). `Mog2::foreground` and
+//! `refine_boundary_upsampled` make silhouettes.py's default chain (half resolution) two calls
+//! with OpenCV's contour clean-up between them: the frame halved and tested in one pass, the
+//! boundary refined straight from the half-resolution mask; the same bytes as OpenCV's resizes
+//! and thresholds between the stages (tests/test_segment.py). `mog2.rs` holds the model; it
+//! knows nothing of Python or of threads: a frame's cameras are segmented side by side by the
+//! caller (the front end's scheduler), one model per camera.
 
 pub mod band;
 pub mod mog2;
