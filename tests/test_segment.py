@@ -12,7 +12,7 @@ import pytest
 from hybridtrack import _core
 from hybridtrack._segment import RustMog2
 from hybridtrack.errors import InputDataError
-from hybridtrack.silhouettes import BackgroundModel, SilhouetteConfig, iou
+from hybridtrack.silhouettes import BackgroundModel, SilhouetteConfig, _packed, iou
 
 from test_silhouettes import H, NOISE, SEED, W, _background, _frame, _person_mask
 
@@ -155,11 +155,16 @@ def test_upsampled_refinement_is_opencvs_linear_resize_then_the_refinement(scene
         up = cv2.threshold(cv2.resize(half, (W, H), interpolation=cv2.INTER_LINEAR), 127, 255, cv2.THRESH_BINARY)[1]
         assert np.array_equal(np.repeat(np.repeat(half, 2, axis=0), 2, axis=1), up)
         args = (c.band_px, c.var_threshold, c.shadows, c.shadow_threshold, c.mixed_pixels, 4.0)
-        a = _core.refine_boundary(up, frames[0], mean, var, *args)
-        b = _core.refine_boundary(half, frames[0], mean, var, *args, True)
+        packed = _packed(mean, var)   # the fitted planes: one (h, w, 4) array, variance last
+        assert packed is not None and packed.shape == (H, W, 4)
+        a = _core.refine_boundary(up, frames[0], np.ascontiguousarray(mean), np.ascontiguousarray(var), *args)
+        b = _core.refine_boundary(half, frames[0], packed, None, *args, True)
         assert np.array_equal(a, b)
+        assert np.array_equal(a, _core.refine_boundary(up, frames[0], packed, None, *args))
     with pytest.raises(InputDataError, match="boundary mask"):
-        _core.refine_boundary(half[:-1], frames[0], mean, var, *args, True)
+        _core.refine_boundary(half[:-1], frames[0], packed, None, *args, True)
+    with pytest.raises(InputDataError, match="background mean"):
+        _core.refine_boundary(up, frames[0], np.ascontiguousarray(mean), None, *args)
 
 
 @pytest.mark.parametrize("config", [SilhouetteConfig(), SilhouetteConfig(shadows=False, band_px=2),

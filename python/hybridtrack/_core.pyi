@@ -123,10 +123,11 @@ def hull_intervals(origin: _F, directions: _F, rotations: _F, translations: _F, 
     (normalised), next (M,), offsets (V + 1,), complement (V,) -> first interval t0, t1 (P,) in >= need cones."""
 
 def refine_boundary(mask: NDArray[np.uint8], image: NDArray[np.uint8], mean: NDArray[np.float32],
-                    variance: NDArray[np.float32], band_px: int, var_threshold: float, shadows: bool,
+                    variance: NDArray[np.float32] | None, band_px: int, var_threshold: float, shadows: bool,
                     shadow_threshold: float, mixed_pixels: bool, var_min: float, upsample: bool = False) -> NDArray[np.uint8]:
     """mask (h, w) 0/255 with its boundary decided again from image (h, w, c), mean (h, w, c), variance (h, w);
-    upsample: mask (h/2, w/2), repeated over 2 x 2 blocks first."""
+    variance None: mean (h, w, c + 1), each pixel's variance after its mean; upsample: mask (h/2, w/2),
+    repeated over 2 x 2 blocks first."""
 
 @final
 class Mog2:

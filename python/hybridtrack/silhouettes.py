@@ -179,11 +179,31 @@ _VAR_MIN, _VAR_MAX = 4.0, 75.0
 
 
 def _gaussian_background(frames: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """Per-pixel mean (h, w, c) float32 and isotropic variance (h, w), clamped like MOG2's."""
+    """Per-pixel mean (h, w, c) float32 and isotropic variance (h, w), clamped like MOG2's: two
+    views of one (h, w, c + 1) array, each pixel's variance after its mean (the boundary
+    refinement then reads both with one gather per pixel: :func:`_packed`)."""
     stack = np.stack([f.reshape(f.shape[0], f.shape[1], -1) for f in frames]).astype(np.float32)
     mean = stack.mean(axis=0)
     var = stack.var(axis=0).mean(axis=2) if len(frames) > 1 else np.full(stack.shape[1:3], 15.0, np.float32)
-    return mean, np.clip(var, _VAR_MIN, _VAR_MAX).astype(np.float32)
+    c = mean.shape[2]
+    packed = np.empty(mean.shape[:2] + (c + 1,), np.float32)
+    packed[..., :c] = mean
+    packed[..., c] = np.clip(var, _VAR_MIN, _VAR_MAX)
+    return packed[..., :c], packed[..., c]
+
+
+def _packed(mean: np.ndarray, var: np.ndarray) -> np.ndarray | None:
+    """The (h, w, c + 1) array that ``mean`` and ``var`` view (as :func:`_gaussian_background`
+    makes them), or None."""
+    p = mean.base
+    if (p is None or var.base is not p or not isinstance(p, np.ndarray) or p.dtype != np.float32 or p.ndim != 3
+            or not p.flags.c_contiguous or p.shape != mean.shape[:2] + (mean.shape[2] + 1,)):
+        return None
+    c = mean.shape[2]
+    at = p.__array_interface__["data"][0]
+    if mean.__array_interface__["data"][0] != at or var.__array_interface__["data"][0] != at + 4 * c:
+        return None
+    return p
 
 
 def _as_image(img, name: str) -> np.ndarray:
@@ -338,7 +358,9 @@ class BackgroundModel:
             # operations in the same order, exact integer box sums), the GIL released.
             h, w = img.shape[:2]
             image = np.ascontiguousarray(img.reshape(h, w, -1))
-            return _core.refine_boundary(np.ascontiguousarray(mask), image, mean, var, c.band_px, c.var_threshold,
+            packed = _packed(mean, var)
+            planes = (packed, None) if packed is not None else (np.ascontiguousarray(mean), np.ascontiguousarray(var))
+            return _core.refine_boundary(np.ascontiguousarray(mask), image, *planes, c.band_px, c.var_threshold,
                                          c.shadows, c.shadow_threshold, c.mixed_pixels, _VAR_MIN, upsample)
         if upsample:
             h, w = img.shape[:2]

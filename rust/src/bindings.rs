@@ -474,8 +474,9 @@ fn default_body<'py>(py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
 
 /// The boundary of `mask: (h, w)` uint8 0/255 decided again at full resolution
 /// (rust/src/segment/band.rs) from `image: (h, w, c)` uint8 and the background's
-/// `mean: (h, w, c)`, `variance: (h, w)` float32, all C-contiguous. Returns the mask `(h, w)`.
-/// With `upsample`, `mask` is `(h/2, w/2)` 0/255 and is first repeated over 2 x 2 blocks (for
+/// `mean: (h, w, c)`, `variance: (h, w)` float32, all C-contiguous, or with `variance=None`,
+/// `mean: (h, w, c + 1)`, each pixel's variance after its mean (one gather per band pixel).
+/// Returns the mask `(h, w)`. With `upsample`, `mask` is `(h/2, w/2)` 0/255 and is first repeated over 2 x 2 blocks (for
 /// such a mask, `cv2.resize` to `(w, h)` with `INTER_LINEAR` thresholded at 127: the same bytes).
 #[pyfunction]
 #[pyo3(signature = (mask, image, mean, variance, band_px, var_threshold, shadows, shadow_threshold, mixed_pixels, var_min, upsample=false))]
@@ -485,7 +486,7 @@ fn refine_boundary<'py>(
     mask: PyReadonlyArray2<'py, u8>,
     image: PyReadonlyArray3<'py, u8>,
     mean: PyReadonlyArray3<'py, f32>,
-    variance: PyReadonlyArray2<'py, f32>,
+    variance: Option<PyReadonlyArray2<'py, f32>>,
     band_px: usize,
     var_threshold: f32,
     shadows: bool,
@@ -496,8 +497,12 @@ fn refine_boundary<'py>(
 ) -> PyResult<Bound<'py, PyArray2<u8>>> {
     let shape = image.as_array().shape().to_vec();
     let strided = |_| to_py(py, CoreError::Shape { what: "boundary refinement inputs", expected: "C-contiguous arrays".into(), got: "a strided view".into() });
-    let (m, im, mu, var) = (mask.as_slice().map_err(strided)?, image.as_slice().map_err(strided)?, mean.as_slice().map_err(strided)?, variance.as_slice().map_err(strided)?);
-    let planes = Planes { height: shape[0], width: shape[1], channels: shape[2], image: im, mean: mu, variance: var };
+    let (m, im, mu) = (mask.as_slice().map_err(strided)?, image.as_slice().map_err(strided)?, mean.as_slice().map_err(strided)?);
+    let (h, w, c) = (shape[0], shape[1], shape[2]);
+    let planes = match &variance {
+        Some(v) => Planes::separate(h, w, c, im, mu, v.as_slice().map_err(strided)?),
+        None => Planes::packed(h, w, c, im, mu),
+    };
     let config = BandConfig { band_px, var_threshold, shadows, shadow_threshold, mixed_pixels, var_min };
     let out = py
         .detach(|| if upsample { refine_boundary_upsampled(m, &planes, &config) } else { core_refine_boundary(m, &planes, &config) })

@@ -29,19 +29,44 @@ pub struct BandConfig {
     pub var_min: f32,
 }
 
-/// One camera's full-resolution planes: `image (h, w, c)` uint8, the background's `mean (h, w, c)`
-/// and isotropic `variance (h, w)`, row-major.
+/// One camera's full-resolution planes: `image (h, w, c)` uint8, the background's mean (`c`
+/// floats per pixel) and isotropic variance, row-major: either two arrays, `mean (h, w, c)` and
+/// `variance (h, w)` ([`Planes::separate`]), or one, `(h, w, c + 1)` with the variance after each
+/// pixel's mean ([`Planes::packed`]: one cache line for both at the band's scattered pixels).
 #[derive(Clone, Copy, Debug)]
 pub struct Planes<'a> {
     pub height: usize,
     pub width: usize,
     pub channels: usize,
     pub image: &'a [u8],
+    /// Pixel `p`'s mean at `mean[p * mean_stride..][..channels]`, its variance at
+    /// `variance[p * var_stride]`.
     pub mean: &'a [f32],
     pub variance: &'a [f32],
+    pub mean_stride: usize,
+    pub var_stride: usize,
 }
 
-impl Planes<'_> {
+impl<'a> Planes<'a> {
+    /// `mean (h, w, c)` and `variance (h, w)`.
+    pub fn separate(height: usize, width: usize, channels: usize, image: &'a [u8], mean: &'a [f32], variance: &'a [f32]) -> Self {
+        Self { height, width, channels, image, mean, variance, mean_stride: channels, var_stride: 1 }
+    }
+
+    /// `background (h, w, c + 1)`: each pixel's mean, then its variance.
+    pub fn packed(height: usize, width: usize, channels: usize, image: &'a [u8], background: &'a [f32]) -> Self {
+        let variance = background.get(channels..).unwrap_or(&[]);
+        Self { height, width, channels, image, mean: background, variance, mean_stride: channels + 1, var_stride: channels + 1 }
+    }
+
+    fn mean_at(&self, p: usize) -> &[f32] {
+        &self.mean[p * self.mean_stride..p * self.mean_stride + self.channels]
+    }
+
+    fn var_at(&self, p: usize) -> f32 {
+        self.variance[p * self.var_stride]
+    }
+
     fn check(&self, mask: &[u8]) -> Result<()> {
         let (h, w, c) = (self.height, self.width, self.channels);
         let bad = |what: &'static str, expected: usize, got: usize| {
@@ -56,11 +81,13 @@ impl Planes<'_> {
         if self.image.len() != h * w * c {
             return bad("boundary image", h * w * c, self.image.len());
         }
-        if self.mean.len() != h * w * c {
-            return bad("background mean", h * w * c, self.mean.len());
+        let packed = self.mean_stride == c + 1;
+        let (mean_len, var_len) = if packed { (h * w * (c + 1), h * w * (c + 1) - c) } else { (h * w * c, h * w) };
+        if self.mean.len() != mean_len || !(self.mean_stride == c || packed) {
+            return bad("background mean", mean_len, self.mean.len());
         }
-        if self.variance.len() != h * w {
-            return bad("background variance", h * w, self.variance.len());
+        if self.variance.len() != var_len || self.var_stride != if packed { c + 1 } else { 1 } {
+            return bad("background variance", var_len, self.variance.len());
         }
         Ok(())
     }
@@ -224,8 +251,8 @@ fn refine_in_place(mask: &mut [u8], rect: Rect, planes: &Planes<'_>, config: &Ba
         .map(|&(y, x)| {
             let p = y * w + x;
             let xv = pixel(y, x);
-            let mu = &planes.mean[p * ch..(p + 1) * ch];
-            let v = planes.variance[p];
+            let mu = planes.mean_at(p);
+            let v = planes.var_at(p);
             let mut d2 = 0.0f32;
             for c in 0..ch {
                 let d = xv[c] - mu[c];
@@ -340,7 +367,7 @@ fn integral_and_test(table: &mut [[u32; 4]], eroded: &[u8], planes: &Planes<'_>,
         let boxed = |k: usize| (p[k] + q[k] - u[k] - v[k]) as f32;
         let n = boxed(0);
         let pix = y * w + x;
-        let mu = &planes.mean[pix * ch..(pix + 1) * ch];
+        let mu = planes.mean_at(pix);
         let (mut dd, mut dot) = (0.0f32, 0.0f32);
         let mut dv = [0.0f32; 3];
         for c in 0..ch {
@@ -384,13 +411,18 @@ mod tests {
                 mask[y * w + x] = 255;
             }
         }
-        let planes = Planes { height: h, width: w, channels: 3, image: &image, mean: &mean, variance: &variance };
+        let planes = Planes::separate(h, w, 3, &image, &mean, &variance);
         let out = refine_boundary(&mask, &planes, &cfg()).unwrap();
         for y in 0..h {
             for x in 0..w {
                 assert_eq!(out[y * w + x] == 255, (10..20).contains(&x), "pixel ({y}, {x})");
             }
         }
+        // The same planes packed (mean then variance per pixel): the same mask.
+        let background: Vec<f32> = mean.chunks_exact(3).zip(&variance).flat_map(|(m, &v)| [m[0], m[1], m[2], v]).collect();
+        let packed = Planes::packed(h, w, 3, &image, &background);
+        assert_eq!(refine_boundary(&mask, &packed, &cfg()).unwrap(), out);
+        assert!(refine_boundary(&mask, &Planes::packed(h, w, 3, &image, &background[1..]), &cfg()).is_err());
     }
 
     #[test]
@@ -399,7 +431,7 @@ mod tests {
         let image = vec![0u8; h * w];
         let mean = vec![0.0f32; h * w];
         let variance = vec![4.0f32; h * w];
-        let planes = Planes { height: h, width: w, channels: 1, image: &image, mean: &mean, variance: &variance };
+        let planes = Planes::separate(h, w, 1, &image, &mean, &variance);
         assert_eq!(refine_boundary(&vec![0; h * w], &planes, &cfg()).unwrap(), vec![0; h * w]);
         assert!(refine_boundary(&[0; 3], &planes, &cfg()).is_err());
         let bad = Planes { channels: 2, ..planes };
