@@ -149,12 +149,12 @@ def clean_mask(mask: np.ndarray, config: SilhouetteConfig, scale: float = 1.0) -
     if hierarchy is None:
         return m
     parent = hierarchy[0][:, 3]
-    # Area enclosed by the contour through the boundary pixels' centres, plus the half pixel
-    # around it (perimeter / 2 + 1): a pixel-count estimate, also for thin or tiny regions.
-    area = np.array([cv2.contourArea(c) + 0.5 * cv2.arcLength(c, True) + 1.0 for c in contours])
     outer = np.flatnonzero(parent < 0)
     holes = np.flatnonzero(parent >= 0)
-    a_out = area[outer]
+    # Area enclosed by the contour through the boundary pixels' centres, plus the half pixel
+    # around it (perimeter / 2 + 1): a pixel-count estimate, also for thin or tiny regions.
+    # (Outer contours only: the holes' own estimate is below, for the kept components' holes.)
+    a_out = np.array([cv2.contourArea(contours[i]) + 0.5 * cv2.arcLength(contours[i], True) + 1.0 for i in outer])
     keep = a_out >= config.min_component_area_px * area_scale
     if config.keep == "largest":
         keep &= np.arange(len(a_out)) == int(np.argmax(a_out))
@@ -166,9 +166,9 @@ def clean_mask(mask: np.ndarray, config: SilhouetteConfig, scale: float = 1.0) -
     if config.max_hole_area_px > 0 and len(holes):
         # Hole contours trace the person's pixels around the hole: the hole's own area is about
         # the enclosed area minus the half pixel of boundary inside it.
-        hole_area = np.array([cv2.contourArea(contours[i]) - 0.5 * cv2.arcLength(contours[i], True) for i in holes])
-        small = [contours[i] for i, a, p in zip(holes, hole_area, parent[holes])
-                 if a <= config.max_hole_area_px * area_scale and p in set(outer[keep].tolist())]
+        kept = set(outer[keep].tolist())
+        small = [contours[i] for i, p in zip(holes.tolist(), parent[holes].tolist()) if p in kept
+                 and cv2.contourArea(contours[i]) - 0.5 * cv2.arcLength(contours[i], True) <= config.max_hole_area_px * area_scale]
         if small:
             cv2.drawContours(out, small, -1, 255, thickness=cv2.FILLED)
     return out
@@ -179,11 +179,31 @@ _VAR_MIN, _VAR_MAX = 4.0, 75.0
 
 
 def _gaussian_background(frames: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """Per-pixel mean (h, w, c) float32 and isotropic variance (h, w), clamped like MOG2's."""
+    """Per-pixel mean (h, w, c) float32 and isotropic variance (h, w), clamped like MOG2's: two
+    views of one (h, w, c + 1) array, each pixel's variance after its mean (the boundary
+    refinement then reads both with one gather per pixel: :func:`_packed`)."""
     stack = np.stack([f.reshape(f.shape[0], f.shape[1], -1) for f in frames]).astype(np.float32)
     mean = stack.mean(axis=0)
     var = stack.var(axis=0).mean(axis=2) if len(frames) > 1 else np.full(stack.shape[1:3], 15.0, np.float32)
-    return mean, np.clip(var, _VAR_MIN, _VAR_MAX).astype(np.float32)
+    c = mean.shape[2]
+    packed = np.empty(mean.shape[:2] + (c + 1,), np.float32)
+    packed[..., :c] = mean
+    packed[..., c] = np.clip(var, _VAR_MIN, _VAR_MAX)
+    return packed[..., :c], packed[..., c]
+
+
+def _packed(mean: np.ndarray, var: np.ndarray) -> np.ndarray | None:
+    """The (h, w, c + 1) array that ``mean`` and ``var`` view (as :func:`_gaussian_background`
+    makes them), or None."""
+    p = mean.base
+    if (p is None or var.base is not p or not isinstance(p, np.ndarray) or p.dtype != np.float32 or p.ndim != 3
+            or not p.flags.c_contiguous or p.shape != mean.shape[:2] + (mean.shape[2] + 1,)):
+        return None
+    c = mean.shape[2]
+    at = p.__array_interface__["data"][0]
+    if mean.__array_interface__["data"][0] != at or var.__array_interface__["data"][0] != at + 4 * c:
+        return None
+    return p
 
 
 def _as_image(img, name: str) -> np.ndarray:
@@ -292,6 +312,24 @@ class BackgroundModel:
         img = _as_image(image, name)
         if img.shape != self.shapes_[name]:
             raise SequenceError(f"image of camera {name!r} has shape {img.shape}, its background frames {self.shapes_[name]}")
+        sub = self.subtractors_[name]
+        h, w = img.shape[:2]
+        if self.config.scale == 0.5 and h % 2 == 0 and w % 2 == 0 and hasattr(sub, "foreground"):
+            # The core's fused chain, the same bytes as _segment_chain's (tests/test_segment.py):
+            # the frame halved (2 x 2 area means = cv2.resize INTER_AREA to exactly half) and
+            # tested in one pass, foreground only (shadows are background); the mask's boundary
+            # band refined straight from the half-resolution mask (repeated over 2 x 2 blocks =
+            # cv2.resize INTER_LINEAR to full size thresholded at 127, for a 0/255 mask).
+            m = clean_mask(sub.foreground(img, halve=True), self.config, 0.5)
+            if name in self.full_res_:
+                return self._refine(m, img, *self.full_res_[name], upsample=True)
+            up = cv2.resize(m, (w, h), interpolation=cv2.INTER_LINEAR)
+            return cv2.threshold(up, 127, 255, cv2.THRESH_BINARY)[1]
+        return self._segment_chain(name, img)
+
+    def _segment_chain(self, name: str, img: np.ndarray) -> np.ndarray:
+        """:meth:`segment_one` step by step (OpenCV's resizes and thresholds between the stages): the
+        reference of the fused chain, and the path for other scales, odd sizes and OpenCV's backend."""
         fg = self.subtractors_[name].apply(self._resize(img), learningRate=0)
         # Shadows (127) are background. (cv2.threshold: the same 0/255 as np.where, 5x faster.)
         m = cv2.threshold(fg, 200, 255, cv2.THRESH_BINARY)[1]
@@ -304,21 +342,29 @@ class BackgroundModel:
                 m = self._refine(m, img, *self.full_res_[name])
         return m
 
-    def _refine(self, mask: np.ndarray, img: np.ndarray, mean: np.ndarray, var: np.ndarray) -> np.ndarray:
+    def _refine(self, mask: np.ndarray, img: np.ndarray, mean: np.ndarray, var: np.ndarray,
+                upsample: bool = False) -> np.ndarray:
         """Re-decide the pixels near the boundary of ``mask`` at full resolution.
 
         Foreground when ``|x - mu|^2 > var_threshold * var`` (MOG2's test against its one
         Gaussian), unless it is a shadow: brightness ratio ``a = x.mu / mu.mu`` in
         ``[shadow_threshold, 1]`` and ``|x - a mu|^2 < var_threshold * var * a^2`` (MOG2's test).
+        ``upsample`` (backend ``"rust"``): ``mask`` is the half-resolution 0/255 mask, upsampled
+        in the core (each pixel over its 2 x 2 block: see :meth:`segment_one`).
         """
         c = self.config
         if c.backend == "rust":
             # The core's (rust/src/segment/band.rs): the same masks bit for bit (the same f32
             # operations in the same order, exact integer box sums), the GIL released.
-            h, w = mask.shape
+            h, w = img.shape[:2]
             image = np.ascontiguousarray(img.reshape(h, w, -1))
-            return _core.refine_boundary(np.ascontiguousarray(mask), image, mean, var, c.band_px, c.var_threshold,
-                                         c.shadows, c.shadow_threshold, c.mixed_pixels, _VAR_MIN)
+            packed = _packed(mean, var)
+            planes = (packed, None) if packed is not None else (np.ascontiguousarray(mean), np.ascontiguousarray(var))
+            return _core.refine_boundary(np.ascontiguousarray(mask), image, *planes, c.band_px, c.var_threshold,
+                                         c.shadows, c.shadow_threshold, c.mixed_pixels, _VAR_MIN, upsample)
+        if upsample:
+            h, w = img.shape[:2]
+            mask = cv2.threshold(cv2.resize(mask, (w, h), interpolation=cv2.INTER_LINEAR), 127, 255, cv2.THRESH_BINARY)[1]
         return self._refine_numpy(mask, img, mean, var)
 
     def _refine_numpy(self, mask: np.ndarray, img: np.ndarray, mean: np.ndarray, var: np.ndarray) -> np.ndarray:
