@@ -20,8 +20,10 @@ a 7-camera studio, 640 x 480, 60 Hz), then seen under the conditions users meet:
   renderer is not changed. Three conditions see the same carved masks: ``occluder`` gives the
   hull the bollard's image masks (what ``SEQ/occluders/<camera>.png`` does; the
   occlusion-aware hull of :mod:`hybridtrack.occlusion`), ``occluder estimated`` masks estimated
-  from the take itself (:func:`hybridtrack.occlusion.estimate_occluders`), ``occluder
-  unmasked`` nothing (the plain visual hull, which carves the legs away).
+  from the take itself as ``track`` does by default when the sequence has no ``occluders/``
+  (:func:`hybridtrack.occlusion.estimate_occluders` on the frames
+  :func:`hybridtrack.occlusion.occluders_for` picks), ``occluder unmasked`` nothing (``track
+  --occluders none``: the plain visual hull, which carves the legs away).
 
 Every method is self-initialised. The motion prior is trained on another actor than the test
 (held out): walking trains on CMU subject 35 and tests on CMU subject 07; jogging trains on HDM05
@@ -230,10 +232,10 @@ def observations(motion: str, test, work: Path, n_frames: int) -> dict:
     from hybridtrack.cameras import Rig
     from hybridtrack.frames import Observation
     from hybridtrack.hull import HullConfig, visual_hull
-    from hybridtrack.occlusion import estimate_occluders, occlusion_aware_hull
+    from hybridtrack.occlusion import OcclusionConfig, estimate_occluders, occlusion_aware_hull, spread_frames
     from hybridtrack.synth import Renderer, SynthConfig, body_scale
 
-    path = work / f"obs2_{motion}_{n_frames}.npz"
+    path = work / f"obs3_{motion}_{n_frames}.npz"
     own = [c for c in CONDITIONS if c not in STRIDES]
     if not path.exists():
         t0 = time.perf_counter()
@@ -277,9 +279,12 @@ def observations(motion: str, test, work: Path, n_frames: int) -> dict:
         np.savez_compressed(work / f"occmasks_{motion}_{n_frames}.npz", names=np.array(names),
                             masks=np.packbits(np.stack([[occ[n] for n in names] for occ in carved]), axis=-1),
                             given=np.packbits(np.stack([given.get(n, np.zeros_like(carved[0][n])) for n in names]), axis=-1))
-        t1 = time.perf_counter()
-        estimated = estimate_occluders(carved, rig, hull_cfg)
-        est_seconds = time.perf_counter() - t1
+        t1 = time.process_time()
+        # As `track` estimates them when SEQ/occluders/ is absent (occlusion.occluders_for): from
+        # at most OcclusionConfig.max_frames frames spread over the take.
+        picks = spread_frames(len(carved), OcclusionConfig().max_frames)
+        estimated = estimate_occluders([carved[k] for k in picks], rig, hull_cfg)
+        est_seconds = time.process_time() - t1
         for c, occluders in (("occluder", given), ("occluder estimated", estimated), ("occluder unmasked", {})):
             for occ in carved:
                 h = occlusion_aware_hull(occ, rig, occluders, hull_cfg)
@@ -289,6 +294,7 @@ def observations(motion: str, test, work: Path, n_frames: int) -> dict:
             for k, v in _pack(obs[c]).items():
                 arrays[f"{c}/{k}"] = v
         arrays["occluded_fraction"] = np.array(hidden)
+        arrays["occluder_cpu_seconds"] = np.array([est_seconds, len(picks)])
         # How well the estimate found the bollard, per occluded camera: IoU with its true mask.
         arrays["occluder_iou"] = np.array([(given[n] & estimated.get(n, given[n] & False)).sum()
                                            / max((given[n] | estimated.get(n, given[n] & False)).sum(), 1)
@@ -298,7 +304,7 @@ def observations(motion: str, test, work: Path, n_frames: int) -> dict:
         np.savez(path, **arrays)
         log(f"  {motion}: rendered {n_frames} frames x {N_CAMERAS} cameras and built {len(own)} conditions' hulls "
             f"in {time.perf_counter() - t0:.0f} s; the bollard hides {100 * np.mean(hidden):.0f}% of the silhouette "
-            f"in the views it stands in; occluders estimated in {est_seconds:.0f} s (cameras "
+            f"in the views it stands in; occluders estimated from {len(picks)} frames in {est_seconds:.1f} s CPU (cameras "
             f"{sorted(estimated)}, IoU with the bollard {np.round(arrays['occluder_iou'], 2).tolist()}, "
             f"{int(arrays['occluder_false_px'])} px outside it)")
     with np.load(path) as f:

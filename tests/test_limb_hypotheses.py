@@ -77,3 +77,61 @@ def test_limb_search_undoes_a_left_right_leg_swap_that_refinement_keeps():
     print(f"refined {error(x_ref[0]):.1f} mm (D {d_ref[0]:.0f}), limb search {error(x_s):.1f} mm (D {d_s:.0f})")
     assert error(x_ref[0]) > 60.0
     assert error(x_s) < 15.0 and d_s < d_ref[0]
+
+
+def _kick_case():
+    rig = Rig.default()
+    body = BodyDimensions()
+    truth = rest_pose(standing_height(body))
+    truth[[14, 17, 18, 21, 6, 10]] = [1.05, -0.3, -0.15, -0.1, 0.3, -0.2]
+    hull = visual_hull(_body_masks(rig, truth, body), rig)
+    return body, truth, Observation(hull.points, hull.normals)
+
+
+def test_the_coarse_limb_search_refines_only_its_best_candidates_fully_and_still_finds_the_leg():
+    """Coarse to fine (``HybridConfig.search_keep``): every candidate refined cheaply against a
+    subsample, only ``keep`` of them fully, and the swapped kick is still undone."""
+    body, truth, obs = _kick_case()
+    tracker = Tracker(TrackerConfig(filter=FilterConfig(method="icp")), body=body)
+    full_sizes, coarse_sizes = [], []
+
+    def refine_fn(X):
+        full_sizes.append(len(X))
+        return tracker.model.refine(tracker.limits.clamp(X), obs, 15)
+
+    def coarse_fn(X):
+        coarse_sizes.append(len(X))
+        return tracker.model.refine(tracker.limits.clamp(X), Observation(obs.points[::4], obs.normals[::4]), 5)
+
+    x_ref, d_ref = refine_fn(swapped(truth, "legs")[None, :])
+    full_sizes.clear()
+    x_s, d_s = limb_search(x_ref[0], float(d_ref[0]), refine_fn, None, rounds=2, coarse_fn=coarse_fn, keep=6)
+    err = np.linalg.norm(forward_kinematics(x_s, body).joints - forward_kinematics(truth, body).joints, axis=1).mean()
+    assert full_sizes and set(full_sizes) == {6} and min(coarse_sizes) > 6
+    assert err < 15.0 and d_s < d_ref[0]
+
+
+def test_coarse_sampling_keeps_particle_0_and_the_best_few():
+    """With the gate open and ``coarse_keep`` k, the frame's particle set is the refined particle
+    0 (refinement alone's pose: the filter never holds less than icp) and k refined samples, each
+    fitting at least as well as the coarse stage left it; bad settings are refused."""
+    from hybridtrack.prior import VQPCAPrior
+
+    body, truth, obs = _kick_case()
+    rng = np.random.default_rng(0)
+    poses = truth[None, :] + rng.normal(scale=0.05, size=(200, 25)) * (np.arange(25) >= 6)
+    prior = VQPCAPrior(n_regions=4, n_dims=3, random_state=0).fit(poses)
+    # gate_distance 0: every frame samples.
+    cfg = TrackerConfig(filter=FilterConfig(method="hybrid", gate_distance=0.0, coarse_keep=5))
+    tr = Tracker(cfg, prior=prior, body=body)
+    tr.step(obs, 0, truth=truth)
+    r = tr.step(obs, 1)
+    assert len(tr.particles) == 6 and r.ess > 1.0
+    icp = Tracker(TrackerConfig(filter=FilterConfig(method="icp")), prior=prior, body=body)
+    icp.step(obs, 0, truth=truth)
+    icp.step(obs, 1)
+    np.testing.assert_allclose(tr.particles[0], icp.particles[0], atol=1e-9)
+    assert r.distance <= float(icp.model.distance(icp.particles[:1], obs)[0]) + 1e-9
+    for bad in ({"coarse_keep": 0}, {"search_keep": 0}, {"relative_particles": 0}, {"coarse_iterations": 0}):
+        with pytest.raises(InputDataError):
+            FilterConfig(**bad).proposal()

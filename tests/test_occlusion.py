@@ -115,3 +115,88 @@ def test_the_front_end_uses_the_sequence_occluders(tmp_path, rig, scene):
     frame = SimpleNamespace(index=0, masks={n: m.astype(np.uint8) * 255 for n, m in carved.items()}, images={})
     obs, _ = front.observe(frame)
     assert len(_low(obs.points)) > 0.7 * len(_low(visual_hull(masks, rig, CFG).points))
+
+
+def _walk_masks(n_cameras, n_frames=12, size=(320, 240)):
+    """A procedural walk rendered by ``synth`` (true masks, nothing in front of the person)."""
+    from hybridtrack.body import BodyDimensions
+    from hybridtrack.mocap import procedural
+    from hybridtrack.synth import Renderer, SynthConfig, body_scale
+
+    clip = procedural.generate("walk", n_frames, fps=30.0, seed=3, body=BodyDimensions())
+    rig = Rig.default(n_cameras, size)
+    renderer = Renderer(rig, SynthConfig(noise="none", seed=0, size=size), scale=body_scale(clip.joints))
+    return rig, [renderer.render_frame(clip.joints[t], {k: v[t] for k, v in clip.extras.items()}, t).masks
+                 for t in range(n_frames)]
+
+
+def test_no_occluder_is_estimated_on_a_take_without_one(rig):
+    """The estimate ``track`` runs by default must be a no-op where nothing hides the person: a
+    7-camera walk gives no occluder at all; isolated blocks (the hull's noise) are dropped by
+    ``min_blocks`` (measured: without it, 1-2 stray blocks on some of the bench's takes)."""
+    walk_rig, frames = _walk_masks(7)
+    assert estimate_occluders(frames, walk_rig, CFG) == {}
+    # On the cylinder too, whatever the number of frames.
+    cyl = {n: m > 0 for n, m in cylinder_masks(rig).items()}
+    assert estimate_occluders([cyl] * 8, rig, CFG) == {}
+    # A hole of 24 px in one view (a segmentation defect that stays; one 8-px block once the
+    # silhouette is grown by tolerance_px): found with
+    # min_blocks=1, dropped by the default.
+    ys, xs = np.nonzero(cyl["C2"])
+    y0, x0 = (int(np.median(ys)) // 8) * 8, (int(np.median(xs)) // 8) * 8
+    holed = dict(cyl)
+    holed["C2"] = cyl["C2"].copy()
+    holed["C2"][y0:y0 + 24, x0:x0 + 24] = False
+    assert set(estimate_occluders([holed] * 8, rig, CFG, OcclusionConfig(min_blocks=1))) == {"C2"}
+    assert estimate_occluders([holed] * 8, rig, CFG) == {}
+    with pytest.raises(InputDataError, match="min_blocks"):
+        OcclusionConfig(min_blocks=0)
+
+
+def _front_end(tmp_path, rig, frames):
+    from types import SimpleNamespace
+
+    from hybridtrack.pipeline import FrontEnd
+
+    seq = SimpleNamespace(folder=tmp_path, rig=rig, has_masks=True, camera_names=tuple(rig.names),
+                          n_frames=len(frames),
+                          read_frame=lambda i, on_error="raise": SimpleNamespace(masks=frames[i], images={}))
+    return FrontEnd(seq, hull=CFG)
+
+
+def test_track_estimates_occluders_unless_told(tmp_path, rig, scene):
+    """``occluders_for`` (``track --occluders auto|none|DIR``): the sequence's own masks first,
+    else estimated from the take (6 cameras or more), and a message saying which."""
+    from hybridtrack.occlusion import occluders_for
+
+    masks, carved, occ = scene
+    frames = [{n: m.astype(np.uint8) * 255 for n, m in carved.items()}] * 12
+    found, info = occluders_for(_front_end(tmp_path, rig, frames), "auto")
+    assert info["source"] == "estimated" and set(found) == {"C1"} and info["frames"] == 12
+    assert "C1" in info["message"] and "--occluders none" in info["message"]
+    fe = _front_end(tmp_path, rig, frames)
+    occluders_for(fe, "auto")
+    obs, _ = fe.observe(SimpleFrame(frames[0]))
+    assert len(_low(obs.points)) > 0.7 * len(_low(visual_hull(masks, rig, CFG).points))
+    # Told nothing is there: the plain hull.
+    fe = _front_end(tmp_path, rig, frames)
+    assert occluders_for(fe, "none")[0] == {} and fe.occluders == {}
+    # Too few cameras for the estimate: skipped, and said so.
+    sub = rig.subset(["C1", "C3", "C5", "C7"])
+    four = [{n: f[n] for n in sub.names} for f in frames]
+    found, info = occluders_for(_front_end(tmp_path, sub, four), "auto")
+    assert found == {} and info["source"] == "skipped" and "4 cameras" in info["message"]
+    # A folder given, or the sequence's own occluders/: read, not estimated.
+    (tmp_path / "occluders").mkdir()
+    cv2.imwrite(str(tmp_path / "occluders" / "C1.png"), occ["C1"].astype(np.uint8) * 255)
+    found, info = occluders_for(_front_end(tmp_path, rig, frames), "auto")
+    assert info["source"] == "sequence" and np.array_equal(found["C1"], occ["C1"])
+    found, info = occluders_for(_front_end(tmp_path / "elsewhere", rig, frames), str(tmp_path / "occluders"))
+    assert info["source"] == "folder" and set(found) == {"C1"}
+    with pytest.raises(SequenceError, match="no such occluder folder"):
+        occluders_for(_front_end(tmp_path, rig, frames), str(tmp_path / "missing"))
+
+
+class SimpleFrame:
+    def __init__(self, masks):
+        self.index, self.masks, self.images = 0, masks, {}

@@ -53,7 +53,7 @@ def check_frames(start: int, stop: int | None, n_frames: int) -> tuple[int, int]
 def track_sequence(sequence, model, out, method="hybrid", particles=None, threads=0, seed=0, start=0, stop=None,
                    body=None, init_from_ground_truth=False, overlays=None, plots=False, progress=False,
                    config=None, resume=False, overwrite=False, export=(), post_filter=None, background="auto",
-                   videos=False, echo=None, body_model=None) -> dict:
+                   videos=False, echo=None, body_model=None, occluders="auto") -> dict:
     """Track a sequence folder and write ``out``; returns the summary (also in summary.json).
 
     An ``out`` that holds a run is refused unless ``resume`` (continue it after its last
@@ -76,7 +76,10 @@ def track_sequence(sequence, model, out, method="hybrid", particles=None, thread
     projected model against the masks per camera per frame (``model_iou``) and how the background
     was made (``background``); ``videos`` writes ``out/overlay_<camera>.mp4``. ``body_model``: the
     body's surface model (``"cylinders"``, the paper's and the default, or ``"rounded"``), recorded
-    in the summary's config."""
+    in the summary's config. ``occluders``: ``"auto"`` (``SEQ/occluders/``, else estimated from the
+    take with 6 cameras or more: :func:`hybridtrack.occlusion.occluders_for`, ``echo`` gets what
+    was found), ``"none"`` or a folder of ``<camera>.png`` masks; the summary's ``"occluders"``
+    says which."""
     from .evaluate import plot_joint_angles
     from .export import FORMATS, export_run
     from .overlay import iou_summary, model_mask_iou, write_overlay_videos
@@ -108,6 +111,11 @@ def track_sequence(sequence, model, out, method="hybrid", particles=None, thread
     # is written.
     fe = FrontEnd(seq, tracker.config.silhouettes, tracker.config.hull, background=background, keep_masks=True, echo=echo,
                   threads=tracker.config.threads)
+    from .occlusion import occluders_for
+
+    _, occ_info = occluders_for(fe, occluders, range(*check_frames(start, stop, seq.n_frames)))
+    if echo is not None:
+        echo(occ_info["message"])
     mode = prepare_out_dir(out, resume=resume, overwrite=overwrite)
     if estimate is not None:
         from .calibrate import save_body
@@ -126,6 +134,7 @@ def track_sequence(sequence, model, out, method="hybrid", particles=None, thread
                             init_from_ground_truth=init_from_ground_truth, progress=progress,
                             resume=mode == "resume", run_info=run_info, post_filter=post_filter, front_end=fe)
     arrays = result.to_arrays() if len(result) else None
+    summary["occluders"] = occ_info
     est = fe.background_estimate
     summary["background"] = {"estimated": est is not None, "frames": None if est is None else est.n_frames,
                              "method": None if est is None else est.config.method,

@@ -35,7 +35,13 @@ class OcclusionConfig:
     other views' hull covered it at least ``min_covered`` times and the camera's own silhouette
     was empty there in at least ``min_missing_fraction`` of them, on blocks of ``block_px``
     pixels, a point counting as seen within ``tolerance_px`` of the silhouette; ``dilate_px``
-    grows the result."""
+    grows the result. ``min_blocks``: a connected group of fewer qualifying blocks is dropped
+    (on the bench's takes without an occluder every false block stood alone or in pairs, the
+    bollard's groups held 3-49 blocks). :func:`occluders_for` (what ``track`` runs when the
+    sequence has no ``occluders/``) estimates only with at least ``min_cameras`` cameras (with
+    3 or 4, the other views' hull is so loose that it projects off every silhouette: 1,000-10,000
+    false pixels per camera on takes without an occluder), from at most ``max_frames`` frames
+    spread over the take."""
 
     margin_px: float = 2.5
     min_covered: int = 5
@@ -43,6 +49,9 @@ class OcclusionConfig:
     block_px: int = 8
     tolerance_px: int = 4
     dilate_px: int = 4
+    min_blocks: int = 3
+    min_cameras: int = 6
+    max_frames: int = 60
 
     def __post_init__(self) -> None:
         if not (self.margin_px >= 0):
@@ -55,6 +64,10 @@ class OcclusionConfig:
             v = getattr(self, name)
             if not (isinstance(v, (int, np.integer)) and v >= (1 if name == "block_px" else 0)):
                 raise InputDataError(f"OcclusionConfig: {name} must be a whole number >= {1 if name == 'block_px' else 0}, got {v!r}")
+        for name in ("min_blocks", "min_cameras", "max_frames"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, np.integer)) and v >= 1):
+                raise InputDataError(f"OcclusionConfig: {name} must be a whole number >= 1, got {v!r}")
         if not (isinstance(self.dilate_px, (int, np.integer)) and self.dilate_px >= 0):
             raise InputDataError(f"OcclusionConfig: dilate_px must be a whole number >= 0, got {self.dilate_px!r}")
 
@@ -76,6 +89,15 @@ def load_occluders(folder, rig) -> dict[str, np.ndarray]:
     root = Path(folder) / "occluders"
     if not root.is_dir():
         return {}
+    return load_occluder_folder(root, rig)
+
+
+def load_occluder_folder(root, rig) -> dict[str, np.ndarray]:
+    """``<camera>.png`` of the folder ``root`` (as :func:`load_occluders`); a missing folder is
+    an error."""
+    root = Path(root)
+    if not root.is_dir():
+        raise SequenceError(f"{root}: no such occluder folder")
     out = {}
     for path in sorted(root.glob("*.png")):
         img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
@@ -171,6 +193,11 @@ def estimate_occluders(mask_frames, rig, hull_config=None, config: OcclusionConf
     disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * config.dilate_px + 1,) * 2) if config.dilate_px else None
     for n, c in covered.items():
         occ = (c >= config.min_covered) & (missing[n] >= config.min_missing_fraction * np.maximum(c, 1))
+        if config.min_blocks > 1 and occ.any():
+            # Isolated blocks are the hull's noise, not an object: groups under min_blocks go.
+            k, lab, stats, _ = cv2.connectedComponentsWithStats(occ.astype(np.uint8), connectivity=8)
+            big = np.r_[False, stats[1:, cv2.CC_STAT_AREA] >= config.min_blocks]
+            occ = big[lab]
         if not occ.any():
             continue
         w, h = rig[n].size
@@ -179,4 +206,64 @@ def estimate_occluders(mask_frames, rig, hull_config=None, config: OcclusionConf
     return out
 
 
-__all__ = ["OcclusionConfig", "estimate_occluders", "load_occluders", "occlusion_aware_hull"]
+def spread_frames(n: int, max_frames: int) -> list[int]:
+    """At most ``max_frames`` of ``n`` frame positions, evenly spread, first and last included
+    (the frames :func:`occluders_for` estimates from)."""
+    if n <= 0:
+        return []
+    return sorted({int(k) for k in np.linspace(0, n - 1, min(n, max_frames)).round()})
+
+
+def occluders_for(front_end, mode="auto", frames=None, config: OcclusionConfig | None = None):
+    """The occluder masks the front end's hull uses, by ``mode``: ``"none"`` (the plain hull),
+    a folder of ``<camera>.png`` masks, or ``"auto"``: the sequence's ``occluders/`` when it has
+    one, else :func:`estimate_occluders` on at most ``config.max_frames`` frames spread over
+    ``frames`` (a range of frame indices; default the whole take), segmented as the front end
+    segments them, when the rig has ``config.min_cameras`` cameras or more. Sets
+    ``front_end.occluders`` and returns ``(masks, info)``: ``info["source"]`` is ``"none"``,
+    ``"folder"``, ``"sequence"``, ``"estimated"`` or ``"skipped"``, with ``info["message"]``
+    saying what was done (the estimate: cameras, pixels, frames and CPU seconds)."""
+    import time
+
+    config = config or OcclusionConfig()
+    seq = front_end.sequence
+    rig = seq.rig
+    if mode == "none":
+        front_end.occluders = {}
+        return {}, {"source": "none", "message": "occluders: none (--occluders none)"}
+    if mode != "auto":
+        occ = load_occluder_folder(mode, rig)
+        front_end.occluders = occ
+        return occ, {"source": "folder", "cameras": sorted(occ),
+                     "message": f"occluders: {len(occ)} masks from {mode} ({', '.join(sorted(occ)) or 'none'})"}
+    if front_end.occluders:
+        occ = front_end.occluders
+        return occ, {"source": "sequence", "cameras": sorted(occ),
+                     "message": f"occluders: SEQ/occluders/ ({', '.join(sorted(occ))})"}
+    n_cams = len(seq.camera_names)
+    if n_cams < config.min_cameras:
+        return {}, {"source": "skipped", "message": f"occluders: none (not estimated with {n_cams} cameras, "
+                    f"fewer than {config.min_cameras}; give SEQ/occluders/ if an object hides the person)"}
+    frames = range(seq.n_frames) if frames is None else frames
+    picks = [frames[k] for k in spread_frames(len(frames), config.max_frames)]
+    c0 = time.process_time()
+
+    def masks_of(i):
+        frame = seq.read_frame(i, on_error="skip")
+        masks = frame.masks if frame.masks else front_end.background.segment(frame.images)
+        if front_end.consistency is not None and len(masks) >= 2:
+            masks = front_end.consistency.prune(masks)
+        return masks
+
+    occ = estimate_occluders((masks_of(i) for i in picks), rig, front_end.hull_config, config)
+    seconds = time.process_time() - c0
+    front_end.occluders = occ
+    found = ", ".join(f"{n} {int(m.sum())} px" for n, m in sorted(occ.items())) or "none found"
+    return occ, {"source": "estimated", "cameras": sorted(occ), "pixels": {n: int(m.sum()) for n, m in occ.items()},
+                 "frames": len(picks), "cpu_seconds": round(seconds, 2),
+                 "message": f"occluders: estimated from {len(picks)} frames in {seconds:.1f} s CPU: {found} "
+                            "(SEQ/occluders/ absent; --occluders none turns this off)"}
+
+
+__all__ = ["OcclusionConfig", "estimate_occluders", "load_occluder_folder", "load_occluders", "occluders_for",
+           "occlusion_aware_hull", "spread_frames"]

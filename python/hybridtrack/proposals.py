@@ -116,6 +116,23 @@ class HybridConfig:
     swaps: bool = False
     #: Rounds of :func:`limb_search` on the global search's best pose at every (re-)initialisation.
     limb_search: int = 2
+    #: Coarse to fine (as the global search, :mod:`hybridtrack.init`): the limb search's candidates
+    #: are first refined with the global search's coarse stage (its iterations, against every
+    #: few hull points) and only the ``search_keep`` lowest D go on to the full refinement.
+    #: ``None``: every candidate refined fully.
+    search_keep: int | None = 8
+    #: With the gate open, the sampled particles likewise: refined for ``coarse_iterations``
+    #: against every ``coarse_stride``-th hull point (a smaller stride where that would leave
+    #: under 250 points), the ``coarse_keep`` lowest D refined fully; the frame's particle set is
+    #: particle 0 and those. ``None``, or fewer than twice ``coarse_keep`` sampled particles:
+    #: every sampled particle refined fully.
+    coarse_keep: int | None = 12
+    coarse_iterations: int = 5
+    coarse_stride: int = 4
+    #: With the gate opened by the relative test alone (particle 0's D under ``gate_distance``:
+    #: refinement is not lost, only fitting a little worse than lately), sample only this many
+    #: particles (particle 0 included; ``None``: all ``n_particles``).
+    relative_particles: int | None = 16
 
     def __post_init__(self) -> None:
         if self.stage is not None and not self.stage >= 1:
@@ -123,6 +140,12 @@ class HybridConfig:
         if self.limb_resets < 0 or self.limb_search < 0 or not self.reset_penalty >= 0:
             raise InputDataError(f"HybridConfig: limb_resets, limb_search and reset_penalty must be >= 0, got "
                                  f"{self.limb_resets}, {self.limb_search}, {self.reset_penalty}")
+        for name in ("coarse_keep", "search_keep", "relative_particles"):
+            if getattr(self, name) is not None and not getattr(self, name) >= 1:
+                raise InputDataError(f"HybridConfig: {name} must be None or >= 1, got {getattr(self, name)}")
+        if self.coarse_iterations < 1 or self.coarse_stride < 1:
+            raise InputDataError(f"HybridConfig: coarse_iterations and coarse_stride must be >= 1, got "
+                                 f"{self.coarse_iterations}, {self.coarse_stride}")
         if not 0 < self.stage_gain <= 1:
             raise InputDataError(f"HybridConfig: stage_gain must lie in (0, 1], got {self.stage_gain}")
         if self.gate is not None and not self.gate > 0:
@@ -183,12 +206,32 @@ class _Anchored:
     def _sample(self, X, s, history, rng, model) -> tuple[np.ndarray, np.ndarray]:
         raise NotImplementedError
 
-    def improve_start(self, x: np.ndarray, d: float, refine_fn, prior) -> tuple[np.ndarray, float]:
+    def improve_start(self, x: np.ndarray, d: float, refine_fn, prior, coarse_fn=None) -> tuple[np.ndarray, float]:
         """The initialisation's best pose ``x (25,)`` (D ``d``) after ``config.limb_search``
-        rounds of :func:`limb_search`."""
-        if not self.config.limb_search:
+        rounds of :func:`limb_search`; ``coarse_fn(poses (K, 25)) -> (poses, D)``: the cheap
+        refinement of the coarse stage (used with ``config.search_keep``)."""
+        c = self.config
+        if not c.limb_search:
             return x, d
-        return limb_search(x, d, refine_fn, prior, self.config.limb_search)
+        keep = c.search_keep if coarse_fn is not None else None
+        return limb_search(x, d, refine_fn, prior, c.limb_search, coarse_fn=coarse_fn, keep=keep)
+
+    def _refine_sampled(self, Xs, pen, obs, model) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Refinement of the sampled particles ``Xs (K, 25)`` (``pen (K,)``: each one's factor
+        on D): all of them, or coarse to fine (``config.coarse_keep``). Returns the refined
+        poses, their D times ``pen`` and their rows in ``Xs``."""
+        c = self.config
+        if c.coarse_keep is None or 2 * c.coarse_keep > len(Xs):
+            # No coarse stage where it would not halve the full refinements.
+            Xr, dr = model.refine(Xs, obs)
+            return Xr, dr * pen, np.arange(len(Xs))
+        stride = max(1, min(c.coarse_stride, len(obs.points) // 250))
+        coarse = Observation(obs.points[::stride], obs.normals[::stride])
+        Xc, dc = model.refine(Xs, coarse, c.coarse_iterations)
+        rows = np.argsort(dc * pen, kind="stable")[:c.coarse_keep]
+        # The full refinement continues from the coarse stage's poses.
+        Xr, dr = model.refine(Xc[rows], obs)
+        return Xr, dr * pen[rows], rows
 
     def propose(self, X, s, history, obs, rng, model):
         c, n = self.config, self.n_particles
@@ -211,14 +254,36 @@ class _Anchored:
         recent = self._recent[-c.gate_window:]
         steady = c.gate_distance is None or d0[0] <= c.gate_distance
         if c.gate is not None and recent and steady and d0[0] <= c.gate * float(np.median(recent)):
-            # Refinement alone explains the frame as well as the recent ones: no sampling.
+            # Refinement alone explains the frame as well as the recent ones: no sampling. Its
+            # region (-1: not yet known) is assigned only when a later frame samples from it.
             self._recent = recent + [float(d0[0])]
-            return x0, d0, model.assign(x0)
+            return x0, d0, np.full(1, -1, dtype=int)
+        if c.relative_particles is not None and steady:
+            # Opened by the relative test alone: a smaller set, every few rows of the selected
+            # (resampled, so ordered by parent) particles.
+            rows = np.unique(np.linspace(0, len(X) - 1, min(c.relative_particles, len(X))).astype(int))
+            X, s = X[rows], s[rows]
+        if (s < 0).any():
+            # Particles of frames that did not sample: their regions now (the same poses, so the
+            # same regions as assigning them then).
+            unknown = s < 0
+            s = s.copy()
+            s[unknown] = model.assign(X[unknown])
         Xn, s = self._sample(X, s, history, rng, model)
         if c.limb_resets and model.prior is not None:
             Xn = limb_resets(Xn, x_pred[0], min(c.limb_resets, len(Xn) - 1), model.prior, rng, c.swaps)
         # Step 4: refinement of the sampled particles (in stages: see HybridConfig.stage).
         Xs = model.limits.clamp(Xn[1:])
+        n_resets = min(c.limb_resets, len(Xs)) if c.limb_resets and model.prior is not None else 0
+        if c.coarse_keep is not None:
+            # A whole limb moved must earn it (below): the hypotheses' D counts reset_penalty higher.
+            pen = np.ones(len(Xs))
+            pen[:n_resets] += c.reset_penalty
+            Xr, dr, rows = self._refine_sampled(Xs, pen, obs, model)
+            X, d = np.vstack([x0, Xr]), np.r_[d0, dr]
+            s = np.r_[model.assign(x0)[:1], s[1:][rows]]
+            self._recent = recent + [float(d.min())]
+            return X, d, s
         k = len(Xs) if c.stage is None else min(c.stage, len(Xs))
         Xr, dr = model.refine(Xs[:k], obs)
         if k < len(Xs) and dr.min() < c.stage_gain * d0[0]:
@@ -280,12 +345,15 @@ def limb_resets(X: np.ndarray, x: np.ndarray, k: int, prior, rng: np.random.Gene
     return out
 
 
-def limb_search(x: np.ndarray, d: float, refine_fn, prior, rounds: int = 1) -> tuple[np.ndarray, float]:
+def limb_search(x: np.ndarray, d: float, refine_fn, prior, rounds: int = 1, coarse_fn=None,
+                keep: int | None = None) -> tuple[np.ndarray, float]:
     """Coordinate search over limbs from the pose ``x (25,)`` of D ``d``: every limb in turn set
     to the other side's mirrored, to every region centre's and to the rest pose's angles (the
     rest of ``x`` kept), all four limbs at rest at once, the legs and the arms swapped,
     all candidates refined by ``refine_fn(poses (K, 25)) -> (poses, D)``; the best replaces ``x``
-    if its D is lower. ``rounds`` passes. Returns ``(pose (25,), D)``."""
+    if its D is lower. ``rounds`` passes. With ``coarse_fn`` (the same signature, a cheaper
+    refinement) and ``keep``: every candidate goes through ``coarse_fn`` first and only the
+    ``keep`` lowest D through ``refine_fn``. Returns ``(pose (25,), D)``."""
     centres = prior.typical_poses(len(prior.centers_)) if prior is not None else np.zeros((0, N_DOF))
     # The rest pose's limbs too (arms hanging, legs straight: a typical start the training
     # take may lack).
@@ -302,7 +370,11 @@ def limb_search(x: np.ndarray, d: float, refine_fn, prior, rounds: int = 1) -> t
                 y = x.copy()
                 y[list(dofs)] = c[list(dofs)]
                 cands.append(y)
-        Xr, dr = refine_fn(np.asarray(cands))
+        cands = np.asarray(cands)
+        if coarse_fn is not None and keep is not None and keep < len(cands):
+            Xc, dc = coarse_fn(cands)
+            cands = Xc[np.argsort(dc, kind="stable")[:keep]]
+        Xr, dr = refine_fn(cands)
         b = int(np.argmin(dr))
         if not dr[b] < d:
             break

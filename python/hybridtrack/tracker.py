@@ -60,7 +60,8 @@ class FilterConfig:
     ``velocity_damping``: :class:`hybridtrack.model.DynamicsConfig`. ``subspace_scale``,
     ``keep_residual``, ``keep_previous``, ``anchor_iterations``, ``gate``, ``gate_window``, ``stage``,
     ``stage_gain``, ``gate_distance``, ``limb_resets``, ``reset_penalty``, ``swaps``,
-    ``limb_search``:
+    ``limb_search``, ``search_keep``, ``coarse_keep``, ``coarse_iterations``, ``coarse_stride``,
+    ``relative_particles``:
     :class:`hybridtrack.proposals.HybridConfig`.
     ``pf_sigma_*``: :class:`hybridtrack.proposals.DiffusionConfig` of the full-space baselines;
     ``apf_layers``, ``apf_alpha``: :class:`hybridtrack.proposals.AnnealingConfig`;
@@ -92,6 +93,11 @@ class FilterConfig:
     reset_penalty: float = HybridConfig.reset_penalty
     swaps: bool = HybridConfig.swaps
     limb_search: int = HybridConfig.limb_search
+    search_keep: int | None = HybridConfig.search_keep
+    coarse_keep: int | None = HybridConfig.coarse_keep
+    coarse_iterations: int = HybridConfig.coarse_iterations
+    coarse_stride: int = HybridConfig.coarse_stride
+    relative_particles: int | None = HybridConfig.relative_particles
     pf_sigma_translation: float = DiffusionConfig.sigma_translation
     pf_sigma_angle: float = DiffusionConfig.sigma_angle
     apf_layers: int = AnnealingConfig.layers
@@ -126,7 +132,9 @@ class FilterConfig:
                                                  self.anchor_iterations, self.gate, self.gate_window,
                                                  self.stage, self.stage_gain, self.gate_distance,
                                                  self.limb_resets, self.reset_penalty, self.swaps,
-                                                 self.limb_search),
+                                                 self.limb_search, self.search_keep, self.coarse_keep,
+                                                 self.coarse_iterations, self.coarse_stride,
+                                                 self.relative_particles),
             IcpProposal: lambda: IcpConfig(self.icp_iterations),
             DiffusionProposal: lambda: diffusion,
             AnnealedProposal: lambda: AnnealingConfig(self.apf_layers, self.apf_alpha, diffusion),
@@ -257,12 +265,23 @@ class Tracker:
             def refine_fn(X):
                 return self.model.refine(self.limits.clamp(X), obs, it)
 
+            def coarse_fn(X, p, q, k):
+                return self.model.refine(X, Observation(p, q), k)
+
             best, d = global_search(obs.points, obs.normals, self.body, self.limits, self.prior, refine_fn,
-                                    self.config.init, around=around, keep=min(n, 8),
-                                    coarse_fn=lambda X, p, q, k: self.model.refine(X, Observation(p, q), k))
+                                    self.config.init, around=around, keep=min(n, 8), coarse_fn=coarse_fn)
             if hasattr(self.proposal, "improve_start"):
-                # The hybrid filter searches the best pose's limbs too (HybridConfig.limb_search).
-                best[0], d[0] = self.proposal.improve_start(best[0], float(d[0]), refine_fn, self.prior)
+                # The hybrid filter searches the best pose's limbs too (HybridConfig.limb_search),
+                # coarse to fine as the global search.
+                ic = self.config.init
+                stride = max(1, min(ic.coarse_stride, len(obs.points) // ic.coarse_min_points))
+
+                def limb_coarse(X):
+                    return coarse_fn(self.limits.clamp(X), obs.points[::stride], obs.normals[::stride],
+                                     ic.coarse_iterations)
+
+                best[0], d[0] = self.proposal.improve_start(best[0], float(d[0]), refine_fn, self.prior,
+                                                            coarse_fn=limb_coarse)
         if hasattr(self.proposal, "reset"):
             self.proposal.reset()  # a new track: the proposal forgets the old one
         reps = int(np.ceil(n / len(best)))

@@ -67,6 +67,11 @@ def add_parser(sub):
     p.add_argument("--background", choices=("auto", "plate", "estimate"), default="auto",
                    help="the empty scene: SEQ/background/ ('plate'), estimated from the take ('estimate'), or "
                         "the first if it exists, else the second ('auto', the default)")
+    p.add_argument("--occluders", default="auto", metavar="auto|none|DIR",
+                   help="static objects hiding the person in some views: 'auto' (default) reads SEQ/occluders/"
+                        "<camera>.png, or estimates them from the take when it has none (6 cameras or more; the "
+                        "message says what was found); 'none': the plain visual hull; DIR: a folder of "
+                        "<camera>.png masks (non-zero where that camera cannot see the person)")
     p.add_argument("--videos", action="store_true", help="write OUT/overlay_<camera>.mp4: the model and the mask outline")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--profile", action="store_true",
@@ -90,7 +95,7 @@ def run(args) -> int:
         overlays=args.overlays, plots=args.plots, progress=not args.quiet, resume=args.resume,
         overwrite=args.overwrite, export=args.export, background=args.background, videos=args.videos, echo=print,
         config=TrackerConfig(smoother=SmootherConfig(lag=args.lag)), post_filter=post_filter,
-        body_model=args.body_model,
+        body_model=args.body_model, occluders=args.occluders,
     )
     if "body_estimate" in summary:
         print(summary["body_estimate"]["message"])
