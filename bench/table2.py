@@ -99,7 +99,10 @@ def track(seq, prior, method, seed, out, threads=0, particles=None, stop=None):
                        overwrite=True)   # the bench's own work folder
     return {"seconds": s["timing"]["seconds_per_frame_mean"], "tracking_seconds": s["timing"]["tracking_seconds_mean"],
             "front_end_seconds": s["timing"]["front_end_seconds_mean"], **s["metrics"],
-            "reinitialisations": s.get("reinitialisations", 0)}
+            "reinitialisations": s.get("reinitialisations", 0),
+            # What track's default occluder estimate found (nothing stands in front of these people).
+            "occluders": s.get("occluders", {}).get("pixels", {}),
+            "occluder_cpu_seconds": s.get("occluders", {}).get("cpu_seconds")}
 
 
 def mean_std(rows, key):

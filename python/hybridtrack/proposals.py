@@ -133,6 +133,9 @@ class HybridConfig:
     #: refinement is not lost, only fitting a little worse than lately), sample only this many
     #: particles (particle 0 included; ``None``: all ``n_particles``).
     relative_particles: int | None = 16
+    #: With the gate opened by the relative test alone, this many limb hypotheses (``None``:
+    #: ``limb_resets``).
+    relative_resets: int | None = 0
 
     def __post_init__(self) -> None:
         if self.stage is not None and not self.stage >= 1:
@@ -140,6 +143,8 @@ class HybridConfig:
         if self.limb_resets < 0 or self.limb_search < 0 or not self.reset_penalty >= 0:
             raise InputDataError(f"HybridConfig: limb_resets, limb_search and reset_penalty must be >= 0, got "
                                  f"{self.limb_resets}, {self.limb_search}, {self.reset_penalty}")
+        if self.relative_resets is not None and self.relative_resets < 0:
+            raise InputDataError(f"HybridConfig: relative_resets must be None or >= 0, got {self.relative_resets}")
         for name in ("coarse_keep", "search_keep", "relative_particles"):
             if getattr(self, name) is not None and not getattr(self, name) >= 1:
                 raise InputDataError(f"HybridConfig: {name} must be None or >= 1, got {getattr(self, name)}")
@@ -270,11 +275,12 @@ class _Anchored:
             s = s.copy()
             s[unknown] = model.assign(X[unknown])
         Xn, s = self._sample(X, s, history, rng, model)
-        if c.limb_resets and model.prior is not None:
-            Xn = limb_resets(Xn, x_pred[0], min(c.limb_resets, len(Xn) - 1), model.prior, rng, c.swaps)
+        n_resets = c.limb_resets if c.relative_resets is None or not steady else c.relative_resets
+        if n_resets and model.prior is not None:
+            Xn = limb_resets(Xn, x_pred[0], min(n_resets, len(Xn) - 1), model.prior, rng, c.swaps)
         # Step 4: refinement of the sampled particles (in stages: see HybridConfig.stage).
         Xs = model.limits.clamp(Xn[1:])
-        n_resets = min(c.limb_resets, len(Xs)) if c.limb_resets and model.prior is not None else 0
+        n_resets = min(n_resets, len(Xs)) if n_resets and model.prior is not None else 0
         if c.coarse_keep is not None:
             # A whole limb moved must earn it (below): the hypotheses' D counts reset_penalty higher.
             pen = np.ones(len(Xs))
@@ -290,10 +296,10 @@ class _Anchored:
             Xr2, dr2 = model.refine(Xs[k:], obs)
             Xr, dr = np.vstack([Xr, Xr2]), np.r_[dr, dr2]
         X, d = np.vstack([x0, Xr]), np.r_[d0, dr]
-        if c.limb_resets and c.reset_penalty and model.prior is not None:
+        if n_resets and c.reset_penalty and model.prior is not None:
             # A whole limb moved must earn it: the hypotheses' D counts reset_penalty higher (a
             # prior against limb jumps), so a hypothesis wins only where it fits clearly better.
-            k = min(c.limb_resets, len(X) - 1)
+            k = min(n_resets, len(X) - 1)
             d = d.copy()
             d[1:1 + k] *= 1.0 + c.reset_penalty
         s = s[:len(X)].copy()

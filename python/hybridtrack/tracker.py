@@ -61,7 +61,7 @@ class FilterConfig:
     ``keep_residual``, ``keep_previous``, ``anchor_iterations``, ``gate``, ``gate_window``, ``stage``,
     ``stage_gain``, ``gate_distance``, ``limb_resets``, ``reset_penalty``, ``swaps``,
     ``limb_search``, ``search_keep``, ``coarse_keep``, ``coarse_iterations``, ``coarse_stride``,
-    ``relative_particles``:
+    ``relative_particles``, ``relative_resets``:
     :class:`hybridtrack.proposals.HybridConfig`.
     ``pf_sigma_*``: :class:`hybridtrack.proposals.DiffusionConfig` of the full-space baselines;
     ``apf_layers``, ``apf_alpha``: :class:`hybridtrack.proposals.AnnealingConfig`;
@@ -98,6 +98,7 @@ class FilterConfig:
     coarse_iterations: int = HybridConfig.coarse_iterations
     coarse_stride: int = HybridConfig.coarse_stride
     relative_particles: int | None = HybridConfig.relative_particles
+    relative_resets: int | None = HybridConfig.relative_resets
     pf_sigma_translation: float = DiffusionConfig.sigma_translation
     pf_sigma_angle: float = DiffusionConfig.sigma_angle
     apf_layers: int = AnnealingConfig.layers
@@ -134,7 +135,7 @@ class FilterConfig:
                                                  self.limb_resets, self.reset_penalty, self.swaps,
                                                  self.limb_search, self.search_keep, self.coarse_keep,
                                                  self.coarse_iterations, self.coarse_stride,
-                                                 self.relative_particles),
+                                                 self.relative_particles, self.relative_resets),
             IcpProposal: lambda: IcpConfig(self.icp_iterations),
             DiffusionProposal: lambda: diffusion,
             AnnealedProposal: lambda: AnnealingConfig(self.apf_layers, self.apf_alpha, diffusion),
