@@ -132,6 +132,7 @@ def test_coarse_sampling_keeps_particle_0_and_the_best_few():
     icp.step(obs, 1)
     np.testing.assert_allclose(tr.particles[0], icp.particles[0], atol=1e-9)
     assert r.distance <= float(icp.model.distance(icp.particles[:1], obs)[0]) + 1e-9
-    for bad in ({"coarse_keep": 0}, {"search_keep": 0}, {"relative_particles": 0}, {"coarse_iterations": 0}):
+    for bad in ({"coarse_keep": 0}, {"search_keep": 0}, {"relative_particles": 0}, {"coarse_iterations": 0},
+                {"relative_resets": -1}):
         with pytest.raises(InputDataError):
             FilterConfig(**bad).proposal()
