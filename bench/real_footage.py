@@ -64,6 +64,12 @@ def fetch(cache: Path) -> Path:
         return seq
     cache.mkdir(parents=True, exist_ok=True)
     wheels = sorted(cache.glob("pose2sim-0.10.49-*.whl"))
+    old = Path.home() / ".cache" / "hybridtrack" / "pose2sim"
+    if not wheels and sorted(old.glob("pose2sim-0.10.49-*.whl")):  # the bench's earlier cache folder
+        import shutil
+
+        shutil.copy2(sorted(old.glob("pose2sim-0.10.49-*.whl"))[0], cache)
+        wheels = sorted(cache.glob("pose2sim-0.10.49-*.whl"))
     if not wheels:
         subprocess.run([sys.executable, "-m", "pip", "download", WHEEL, "--no-deps", "-d", str(cache), "-q"], check=True)
         wheels = sorted(cache.glob("pose2sim-0.10.49-*.whl"))
@@ -73,6 +79,50 @@ def fetch(cache: Path) -> Path:
         for c in CAMERAS:
             (seq / "videos" / f"{c}.mp4").write_bytes(z.read(DEMO + f"videos/{c}.mp4"))
     return seq
+
+
+class CachedTake:
+    """The take for the development loop: every frame of every camera decoded once, at
+    ``scale`` of the videos' resolution, kept as one ``.npy`` per camera in ``work``
+    (memory-mapped; later runs skip the decoding), the rig scaled to match
+    (:meth:`hybridtrack.cameras.Camera.scaled`). Duck-types what the front end, the background
+    estimate and the overlays read from a :class:`~hybridtrack.sequence.Sequence`."""
+
+    has_masks = False
+    has_background = False
+    ground_truth = None
+
+    def __init__(self, seq: Sequence, scale: float, work: Path):
+        from hybridtrack.cameras import Rig
+
+        self.folder = seq.folder
+        self.fps = seq.fps
+        self.scale = float(scale)
+        self.rig = Rig(tuple(c.scaled(self.scale) if self.scale != 1.0 else c for c in seq.rig))
+        self.n_frames = int(seq.n_frames)
+        self._frames = {}
+        work.mkdir(parents=True, exist_ok=True)
+        for cam in seq.rig:
+            path = work / f"frames_{cam.name}_x{self.scale:g}.npy"
+            if not path.is_file():
+                first = seq.read_camera(0, cam.name)[0]
+                h, w = (max(1, int(round(d * self.scale))) for d in first.shape[:2])
+                tmp = path.with_suffix(".tmp.npy")
+                arr = np.lib.format.open_memmap(tmp, mode="w+", dtype=np.uint8, shape=(self.n_frames, h, w, 3))
+                for i in range(self.n_frames):
+                    img = seq.read_camera(i, cam.name)[0]
+                    arr[i] = img if self.scale == 1.0 else cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA)
+                arr.flush()
+                del arr
+                tmp.rename(path)
+            self._frames[cam.name] = np.load(path, mmap_mode="r")
+
+    @property
+    def camera_names(self):
+        return self.rig.names
+
+    def read_camera(self, i: int, name: str):
+        return np.ascontiguousarray(self._frames[name][int(i)]), None
 
 
 def train(name: str, work: Path) -> Path:
@@ -107,7 +157,7 @@ def cap_triangulation(seq: Sequence, frames) -> dict:
             if n < 2:
                 break
             k = 1 + int(np.argmax(st[1:, cv2.CC_STAT_AREA]))
-            if st[k, cv2.CC_STAT_AREA] < 800:
+            if st[k, cv2.CC_STAT_AREA] < 800 * getattr(seq, "scale", 1.0) ** 2:
                 break
             obs.append(cen[k])
         if len(obs) != len(seq.rig):
@@ -125,29 +175,48 @@ def cap_triangulation(seq: Sequence, frames) -> dict:
                                     for i, c in enumerate(seq.rig)}} if len(errs) else {"frames": 0}
 
 
-def run(seq_dir: Path, prior_path: Path, out: Path, stop: int | None, seed: int = 0, second_pass: bool = True,
-        body_estimate: bool | str = True, colour: bool = False) -> dict:
-    """Track the take; with ``second_pass``, the background estimated again with the first
-    track's model (dilated) left out of the vote (``hybridtrack.background``, step 5: the plate's
-    ghost of a person who stays in one place), the person's body estimated from the new hull and
-    the first track's poses (``hybridtrack.calibrate.estimate_body``), and the take tracked again.
-    Returns both passes' IoU, the timings and what the last pass used."""
+def _observe(fe, start: int, stop: int) -> list:
+    """``[(frame, Observation, seconds)]`` of frames ``start .. stop - 1`` from front end ``fe``."""
+    return [(i, obs, sec) for i, obs, sec in fe.observations(start, stop)]
+
+
+def _track_items(items, tracker, out: Path):
+    from hybridtrack.pipeline import track
+
+    t0 = time.perf_counter()
+    result, summary = track(items, tracker, out_dir=out)
+    return result.to_arrays(), summary, time.perf_counter() - t0
+
+
+def run(seq, prior_path: Path, out: Path, frames: tuple[int, int], seed: int = 0, second_pass: bool = True,
+        body_estimate: str = "estimate", colour: bool = False, margin: float = 0.03, fresh: bool = False,
+        exclude_hull: bool = False) -> dict:
+    """Track frames ``frames = (start, stop)`` of the take ``seq`` (a :class:`CachedTake`); with
+    ``second_pass``, the background estimated again with the first track's model (dilated by
+    ``margin`` of the image height) left out of the vote (``hybridtrack.background``, step 5: the
+    plate's ghost of a person who stays in one place), the person's body from ``body_estimate``
+    (``"estimate"``: ``hybridtrack.calibrate.estimate_body`` on the new hull; ``"fit"``:
+    ``hybridtrack.silhouette_fit`` on the new masks; ``"stature"``; ``"model"``: the training
+    skeleton's), and the take tracked again. The first pass (its background, masks, hull points
+    and track) is cached in ``out/../first_<prior>_<key>.pkl`` (``fresh``: computed again): it
+    does not depend on the second pass's settings. Returns both passes' IoU, the timings and
+    what the last pass used."""
     import dataclasses
-
-    from hybridtrack.background import fit_from_take, person_regions_from_track
-    from hybridtrack.calibrate import estimate_body
-    from hybridtrack.hull import HullConfig
-    from hybridtrack.overlay import MaskStore
-    from hybridtrack.pipeline import FrontEnd, track
-    from hybridtrack.tracker import TrackerConfig
-
+    import pickle
     import shutil
 
-    shutil.rmtree(out, ignore_errors=True)  # the bench's own work folder, in the cache
-    seq = Sequence.open(seq_dir)
+    from hybridtrack.background import fit_from_take, person_regions_from_track
+    from hybridtrack.hull import HullConfig
+    from hybridtrack.overlay import MaskStore
+    from hybridtrack.pipeline import FrontEnd
+    from hybridtrack.tracker import TrackerConfig
+
+    start, stop = frames
+    shutil.rmtree(out, ignore_errors=True)  # the bench's own work folder
     # 300 contour points per view, not the tracker's 150: on this take the mean IoU per camera
     # rose from 0.45-0.49 to 0.49-0.56 (the boxing prior, all 100 frames).
-    config = dataclasses.replace(TrackerConfig(), silhouettes=_real_silhouettes(), hull=HullConfig(points_per_view=300))
+    config = dataclasses.replace(TrackerConfig(), silhouettes=_real_silhouettes(seq.scale),
+                                 hull=HullConfig(points_per_view=300))
     prior = load_prior(prior_path)
 
     def tracker_for(body=None):
@@ -155,38 +224,49 @@ def run(seq_dir: Path, prior_path: Path, out: Path, stop: int | None, seed: int 
                             body=body)
 
     tracker = tracker_for()
-    t0 = time.perf_counter()
-    fe = FrontEnd(seq, tracker.config.silhouettes, tracker.config.hull, background="auto", keep_masks=True, echo=print)
-    t_bg = time.perf_counter() - t0
-    t1 = time.perf_counter()
-    result, summary = track(seq, tracker, out_dir=out / "first_pass" if second_pass else out, stop=stop, front_end=fe)
-    t_track = time.perf_counter() - t1
-    first = result.to_arrays()
-    ious_first = model_mask_iou(first, seq.rig, fe.masks, tracker.body)
-    passes = {"first": {"ious": ious_first, "seconds": t_track, "frames_per_second": len(first["frames"]) / t_track,
-                        "background_seconds": t_bg, "reinitialisations": summary.get("reinitialisations"),
+    first_cache = out.parent / f"first_{prior_path.stem}_x{seq.scale:g}_{start}-{stop}.pkl"
+    if first_cache.is_file() and not fresh:
+        c = pickle.loads(first_cache.read_bytes())
+        print(f"[real] first pass from {first_cache.name}", flush=True)
+    else:
+        t0 = time.perf_counter()
+        fe = FrontEnd(seq, tracker.config.silhouettes, tracker.config.hull, background="auto", keep_masks=True,
+                      echo=print)
+        t_bg = time.perf_counter() - t0
+        t1 = time.perf_counter()
+        items = _observe(fe, start, stop)
+        t_fe = time.perf_counter() - t1
+        first, summary, t_track = _track_items(items, tracker, out / "first_pass")
+        c = {"track": first, "masks": fe.masks, "estimate": fe.background_estimate, "background_seconds": t_bg,
+             "seconds": t_fe + t_track, "reinitialisations": summary.get("reinitialisations")}
+        first_cache.write_bytes(pickle.dumps(c))
+    first = c["track"]
+    masks_first = c["masks"]
+    ious_first = model_mask_iou(first, seq.rig, masks_first, tracker.body)
+    passes = {"first": {"ious": ious_first, "seconds": c["seconds"], "frames_per_second": len(first["frames"]) / c["seconds"],
+                        "background_seconds": c["background_seconds"], "reinitialisations": c["reinitialisations"],
                         "distance": [float(d) for d in first["distance"]]}}
-    track_arrays, ious, body_report = first, ious_first, None
-    masks_first = fe.masks
+    track_arrays, ious, body_report, masks, estimate = first, ious_first, None, masks_first, c["estimate"]
     if second_pass:
         t2 = time.perf_counter()
 
         def read(i, name):
             return seq.read_camera(i, name)[0]
 
-        exclude = person_regions_from_track(first, seq.rig, tracker.body, margin=0.03)
-        model, est = fit_from_take(seq.camera_names, read, seq.n_frames, tracker.config.silhouettes,
-                                   where=str(seq_dir), exclude=exclude)
-        masks_first = fe.masks
-        fe.background, fe.background_estimate, fe.masks = model, est, MaskStore()
+        exclude = person_regions_from_track(first, seq.rig, tracker.body, margin=margin, hull=exclude_hull)
+        model, estimate = fit_from_take(seq.camera_names, read, seq.n_frames, tracker.config.silhouettes,
+                                        where=str(seq.folder), exclude=exclude)
+        fe = _front_end_with(seq, tracker, model, estimate)
         if colour:
             from hybridtrack.personmask import refine_front_end
 
             refine_front_end(fe)
         t_bg2 = time.perf_counter() - t2
         t3 = time.perf_counter()
-        items = [(i, obs) for i, obs, _ in fe.observations(0, stop)]
+        items = _observe(fe, start, stop)
         t_fe2 = time.perf_counter() - t3
+        masks = fe.masks
+        t_body = time.perf_counter()
         body = None
         if body_estimate == "stature":
             # The training skeleton scaled to the hull's tallest top (the person standing, his cap
@@ -194,41 +274,72 @@ def run(seq_dir: Path, prior_path: Path, out: Path, stop: int | None, seed: int 
             from hybridtrack.body import JOINT_INDEX, forward_kinematics
             from hybridtrack.calibrate import body_from_factors
 
-            tops = [np.percentile(o.points[:, 2], 99.5) for _, o in items if len(o.points) >= 200]
-            floor = np.percentile(np.concatenate([o.points[:, 2] for _, o in items if len(o.points)]), 0.5)
+            tops = [np.percentile(o.points[:, 2], 99.5) for _, o, _ in items if len(o.points) >= 200]
+            floor = np.percentile(np.concatenate([o.points[:, 2] for _, o, _ in items if len(o.points)]), 0.5)
             j = forward_kinematics(np.zeros((1, 25)), tracker.body).joints[0]
             height = j[JOINT_INDEX["head"], 2] - (j[JOINT_INDEX["r_ankle"], 2] - tracker.body.foot_height)
             ratio = float((max(tops) - floor) / height)
             body = body_from_factors(tracker.body, {"scale": ratio})
             body_report = {"message": f"stature from the hull's tallest top: x{ratio:.3f}", "factors": {"scale": ratio}}
-            print(f"[real] body: {body_report['message']}", flush=True)
-        elif body_estimate:
-            estimate = estimate_body([(o.points, o.normals) for _, o in items], first["pose"][:len(items)],
-                                     tracker.body, threads=2)
-            body = estimate.body
-            body_report = estimate.to_dict()
-            print(f"[real] body: {estimate.message}")
+        elif body_estimate == "estimate":
+            from hybridtrack.calibrate import estimate_body
+
+            est = estimate_body([(o.points, o.normals) for _, o, _ in items], first["pose"][:len(items)],
+                                tracker.body, threads=2)
+            body, body_report = est.body, est.to_dict()
+        elif body_estimate == "fit":
+            from hybridtrack.silhouette_fit import fit_body_to_masks
+
+            fit = fit_body_to_masks(first["pose"], [{n: masks.get(int(f), n) for n in seq.camera_names
+                                                     if masks.get(int(f), n) is not None} for f in first["frames"]],
+                                    seq.rig, tracker.body)
+            body, body_report = fit.body, fit.to_dict()
+        t_body = time.perf_counter() - t_body
+        if body_report:
+            print(f"[real] body ({t_body:.0f} s): {body_report['message']}", flush=True)
         tracker = tracker_for(body)
-        t4 = time.perf_counter()
-        result, summary = track(items, tracker, out_dir=out)
-        t_tr2 = time.perf_counter() - t4
-        track_arrays = result.to_arrays()
-        ious = model_mask_iou(track_arrays, seq.rig, fe.masks, tracker.body)
+        track_arrays, summary, t_tr2 = _track_items(items, tracker, out)
+        ious = model_mask_iou(track_arrays, seq.rig, masks, tracker.body)
         # the first track against the new masks: what the masks alone changed
-        passes["first"]["ious_on_new_masks"] = model_mask_iou(first, seq.rig, fe.masks, tracker_for().body)
+        passes["first"]["ious_on_new_masks"] = model_mask_iou(first, seq.rig, masks, tracker_for().body)
         n = len(track_arrays["frames"])
         passes["second"] = {"ious": ious, "background_seconds": t_bg2, "front_end_seconds": t_fe2, "seconds": t_tr2,
-                            "frames_per_second": n / (t_fe2 + t_tr2), "reinitialisations": summary.get("reinitialisations"),
-                            "body": body_report, "distance": [float(d) for d in track_arrays["distance"]]}
+                            "body_seconds": t_body, "frames_per_second": n / (t_fe2 + t_tr2),
+                            "reinitialisations": summary.get("reinitialisations"), "body": body_report,
+                            "distance": [float(d) for d in track_arrays["distance"]]}
     t5 = time.perf_counter()
-    write_overlay_videos(seq, track_arrays, out, fe.masks, tracker.body)
+    write_overlay_videos(seq, track_arrays, out, masks, tracker.body)
     t_videos = time.perf_counter() - t5
-    quality = {"first": mask_quality(seq, masks_first, first), "last": mask_quality(seq, fe.masks, track_arrays)}
+    quality = {"first": mask_quality(seq, masks_first, first), "last": mask_quality(seq, masks, track_arrays)}
     passes["mask_quality"] = quality
     (out / "passes.json").write_text(json.dumps(passes, indent=1))
-    return {"seq": seq, "track": track_arrays, "ious": ious, "masks": fe.masks, "body": tracker.body, "quality": quality,
-            "estimate": fe.background_estimate, "summary": summary, "n": len(track_arrays["frames"]),
-            "passes": passes, "seconds": {"background": t_bg, "tracking": t_track, "videos": t_videos}}
+    # the dev loop's cache: the last pass's masks and track, for hybridtrack.silhouette_fit and the like
+    (out / "last_pass.pkl").write_bytes(pickle.dumps({"track": track_arrays, "masks": masks, "body": tracker.body}))
+    return {"seq": seq, "track": track_arrays, "ious": ious, "masks": masks, "body": tracker.body, "quality": quality,
+            "estimate": estimate, "n": len(track_arrays["frames"]),
+            "passes": passes, "seconds": {"videos": t_videos}}
+
+
+def _front_end_with(seq, tracker, model, estimate):
+    """A front end on ``seq`` with background ``model`` (and its ``estimate``), multi-view
+    pruning on, masks kept: the second pass's (the first's, with the background replaced)."""
+    from hybridtrack.pipeline import FrontEnd
+
+    # FrontEnd estimates a background itself when it has none; hand it the one we have by
+    # building it on a take that reports masks, then switching the background in.
+    class _NoBackground:
+        def __init__(self, take):
+            self._take = take
+            self.has_masks = True
+
+        def __getattr__(self, k):
+            return getattr(self._take, k)
+
+    fe = FrontEnd(_NoBackground(seq), tracker.config.silhouettes, tracker.config.hull, keep_masks=True,
+                  consistency=True)
+    fe.sequence = seq
+    fe.background, fe.background_estimate = model, estimate
+    return fe
 
 
 def mask_quality(seq: Sequence, masks, track_arrays, every: int = 10) -> dict:
@@ -257,11 +368,12 @@ def mask_quality(seq: Sequence, masks, track_arrays, every: int = 10) -> dict:
 REAL_LOST_DISTANCE = 3000.0
 
 #: Silhouette clean-up for 1088 x 1920 footage: a closing of 9 px and holes up to 3,000 px filled
-#: (the defaults, 3 px and 300 px, are sized for 640 x 480 renders).
-def _real_silhouettes():
+#: (the defaults, 3 px and 300 px, are sized for 640 x 480 renders); at ``scale`` of that
+#: resolution (the development loop's), the same sizes in the scene.
+def _real_silhouettes(scale: float = 1.0):
     from hybridtrack.silhouettes import SilhouetteConfig
 
-    return SilhouetteConfig(close_px=9, max_hole_area_px=3000)
+    return SilhouetteConfig(close_px=max(1, int(round(9 * scale))), max_hole_area_px=int(round(3000 * scale ** 2)))
 
 
 def _mean_iou(per_frame: dict) -> float:
@@ -274,28 +386,51 @@ def _all_cameras_at_least(per_frame: dict, threshold: float = 0.7) -> float:
     return float(np.mean(np.all(np.nan_to_num(v, nan=0.0) >= threshold, axis=0)))
 
 
+def _frames(text: str) -> tuple[int, int]:
+    a, _, b = text.partition(":")
+    try:
+        return int(a or 0), int(b or 100)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--frames wants A:B, got {text!r}") from None
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--quick", action="store_true", help="the first 30 frames, the boxing prior only")
-    ap.add_argument("--prior", choices=("walking", "boxing", "both"), default="both")
+    ap.add_argument("--quick", action="store_true",
+                    help="the development loop: frames 0:30 at half resolution, the walking prior")
+    ap.add_argument("--frames", type=_frames, default=None, help="track frames A:B only (default 0:100)")
+    ap.add_argument("--scale", type=float, default=None, help="the videos' resolution times this (default 1; --quick 0.5)")
+    ap.add_argument("--prior", choices=("walking", "boxing", "both"), default="walking")
     ap.add_argument("--colour", action="store_true", help="refine the second pass's masks by colour (GrabCut)")
     ap.add_argument("--one-pass", action="store_true", help="no second pass (the background and body of the first)")
-    ap.add_argument("--body", choices=("estimate", "stature", "model"), default="estimate",
-                    help="the second pass's body: estimate_body, the training skeleton scaled to the hull's top, or as is")
+    ap.add_argument("--body", choices=("fit", "estimate", "stature", "model"), default="estimate",
+                    help="the second pass's body: fitted to the masks (hybridtrack.silhouette_fit), estimate_body on "
+                         "the hull, the training skeleton scaled to the hull's top, or as is")
+    ap.add_argument("--margin", type=float, default=0.03,
+                    help="the second pass's exclusion: the first model dilated by this fraction of the image height")
+    ap.add_argument("--exclude-hull", action="store_true",
+                    help="the second pass's exclusion: the convex hull of the first model's silhouette")
+    ap.add_argument("--fresh", action="store_true", help="compute the first pass again (not from the work folder)")
     ap.add_argument("--tag", default="", help="a suffix for the results' file names (a variant's run)")
-    ap.add_argument("--cache", type=Path, default=Path.home() / ".cache" / "hybridtrack" / "pose2sim")
+    ap.add_argument("--cache", type=Path, default=ROOT / "bench" / "work" / "real_footage",
+                    help="the fetched demo, the decoded frames and the passes' caches (git-ignored)")
     ap.add_argument("--results", type=Path, default=ROOT / "bench" / "results")
     args = ap.parse_args(argv)
-    stop = 30 if args.quick else None
-    priors = ["boxing"] if args.quick else (["boxing", "walking"] if args.prior == "both" else [args.prior])
+    args.frames = args.frames or ((0, 30) if args.quick else (0, 100))
+    args.scale = args.scale or (0.5 if args.quick else 1.0)
+    priors = ["boxing", "walking"] if args.prior == "both" else [args.prior]
     seq_dir = fetch(args.cache)
     work = args.cache / "work"
-    runs = {}
     t_all = time.perf_counter()
+    t0 = time.perf_counter()
+    take = CachedTake(Sequence.open(seq_dir), args.scale, work)
+    print(f"[real] take at x{args.scale:g} ready in {time.perf_counter() - t0:.1f} s", flush=True)
+    runs = {}
     for p in priors:
         print(f"[real] tracking with the {p} prior", flush=True)
-        runs[p] = run(seq_dir, train(p, work), work / f"out_{p}{args.tag}", stop, second_pass=not args.one_pass,
-                      colour=args.colour, body_estimate={"estimate": True, "stature": "stature", "model": False}[args.body])
+        runs[p] = run(take, train(p, work), work / f"out_{p}{args.tag}", args.frames, second_pass=not args.one_pass,
+                      colour=args.colour, body_estimate=args.body, margin=args.margin, fresh=args.fresh,
+                      exclude_hull=args.exclude_hull)
         report(runs, args, time.perf_counter() - t_all)  # after each prior: a long run keeps what it finished
     return 0
 
@@ -312,7 +447,7 @@ def report(runs: dict, args, t_all: float) -> None:
     suffix = ("_quick" if args.quick else "") + args.tag
     sheet = contact_sheet(r["seq"], r["track"], picks, args.results / f"real_footage_sheet{suffix}.png", r["masks"], r["body"],
                           300, r["ious"])
-    cap = cap_triangulation(r["seq"], range(0, n, 5))
+    cap = cap_triangulation(r["seq"], frames[::5])
     two = not args.one_pass
     lines = ["# Real footage: Pose2Sim's Demo_SinglePerson (4 x 1088/1080 x 1920, 60 fps, no empty scene)", "",
              f"`python bench/real_footage.py{' --quick' if args.quick else ''}{' --colour' if args.colour else ''}"
@@ -325,7 +460,9 @@ def report(runs: dict, args, t_all: float) -> None:
                 "height) left out of the vote (step 5 of `hybridtrack.background`), "
                 + {"estimate": "the body estimated from the new hull and the first track (`hybridtrack.calibrate.estimate_body`)",
                    "stature": "the training skeleton scaled to the hull's tallest top (stature only)",
-                   "model": "the training skeleton's body"}[args.body] + ", tracked again"
+                   "model": "the training skeleton's body",
+                   "fit": "the body's stature and radii fitted to the new masks over the first track's poses "
+                          "(`hybridtrack.silhouette_fit`)"}[args.body] + ", tracked again"
                 + (", masks refined by colour (`hybridtrack.personmask`)" if args.colour else "") + "." if two else "")
              + " No ground truth exists: the IoU is the projected cylinder model's silhouette against the mask the tracker "
              "used, at a quarter of the resolution; nothing is held out (one take; every frame is reported).", "",
