@@ -190,7 +190,7 @@ def _track_items(items, tracker, out: Path):
 
 def run(seq, prior_path: Path, out: Path, frames: tuple[int, int], seed: int = 0, second_pass: bool = True,
         body_estimate: str = "estimate", colour: bool = False, margin: float = 0.03, fresh: bool = False,
-        exclude_hull: bool = False) -> dict:
+        refit: int = 0, refine_pose: bool = False, n_passes: int = 2) -> dict:
     """Track frames ``frames = (start, stop)`` of the take ``seq`` (a :class:`CachedTake`); with
     ``second_pass``, the background estimated again with the first track's model (dilated by
     ``margin`` of the image height) left out of the vote (``hybridtrack.background``, step 5: the
@@ -247,13 +247,15 @@ def run(seq, prior_path: Path, out: Path, frames: tuple[int, int], seed: int = 0
                         "background_seconds": c["background_seconds"], "reinitialisations": c["reinitialisations"],
                         "distance": [float(d) for d in first["distance"]]}}
     track_arrays, ious, body_report, masks, estimate = first, ious_first, None, masks_first, c["estimate"]
-    if second_pass:
+    for k_pass in range(1, n_passes if second_pass else 1):
+        name = PASS_NAMES[k_pass]
+        prev, prev_body = track_arrays, tracker.body
         t2 = time.perf_counter()
 
         def read(i, name):
             return seq.read_camera(i, name)[0]
 
-        exclude = person_regions_from_track(first, seq.rig, tracker.body, margin=margin, hull=exclude_hull)
+        exclude = person_regions_from_track(prev, seq.rig, prev_body, margin=margin)
         model, estimate = fit_from_take(seq.camera_names, read, seq.n_frames, tracker.config.silhouettes,
                                         where=str(seq.folder), exclude=exclude)
         fe = _front_end_with(seq, tracker, model, estimate)
@@ -268,7 +270,9 @@ def run(seq, prior_path: Path, out: Path, frames: tuple[int, int], seed: int = 0
         masks = fe.masks
         t_body = time.perf_counter()
         body = None
-        if body_estimate == "stature":
+        if k_pass > 1:
+            body = tracker.body   # a later pass keeps the body of the one before
+        elif body_estimate == "stature":
             # The training skeleton scaled to the hull's tallest top (the person standing, his cap
             # the crown): stature alone, no proportions or girth.
             from hybridtrack.body import JOINT_INDEX, forward_kinematics
@@ -290,20 +294,57 @@ def run(seq, prior_path: Path, out: Path, frames: tuple[int, int], seed: int = 0
         elif body_estimate == "fit":
             from hybridtrack.silhouette_fit import fit_body_to_masks
 
-            fit = fit_body_to_masks(first["pose"], [{n: masks.get(int(f), n) for n in seq.camera_names
-                                                     if masks.get(int(f), n) is not None} for f in first["frames"]],
-                                    seq.rig, tracker.body)
+            fit = fit_body_to_masks(first["pose"], _mask_sets(masks, first, seq), seq.rig, tracker.body)
             body, body_report = fit.body, fit.to_dict()
         t_body = time.perf_counter() - t_body
+
+        def n_fps(t):
+            return len(items) / (t_fe2 + t)
+
         if body_report:
             print(f"[real] body ({t_body:.0f} s): {body_report['message']}", flush=True)
         tracker = tracker_for(body)
         track_arrays, summary, t_tr2 = _track_items(items, tracker, out)
         ious = model_mask_iou(track_arrays, seq.rig, masks, tracker.body)
+        for k in range(refit):
+            # The body refitted to the masks over this track's poses (hybridtrack.silhouette_fit),
+            # and the take tracked again with it.
+            from hybridtrack.silhouette_fit import fit_body_to_masks
+
+            t6 = time.perf_counter()
+            fit = fit_body_to_masks(track_arrays["pose"], _mask_sets(masks, track_arrays, seq), seq.rig, tracker.body)
+            print(f"[real] refit {k + 1} ({time.perf_counter() - t6:.0f} s): {fit.message}", flush=True)
+            passes[f"{name}_before_refit_{k + 1}"] = {"ious": ious, "seconds": t_tr2, "frames_per_second": n_fps(t_tr2),
+                                                      "reinitialisations": summary.get("reinitialisations"),
+                                                      "distance": [float(d) for d in track_arrays["distance"]]}
+            tracker = tracker_for(fit.body)
+            track_arrays, summary, t_tr2 = _track_items(items, tracker, out)
+            ious = model_mask_iou(track_arrays, seq.rig, masks, tracker.body)
+            body_report = {"message": f"{body_report['message'] if body_report else 'the training body'}; then {fit.message}",
+                           "factors": {**(body_report or {}).get("factors", {}),
+                                       **{f"refit_{k}": v for k, v in fit.factors.items()}}}
+        if refine_pose:
+            # The last track refined frame by frame to the masks (hybridtrack.silhouette_fit):
+            # reported apart from the filter's own track.
+            from hybridtrack.silhouette_fit import refine_poses_to_masks
+
+            t7 = time.perf_counter()
+            refined, _, _ = refine_poses_to_masks(track_arrays["pose"], _mask_sets(masks, track_arrays, seq), seq.rig,
+                                                  tracker.body, tracker.limits)
+            t_ref = time.perf_counter() - t7
+            passes[f"{name}_filter_only"] = {"ious": ious, "seconds": t_tr2, "frames_per_second": n_fps(t_tr2),
+                                            "reinitialisations": summary.get("reinitialisations"),
+                                            "distance": [float(d) for d in track_arrays["distance"]]}
+            track_arrays = {**track_arrays, "pose": refined}
+            np.savez(out / "track_refined.npz", frames=track_arrays["frames"], pose=refined)
+            ious = model_mask_iou(track_arrays, seq.rig, masks, tracker.body)
+            t_tr2 += t_ref
+            print(f"[real] poses refined to the masks in {t_ref:.0f} s", flush=True)
         # the first track against the new masks: what the masks alone changed
-        passes["first"]["ious_on_new_masks"] = model_mask_iou(first, seq.rig, masks, tracker_for().body)
+        if k_pass == 1:
+            passes["first"]["ious_on_new_masks"] = model_mask_iou(first, seq.rig, masks, tracker_for().body)
         n = len(track_arrays["frames"])
-        passes["second"] = {"ious": ious, "background_seconds": t_bg2, "front_end_seconds": t_fe2, "seconds": t_tr2,
+        passes[name] = {"ious": ious, "background_seconds": t_bg2, "front_end_seconds": t_fe2, "seconds": t_tr2,
                             "body_seconds": t_body, "frames_per_second": n / (t_fe2 + t_tr2),
                             "reinitialisations": summary.get("reinitialisations"), "body": body_report,
                             "distance": [float(d) for d in track_arrays["distance"]]}
@@ -318,6 +359,18 @@ def run(seq, prior_path: Path, out: Path, frames: tuple[int, int], seed: int = 0
     return {"seq": seq, "track": track_arrays, "ious": ious, "masks": masks, "body": tracker.body, "quality": quality,
             "estimate": estimate, "n": len(track_arrays["frames"]),
             "passes": passes, "seconds": {"videos": t_videos}}
+
+
+PASS_NAMES = ("first", "second", "third", "fourth")
+
+
+def _mask_sets(masks, track_arrays, seq) -> list[dict]:
+    """Per tracked frame, ``camera -> stored mask`` (the cameras that have one)."""
+    out = []
+    for f in np.asarray(track_arrays["frames"]).astype(int):
+        ms = {n: masks.get(int(f), n) for n in seq.camera_names}
+        out.append({n: m for n, m in ms.items() if m is not None})
+    return out
 
 
 def _front_end_with(seq, tracker, model, estimate):
@@ -408,8 +461,13 @@ def main(argv=None) -> int:
                          "the hull, the training skeleton scaled to the hull's top, or as is")
     ap.add_argument("--margin", type=float, default=0.03,
                     help="the second pass's exclusion: the first model dilated by this fraction of the image height")
-    ap.add_argument("--exclude-hull", action="store_true",
-                    help="the second pass's exclusion: the convex hull of the first model's silhouette")
+    ap.add_argument("--refit", type=int, default=0,
+                    help="after the second track: the body refitted to the masks over its poses, tracked again (times)")
+    ap.add_argument("--refine-pose", action="store_true",
+                    help="the last track's poses refined frame by frame to the masks (hybridtrack.silhouette_fit)")
+    ap.add_argument("--passes", type=int, choices=(2, 3, 4), default=2,
+                    help="passes: each after the first estimates the background again with the previous track's model "
+                         "left out of the vote")
     ap.add_argument("--fresh", action="store_true", help="compute the first pass again (not from the work folder)")
     ap.add_argument("--tag", default="", help="a suffix for the results' file names (a variant's run)")
     ap.add_argument("--cache", type=Path, default=ROOT / "bench" / "work" / "real_footage",
@@ -430,7 +488,8 @@ def main(argv=None) -> int:
         print(f"[real] tracking with the {p} prior", flush=True)
         runs[p] = run(take, train(p, work), work / f"out_{p}{args.tag}", args.frames, second_pass=not args.one_pass,
                       colour=args.colour, body_estimate=args.body, margin=args.margin, fresh=args.fresh,
-                      exclude_hull=args.exclude_hull)
+                      refit=args.refit, refine_pose=args.refine_pose,
+                      n_passes=args.passes)
         report(runs, args, time.perf_counter() - t_all)  # after each prior: a long run keeps what it finished
     return 0
 
@@ -492,7 +551,7 @@ def report(runs: dict, args, t_all: float) -> None:
               "a render's true masks at 20 mm): first pass "
               + ", ".join(f"{k} {v:.3f}" for k, v in q["first"].items() if v is not None) + "; last pass "
               + ", ".join(f"{k} {v:.3f}" for k, v in q["last"].items() if v is not None) + "."]
-    body = r["passes"].get("second", {}).get("body")
+    body = next((v["body"] for k, v in reversed(r["passes"].items()) if isinstance(v, dict) and v.get("body")), None)
     if body:
         lines += ["", f"Body estimate: {body.get('message', '')} Factors: "
                   + ", ".join(f"{k} {v:.3f}" for k, v in body.get("factors", {}).items()) + "."]

@@ -7,7 +7,7 @@ from hybridtrack.body import BodyDimensions
 from hybridtrack.cameras import Camera, Rig
 from hybridtrack.errors import InputDataError
 from hybridtrack.overlay import model_silhouette
-from hybridtrack.silhouette_fit import (SilhouetteFitConfig, body_with_factors, disagreement, fit_body_to_masks,
+from hybridtrack.silhouette_fit import (SilhouetteFitConfig, _swap_legs, body_with_factors, disagreement, fit_body_to_masks,
                                         mean_model_iou)
 
 
@@ -69,3 +69,28 @@ def test_bad_input():
         SilhouetteFitConfig(bounds={"scale": (1.1, 1.2)})
     with pytest.raises(InputDataError, match="shapes"):
         disagreement(np.zeros((3, 3)), np.zeros((4, 4)))
+
+
+def test_pose_refinement_brings_a_perturbed_pose_back():
+    from hybridtrack.silhouette_fit import PoseRefineConfig, refine_poses_to_masks
+
+    rig, body = _rig(), BodyDimensions()
+    truth = _poses(2)
+    truth[:, 14] = 0.5   # a hip flexed: the leg forward, visible from the side
+    masks = [{c.name: model_silhouette(p, c, body) for c in rig} for p in truth]
+    start = truth.copy()
+    start[:, 0] += 60.0                       # 6 cm off
+    start[:, 14] -= 0.3                       # the leg less forward
+    start[1] = _swap_legs(start[1])           # and, in the second frame, the legs crossed over
+    out, before, after = refine_poses_to_masks(start, masks, rig, body, config=PoseRefineConfig(steps=(0.1, 0.05, 0.02)))
+    assert np.all(after > before + 0.1) and np.all(after > 0.9)
+    assert np.all(np.abs(out[:, 0] - truth[:, 0]) < 25.0)
+    assert np.all(np.abs(out[:, 14] - truth[:, 14]) < 0.12)
+    # a frame without masks or a finite pose is left as it is
+    out2, b2, _ = refine_poses_to_masks(np.vstack([start[:1], np.full((1, 25), np.nan)]), [masks[0], {}], rig, body,
+                                        config=PoseRefineConfig(steps=(0.1,)))
+    assert np.isnan(b2[1]) and np.all(np.isnan(out2[1]))
+    with pytest.raises(InputDataError, match="mask sets"):
+        refine_poses_to_masks(start, masks[:1], rig, body)
+    with pytest.raises(InputDataError, match="steps"):
+        PoseRefineConfig(steps=())

@@ -449,14 +449,12 @@ def fit_from_take(names, read, n_frames: int, silhouettes=None, config: Backgrou
     return model, est
 
 
-def person_regions_from_track(track: dict, rig, body=None, margin: float = 0.02, hull: bool = False):
+def person_regions_from_track(track: dict, rig, body=None, margin: float = 0.02):
     """``exclude`` for :func:`estimate_frames` from a first track: ``(i, name) -> uint8 mask``,
     the model's silhouette at frame ``i``'s estimate (:func:`hybridtrack.overlay.model_silhouette`,
     at a quarter of the camera's resolution) dilated by ``margin`` of the image height (the
     model is thinner than the person, and off by a few centimetres); ``None`` for a frame
-    without an estimate. ``track``: ``frames (T,)`` and ``pose (T, 25)``. ``hull``: the
-    silhouette's convex hull instead (a limb of the person where the first model's is not, e.g.
-    his standing leg beside the model's, still lies inside the outline of the whole model)."""
+    without an estimate. ``track``: ``frames (T,)`` and ``pose (T, 25)``."""
     from .overlay import model_silhouette
 
     frames = [int(f) for f in np.asarray(track["frames"])]
@@ -468,10 +466,6 @@ def person_regions_from_track(track: dict, rig, body=None, margin: float = 0.02,
         if k is None or not np.all(np.isfinite(poses[k])):
             return None
         m = model_silhouette(poses[k], rig[name], body, 0.25)
-        if hull and m.any():
-            pts = cv2.findNonZero(m)
-            m = np.zeros_like(m)
-            cv2.fillConvexPoly(m, cv2.convexHull(pts), 255)
         d = 2 * int(round(margin * m.shape[0] / 2)) + 1
         return cv2.dilate(m, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (d, d))) if d >= 3 else m
 

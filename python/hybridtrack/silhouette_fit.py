@@ -199,5 +199,111 @@ def disagreement(model: np.ndarray, mask: np.ndarray, near: float = 0.02) -> dic
             "extra_far": np.count_nonzero(extra & ~b_grown) / na}
 
 
+
+@dataclass(frozen=True)
+class PoseRefineConfig:
+    """Parameters of :func:`refine_poses_to_masks`.
+
+    ``steps``: the coordinate search's step per round, joint angles in radians (the translation's
+    step is ``translation_mm`` times that, in mm per radian of step); at most ``max_sweeps``
+    sweeps over the 25 entries per step. ``max_angle`` /
+    ``max_translation``: how far an entry may move from the tracked pose (radians / mm): the
+    refinement corrects the filter's estimate, it does not search anew. ``hypotheses``: before
+    the search, the pose with the legs swapped and the previous frame's refined limbs are tried
+    as starts (the filter's legs crossed over, or one frame late).
+    """
+
+    steps: tuple = (0.15, 0.05)
+    max_sweeps: int = 3
+    translation_mm: float = 250.0
+    max_angle: float = 0.8
+    max_translation: float = 150.0
+    hypotheses: bool = True
+
+    def __post_init__(self) -> None:
+        if not self.steps or any(not (0 < s < 1) for s in self.steps):
+            raise InputDataError("PoseRefineConfig: steps must be radians in (0, 1)")
+        if not (self.max_angle > 0 and self.max_translation > 0 and self.translation_mm > 0):
+            raise InputDataError("PoseRefineConfig: max_angle, max_translation and translation_mm must be > 0")
+
+
+def _swap_legs(pose: np.ndarray) -> np.ndarray:
+    """The pose with the two legs' angles exchanged (the abduction and twist mirrored)."""
+    from .body import DOF_INDEX
+
+    out = pose.copy()
+    for a, sign in (("hip_rx", 1.0), ("hip_ry", -1.0), ("hip_rz", -1.0), ("knee_rx", 1.0)):
+        r, l = DOF_INDEX["r_" + a], DOF_INDEX["l_" + a]
+        out[r], out[l] = sign * pose[l], sign * pose[r]
+    return out
+
+
+def refine_poses_to_masks(poses, masks: list[dict], rig, body: BodyDimensions, limits=None,
+                          config: PoseRefineConfig | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each tracked pose ``poses (T, 25)`` refined to its frame's masks (``masks[t]``: camera
+    name -> mask): a coordinate search on the 25 entries that maximises the frame's mean IoU
+    over its cameras (the module's ``J`` for one frame), within the joint ``limits``
+    (:class:`hybridtrack.body.JointLimits`, default) and ``config``'s bounds around the tracked
+    pose. A post-filter in image space: the filter's hull likelihood does not see a limb the
+    hull lost, the masks' outline does. Returns ``(refined (T, 25), iou_before (T,),
+    iou_after (T,))``; a frame without a finite pose or masks stays as it is (IoU ``nan``)."""
+    from .body import JointLimits
+
+    c = config or PoseRefineConfig()
+    lim = limits or JointLimits()
+    lo, hi = np.asarray(lim.lower), np.asarray(lim.upper)
+    poses = np.asarray(poses, dtype=np.float64)
+    if poses.ndim != 2 or len(poses) != len(masks):
+        raise InputDataError(f"pose refinement: {len(masks)} mask sets for poses of shape {poses.shape}")
+    out = poses.copy()
+    before = np.full(len(poses), np.nan)
+    after = np.full(len(poses), np.nan)
+    is_t = np.zeros(poses.shape[1], bool)
+    is_t[:3] = True
+    prev = None
+    for t in range(len(poses)):
+        ms = {n: (np.asarray(m) > 0).astype(np.uint8) * np.uint8(255) for n, m in masks[t].items()}
+        if not ms or not np.all(np.isfinite(poses[t])):
+            prev = None
+            continue
+        x0 = poses[t]
+        reach = np.where(is_t, c.max_translation, c.max_angle)
+        lo_t, hi_t = np.maximum(lo, x0 - reach), np.minimum(hi, x0 + reach)
+
+        def score(x):
+            return mean_model_iou(x[None], [ms], rig, body)
+
+        best_x, best = x0.copy(), score(x0)
+        before[t] = best
+        if c.hypotheses:
+            starts = [_swap_legs(x0)]
+            if prev is not None:
+                starts.append(np.concatenate([x0[:6], prev[6:]]))
+            for x in starts:
+                x = np.clip(x, lo_t, hi_t)
+                v = score(x)
+                if v > best + 1e-6:
+                    best_x, best = x, v
+        for step in c.steps:
+            improved, sweeps = True, 0
+            while improved and sweeps < c.max_sweeps:
+                improved, sweeps = False, sweeps + 1
+                for k in range(len(x0)):
+                    d = step * (c.translation_mm if is_t[k] else 1.0)
+                    for sgn in (1.0, -1.0):
+                        v_k = float(np.clip(best_x[k] + sgn * d, lo_t[k], hi_t[k]))
+                        if v_k == best_x[k]:
+                            continue
+                        x = best_x.copy()
+                        x[k] = v_k
+                        v = score(x)
+                        if v > best + 1e-6:
+                            best_x, best, improved = x, v, True
+                            break
+        # (a frame's search: at most len(steps) * max_sweeps * 50 evaluations of 4 renders)
+        out[t], after[t], prev = best_x, best, best_x
+    return out, before, after
+
+
 __all__ = ["FIT_FACTORS", "SilhouetteFit", "SilhouetteFitConfig", "body_with_factors", "disagreement", "fit_body_to_masks",
-           "mean_model_iou"]
+           "mean_model_iou", "PoseRefineConfig", "refine_poses_to_masks"]
