@@ -1,30 +1,45 @@
 """Real footage: Pose2Sim's 4-camera demo (BSD-3), tracked end to end with no empty-scene frames.
 
-    python bench/real_footage.py [--quick] [--prior walking|boxing|both] [--colour] [--one-pass] [--cache DIR]
+    python bench/real_footage.py [--quick] [--frames A:B] [--scale S] [--prior walking|boxing|both]
+                                 [--passes 2|3|4] [--refit N] [--no-refine-pose] [--body fit|estimate|stature|model]
+                                 [--one-pass] [--colour] [--fresh] [--tag T] [--cache DIR]
 
 Fetches ``pose2sim==0.10.49`` with pip (``pip download --no-deps``) into a cache folder (default
-``~/.cache/hybridtrack/pose2sim``), unpacks ``Pose2Sim/Demo_SinglePerson/videos/cam0{1..4}.mp4``
-and ``calibration/Calib.qca.txt`` into a sequence folder there (never into the repository),
-trains motion priors on ``../shared/data/mocap`` (CMU 07_05 "slow walk"; CMU 135_06 karate kata
-for boxing), and tracks the take self-initialised, the background estimated from the take itself
-(the demo has no empty-scene frames). Two passes: the first with the background of the take and
-the training skeleton's body; the second with the background estimated again, the first track's
-model left out of its vote (the person stays in one place for most of the take, and the first
-plate holds his ghost in every view), and the person's body estimated from the hull
-(``hybridtrack.calibrate.estimate_body``). Writes to ``bench/results/``:
+``bench/work/real_footage``, git-ignored), unpacks ``Pose2Sim/Demo_SinglePerson/videos/cam0{1..4}.mp4``
+and ``calibration/Calib.qca.txt`` there (never into the repository), decodes every frame once at
+``--scale`` of the videos' resolution into ``work/frames_<cam>_x<S>.npy`` (memory-mapped by later
+runs; default 0.5, 544 x 960), trains motion priors on ``../shared/data/mocap`` (CMU 07_05 "slow
+walk"; CMU 135_06 karate kata for boxing), and tracks the take self-initialised, the background
+estimated from the take itself (the demo has no empty-scene frames), in passes:
+
+1. the background of the take (per-pixel mode), the training skeleton's body; this pass (its
+   background, masks, hull points and track) is cached in ``work/first_<prior>_x<S>_<A>-<B>.pkl``
+   (``--fresh``: computed again);
+2. the background estimated again with the previous track's model left out of the vote (the
+   person stays in one place for most of the take, and the first plate holds his ghost in every
+   view), the body estimated from the hull (``hybridtrack.calibrate.estimate_body``), tracked;
+   then (``--refit``) the body refitted to the masks over that track's poses
+   (``hybridtrack.silhouette_fit.fit_body_to_masks``) and tracked again; then the poses refined
+   frame by frame to the masks (``silhouette_fit.refine_poses_to_masks``, a post-filter; the
+   ``*_filter_only`` rows are the filter's own track);
+3. (``--passes 3``, the default) step 2 again, the exclusion from pass 2's refined track, the body kept.
+
+``--quick`` (the development loop): frames 0:30, two passes, no pose refinement (about 1 min
+with the first pass cached). Writes to ``bench/results/`` (``--tag`` suffixes the names):
 
 * ``real_footage.md`` / ``.json``: per prior, pass and camera the mean IoU of the projected
   model's silhouette against the mask, the fraction of frames at IoU >= 0.7 (and with every
   camera at once), frames/s, re-initialisations, D before and after frame 75, the masks'
-  multi-view agreement (``MultiViewConsistency.reprojection_iou``), the body estimate, the
-  background estimate and the cap's triangulation (the calibration check);
+  multi-view agreement (``MultiViewConsistency.reprojection_iou``), the body, the background
+  estimate and the cap's triangulation (the calibration check); a hand-written section from
+  ``## What the sheets show`` on is kept when the file is written again;
 * ``real_footage_sheet.png``: a contact sheet, 6 frames x 4 cameras, model in green, the mask's
   outline in red, each tile labelled with its IoU.
 
 There is no ground truth for this take: the IoU against the masks and the contact sheet are the
 measures. Nothing is held out: it is one take, and the settings marked as this footage's
-(``REAL_LOST_DISTANCE``, ``_real_silhouettes``, the second pass's 3 % margin) were chosen on it.
-"""
+(``REAL_LOST_DISTANCE``, ``_real_silhouettes``, the passes' 3 % margin, the pose refinement's
+bounds) were chosen on it."""
 
 from __future__ import annotations
 
@@ -450,9 +465,10 @@ def _frames(text: str) -> tuple[int, int]:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true",
-                    help="the development loop: frames 0:30 at half resolution, the walking prior")
+                    help="the development loop: frames 0:30, two passes, no pose refinement")
     ap.add_argument("--frames", type=_frames, default=None, help="track frames A:B only (default 0:100)")
-    ap.add_argument("--scale", type=float, default=None, help="the videos' resolution times this (default 1; --quick 0.5)")
+    ap.add_argument("--scale", type=float, default=0.5,
+                    help="the videos' resolution times this (default 0.5: 544 x 960; the IoU is at 480 px high either way)")
     ap.add_argument("--prior", choices=("walking", "boxing", "both"), default="walking")
     ap.add_argument("--colour", action="store_true", help="refine the second pass's masks by colour (GrabCut)")
     ap.add_argument("--one-pass", action="store_true", help="no second pass (the background and body of the first)")
@@ -461,11 +477,12 @@ def main(argv=None) -> int:
                          "the hull, the training skeleton scaled to the hull's top, or as is")
     ap.add_argument("--margin", type=float, default=0.03,
                     help="the second pass's exclusion: the first model dilated by this fraction of the image height")
-    ap.add_argument("--refit", type=int, default=0,
+    ap.add_argument("--refit", type=int, default=1,
                     help="after the second track: the body refitted to the masks over its poses, tracked again (times)")
-    ap.add_argument("--refine-pose", action="store_true",
-                    help="the last track's poses refined frame by frame to the masks (hybridtrack.silhouette_fit)")
-    ap.add_argument("--passes", type=int, choices=(2, 3, 4), default=2,
+    ap.add_argument("--no-refine-pose", dest="refine_pose", action="store_false",
+                    help="keep the filter's poses (default: each pass's last track refined frame by frame to the masks, "
+                         "hybridtrack.silhouette_fit)")
+    ap.add_argument("--passes", type=int, choices=(2, 3, 4), default=3,
                     help="passes: each after the first estimates the background again with the previous track's model "
                          "left out of the vote")
     ap.add_argument("--fresh", action="store_true", help="compute the first pass again (not from the work folder)")
@@ -474,8 +491,10 @@ def main(argv=None) -> int:
                     help="the fetched demo, the decoded frames and the passes' caches (git-ignored)")
     ap.add_argument("--results", type=Path, default=ROOT / "bench" / "results")
     args = ap.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)
     args.frames = args.frames or ((0, 30) if args.quick else (0, 100))
-    args.scale = args.scale or (0.5 if args.quick else 1.0)
+    if args.quick:
+        args.passes, args.refine_pose = 2, False
     priors = ["boxing", "walking"] if args.prior == "both" else [args.prior]
     seq_dir = fetch(args.cache)
     work = args.cache / "work"
@@ -494,6 +513,9 @@ def main(argv=None) -> int:
     return 0
 
 
+NOTES = "## What the sheets show"
+
+
 def report(runs: dict, args, t_all: float) -> None:
     """Write ``real_footage.md``, ``.json`` and the contact sheet for the priors run so far."""
     means = {p: _mean_iou(r["ious"]) for p, r in runs.items()}
@@ -509,9 +531,9 @@ def report(runs: dict, args, t_all: float) -> None:
     cap = cap_triangulation(r["seq"], frames[::5])
     two = not args.one_pass
     lines = ["# Real footage: Pose2Sim's Demo_SinglePerson (4 x 1088/1080 x 1920, 60 fps, no empty scene)", "",
-             f"`python bench/real_footage.py{' --quick' if args.quick else ''}{' --colour' if args.colour else ''}"
-             f"{' --one-pass' if args.one_pass else ''}{' --body ' + args.body if args.body != 'estimate' else ''}"
-             f"{' --tag ' + args.tag if args.tag else ''}`; {n} frames; hybrid filter (40 particles), self-initialised, "
+             f"`python bench/real_footage.py {' '.join(args.argv)}`".replace(" `", "`")
+             + f"; frames {args.frames[0]}-{args.frames[1] - 1} ({n}), the videos at x{args.scale:g} of their resolution "
+             "(the silhouettes at half of that), hybrid filter (40 particles), self-initialised, "
              f"`lost_distance` {REAL_LOST_DISTANCE:.0f}, 300 contour points per view. First pass: the background estimated "
              "from the take (per-pixel mode, `hybridtrack.background`), multi-view consistency pruning and hole filling "
              "(`hybridtrack.consistency`), the training skeleton's body."
@@ -522,7 +544,12 @@ def report(runs: dict, args, t_all: float) -> None:
                    "model": "the training skeleton's body",
                    "fit": "the body's stature and radii fitted to the new masks over the first track's poses "
                           "(`hybridtrack.silhouette_fit`)"}[args.body] + ", tracked again"
-                + (", masks refined by colour (`hybridtrack.personmask`)" if args.colour else "") + "." if two else "")
+                + (", masks refined by colour (`hybridtrack.personmask`)" if args.colour else "")
+                + (f"; the body then refitted to the masks over that track's poses (`silhouette_fit.fit_body_to_masks`) "
+                   f"and tracked again ({args.refit}x)" if args.refit else "")
+                + ("; the last track's poses refined frame by frame to the masks (`silhouette_fit.refine_poses_to_masks`, "
+                   "a post-filter: the rows `*_filter_only` are the filter's own track)" if args.refine_pose else "")
+                + (f"; {args.passes} passes, each later one excluding the previous (refined) track's model" if args.passes > 2 else "") + "." if two else "")
              + " No ground truth exists: the IoU is the projected cylinder model's silhouette against the mask the tracker "
              "used, at a quarter of the resolution; nothing is held out (one take; every frame is reported).", "",
              "| prior | pass | camera | mean IoU | min IoU | frames with IoU >= 0.7 |", "|---|---|---|---|---|---|"]
@@ -566,7 +593,10 @@ def report(runs: dict, args, t_all: float) -> None:
               "error median / 90th percentile px " + ", ".join(f"{k}: {v[0]:.1f} / {v[1]:.1f}" for k, v in cap.items() if k != "frames")
               + " (the centroid of a cap's visible part moves with the viewpoint, so this bounds the calibration's error from above).",
               "", f"Contact sheet: `{sheet.relative_to(ROOT)}` (frames {picks}, the {best} prior, last pass)."]
-    (args.results / f"real_footage{suffix}.md").write_text("\n".join(lines) + "\n")
+    md = args.results / f"real_footage{suffix}.md"
+    # The hand-written part (what the contact sheet shows, looked at by a person) is kept.
+    kept = md.read_text().partition(NOTES)[2] if md.is_file() and NOTES in md.read_text() else ""
+    md.write_text("\n".join(lines) + "\n" + (f"\n{NOTES}{kept}" if kept else ""))
     summary = {p: {k: ({"per_camera": iou_summary(v["ious"]), "mean_iou": _mean_iou(v["ious"]),
                         "all_cameras_at_least_0.7": _all_cameras_at_least(v["ious"]),
                         "frames_per_second": v["frames_per_second"], "reinitialisations": v["reinitialisations"]}
