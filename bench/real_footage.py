@@ -413,12 +413,14 @@ def _front_end_with(seq, tracker, model, estimate):
 def mask_quality(seq: Sequence, masks, track_arrays, every: int = 10) -> dict:
     """Per camera, the mean over every ``every``-th frame of the mask's IoU with the
     reprojection of the voxels inside all four masks (``MultiViewConsistency.reprojection_iou``,
-    25 mm voxels, 8 px slack, at the stored masks' quarter resolution, on a 3 m box around the
+    25 mm voxels, 8 px slack, at a quarter of the videos' resolution, on a 3 m box around the
     track's mean pelvis): a measure of the masks' agreement, with no ground truth."""
     from hybridtrack.consistency import ConsistencyConfig, MultiViewConsistency
 
     centre = np.nanmean(np.asarray(track_arrays["pose"])[:, :3], axis=0)
-    cfg = ConsistencyConfig(voxel_mm=25.0, half_width_mm=1500.0, z_range_mm=(-100.0, 2300.0), scale=0.25, slack_px=8)
+    # at the same resolution whatever --scale: 480 px high (a quarter of the videos')
+    cfg = ConsistencyConfig(voxel_mm=25.0, half_width_mm=1500.0, z_range_mm=(-100.0, 2300.0),
+                            scale=min(1.0, 0.25 / getattr(seq, "scale", 1.0)), slack_px=8)
     mvc = MultiViewConsistency(seq.rig, cfg, center=np.array([centre[0], centre[1], 0.0]))
     vals = {c.name: [] for c in seq.rig}
     for f in np.asarray(track_arrays["frames"]).astype(int)[::every]:
