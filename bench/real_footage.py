@@ -8,7 +8,7 @@ Fetches ``pose2sim==0.10.49`` with pip (``pip download --no-deps``) into a cache
 ``bench/work/real_footage``, git-ignored), unpacks ``Pose2Sim/Demo_SinglePerson/videos/cam0{1..4}.mp4``
 and ``calibration/Calib.qca.txt`` there (never into the repository), decodes every frame once at
 ``--scale`` of the videos' resolution into ``work/frames_<cam>_x<S>.npy`` (memory-mapped by later
-runs; default 0.5, 544 x 960), trains motion priors on ``../shared/data/mocap`` (CMU 07_05 "slow
+runs; default 1, ``--quick`` 0.5), trains motion priors on ``../shared/data/mocap`` (CMU 07_05 "slow
 walk"; CMU 135_06 karate kata for boxing), and tracks the take self-initialised, the background
 estimated from the take itself (the demo has no empty-scene frames), in passes:
 
@@ -24,8 +24,9 @@ estimated from the take itself (the demo has no empty-scene frames), in passes:
    ``*_filter_only`` rows are the filter's own track);
 3. (``--passes 3``, the default) step 2 again, the exclusion from pass 2's refined track, the body kept.
 
-``--quick`` (the development loop): frames 0:30, two passes, no pose refinement (about 1 min
-with the first pass cached). Writes to ``bench/results/`` (``--tag`` suffixes the names):
+``--quick`` (the development loop): frames 0:30 at half resolution, two passes, no pose
+refinement (about 1 min with the first pass cached; ``--scale 0.5`` with all 100 frames: ~2 min
+without the refinement). Writes to ``bench/results/`` (``--tag`` suffixes the names):
 
 * ``real_footage.md`` / ``.json``: per prior, pass and camera the mean IoU of the projected
   model's silhouette against the mask, the fraction of frames at IoU >= 0.7 (and with every
@@ -467,10 +468,11 @@ def _frames(text: str) -> tuple[int, int]:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true",
-                    help="the development loop: frames 0:30, two passes, no pose refinement")
+                    help="the development loop: frames 0:30 at half resolution, two passes, no pose refinement")
     ap.add_argument("--frames", type=_frames, default=None, help="track frames A:B only (default 0:100)")
-    ap.add_argument("--scale", type=float, default=0.5,
-                    help="the videos' resolution times this (default 0.5: 544 x 960; the IoU is at 480 px high either way)")
+    ap.add_argument("--scale", type=float, default=None,
+                    help="the videos' resolution times this (default 1; --quick 0.5: 544 x 960; the IoU is at 480 px "
+                         "high either way)")
     ap.add_argument("--prior", choices=("walking", "boxing", "both"), default="walking")
     ap.add_argument("--colour", action="store_true", help="refine the second pass's masks by colour (GrabCut)")
     ap.add_argument("--one-pass", action="store_true", help="no second pass (the background and body of the first)")
@@ -495,6 +497,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     args.argv = list(sys.argv[1:] if argv is None else argv)
     args.frames = args.frames or ((0, 30) if args.quick else (0, 100))
+    args.scale = args.scale or (0.5 if args.quick else 1.0)
     if args.quick:
         args.passes, args.refine_pose = 2, False
     priors = ["boxing", "walking"] if args.prior == "both" else [args.prior]
