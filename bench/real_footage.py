@@ -495,6 +495,7 @@ def main(argv=None) -> int:
                     help="the fetched demo, the decoded frames and the passes' caches (git-ignored)")
     ap.add_argument("--results", type=Path, default=ROOT / "bench" / "results")
     args = ap.parse_args(argv)
+    args.results = args.results.resolve()
     args.argv = list(sys.argv[1:] if argv is None else argv)
     args.frames = args.frames or ((0, 30) if args.quick else (0, 100))
     args.scale = args.scale or (0.5 if args.quick else 1.0)
@@ -597,7 +598,7 @@ def report(runs: dict, args, t_all: float) -> None:
               f"Calibration check (cap centroid triangulated from the 4 views, {cap.get('frames', 0)} frames): reprojection "
               "error median / 90th percentile px " + ", ".join(f"{k}: {v[0]:.1f} / {v[1]:.1f}" for k, v in cap.items() if k != "frames")
               + " (the centroid of a cap's visible part moves with the viewpoint, so this bounds the calibration's error from above).",
-              "", f"Contact sheet: `{sheet.relative_to(ROOT)}` (frames {picks}, the {best} prior, last pass)."]
+              "", f"Contact sheet: `{sheet.relative_to(ROOT) if sheet.is_relative_to(ROOT) else sheet}` (frames {picks}, the {best} prior, last pass)."]
     md = args.results / f"real_footage{suffix}.md"
     # The hand-written part (what the contact sheet shows, looked at by a person) is kept.
     kept = md.read_text().partition(NOTES)[2] if md.is_file() and NOTES in md.read_text() else ""
