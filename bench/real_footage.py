@@ -1,30 +1,46 @@
 """Real footage: Pose2Sim's 4-camera demo (BSD-3), tracked end to end with no empty-scene frames.
 
-    python bench/real_footage.py [--quick] [--prior walking|boxing|both] [--colour] [--one-pass] [--cache DIR]
+    python bench/real_footage.py [--quick] [--frames A:B] [--scale S] [--prior walking|boxing|both]
+                                 [--passes 2|3|4] [--refit N] [--no-refine-pose] [--body fit|estimate|stature|model]
+                                 [--one-pass] [--colour] [--fresh] [--tag T] [--cache DIR]
 
 Fetches ``pose2sim==0.10.49`` with pip (``pip download --no-deps``) into a cache folder (default
-``~/.cache/hybridtrack/pose2sim``), unpacks ``Pose2Sim/Demo_SinglePerson/videos/cam0{1..4}.mp4``
-and ``calibration/Calib.qca.txt`` into a sequence folder there (never into the repository),
-trains motion priors on ``../shared/data/mocap`` (CMU 07_05 "slow walk"; CMU 135_06 karate kata
-for boxing), and tracks the take self-initialised, the background estimated from the take itself
-(the demo has no empty-scene frames). Two passes: the first with the background of the take and
-the training skeleton's body; the second with the background estimated again, the first track's
-model left out of its vote (the person stays in one place for most of the take, and the first
-plate holds his ghost in every view), and the person's body estimated from the hull
-(``hybridtrack.calibrate.estimate_body``). Writes to ``bench/results/``:
+``bench/work/real_footage``, git-ignored), unpacks ``Pose2Sim/Demo_SinglePerson/videos/cam0{1..4}.mp4``
+and ``calibration/Calib.qca.txt`` there (never into the repository), decodes every frame once at
+``--scale`` of the videos' resolution into ``work/frames_<cam>_x<S>.npy`` (memory-mapped by later
+runs; default 1, ``--quick`` 0.5), trains motion priors on ``../shared/data/mocap`` (CMU 07_05 "slow
+walk"; CMU 135_06 karate kata for boxing), and tracks the take self-initialised, the background
+estimated from the take itself (the demo has no empty-scene frames), in passes:
+
+1. the background of the take (per-pixel mode), the training skeleton's body; this pass (its
+   background, masks, hull points and track) is cached in ``work/first_<prior>_x<S>_<A>-<B>.pkl``
+   (``--fresh``: computed again);
+2. the background estimated again with the previous track's model left out of the vote (the
+   person stays in one place for most of the take, and the first plate holds his ghost in every
+   view), the body estimated from the hull (``hybridtrack.calibrate.estimate_body``), tracked;
+   then (``--refit``) the body refitted to the masks over that track's poses
+   (``hybridtrack.silhouette_fit.fit_body_to_masks``) and tracked again; then the poses refined
+   frame by frame to the masks (``silhouette_fit.refine_poses_to_masks``, a post-filter; the
+   ``*_filter_only`` rows are the filter's own track);
+3. (``--passes 3``, the default) step 2 again, the exclusion from pass 2's refined track, the body kept.
+
+``--quick`` (the development loop): frames 0:30 at half resolution, two passes, no pose
+refinement (about 1 min with the first pass cached; ``--scale 0.5`` with all 100 frames: ~2 min
+without the refinement). Writes to ``bench/results/`` (``--tag`` suffixes the names):
 
 * ``real_footage.md`` / ``.json``: per prior, pass and camera the mean IoU of the projected
   model's silhouette against the mask, the fraction of frames at IoU >= 0.7 (and with every
   camera at once), frames/s, re-initialisations, D before and after frame 75, the masks'
-  multi-view agreement (``MultiViewConsistency.reprojection_iou``), the body estimate, the
-  background estimate and the cap's triangulation (the calibration check);
+  multi-view agreement (``MultiViewConsistency.reprojection_iou``), the body, the background
+  estimate and the cap's triangulation (the calibration check); a hand-written section from
+  ``## What the sheets show`` on is kept when the file is written again;
 * ``real_footage_sheet.png``: a contact sheet, 6 frames x 4 cameras, model in green, the mask's
   outline in red, each tile labelled with its IoU.
 
 There is no ground truth for this take: the IoU against the masks and the contact sheet are the
 measures. Nothing is held out: it is one take, and the settings marked as this footage's
-(``REAL_LOST_DISTANCE``, ``_real_silhouettes``, the second pass's 3 % margin) were chosen on it.
-"""
+(``REAL_LOST_DISTANCE``, ``_real_silhouettes``, the passes' 3 % margin, the pose refinement's
+bounds) were chosen on it."""
 
 from __future__ import annotations
 
@@ -64,6 +80,12 @@ def fetch(cache: Path) -> Path:
         return seq
     cache.mkdir(parents=True, exist_ok=True)
     wheels = sorted(cache.glob("pose2sim-0.10.49-*.whl"))
+    old = Path.home() / ".cache" / "hybridtrack" / "pose2sim"
+    if not wheels and sorted(old.glob("pose2sim-0.10.49-*.whl")):  # the bench's earlier cache folder
+        import shutil
+
+        shutil.copy2(sorted(old.glob("pose2sim-0.10.49-*.whl"))[0], cache)
+        wheels = sorted(cache.glob("pose2sim-0.10.49-*.whl"))
     if not wheels:
         subprocess.run([sys.executable, "-m", "pip", "download", WHEEL, "--no-deps", "-d", str(cache), "-q"], check=True)
         wheels = sorted(cache.glob("pose2sim-0.10.49-*.whl"))
@@ -73,6 +95,50 @@ def fetch(cache: Path) -> Path:
         for c in CAMERAS:
             (seq / "videos" / f"{c}.mp4").write_bytes(z.read(DEMO + f"videos/{c}.mp4"))
     return seq
+
+
+class CachedTake:
+    """The take for the development loop: every frame of every camera decoded once, at
+    ``scale`` of the videos' resolution, kept as one ``.npy`` per camera in ``work``
+    (memory-mapped; later runs skip the decoding), the rig scaled to match
+    (:meth:`hybridtrack.cameras.Camera.scaled`). Duck-types what the front end, the background
+    estimate and the overlays read from a :class:`~hybridtrack.sequence.Sequence`."""
+
+    has_masks = False
+    has_background = False
+    ground_truth = None
+
+    def __init__(self, seq: Sequence, scale: float, work: Path):
+        from hybridtrack.cameras import Rig
+
+        self.folder = seq.folder
+        self.fps = seq.fps
+        self.scale = float(scale)
+        self.rig = Rig(tuple(c.scaled(self.scale) if self.scale != 1.0 else c for c in seq.rig))
+        self.n_frames = int(seq.n_frames)
+        self._frames = {}
+        work.mkdir(parents=True, exist_ok=True)
+        for cam in seq.rig:
+            path = work / f"frames_{cam.name}_x{self.scale:g}.npy"
+            if not path.is_file():
+                first = seq.read_camera(0, cam.name)[0]
+                h, w = (max(1, int(round(d * self.scale))) for d in first.shape[:2])
+                tmp = path.with_suffix(".tmp.npy")
+                arr = np.lib.format.open_memmap(tmp, mode="w+", dtype=np.uint8, shape=(self.n_frames, h, w, 3))
+                for i in range(self.n_frames):
+                    img = seq.read_camera(i, cam.name)[0]
+                    arr[i] = img if self.scale == 1.0 else cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA)
+                arr.flush()
+                del arr
+                tmp.rename(path)
+            self._frames[cam.name] = np.load(path, mmap_mode="r")
+
+    @property
+    def camera_names(self):
+        return self.rig.names
+
+    def read_camera(self, i: int, name: str):
+        return np.ascontiguousarray(self._frames[name][int(i)]), None
 
 
 def train(name: str, work: Path) -> Path:
@@ -107,7 +173,7 @@ def cap_triangulation(seq: Sequence, frames) -> dict:
             if n < 2:
                 break
             k = 1 + int(np.argmax(st[1:, cv2.CC_STAT_AREA]))
-            if st[k, cv2.CC_STAT_AREA] < 800:
+            if st[k, cv2.CC_STAT_AREA] < 800 * getattr(seq, "scale", 1.0) ** 2:
                 break
             obs.append(cen[k])
         if len(obs) != len(seq.rig):
@@ -125,29 +191,48 @@ def cap_triangulation(seq: Sequence, frames) -> dict:
                                     for i, c in enumerate(seq.rig)}} if len(errs) else {"frames": 0}
 
 
-def run(seq_dir: Path, prior_path: Path, out: Path, stop: int | None, seed: int = 0, second_pass: bool = True,
-        body_estimate: bool | str = True, colour: bool = False) -> dict:
-    """Track the take; with ``second_pass``, the background estimated again with the first
-    track's model (dilated) left out of the vote (``hybridtrack.background``, step 5: the plate's
-    ghost of a person who stays in one place), the person's body estimated from the new hull and
-    the first track's poses (``hybridtrack.calibrate.estimate_body``), and the take tracked again.
-    Returns both passes' IoU, the timings and what the last pass used."""
+def _observe(fe, start: int, stop: int) -> list:
+    """``[(frame, Observation, seconds)]`` of frames ``start .. stop - 1`` from front end ``fe``."""
+    return [(i, obs, sec) for i, obs, sec in fe.observations(start, stop)]
+
+
+def _track_items(items, tracker, out: Path):
+    from hybridtrack.pipeline import track
+
+    t0 = time.perf_counter()
+    result, summary = track(items, tracker, out_dir=out)
+    return result.to_arrays(), summary, time.perf_counter() - t0
+
+
+def run(seq, prior_path: Path, out: Path, frames: tuple[int, int], seed: int = 0, second_pass: bool = True,
+        body_estimate: str = "estimate", colour: bool = False, margin: float = 0.03, fresh: bool = False,
+        refit: int = 0, refine_pose: bool = False, n_passes: int = 2) -> dict:
+    """Track frames ``frames = (start, stop)`` of the take ``seq`` (a :class:`CachedTake`); with
+    ``second_pass``, the background estimated again with the first track's model (dilated by
+    ``margin`` of the image height) left out of the vote (``hybridtrack.background``, step 5: the
+    plate's ghost of a person who stays in one place), the person's body from ``body_estimate``
+    (``"estimate"``: ``hybridtrack.calibrate.estimate_body`` on the new hull; ``"fit"``:
+    ``hybridtrack.silhouette_fit`` on the new masks; ``"stature"``; ``"model"``: the training
+    skeleton's), and the take tracked again. The first pass (its background, masks, hull points
+    and track) is cached in ``out/../first_<prior>_<key>.pkl`` (``fresh``: computed again): it
+    does not depend on the second pass's settings. Returns both passes' IoU, the timings and
+    what the last pass used."""
     import dataclasses
-
-    from hybridtrack.background import fit_from_take, person_regions_from_track
-    from hybridtrack.calibrate import estimate_body
-    from hybridtrack.hull import HullConfig
-    from hybridtrack.overlay import MaskStore
-    from hybridtrack.pipeline import FrontEnd, track
-    from hybridtrack.tracker import TrackerConfig
-
+    import pickle
     import shutil
 
-    shutil.rmtree(out, ignore_errors=True)  # the bench's own work folder, in the cache
-    seq = Sequence.open(seq_dir)
+    from hybridtrack.background import fit_from_take, person_regions_from_track
+    from hybridtrack.hull import HullConfig
+    from hybridtrack.overlay import MaskStore
+    from hybridtrack.pipeline import FrontEnd
+    from hybridtrack.tracker import TrackerConfig
+
+    start, stop = frames
+    shutil.rmtree(out, ignore_errors=True)  # the bench's own work folder
     # 300 contour points per view, not the tracker's 150: on this take the mean IoU per camera
     # rose from 0.45-0.49 to 0.49-0.56 (the boxing prior, all 100 frames).
-    config = dataclasses.replace(TrackerConfig(), silhouettes=_real_silhouettes(), hull=HullConfig(points_per_view=300))
+    config = dataclasses.replace(TrackerConfig(), silhouettes=_real_silhouettes(seq.scale),
+                                 hull=HullConfig(points_per_view=300))
     prior = load_prior(prior_path)
 
     def tracker_for(body=None):
@@ -155,91 +240,188 @@ def run(seq_dir: Path, prior_path: Path, out: Path, stop: int | None, seed: int 
                             body=body)
 
     tracker = tracker_for()
-    t0 = time.perf_counter()
-    fe = FrontEnd(seq, tracker.config.silhouettes, tracker.config.hull, background="auto", keep_masks=True, echo=print)
-    t_bg = time.perf_counter() - t0
-    t1 = time.perf_counter()
-    result, summary = track(seq, tracker, out_dir=out / "first_pass" if second_pass else out, stop=stop, front_end=fe)
-    t_track = time.perf_counter() - t1
-    first = result.to_arrays()
-    ious_first = model_mask_iou(first, seq.rig, fe.masks, tracker.body)
-    passes = {"first": {"ious": ious_first, "seconds": t_track, "frames_per_second": len(first["frames"]) / t_track,
-                        "background_seconds": t_bg, "reinitialisations": summary.get("reinitialisations"),
+    first_cache = out.parent / f"first_{prior_path.stem}_x{seq.scale:g}_{start}-{stop}.pkl"
+    if first_cache.is_file() and not fresh:
+        c = pickle.loads(first_cache.read_bytes())
+        print(f"[real] first pass from {first_cache.name}", flush=True)
+    else:
+        t0 = time.perf_counter()
+        fe = FrontEnd(seq, tracker.config.silhouettes, tracker.config.hull, background="auto", keep_masks=True,
+                      echo=print)
+        t_bg = time.perf_counter() - t0
+        t1 = time.perf_counter()
+        items = _observe(fe, start, stop)
+        t_fe = time.perf_counter() - t1
+        first, summary, t_track = _track_items(items, tracker, out / "first_pass")
+        c = {"track": first, "masks": fe.masks, "estimate": fe.background_estimate, "background_seconds": t_bg,
+             "seconds": t_fe + t_track, "reinitialisations": summary.get("reinitialisations")}
+        first_cache.write_bytes(pickle.dumps(c))
+    first = c["track"]
+    masks_first = c["masks"]
+    ious_first = model_mask_iou(first, seq.rig, masks_first, tracker.body)
+    passes = {"first": {"ious": ious_first, "seconds": c["seconds"], "frames_per_second": len(first["frames"]) / c["seconds"],
+                        "background_seconds": c["background_seconds"], "reinitialisations": c["reinitialisations"],
                         "distance": [float(d) for d in first["distance"]]}}
-    track_arrays, ious, body_report = first, ious_first, None
-    masks_first = fe.masks
-    if second_pass:
+    track_arrays, ious, body_report, masks, estimate = first, ious_first, None, masks_first, c["estimate"]
+    for k_pass in range(1, n_passes if second_pass else 1):
+        name = PASS_NAMES[k_pass]
+        prev, prev_body = track_arrays, tracker.body
         t2 = time.perf_counter()
 
         def read(i, name):
             return seq.read_camera(i, name)[0]
 
-        exclude = person_regions_from_track(first, seq.rig, tracker.body, margin=0.03)
-        model, est = fit_from_take(seq.camera_names, read, seq.n_frames, tracker.config.silhouettes,
-                                   where=str(seq_dir), exclude=exclude)
-        masks_first = fe.masks
-        fe.background, fe.background_estimate, fe.masks = model, est, MaskStore()
+        exclude = person_regions_from_track(prev, seq.rig, prev_body, margin=margin)
+        model, estimate = fit_from_take(seq.camera_names, read, seq.n_frames, tracker.config.silhouettes,
+                                        where=str(seq.folder), exclude=exclude)
+        fe = _front_end_with(seq, tracker, model, estimate)
         if colour:
             from hybridtrack.personmask import refine_front_end
 
             refine_front_end(fe)
         t_bg2 = time.perf_counter() - t2
         t3 = time.perf_counter()
-        items = [(i, obs) for i, obs, _ in fe.observations(0, stop)]
+        items = _observe(fe, start, stop)
         t_fe2 = time.perf_counter() - t3
+        masks = fe.masks
+        t_body = time.perf_counter()
         body = None
-        if body_estimate == "stature":
+        if k_pass > 1:
+            body = tracker.body   # a later pass keeps the body of the one before
+        elif body_estimate == "stature":
             # The training skeleton scaled to the hull's tallest top (the person standing, his cap
             # the crown): stature alone, no proportions or girth.
             from hybridtrack.body import JOINT_INDEX, forward_kinematics
             from hybridtrack.calibrate import body_from_factors
 
-            tops = [np.percentile(o.points[:, 2], 99.5) for _, o in items if len(o.points) >= 200]
-            floor = np.percentile(np.concatenate([o.points[:, 2] for _, o in items if len(o.points)]), 0.5)
+            tops = [np.percentile(o.points[:, 2], 99.5) for _, o, _ in items if len(o.points) >= 200]
+            floor = np.percentile(np.concatenate([o.points[:, 2] for _, o, _ in items if len(o.points)]), 0.5)
             j = forward_kinematics(np.zeros((1, 25)), tracker.body).joints[0]
             height = j[JOINT_INDEX["head"], 2] - (j[JOINT_INDEX["r_ankle"], 2] - tracker.body.foot_height)
             ratio = float((max(tops) - floor) / height)
             body = body_from_factors(tracker.body, {"scale": ratio})
             body_report = {"message": f"stature from the hull's tallest top: x{ratio:.3f}", "factors": {"scale": ratio}}
-            print(f"[real] body: {body_report['message']}", flush=True)
-        elif body_estimate:
-            estimate = estimate_body([(o.points, o.normals) for _, o in items], first["pose"][:len(items)],
-                                     tracker.body, threads=2)
-            body = estimate.body
-            body_report = estimate.to_dict()
-            print(f"[real] body: {estimate.message}")
+        elif body_estimate == "estimate":
+            from hybridtrack.calibrate import estimate_body
+
+            est = estimate_body([(o.points, o.normals) for _, o, _ in items], first["pose"][:len(items)],
+                                tracker.body, threads=2)
+            body, body_report = est.body, est.to_dict()
+        elif body_estimate == "fit":
+            from hybridtrack.silhouette_fit import fit_body_to_masks
+
+            fit = fit_body_to_masks(first["pose"], _mask_sets(masks, first, seq), seq.rig, tracker.body)
+            body, body_report = fit.body, fit.to_dict()
+        t_body = time.perf_counter() - t_body
+
+        def n_fps(t):
+            return len(items) / (t_fe2 + t)
+
+        if body_report:
+            print(f"[real] body ({t_body:.0f} s): {body_report['message']}", flush=True)
         tracker = tracker_for(body)
-        t4 = time.perf_counter()
-        result, summary = track(items, tracker, out_dir=out)
-        t_tr2 = time.perf_counter() - t4
-        track_arrays = result.to_arrays()
-        ious = model_mask_iou(track_arrays, seq.rig, fe.masks, tracker.body)
+        track_arrays, summary, t_tr2 = _track_items(items, tracker, out)
+        ious = model_mask_iou(track_arrays, seq.rig, masks, tracker.body)
+        for k in range(refit):
+            # The body refitted to the masks over this track's poses (hybridtrack.silhouette_fit),
+            # and the take tracked again with it.
+            from hybridtrack.silhouette_fit import fit_body_to_masks
+
+            t6 = time.perf_counter()
+            fit = fit_body_to_masks(track_arrays["pose"], _mask_sets(masks, track_arrays, seq), seq.rig, tracker.body)
+            print(f"[real] refit {k + 1} ({time.perf_counter() - t6:.0f} s): {fit.message}", flush=True)
+            passes[f"{name}_before_refit_{k + 1}"] = {"ious": ious, "seconds": t_tr2, "frames_per_second": n_fps(t_tr2),
+                                                      "reinitialisations": summary.get("reinitialisations"),
+                                                      "distance": [float(d) for d in track_arrays["distance"]]}
+            tracker = tracker_for(fit.body)
+            track_arrays, summary, t_tr2 = _track_items(items, tracker, out)
+            ious = model_mask_iou(track_arrays, seq.rig, masks, tracker.body)
+            body_report = {"message": f"{body_report['message'] if body_report else 'the training body'}; then {fit.message}",
+                           "factors": {**(body_report or {}).get("factors", {}),
+                                       **{f"refit_{k}": v for k, v in fit.factors.items()}}}
+        if refine_pose:
+            # The last track refined frame by frame to the masks (hybridtrack.silhouette_fit):
+            # reported apart from the filter's own track.
+            from hybridtrack.silhouette_fit import refine_poses_to_masks
+
+            t7 = time.perf_counter()
+            refined, _, _ = refine_poses_to_masks(track_arrays["pose"], _mask_sets(masks, track_arrays, seq), seq.rig,
+                                                  tracker.body, tracker.limits)
+            t_ref = time.perf_counter() - t7
+            passes[f"{name}_filter_only"] = {"ious": ious, "seconds": t_tr2, "frames_per_second": n_fps(t_tr2),
+                                            "reinitialisations": summary.get("reinitialisations"),
+                                            "distance": [float(d) for d in track_arrays["distance"]]}
+            track_arrays = {**track_arrays, "pose": refined}
+            np.savez(out / "track_refined.npz", frames=track_arrays["frames"], pose=refined)
+            ious = model_mask_iou(track_arrays, seq.rig, masks, tracker.body)
+            t_tr2 += t_ref
+            print(f"[real] poses refined to the masks in {t_ref:.0f} s", flush=True)
         # the first track against the new masks: what the masks alone changed
-        passes["first"]["ious_on_new_masks"] = model_mask_iou(first, seq.rig, fe.masks, tracker_for().body)
+        if k_pass == 1:
+            passes["first"]["ious_on_new_masks"] = model_mask_iou(first, seq.rig, masks, tracker_for().body)
         n = len(track_arrays["frames"])
-        passes["second"] = {"ious": ious, "background_seconds": t_bg2, "front_end_seconds": t_fe2, "seconds": t_tr2,
-                            "frames_per_second": n / (t_fe2 + t_tr2), "reinitialisations": summary.get("reinitialisations"),
-                            "body": body_report, "distance": [float(d) for d in track_arrays["distance"]]}
+        passes[name] = {"ious": ious, "background_seconds": t_bg2, "front_end_seconds": t_fe2, "seconds": t_tr2,
+                            "body_seconds": t_body, "frames_per_second": n / (t_fe2 + t_tr2),
+                            "reinitialisations": summary.get("reinitialisations"), "body": body_report,
+                            "distance": [float(d) for d in track_arrays["distance"]]}
     t5 = time.perf_counter()
-    write_overlay_videos(seq, track_arrays, out, fe.masks, tracker.body)
+    write_overlay_videos(seq, track_arrays, out, masks, tracker.body)
     t_videos = time.perf_counter() - t5
-    quality = {"first": mask_quality(seq, masks_first, first), "last": mask_quality(seq, fe.masks, track_arrays)}
+    quality = {"first": mask_quality(seq, masks_first, first), "last": mask_quality(seq, masks, track_arrays)}
     passes["mask_quality"] = quality
     (out / "passes.json").write_text(json.dumps(passes, indent=1))
-    return {"seq": seq, "track": track_arrays, "ious": ious, "masks": fe.masks, "body": tracker.body, "quality": quality,
-            "estimate": fe.background_estimate, "summary": summary, "n": len(track_arrays["frames"]),
-            "passes": passes, "seconds": {"background": t_bg, "tracking": t_track, "videos": t_videos}}
+    # the dev loop's cache: the last pass's masks and track, for hybridtrack.silhouette_fit and the like
+    (out / "last_pass.pkl").write_bytes(pickle.dumps({"track": track_arrays, "masks": masks, "body": tracker.body}))
+    return {"seq": seq, "track": track_arrays, "ious": ious, "masks": masks, "body": tracker.body, "quality": quality,
+            "estimate": estimate, "n": len(track_arrays["frames"]),
+            "passes": passes, "seconds": {"videos": t_videos}}
+
+
+PASS_NAMES = ("first", "second", "third", "fourth")
+
+
+def _mask_sets(masks, track_arrays, seq) -> list[dict]:
+    """Per tracked frame, ``camera -> stored mask`` (the cameras that have one)."""
+    out = []
+    for f in np.asarray(track_arrays["frames"]).astype(int):
+        ms = {n: masks.get(int(f), n) for n in seq.camera_names}
+        out.append({n: m for n, m in ms.items() if m is not None})
+    return out
+
+
+def _front_end_with(seq, tracker, model, estimate):
+    """A front end on ``seq`` with background ``model`` (and its ``estimate``), multi-view
+    pruning on, masks kept: the second pass's (the first's, with the background replaced)."""
+    from hybridtrack.pipeline import FrontEnd
+
+    # FrontEnd estimates a background itself when it has none; hand it the one we have by
+    # building it on a take that reports masks, then switching the background in.
+    class _NoBackground:
+        def __init__(self, take):
+            self._take = take
+            self.has_masks = True
+
+        def __getattr__(self, k):
+            return getattr(self._take, k)
+
+    fe = FrontEnd(_NoBackground(seq), tracker.config.silhouettes, tracker.config.hull, keep_masks=True,
+                  consistency=True)
+    fe.sequence = seq
+    fe.background, fe.background_estimate = model, estimate
+    return fe
 
 
 def mask_quality(seq: Sequence, masks, track_arrays, every: int = 10) -> dict:
     """Per camera, the mean over every ``every``-th frame of the mask's IoU with the
     reprojection of the voxels inside all four masks (``MultiViewConsistency.reprojection_iou``,
-    25 mm voxels, 8 px slack, at the stored masks' quarter resolution, on a 3 m box around the
+    25 mm voxels, 8 px slack, at a quarter of the videos' resolution, on a 3 m box around the
     track's mean pelvis): a measure of the masks' agreement, with no ground truth."""
     from hybridtrack.consistency import ConsistencyConfig, MultiViewConsistency
 
     centre = np.nanmean(np.asarray(track_arrays["pose"])[:, :3], axis=0)
-    cfg = ConsistencyConfig(voxel_mm=25.0, half_width_mm=1500.0, z_range_mm=(-100.0, 2300.0), scale=0.25, slack_px=8)
+    # at the same resolution whatever --scale: 480 px high (a quarter of the videos')
+    cfg = ConsistencyConfig(voxel_mm=25.0, half_width_mm=1500.0, z_range_mm=(-100.0, 2300.0),
+                            scale=min(1.0, 0.25 / getattr(seq, "scale", 1.0)), slack_px=8)
     mvc = MultiViewConsistency(seq.rig, cfg, center=np.array([centre[0], centre[1], 0.0]))
     vals = {c.name: [] for c in seq.rig}
     for f in np.asarray(track_arrays["frames"]).astype(int)[::every]:
@@ -257,11 +439,12 @@ def mask_quality(seq: Sequence, masks, track_arrays, every: int = 10) -> dict:
 REAL_LOST_DISTANCE = 3000.0
 
 #: Silhouette clean-up for 1088 x 1920 footage: a closing of 9 px and holes up to 3,000 px filled
-#: (the defaults, 3 px and 300 px, are sized for 640 x 480 renders).
-def _real_silhouettes():
+#: (the defaults, 3 px and 300 px, are sized for 640 x 480 renders); at ``scale`` of that
+#: resolution (the development loop's), the same sizes in the scene.
+def _real_silhouettes(scale: float = 1.0):
     from hybridtrack.silhouettes import SilhouetteConfig
 
-    return SilhouetteConfig(close_px=9, max_hole_area_px=3000)
+    return SilhouetteConfig(close_px=max(1, int(round(9 * scale))), max_hole_area_px=int(round(3000 * scale ** 2)))
 
 
 def _mean_iou(per_frame: dict) -> float:
@@ -274,30 +457,69 @@ def _all_cameras_at_least(per_frame: dict, threshold: float = 0.7) -> float:
     return float(np.mean(np.all(np.nan_to_num(v, nan=0.0) >= threshold, axis=0)))
 
 
+def _frames(text: str) -> tuple[int, int]:
+    a, _, b = text.partition(":")
+    try:
+        return int(a or 0), int(b or 100)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--frames wants A:B, got {text!r}") from None
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--quick", action="store_true", help="the first 30 frames, the boxing prior only")
-    ap.add_argument("--prior", choices=("walking", "boxing", "both"), default="both")
+    ap.add_argument("--quick", action="store_true",
+                    help="the development loop: frames 0:30 at half resolution, two passes, no pose refinement")
+    ap.add_argument("--frames", type=_frames, default=None, help="track frames A:B only (default 0:100)")
+    ap.add_argument("--scale", type=float, default=None,
+                    help="the videos' resolution times this (default 1; --quick 0.5: 544 x 960; the IoU is at 480 px "
+                         "high either way)")
+    ap.add_argument("--prior", choices=("walking", "boxing", "both"), default="walking")
     ap.add_argument("--colour", action="store_true", help="refine the second pass's masks by colour (GrabCut)")
     ap.add_argument("--one-pass", action="store_true", help="no second pass (the background and body of the first)")
-    ap.add_argument("--body", choices=("estimate", "stature", "model"), default="estimate",
-                    help="the second pass's body: estimate_body, the training skeleton scaled to the hull's top, or as is")
+    ap.add_argument("--body", choices=("fit", "estimate", "stature", "model"), default="estimate",
+                    help="the second pass's body: fitted to the masks (hybridtrack.silhouette_fit), estimate_body on "
+                         "the hull, the training skeleton scaled to the hull's top, or as is")
+    ap.add_argument("--margin", type=float, default=0.03,
+                    help="the second pass's exclusion: the first model dilated by this fraction of the image height")
+    ap.add_argument("--refit", type=int, default=1,
+                    help="after the second track: the body refitted to the masks over its poses, tracked again (times)")
+    ap.add_argument("--no-refine-pose", dest="refine_pose", action="store_false",
+                    help="keep the filter's poses (default: each pass's last track refined frame by frame to the masks, "
+                         "hybridtrack.silhouette_fit)")
+    ap.add_argument("--passes", type=int, choices=(2, 3, 4), default=3,
+                    help="passes: each after the first estimates the background again with the previous track's model "
+                         "left out of the vote")
+    ap.add_argument("--fresh", action="store_true", help="compute the first pass again (not from the work folder)")
     ap.add_argument("--tag", default="", help="a suffix for the results' file names (a variant's run)")
-    ap.add_argument("--cache", type=Path, default=Path.home() / ".cache" / "hybridtrack" / "pose2sim")
+    ap.add_argument("--cache", type=Path, default=ROOT / "bench" / "work" / "real_footage",
+                    help="the fetched demo, the decoded frames and the passes' caches (git-ignored)")
     ap.add_argument("--results", type=Path, default=ROOT / "bench" / "results")
     args = ap.parse_args(argv)
-    stop = 30 if args.quick else None
-    priors = ["boxing"] if args.quick else (["boxing", "walking"] if args.prior == "both" else [args.prior])
+    args.results = args.results.resolve()
+    args.argv = list(sys.argv[1:] if argv is None else argv)
+    args.frames = args.frames or ((0, 30) if args.quick else (0, 100))
+    args.scale = args.scale or (0.5 if args.quick else 1.0)
+    if args.quick:
+        args.passes, args.refine_pose = 2, False
+    priors = ["boxing", "walking"] if args.prior == "both" else [args.prior]
     seq_dir = fetch(args.cache)
     work = args.cache / "work"
-    runs = {}
     t_all = time.perf_counter()
+    t0 = time.perf_counter()
+    take = CachedTake(Sequence.open(seq_dir), args.scale, work)
+    print(f"[real] take at x{args.scale:g} ready in {time.perf_counter() - t0:.1f} s", flush=True)
+    runs = {}
     for p in priors:
         print(f"[real] tracking with the {p} prior", flush=True)
-        runs[p] = run(seq_dir, train(p, work), work / f"out_{p}{args.tag}", stop, second_pass=not args.one_pass,
-                      colour=args.colour, body_estimate={"estimate": True, "stature": "stature", "model": False}[args.body])
+        runs[p] = run(take, train(p, work), work / f"out_{p}{args.tag}", args.frames, second_pass=not args.one_pass,
+                      colour=args.colour, body_estimate=args.body, margin=args.margin, fresh=args.fresh,
+                      refit=args.refit, refine_pose=args.refine_pose,
+                      n_passes=args.passes)
         report(runs, args, time.perf_counter() - t_all)  # after each prior: a long run keeps what it finished
     return 0
+
+
+NOTES = "## What the sheets show"
 
 
 def report(runs: dict, args, t_all: float) -> None:
@@ -312,12 +534,12 @@ def report(runs: dict, args, t_all: float) -> None:
     suffix = ("_quick" if args.quick else "") + args.tag
     sheet = contact_sheet(r["seq"], r["track"], picks, args.results / f"real_footage_sheet{suffix}.png", r["masks"], r["body"],
                           300, r["ious"])
-    cap = cap_triangulation(r["seq"], range(0, n, 5))
+    cap = cap_triangulation(r["seq"], frames[::5])
     two = not args.one_pass
     lines = ["# Real footage: Pose2Sim's Demo_SinglePerson (4 x 1088/1080 x 1920, 60 fps, no empty scene)", "",
-             f"`python bench/real_footage.py{' --quick' if args.quick else ''}{' --colour' if args.colour else ''}"
-             f"{' --one-pass' if args.one_pass else ''}{' --body ' + args.body if args.body != 'estimate' else ''}"
-             f"{' --tag ' + args.tag if args.tag else ''}`; {n} frames; hybrid filter (40 particles), self-initialised, "
+             f"`python bench/real_footage.py {' '.join(args.argv)}`".replace(" `", "`")
+             + f"; frames {args.frames[0]}-{args.frames[1] - 1} ({n}), the videos at x{args.scale:g} of their resolution "
+             "(the silhouettes at half of that), hybrid filter (40 particles), self-initialised, "
              f"`lost_distance` {REAL_LOST_DISTANCE:.0f}, 300 contour points per view. First pass: the background estimated "
              "from the take (per-pixel mode, `hybridtrack.background`), multi-view consistency pruning and hole filling "
              "(`hybridtrack.consistency`), the training skeleton's body."
@@ -325,8 +547,15 @@ def report(runs: dict, args, t_all: float) -> None:
                 "height) left out of the vote (step 5 of `hybridtrack.background`), "
                 + {"estimate": "the body estimated from the new hull and the first track (`hybridtrack.calibrate.estimate_body`)",
                    "stature": "the training skeleton scaled to the hull's tallest top (stature only)",
-                   "model": "the training skeleton's body"}[args.body] + ", tracked again"
-                + (", masks refined by colour (`hybridtrack.personmask`)" if args.colour else "") + "." if two else "")
+                   "model": "the training skeleton's body",
+                   "fit": "the body's stature and radii fitted to the new masks over the first track's poses "
+                          "(`hybridtrack.silhouette_fit`)"}[args.body] + ", tracked again"
+                + (", masks refined by colour (`hybridtrack.personmask`)" if args.colour else "")
+                + (f"; the body then refitted to the masks over that track's poses (`silhouette_fit.fit_body_to_masks`) "
+                   f"and tracked again ({args.refit}x)" if args.refit else "")
+                + ("; the last track's poses refined frame by frame to the masks (`silhouette_fit.refine_poses_to_masks`, "
+                   "a post-filter: the rows `*_filter_only` are the filter's own track)" if args.refine_pose else "")
+                + (f"; {args.passes} passes, each later one excluding the previous (refined) track's model" if args.passes > 2 else "") + "." if two else "")
              + " No ground truth exists: the IoU is the projected cylinder model's silhouette against the mask the tracker "
              "used, at a quarter of the resolution; nothing is held out (one take; every frame is reported).", "",
              "| prior | pass | camera | mean IoU | min IoU | frames with IoU >= 0.7 |", "|---|---|---|---|---|---|"]
@@ -355,7 +584,7 @@ def report(runs: dict, args, t_all: float) -> None:
               "a render's true masks at 20 mm): first pass "
               + ", ".join(f"{k} {v:.3f}" for k, v in q["first"].items() if v is not None) + "; last pass "
               + ", ".join(f"{k} {v:.3f}" for k, v in q["last"].items() if v is not None) + "."]
-    body = r["passes"].get("second", {}).get("body")
+    body = next((v["body"] for k, v in reversed(r["passes"].items()) if isinstance(v, dict) and v.get("body")), None)
     if body:
         lines += ["", f"Body estimate: {body.get('message', '')} Factors: "
                   + ", ".join(f"{k} {v:.3f}" for k, v in body.get("factors", {}).items()) + "."]
@@ -369,8 +598,11 @@ def report(runs: dict, args, t_all: float) -> None:
               f"Calibration check (cap centroid triangulated from the 4 views, {cap.get('frames', 0)} frames): reprojection "
               "error median / 90th percentile px " + ", ".join(f"{k}: {v[0]:.1f} / {v[1]:.1f}" for k, v in cap.items() if k != "frames")
               + " (the centroid of a cap's visible part moves with the viewpoint, so this bounds the calibration's error from above).",
-              "", f"Contact sheet: `{sheet.relative_to(ROOT)}` (frames {picks}, the {best} prior, last pass)."]
-    (args.results / f"real_footage{suffix}.md").write_text("\n".join(lines) + "\n")
+              "", f"Contact sheet: `{sheet.relative_to(ROOT) if sheet.is_relative_to(ROOT) else sheet}` (frames {picks}, the {best} prior, last pass)."]
+    md = args.results / f"real_footage{suffix}.md"
+    # The hand-written part (what the contact sheet shows, looked at by a person) is kept.
+    kept = md.read_text().partition(NOTES)[2] if md.is_file() and NOTES in md.read_text() else ""
+    md.write_text("\n".join(lines) + "\n" + (f"\n{NOTES}{kept}" if kept else ""))
     summary = {p: {k: ({"per_camera": iou_summary(v["ious"]), "mean_iou": _mean_iou(v["ious"]),
                         "all_cameras_at_least_0.7": _all_cameras_at_least(v["ious"]),
                         "frames_per_second": v["frames_per_second"], "reinitialisations": v["reinitialisations"]}
