@@ -510,3 +510,29 @@ def test_the_core_rejects_malformed_contours():
         _core.hull_offset_polygons(pts, np.array([-4], dtype=np.int64), np.array([1.0]), 0.5)
     with pytest.raises(InputDataError):
         _core.hull_contour_samples(pts[:, :1].copy(), np.array([4], dtype=np.int64), np.array([1.0]), 4, 1, 0.5, 10, 10)
+
+
+def test_the_crossings_on_any_thread_count_and_prepared_views_give_the_same_bits(rig, sphere):
+    """HullConfig.threads (the core's workers over the target views) and each view's rays and
+    normals made in prepare_view (a front end's camera threads) leave the points bit for bit."""
+    from dataclasses import replace
+
+    from hybridtrack.hull import prepare_view
+
+    full = rig["C1"]
+    clipped = Rig((Camera("C1", full.K, full.dist, full.R, full.T, (320, 480)),) + tuple(rig.cameras[1:]))
+    scenes = [(_body_masks(rig, *_mid_stride()), rig),
+              ({**sphere, "C1": np.ascontiguousarray(sphere["C1"][:, :320])}, clipped)]
+    for masks, r in scenes:
+        cfg = HullConfig()
+        ref = visual_hull(masks, r, cfg)
+        assert len(ref) > 500
+        prepared = {n: prepare_view(n, m, r, cfg) for n, m in masks.items()}
+        for threads in (0, 2, 3):
+            for prep in (None, prepared):
+                got = visual_hull(masks, r, replace(cfg, threads=threads), prepared=prep)
+                for a in ("points", "normals", "view", "interval_mm"):
+                    np.testing.assert_array_equal(getattr(got, a), getattr(ref, a))
+    for bad in (-1, 1.5, True, 300):
+        with pytest.raises(InputDataError, match="threads"):
+            HullConfig(threads=bad)

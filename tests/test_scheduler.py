@@ -128,3 +128,30 @@ def test_track_profile_prints_the_stages_and_the_summary_has_them(scene, tmp_pat
     # Every frame's line carries its own split.
     rows = [json.loads(line) for line in (out / "frames.jsonl").read_text().splitlines()]
     assert len(rows) == N and all(set(STAGES) <= set(r["timings"]) for r in rows)
+
+
+def test_the_hull_takes_every_thread_once_the_caller_waits_and_one_ahead_of_time(scene, monkeypatch):
+    """The thread that builds a frame's hull gives its crossings all the front end's threads
+    when nothing else runs (the caller has come for the frame, or all cameras were pooled), one
+    thread while the caller may still be tracking; the points are the same either way."""
+    import time
+
+    seen = []
+    real = FrontEnd._hull
+
+    def spy(self, i, results, threads=1):
+        seen.append(threads)
+        return real(self, i, results, threads)
+
+    monkeypatch.setattr(FrontEnd, "_hull", spy)
+    fe = FrontEnd(Sequence.open(scene["seq"]), threads=2)
+    for k, (i, obs, _) in enumerate(fe.observations(0, N)):
+        if k == 1:
+            time.sleep(1.0)     # "tracking": the helper reads frame 2 and builds its hull meanwhile
+    assert 2 in seen and 1 in seen and set(seen) <= {1, 2}
+    seen.clear()
+    list(fe.observations(0, 2, prefetch=False))
+    assert seen == [2, 2]
+    seen.clear()
+    list(FrontEnd(Sequence.open(scene["seq"]), threads=1).observations(0, 2))
+    assert seen == [1, 1]

@@ -88,7 +88,9 @@ class HullConfig:
     the parts of the body it cannot see; ``"carve"`` treats it as background (the plain cone
     intersection). Contour pixels on the image border are never used as contour generators.
     ``backend``: where the rays' intervals are computed, ``"rust"`` (default, the compiled core)
-    or ``"numpy"`` (the vectorised reference; the same intervals, to rounding).
+    or ``"numpy"`` (the vectorised reference; the same intervals, to rounding). ``threads``: the
+    core's workers for the crossings (over the target views; 1 = the calling thread, 0 = one per
+    core); the points are the same bits for any number.
     """
 
     points_per_view: int = 300
@@ -103,6 +105,7 @@ class HullConfig:
     min_neighbours: int = 2
     beyond_image: str = "unknown"
     backend: str = "rust"
+    threads: int = 1
 
     def __post_init__(self) -> None:
         def bad(msg):
@@ -131,6 +134,8 @@ class HullConfig:
             bad(f"backend must be 'rust' or 'numpy', got {self.backend!r}")
         if not (self.isolation_radius_mm > 0) or not (isinstance(self.min_neighbours, (int, np.integer)) and self.min_neighbours >= 0):
             bad("isolation_radius_mm must be > 0 and min_neighbours a whole number >= 0")
+        if not (isinstance(self.threads, (int, np.integer)) and not isinstance(self.threads, bool) and 0 <= self.threads <= 256):
+            bad(f"threads must be a whole number in [0, 256] (0 = one per core), got {self.threads!r}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -170,6 +175,8 @@ class _View:
     N_world: np.ndarray  # (M, 3) the edges' plane normals in world axes, R^T (a x b)
     complement: bool = False  # the polygon bounds the region that counts as outside
     frame: "_View | None" = None  # the image border, when the silhouette touches it
+    rays: np.ndarray | None = None  # (P, 3) the samples' viewing directions, world axes
+    normals: np.ndarray | None = None  # (P, 3) the samples' unit outward normals (zero: none)
 
 
 def _polygon_view(cam: Camera, index: int, pixels: np.ndarray, nxt: np.ndarray, complement: bool = False) -> _View:
@@ -318,16 +325,24 @@ def _prepare(cam: Camera, index: int, mask: np.ndarray, config: HullConfig) -> _
     nxt[ends - 1] = ends - sizes            # each loop's last vertex goes back to its first
     view = _polygon_view(cam, index, verts, nxt)
     view.samples, view.outward, view.before, view.after = samples, outward, before, after
+    # The four rays of each sample in one undistortion: its own, the tangent's ends, and the
+    # pixel moved outwards (for the normal's orientation). They need no other view, so they
+    # are made here, on the camera's own thread in a front end (row by row: the same bits as
+    # for the surviving samples alone).
+    P = len(samples)
+    d, rb, ra, r_out = np.split(cam.rays(np.concatenate([samples, before, after, samples + outward])),
+                                [P, 2 * P, 3 * P])
+    view.rays, view.normals = d, _normals(d, rb, ra, r_out)
     touches = bool(mask[0].any() or mask[-1].any() or mask[:, 0].any() or mask[:, -1].any())
     if touches and config.beyond_image == "unknown":
         view.frame = _image_frame(cam, w, h)
     return view
 
 
-def _first_intervals_rust(origin_w: np.ndarray, dirs_w: np.ndarray, targets: list[_View], need: int):
+def _first_intervals_rust(origin_w: np.ndarray, dirs_w: np.ndarray, targets: list[_View], need: int, threads: int = 1):
     """``_reference.hull_crossings_all`` + ``hull_first_intervals`` in the Rust core: (t0, t1) (P,) of the
     rays ``origin_w + t dirs_w (P, 3)``, NaN where no interval in at least ``need`` of
-    ``targets``' cones survives."""
+    ``targets``' cones survives; ``threads`` workers over the targets (the same bits for any number)."""
     sizes = np.array([len(v.W) for v in targets], dtype=np.int64)
     offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
     return _core.hull_intervals(
@@ -340,6 +355,7 @@ def _first_intervals_rust(origin_w: np.ndarray, dirs_w: np.ndarray, targets: lis
         offsets,
         np.array([v.complement for v in targets], dtype=bool),
         int(max(need, 0)),
+        int(threads),
     )
 
 
@@ -403,18 +419,14 @@ def visual_hull(masks: dict, rig: Rig, config: HullConfig | None = None, prepare
     pts_all, nrm_all, view_all, len_all = [], [], [], []
     for vi in present:
         C = vi.cam.center
-        # The four rays of each sample in one undistortion: its own, the tangent's ends, and
-        # the pixel moved outwards (for the normal's orientation).
-        P = len(vi.samples)
-        d, rb, ra, r_out = np.split(vi.cam.rays(np.concatenate(
-            [vi.samples, vi.before, vi.after, vi.samples + vi.outward])), [P, 2 * P, 3 * P])
+        d = vi.rays  # made by _prepare with the samples
         others = [vj for vj in present if vj is not vi]
         # A clipped view's "outside the image" region adds to its cone (the two are disjoint, so
         # the sweep's count still says in how many views the point may be).
         targets = others + [vj.frame for vj in others if vj.frame is not None]
         # The ray's own view counts as one of the views it is inside.
         if config.backend == "rust":
-            t0, t1 = _first_intervals_rust(C, d, targets, need_total - 1)
+            t0, t1 = _first_intervals_rust(C, d, targets, need_total - 1, config.threads)
         else:
             from ._reference import hull_crossings_all, hull_first_intervals
 
@@ -426,7 +438,7 @@ def visual_hull(masks: dict, rig: Rig, config: HullConfig | None = None, prepare
         if not np.any(keep):
             continue
         pts_all.append(C + t_mid[keep, None] * d[keep])
-        nrm_all.append(_normals(d[keep], rb[keep], ra[keep], r_out[keep]))
+        nrm_all.append(vi.normals[keep])
         view_all.append(np.full(int(keep.sum()), vi.index, dtype=np.int64))
         len_all.append(length[keep])
     if not pts_all:

@@ -133,12 +133,17 @@ class FrontEnd:
         t0 = time.perf_counter()
         names = self.sequence.camera_names
         results = list(pool.map(lambda n: self._camera(i, n), names)) if pool else [self._camera(i, n) for n in names]
-        item = self._hull(i, results)
+        # The cameras are done: every thread is free for the hull's crossings.
+        item = self._hull(i, results, self.threads if pool else 1)
         item = (item[0], time.perf_counter() - t0, item[1], item[2])
         return item if with_stages else item[:3]
 
-    def _hull(self, i: int, results: list):
-        """``(Observation, problems, stages)`` of frame ``i`` from its cameras' :meth:`_camera` results."""
+    def _hull(self, i: int, results: list, threads: int = 1):
+        """``(Observation, problems, stages)`` of frame ``i`` from its cameras' :meth:`_camera`
+        results; the crossings on ``threads`` of the core's workers (the scheduler's choice: the
+        threads that would otherwise idle; the same points for any number)."""
+        from dataclasses import replace
+
         from .occlusion import occlusion_aware_hull
 
         masks = {r[0]: r[1] for r in results if r[1] is not None}
@@ -151,7 +156,9 @@ class FrontEnd:
         c1 = time.thread_time()
         masks = self._finish(i, masks)
         prepared = {r[0]: r[6] for r in results if r[1] is not None} if self.consistency is None else None
-        hull = occlusion_aware_hull(masks, self.sequence.rig, self.occluders, self.hull_config, prepared=prepared)
+        config = self.hull_config if self.hull_config.threads == threads else replace(self.hull_config, threads=threads)
+        hull = occlusion_aware_hull(masks, self.sequence.rig, self.occluders, config, prepared=prepared)
+        # Thread CPU: with threads > 1 the core's workers' share of the crossings is not counted.
         stages["hull"] += time.thread_time() - c1
         return Observation(hull.points, hull.normals), problems, stages
 
@@ -169,7 +176,8 @@ class FrontEnd:
         caller tracks the current frame (with 2 threads, the tracking's own workers and one
         helper: never more than one thread over the cores), and the caller, back for the next
         frame, takes the cameras still left, side by side with the helpers; whoever finishes the
-        last camera builds the hull. The run's first frame is the exception: the next frame is
+        last camera builds the hull (its crossings on all ``threads`` once the caller has come for the
+        frame, one thread while the caller still tracks). The run's first frame is the exception: the next frame is
         read only once the caller is back from it (its tracking is the tracker's global search).
         Without ``prefetch`` a frame's cameras go to ``threads`` workers. Only one frame is held
         ahead: memory stays flat, and a frame's pose follows its last image by at most about two
@@ -254,6 +262,7 @@ class _FrameWork:
         self.item = None
         self.error: BaseException | None = None
         self.t0 = time.perf_counter()
+        self.caller_in = False   # the caller is in finish(): no tracking runs beside the hull
 
     def _work(self) -> None:
         while True:
@@ -275,8 +284,13 @@ class _FrameWork:
                 last = self.finished == len(self.names)
                 self.cond.notify_all()
             if last:
+                # Once the caller has come for the frame, the other threads have nothing left to
+                # do: the hull's crossings take them all. Ahead of time (the caller tracking the
+                # frame before), one thread, as the helper's share.
+                with self.cond:
+                    threads = self.fe.threads if self.caller_in else 1
                 try:
-                    obs, problems, stages = self.fe._hull(self.i, self.results)
+                    obs, problems, stages = self.fe._hull(self.i, self.results, threads)
                     item = (obs, time.perf_counter() - self.t0, problems, stages)
                 except BaseException as exc:
                     item, self.error = None, exc
@@ -288,6 +302,8 @@ class _FrameWork:
         self._work()
 
     def finish(self):
+        with self.cond:
+            self.caller_in = True
         self._work()
         with self.cond:
             while self.item is None and self.error is None:
