@@ -536,3 +536,38 @@ def test_the_crossings_on_any_thread_count_and_prepared_views_give_the_same_bits
     for bad in (-1, 1.5, True, 300):
         with pytest.raises(InputDataError, match="threads"):
             HullConfig(threads=bad)
+
+
+def test_all_source_views_in_one_core_call_give_each_views_own_bits(rig, sphere):
+    """_core.hull_intervals_many (visual_hull's call) against hull_intervals one source view at a
+    time, bit for bit, for 1 and 2 threads; its own malformed inputs are input errors."""
+    from hybridtrack import _core
+    from hybridtrack.hull import _first_intervals_many, _first_intervals_rust
+
+    full = rig["C1"]
+    clipped = Rig((Camera("C1", full.K, full.dist, full.R, full.T, (320, 480)),) + tuple(rig.cameras[1:]))
+    for masks, r in ((_body_masks(rig, *_mid_stride()), rig),
+                     ({**sphere, "C1": np.ascontiguousarray(sphere["C1"][:, :320])}, clipped)):
+        views = [v for v in (_prepare(c, i, masks[c.name], HullConfig()) for i, c in enumerate(r)) if v is not None]
+        cones = views + [v.frame for v in views if v.frame is not None]
+        targets = [[j for j, c in enumerate(cones) if c is not vi and c is not vi.frame] for vi in views]
+        assert any(v.frame is not None for v in views) == (r is clipped)
+        for threads in (1, 2):
+            t0, t1 = _first_intervals_many(views, cones, targets, len(views) - 1, threads)
+            for vi, tg, a0, a1 in zip(views, targets, t0, t1):
+                b0, b1 = _first_intervals_rust(vi.cam.center, vi.rays, [cones[j] for j in tg], len(views) - 1)
+                assert np.isfinite(b0).sum() > 50
+                np.testing.assert_array_equal(a0, b0)
+                np.testing.assert_array_equal(a1, b1)
+    sq = np.array([[-0.1, -0.1], [0.1, -0.1], [0.1, 0.1], [-0.1, 0.1]])
+    good = dict(origins=np.array([[-500.0, 0.0, 1500.0]] * 2), directions=np.array([[1.0, 0.0, 0.0]] * 3),
+                ray_offsets=np.array([0, 1, 3]), targets=np.array([0, 1, 1]), target_offsets=np.array([0, 2, 3]),
+                rotations=np.stack([np.eye(3)] * 2), translations=np.zeros((2, 3)), vertices=np.concatenate([sq, sq]),
+                next=np.array([1, 2, 3, 0, 5, 6, 7, 4]), offsets=np.array([0, 4, 8]), complement=np.array([False, False]),
+                need=1)
+    t0, t1 = _core.hull_intervals_many(**good)
+    np.testing.assert_allclose(np.c_[t0, t1], [[350.0, 650.0]] * 3, atol=1e-9)
+    for bad in (dict(ray_offsets=np.array([0, 2, 2])), dict(ray_offsets=np.array([0, 1])), dict(targets=np.array([0, 1, 2])),
+                dict(target_offsets=np.array([0, 3, 2])), dict(directions=np.array([[1.0, 0.0, np.nan]] * 3))):
+        with pytest.raises(InputDataError):
+            _core.hull_intervals_many(**{**good, **bad})

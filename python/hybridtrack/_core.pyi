@@ -35,6 +35,7 @@ __all__ = [
     "hull_contour_samples",
     "hull_dense",
     "hull_intervals",
+    "hull_intervals_many",
     "hull_offset_polygons",
     "nearest_points",
     "project_points_primitive",
@@ -134,6 +135,13 @@ def hull_intervals(origin: _F, directions: _F, rotations: _F, translations: _F, 
                    threads: int = 1) -> tuple[_F, _F]:
     """origin (3,), directions (P, 3); V cones: rotations (V, 3, 3), translations (V, 3), vertices (M, 2)
     (normalised), next (M,), offsets (V + 1,), complement (V,) -> first interval t0, t1 (P,) in >= need cones."""
+
+def hull_intervals_many(origins: _F, directions: _F, ray_offsets: NDArray[np.int64], targets: NDArray[np.int64],
+                        target_offsets: NDArray[np.int64], rotations: _F, translations: _F, vertices: _F,
+                        next: NDArray[np.int64], offsets: NDArray[np.int64], complement: NDArray[np.bool_], need: int,
+                        threads: int = 1) -> tuple[_F, _F]:
+    """hull_intervals of S sources at once: origins (S, 3), directions (P, 3) split by ray_offsets (S + 1,),
+    each against the cones targets[target_offsets[s]:target_offsets[s + 1]] of the V stacked ones -> t0, t1 (P,)."""
 
 def refine_boundary(mask: NDArray[np.uint8], image: NDArray[np.uint8], mean: NDArray[np.float32],
                     variance: NDArray[np.float32], band_px: int, var_threshold: float, shadows: bool,

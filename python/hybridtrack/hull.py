@@ -359,6 +359,32 @@ def _first_intervals_rust(origin_w: np.ndarray, dirs_w: np.ndarray, targets: lis
     )
 
 
+def _first_intervals_many(sources: list[_View], cones: list[_View], targets: list[list[int]], need: int, threads: int):
+    """:func:`_first_intervals_rust` of every source view's rays (``sources[i].rays``) against the
+    cones ``targets[i]`` (indices into ``cones``), in one call of the core: ``(t0, t1)`` lists of
+    (P_i,) arrays, each the bits :func:`_first_intervals_rust` gives."""
+    sizes = np.array([len(v.W) for v in cones], dtype=np.int64)
+    offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+    n_rays = np.array([len(v.rays) for v in sources], dtype=np.int64)
+    ray_offsets = np.concatenate([[0], np.cumsum(n_rays)]).astype(np.int64)
+    t0, t1 = _core.hull_intervals_many(
+        np.ascontiguousarray(np.stack([v.cam.center for v in sources]), dtype=np.float64),
+        np.ascontiguousarray(np.concatenate([v.rays for v in sources]), dtype=np.float64),
+        ray_offsets,
+        np.array([j for t in targets for j in t], dtype=np.int64),
+        np.concatenate([[0], np.cumsum([len(t) for t in targets])]).astype(np.int64),
+        np.ascontiguousarray(np.stack([v.cam.R for v in cones]), dtype=np.float64),
+        np.ascontiguousarray(np.stack([v.cam.T for v in cones]), dtype=np.float64),
+        np.ascontiguousarray(np.concatenate([v.W[:, :2] for v in cones]), dtype=np.float64),
+        np.concatenate([v.nxt + o for v, o in zip(cones, offsets[:-1])]).astype(np.int64),
+        offsets,
+        np.array([v.complement for v in cones], dtype=bool),
+        int(max(need, 0)),
+        int(threads),
+    )
+    return np.split(t0, ray_offsets[1:-1]), np.split(t1, ray_offsets[1:-1])
+
+
 def _normals(rays_p: np.ndarray, rb: np.ndarray, ra: np.ndarray, r_out: np.ndarray) -> np.ndarray:
     """Unit outward normals of samples from their viewing rays ``rays_p``, the rays of the contour
     pixels before (``rb``) and after (``ra``) them, and of the pixels moved outwards (``r_out``),
@@ -417,20 +443,25 @@ def visual_hull(masks: dict, rig: Rig, config: HullConfig | None = None, prepare
         return HullPoints.empty()
     near, far = config.depth_range_mm
     pts_all, nrm_all, view_all, len_all = [], [], [], []
-    for vi in present:
+    # A clipped view's "outside the image" region adds to its cone (the two are disjoint, so the
+    # sweep's count still says in how many views the point may be).
+    cones = present + [v.frame for v in present if v.frame is not None]
+    frame_of = {id(v): len(present) + k for k, v in enumerate(v for v in present if v.frame is not None)}
+    targets = [[j for j, vj in enumerate(present) if j != i] + [frame_of[id(vj)] for vj in present
+                if vj is not vi and id(vj) in frame_of] for i, vi in enumerate(present)]
+    if config.backend == "rust":
+        # Every source view in one call: the (source, target) pairs on the core's threads. The
+        # ray's own view counts as one of the views it is inside.
+        t0_all, t1_all = _first_intervals_many(present, cones, targets, need_total - 1, config.threads)
+    for i, vi in enumerate(present):
         C = vi.cam.center
         d = vi.rays  # made by _prepare with the samples
-        others = [vj for vj in present if vj is not vi]
-        # A clipped view's "outside the image" region adds to its cone (the two are disjoint, so
-        # the sweep's count still says in how many views the point may be).
-        targets = others + [vj.frame for vj in others if vj.frame is not None]
-        # The ray's own view counts as one of the views it is inside.
         if config.backend == "rust":
-            t0, t1 = _first_intervals_rust(C, d, targets, need_total - 1, config.threads)
+            t0, t1 = t0_all[i], t1_all[i]
         else:
             from ._reference import hull_crossings_all, hull_first_intervals
 
-            ray, t, slot, start_inside = hull_crossings_all(C, d, targets)
+            ray, t, slot, start_inside = hull_crossings_all(C, d, [cones[j] for j in targets[i]])
             t0, t1 = hull_first_intervals(len(d), ray, t, slot, start_inside, need_total - 1)
         length = t1 - t0
         t_mid = 0.5 * (t0 + t1)

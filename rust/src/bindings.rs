@@ -21,7 +21,7 @@ use crate::body::{
     N_PARTS, PARENT, PART_NAMES,
 };
 use crate::error::CoreError;
-use crate::hull::Cones;
+use crate::hull::{Cones, SourceRays};
 use crate::likelihood::{correspondences, distance_terms as core_distance_terms, points_from_rows, LikelihoodConfig, Scene};
 use crate::math::Vector;
 use crate::nearest::shapes::{project_points_shape, Shape};
@@ -543,6 +543,69 @@ fn hull_intervals<'py>(
     Ok((Array1::from(t0).into_pyarray(py), Array1::from(t1).into_pyarray(py)))
 }
 
+/// Visual hull, every source view at once: `hull_intervals` of source `s`'s rays
+/// `origins[s]: (3,)` + t `directions[ray_offsets[s]:ray_offsets[s+1]]` against the cones
+/// `targets[target_offsets[s]:target_offsets[s+1]]` (indices into the V stacked views, as
+/// `hull_intervals` takes them), the (source, target) pairs on `threads` workers. Returns
+/// `(t0: (P,), t1: (P,))`, each source's the bits `hull_intervals` gives it.
+#[pyfunction]
+#[pyo3(signature = (origins, directions, ray_offsets, targets, target_offsets, rotations, translations, vertices, next, offsets, complement, need, threads=1))]
+#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+fn hull_intervals_many<'py>(
+    py: Python<'py>,
+    origins: PyReadonlyArray2<'py, f64>,
+    directions: PyReadonlyArray2<'py, f64>,
+    ray_offsets: PyReadonlyArray1<'py, i64>,
+    targets: PyReadonlyArray1<'py, i64>,
+    target_offsets: PyReadonlyArray1<'py, i64>,
+    rotations: PyReadonlyArray3<'py, f64>,
+    translations: PyReadonlyArray2<'py, f64>,
+    vertices: PyReadonlyArray2<'py, f64>,
+    next: PyReadonlyArray1<'py, i64>,
+    offsets: PyReadonlyArray1<'py, i64>,
+    complement: PyReadonlyArray1<'py, bool>,
+    need: usize,
+    threads: usize,
+) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+    let (_, o) = rows(py, &origins, "hull origins", 3)?;
+    let origins = points_from_rows("hull origins", &o).or_py(py)?;
+    let (_, d) = rows(py, &directions, "hull directions", 3)?;
+    let dirs = points_from_rows("hull directions", &d).or_py(py)?;
+    let r = rotations.as_array();
+    if r.shape()[1..] != [3, 3] {
+        return Err(to_py(py, CoreError::Shape { what: "hull rotations", expected: "(V, 3, 3)".into(), got: format!("{:?}", r.shape()) }));
+    }
+    let r: Vec<f64> = r.iter().copied().collect();
+    let (_, t) = rows(py, &translations, "hull translations", 3)?;
+    let (_, w) = rows(py, &vertices, "hull vertices", 2)?;
+    let cones = Cones::from_stacked(&r, &t, &w, &vec1(&next), &vec1(&offsets), &vec1(&complement)).or_py(py)?;
+    let n_views = complement.as_array().len() as i64;
+    let (ro, tg, to) = (vec1(&ray_offsets), vec1(&targets), vec1(&target_offsets));
+    let s = origins.len();
+    let rising = |x: &[i64], end: usize| x.len() == s + 1 && x[0] == 0 && x[s] == end as i64 && x.windows(2).all(|w| w[1] >= w[0]);
+    if !rising(&ro, dirs.len()) || !rising(&to, tg.len()) {
+        return Err(to_py(py, CoreError::Invalid {
+            what: "hull sources",
+            reason: format!("ray_offsets and target_offsets must be ({},) rising from 0 to {} and {}", s + 1, dirs.len(), tg.len()),
+        }));
+    }
+    if let Some(j) = tg.iter().find(|&&j| j < 0 || j >= n_views) {
+        return Err(to_py(py, CoreError::Invalid { what: "hull targets", reason: format!("target {j} is not a view index (< {n_views})") }));
+    }
+    let tg: Vec<usize> = tg.iter().map(|&j| j as usize).collect();
+    let sources: Vec<SourceRays<'_>> = (0..s)
+        .map(|k| SourceRays {
+            origin: origins[k],
+            dirs: &dirs[ro[k] as usize..ro[k + 1] as usize],
+            targets: &tg[to[k] as usize..to[k + 1] as usize],
+        })
+        .collect();
+    let out = py.detach(|| cones.first_intervals_many(&sources, need, threads)).or_py(py)?;
+    let t0: Vec<f64> = out.iter().flatten().map(|x| x.map_or(f64::NAN, |i| i.t0)).collect();
+    let t1: Vec<f64> = out.iter().flatten().map(|x| x.map_or(f64::NAN, |i| i.t1)).collect();
+    Ok((Array1::from(t0).into_pyarray(py), Array1::from(t1).into_pyarray(py)))
+}
+
 /// Visual hull's isolation rule: `(S,)` bool, true where at least `need` of `points: (S, 3)`
 /// (the point itself included) lie closer than `radius` (mm) to it; the GIL is released.
 #[pyfunction]
@@ -706,6 +769,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(refine_step, m)?)?;
     m.add_function(wrap_pyfunction!(time_nearest_passes, m)?)?;
     m.add_function(wrap_pyfunction!(hull_intervals, m)?)?;
+    m.add_function(wrap_pyfunction!(hull_intervals_many, m)?)?;
     m.add_function(wrap_pyfunction!(hull_dense, m)?)?;
     m.add_function(wrap_pyfunction!(hull_contour_samples, m)?)?;
     m.add_function(wrap_pyfunction!(hull_offset_polygons, m)?)?;

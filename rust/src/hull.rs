@@ -327,18 +327,24 @@ pub fn first_intervals(
     let start_inside: Vec<bool> = cones.iter().map(|c| c.start_inside).collect();
     // The target views in parallel, merged in view order: the same lists for any thread count.
     let per_view = map_indexed(cones.len(), threads, |j| gather_crossings(&cones[j], dirs))?;
+    Ok(merge_and_sweep(dirs.len(), &per_view, &start_inside, need))
+}
+
+/// Each ray's first interval from every target view's crossings `per_view[j]` (ray, t):
+/// grouped by ray in view order, sorted by (t, view), swept.
+fn merge_and_sweep(n_rays: usize, per_view: &[Vec<(u32, f64)>], start_inside: &[bool], need: usize) -> Vec<Option<RayInterval>> {
     // Grouped by ray (a counting sort, stable in view order).
-    let mut start = vec![0usize; dirs.len() + 1];
-    for found in &per_view {
+    let mut start = vec![0usize; n_rays + 1];
+    for found in per_view {
         for &(p, _) in found {
             start[p as usize + 1] += 1;
         }
     }
-    for p in 0..dirs.len() {
+    for p in 0..n_rays {
         start[p + 1] += start[p];
     }
     let mut fill = start.clone();
-    let mut flat = vec![(0.0f64, 0u32); start[dirs.len()]];
+    let mut flat = vec![(0.0f64, 0u32); start[n_rays]];
     for (j, found) in per_view.iter().enumerate() {
         for &(p, t) in found {
             flat[fill[p as usize]] = (t, j as u32);
@@ -346,14 +352,56 @@ pub fn first_intervals(
         }
     }
     let mut state = Vec::new();
-    Ok((0..dirs.len())
+    (0..n_rays)
         .map(|p| {
             let crossings = &mut flat[start[p]..start[p + 1]];
             // By t; ties by view, so the order never depends on anything but the data.
             crossings.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-            sweep(crossings, &start_inside, &mut state, need)
+            sweep(crossings, start_inside, &mut state, need)
         })
-        .collect())
+        .collect()
+}
+
+/// One source view's rays for [`first_intervals_many`]: `origin + t dirs[p]` (world mm) against
+/// the cones `targets` (indices into the views, in this order).
+#[derive(Clone, Debug)]
+pub struct SourceRays<'a> {
+    pub origin: Vector,
+    pub dirs: &'a [Vector],
+    pub targets: &'a [usize],
+}
+
+/// [`first_intervals`] of several source views at once: the (source, target) pairs' crossings
+/// and then the sources' sweeps spread over `threads` workers (0 = one per core, 1 = this
+/// thread), each computed by the same code as [`first_intervals`] and merged in the same order,
+/// so every source's result is bit for bit [`first_intervals`]'s, for any thread count.
+pub fn first_intervals_many(
+    sources: &[SourceRays<'_>],
+    views: &[ConeView<'_>],
+    need: usize,
+    threads: usize,
+) -> Result<Vec<Vec<Option<RayInterval>>>> {
+    let mut pairs = Vec::new();
+    for (s, src) in sources.iter().enumerate() {
+        if let Some(&j) = src.targets.iter().find(|&&j| j >= views.len()) {
+            return Err(CoreError::Invalid { what: "hull targets", reason: format!("source {s}: target {j} is not a view (< {})", views.len()) });
+        }
+        let own: Vec<ConeView<'_>> = src.targets.iter().map(|&j| views[j]).collect();
+        validate(&src.origin, src.dirs, &own)?;
+        pairs.extend(src.targets.iter().map(|&j| (s, j)));
+    }
+    let found = map_indexed(pairs.len(), threads, |q| {
+        let (s, j) = pairs[q];
+        let cone = prepare(&sources[s].origin, &views[j]);
+        (cone.start_inside, gather_crossings(&cone, sources[s].dirs))
+    })?;
+    let mut found = found.into_iter();
+    let per_source: Vec<(Vec<bool>, Vec<Vec<(u32, f64)>>)> =
+        sources.iter().map(|src| found.by_ref().take(src.targets.len()).unzip()).collect();
+    map_indexed(sources.len(), threads, |s| {
+        let (start_inside, per_view) = &per_source[s];
+        merge_and_sweep(sources[s].dirs.len(), per_view, start_inside, need)
+    })
 }
 
 /// The target views of one source view as they cross from Python: every view's polygon loops
@@ -442,6 +490,11 @@ impl Cones {
                 }
             })
             .collect()
+    }
+
+    /// [`first_intervals_many`] of several sources' rays against these cones.
+    pub fn first_intervals_many(&self, sources: &[SourceRays<'_>], need: usize, threads: usize) -> Result<Vec<Vec<Option<RayInterval>>>> {
+        first_intervals_many(sources, &self.views(), need, threads)
     }
 
     /// [`first_intervals`] of the rays `origin + t dirs[p]` against these cones.
@@ -680,6 +733,34 @@ mod tests {
         for threads in [0, 2, 3] {
             assert_eq!(first_intervals(&v3(-500.0, 0.0, 1500.0), &dirs, &[view], 1, threads).unwrap(), one);
         }
+    }
+
+    #[test]
+    fn many_sources_match_one_at_a_time_for_any_thread_count() {
+        let (vs, next) = square(0.2);
+        let (ws, wnext) = square(0.35);
+        let views = [
+            ConeView { rotation: i3(), translation: v3(0.0, 0.0, 2000.0), vertices: &vs, next: &next, complement: false },
+            ConeView { rotation: rot(0.3, 1.2), translation: v3(100.0, -50.0, 2500.0), vertices: &ws, next: &wnext, complement: false },
+            ConeView { rotation: rot(-0.4, -0.9), translation: v3(-80.0, 30.0, 2200.0), vertices: &vs, next: &next, complement: true },
+        ];
+        let fan = |cx: f64| -> Vec<Vector> { (0..40).map(|k| v3(cx + 0.3 * (k as f64 / 40.0 - 0.5), 0.05 * (k % 7) as f64, 1.0)).collect() };
+        let (d0, d1) = (fan(0.3), fan(-0.2));
+        let (t0, t1) = ([1usize, 2], [0usize, 2, 1]);
+        let sources = [
+            SourceRays { origin: v3(-900.0, 20.0, 300.0), dirs: &d0, targets: &t0 },
+            SourceRays { origin: v3(700.0, -40.0, 200.0), dirs: &d1, targets: &t1 },
+        ];
+        let one: Vec<_> = sources
+            .iter()
+            .map(|s| first_intervals(&s.origin, s.dirs, &s.targets.iter().map(|&j| views[j]).collect::<Vec<_>>(), 1, 1).unwrap())
+            .collect();
+        assert!(one.iter().flatten().any(|x| x.is_some()));
+        for threads in [1, 2, 3] {
+            assert_eq!(first_intervals_many(&sources, &views, 1, threads).unwrap(), one);
+        }
+        let bad = [SourceRays { origin: v3(0.0, 0.0, 0.0), dirs: &d0, targets: &[3] }];
+        assert!(first_intervals_many(&bad, &views, 1, 1).is_err());
     }
 
     /// Every (ray, edge) pair, no culling: the crossings `ray_crossings` must give.
