@@ -431,3 +431,36 @@ def test_video_file_source_plays_at_its_rate_and_bad_sources_are_refused(walk, t
         port = int(taken.url.rsplit(":", 1)[1])
         with pytest.raises(InputDataError, match="choose another --port"):
             PoseServer("127.0.0.1", port)
+
+
+def test_a_folders_jpegs_are_decoded_by_simplejpeg_with_opencvs_pixels(tmp_path, monkeypatch):
+    """FolderSource decodes a colour JPEG by the sequence reader's simplejpeg path (the same
+    pixels as cv2.imdecode), a PNG by OpenCV, and gives None for a file that is no image."""
+    import cv2
+
+    from hybridtrack import sequence as sequence_module
+    from hybridtrack.live.sources import FolderSource, decode_image, resolve
+
+    if sequence_module._simplejpeg is None:
+        pytest.skip("simplejpeg not installed")
+    rng = np.random.default_rng(3)
+    img = cv2.GaussianBlur(rng.integers(0, 256, (96, 128, 3), dtype=np.uint8), (5, 5), 0)
+    jpg = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 85])[1].tobytes()
+    png = cv2.imencode(".png", img)[1].tobytes()
+    calls = []
+    real = sequence_module._simplejpeg.decode_jpeg
+    monkeypatch.setattr(sequence_module._simplejpeg, "decode_jpeg", lambda *a, **k: calls.append(1) or real(*a, **k))
+    folder = tmp_path / "cam"
+    folder.mkdir()
+    src = FolderSource("C1", folder, poll=0.005, stop_after=0.3)
+    got = []
+    (folder / "000001.jpg").write_bytes(jpg)
+    (folder / "000002.png").write_bytes(png)
+    (folder / "000003.jpg").write_bytes(b"not a jpeg")
+    src.start(lambda packet: got.append((packet.index, resolve(packet.image))), time.monotonic())
+    src.join(10.0)
+    assert [i for i, _ in got] == [1, 2, 3]
+    np.testing.assert_array_equal(got[0][1], cv2.imdecode(np.frombuffer(jpg, np.uint8), cv2.IMREAD_COLOR))
+    np.testing.assert_array_equal(got[1][1], img)
+    assert got[2][1] is None and len(calls) == 2       # the JPEG and the bad ".jpg" tried simplejpeg
+    assert decode_image(png, "x.png") is not None and len(calls) == 2

@@ -13,7 +13,8 @@ Timestamps and arrivals are ``time.monotonic()`` seconds, one clock for every so
 numbered file in a folder, a played frame), else ``None`` (a camera's own frame counter is not).
 
 Decoding is deferred where the source allows it: a folder's file is read as bytes and decoded
-(``cv2.imdecode``) only when its instant is tracked, and a simulated camera reads its frame only
+(:func:`decode_image`: a colour JPEG by simplejpeg when it gives OpenCV's pixels, as
+:func:`hybridtrack.sequence.read_image` does, else ``cv2.imdecode``) only when its instant is tracked, and a simulated camera reads its frame only
 then; an instant that is dropped is never decoded (:class:`Deferred`). A camera or video stream
 is decoded as it is read (``cv2.VideoCapture.read``): its decoder needs every frame, since a
 compressed stream's frames depend on the ones before.
@@ -29,7 +30,7 @@ from typing import Callable, NamedTuple
 import numpy as np
 
 from ..errors import InputDataError, SequenceError
-from ..sequence import IMAGE_SUFFIXES
+from ..sequence import _JPEG_SUFFIXES, IMAGE_SUFFIXES, _decode_jpeg
 
 
 class Deferred:
@@ -46,6 +47,21 @@ class Deferred:
         if not self._done:
             self._image, self._done, self._decode = self._decode(), True, None
         return self._image
+
+
+def decode_image(data: bytes, name: str = ".jpg") -> np.ndarray | None:
+    """``(h, w, 3)`` BGR uint8 of an image file's bytes, ``None`` when undecodable. ``name``: the
+    file's name; a colour JPEG (``.jpg``/``.jpeg``) goes to simplejpeg when it can
+    (:func:`hybridtrack.sequence._decode_jpeg`: the same pixels as OpenCV's, less CPU; an EXIF
+    block, CMYK or a file it refuses goes to OpenCV), every other file to ``cv2.imdecode``."""
+    import cv2
+
+    if Path(name).suffix.lower() in _JPEG_SUFFIXES:
+        img = _decode_jpeg(data)
+        if img is not None:
+            return img
+    img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+    return None if img is None or img.size == 0 else img
 
 
 def resolve(image) -> np.ndarray | None:
@@ -202,8 +218,6 @@ class FolderSource(Source):
         return out
 
     def _run(self, sink: Sink, t0: float) -> None:
-        import cv2
-
         last_new = time.monotonic()
         while not self._stop.is_set():
             new = sorted(n for n in self._listing() if n > self._last)
@@ -221,7 +235,7 @@ class FolderSource(Source):
                 stem = Path(n).stem
                 # Decoded only if its instant is tracked (an undecodable file then leaves the
                 # camera out of that instant).
-                img = Deferred(lambda data=data: cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR))
+                img = Deferred(lambda data=data, n=n: decode_image(data, n))
                 self._deliver(sink, int(stem) if stem.isdigit() else None, time.monotonic(), img)
             now = time.monotonic()
             if new:
@@ -311,4 +325,4 @@ class PlaybackSource(Source):
             j += 1
 
 
-__all__ = ["Deferred", "resolve", "Packet", "Source", "CaptureSource", "FolderSource", "PlaybackSource"]
+__all__ = ["Deferred", "decode_image", "resolve", "Packet", "Source", "CaptureSource", "FolderSource", "PlaybackSource"]
