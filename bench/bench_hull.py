@@ -208,6 +208,31 @@ def backend_comparison(rig: Rig, truths: list[dict]) -> list[str]:
     return lines
 
 
+def serial_part(rig: Rig, truths: list, cfg: HullConfig, repeats: int = 5) -> list[str]:
+    """The hull's serial part (every view prepared ahead, as the front end's camera threads do):
+    the core's crossings on 1 and 2 threads (HullConfig.threads), interleaved, wall and CPU ms per
+    frame (the least of ``repeats``), and whether the points are the same bits."""
+    from dataclasses import replace
+
+    from hybridtrack.hull import prepare_view
+
+    prepared = [{n: prepare_view(n, m[n], rig, cfg) for n in rig.names} for m in truths]
+    best: dict[int, list[float]] = {1: [np.inf, np.inf], 2: [np.inf, np.inf]}
+    pts: dict[int, list] = {}
+    for _ in range(repeats):
+        for threads in (1, 2):
+            c = replace(cfg, threads=threads)
+            w0, c0 = time.perf_counter(), time.process_time()
+            out = [visual_hull(m, rig, c, prepared=p) for m, p in zip(truths, prepared)]
+            w, cpu = (time.perf_counter() - w0) / len(truths) * 1e3, (time.process_time() - c0) / len(truths) * 1e3
+            best[threads] = [min(best[threads][0], w), min(best[threads][1], cpu)]
+            pts[threads] = out
+    same = all(np.array_equal(a.points, b.points) and np.array_equal(a.normals, b.normals) for a, b in zip(pts[1], pts[2]))
+    return [f"hull's serial part (views prepared ahead), the least of {repeats} interleaved runs: 1 thread "
+            f"{best[1][0]:.2f} ms wall / {best[1][1]:.2f} ms CPU per frame, 2 threads {best[2][0]:.2f} / {best[2][1]:.2f}; "
+            f"wall ratio {best[1][0] / best[2][0]:.2f}x; the same points and normals bit for bit: {same}"]
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=30)
@@ -266,9 +291,11 @@ def main(argv=None) -> int:
         hp = visual_hull(masks, rig, hull_cfg)
     t_all = (time.process_time() - t0) / 5 * 1000
     lines += [
-        f"hull profile on true masks, CPU time ({len(hp)} points): {t_all:.1f} ms in all, of which contours + polygons "
-        f"{t_prep:.1f} ms, rays + intervals + normals + outliers {t_all - t_prep:.1f} ms",
+        f"hull profile on true masks, CPU time ({len(hp)} points): {t_all:.1f} ms in all, of which each view's part "
+        f"(prepare_view: contours, polygons, rays, normals; a front end's camera threads) {t_prep:.1f} ms, "
+        f"the serial rest (intervals, points, outliers) {t_all - t_prep:.1f} ms",
     ]
+    lines += serial_part(rig, truths, hull_cfg)
     for ppv in (100, 200, 500):
         cfg = HullConfig(points_per_view=ppv)
         t0 = time.process_time()

@@ -362,6 +362,9 @@ fn merge_and_sweep(n_rays: usize, per_view: &[Vec<(u32, f64)>], start_inside: &[
         .collect()
 }
 
+/// One source view's targets' start states and crossings (ray, t), in target order.
+type SourceCrossings = (Vec<bool>, Vec<Vec<(u32, f64)>>);
+
 /// One source view's rays for [`first_intervals_many`]: `origin + t dirs[p]` (world mm) against
 /// the cones `targets` (indices into the views, in this order).
 #[derive(Clone, Debug)]
@@ -396,8 +399,7 @@ pub fn first_intervals_many(
         (cone.start_inside, gather_crossings(&cone, sources[s].dirs))
     })?;
     let mut found = found.into_iter();
-    let per_source: Vec<(Vec<bool>, Vec<Vec<(u32, f64)>>)> =
-        sources.iter().map(|src| found.by_ref().take(src.targets.len()).unzip()).collect();
+    let per_source: Vec<SourceCrossings> = sources.iter().map(|src| found.by_ref().take(src.targets.len()).unzip()).collect();
     map_indexed(sources.len(), threads, |s| {
         let (start_inside, per_view) = &per_source[s];
         merge_and_sweep(sources[s].dirs.len(), per_view, start_inside, need)
