@@ -176,9 +176,10 @@ class FrontEnd:
         caller tracks the current frame (with 2 threads, the tracking's own workers and one
         helper: never more than one thread over the cores), and the caller, back for the next
         frame, takes the cameras still left, side by side with the helpers; whoever finishes the
-        last camera builds the hull (its crossings on all ``threads`` once the caller has come for the
-        frame, one thread while the caller still tracks). The run's first frame is the exception: the next frame is
-        read only once the caller is back from it (its tracking is the tracker's global search).
+        last camera builds the hull (its crossings on all ``threads`` once the caller has come
+        for the frame, on one while the caller still tracks: ``HullConfig.threads`` is the
+        scheduler's). The run's first frame is the exception: the next frame is read only once
+        the caller is back from it (its tracking is the tracker's global search).
         Without ``prefetch`` a frame's cameras go to ``threads`` workers. Only one frame is held
         ahead: memory stays flat, and a frame's pose follows its last image by at most about two
         frame periods. The observations are the same for any thread count.
