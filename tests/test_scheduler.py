@@ -155,3 +155,47 @@ def test_the_hull_takes_every_thread_once_the_caller_waits_and_one_ahead_of_time
     seen.clear()
     list(FrontEnd(Sequence.open(scene["seq"]), threads=1).observations(0, 2))
     assert seen == [1, 1]
+
+
+def test_the_next_frame_is_read_while_a_hull_is_built_and_never_two_frames_ahead(scene, monkeypatch):
+    """No core idles through a frame's hull: while one thread builds it, another takes the next
+    frame's cameras; and no camera of frame j is read before frame j - 1 was asked for (at most
+    the frame asked for and the next are open: memory stays flat). The points stay the same."""
+    import time
+
+    events, lock = [], threading.Lock()
+    real_hull, real_camera = FrontEnd._hull, FrontEnd._camera
+
+    def slow_hull(self, i, results, threads=1):
+        t0 = time.perf_counter()
+        time.sleep(0.15)                     # a hull long enough for the other thread to start
+        out = real_hull(self, i, results, threads)
+        with lock:
+            events.append(("hull", i, t0, time.perf_counter()))
+        return out
+
+    def camera(self, i, name):
+        with lock:
+            events.append(("camera", i, time.perf_counter(), asked[0]))
+        return real_camera(self, i, name)
+
+    monkeypatch.setattr(FrontEnd, "_hull", slow_hull)
+    monkeypatch.setattr(FrontEnd, "_camera", camera)
+    asked = [0]
+    fe = FrontEnd(Sequence.open(scene["seq"]), threads=2)
+    got = []
+    stream = fe.observations(0, N)
+    for k in range(N):
+        asked[0] = k          # the caller asks for frame k (it tracks frame k - 1 before)
+        i, obs, _ = next(stream)
+        got.append(obs.points)
+    hulls = [e for e in events if e[0] == "hull"]
+    cameras = [e for e in events if e[0] == "camera"]
+    # Frame j's cameras only once the caller has asked for frame j - 1, and none but the first
+    # frame's before the caller is back from the first frame's tracking and asks for frame 1.
+    assert all(j <= a + 1 and (j == 0 or a >= 1) for _, j, _, a in cameras), cameras
+    overlap = [(i, j) for _, i, h0, h1 in hulls for _, j, t, _ in cameras if j == i + 1 and h0 < t < h1]
+    assert overlap, (hulls, cameras)
+    ref = [obs.points for _, obs, _ in FrontEnd(Sequence.open(scene["seq"]), threads=1).observations(0, N)]
+    for p, q in zip(ref, got):
+        np.testing.assert_array_equal(p, q)

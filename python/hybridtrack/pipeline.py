@@ -224,94 +224,133 @@ class FrontEnd:
         from concurrent.futures import ThreadPoolExecutor
 
         helpers = max(1, self.threads // 2)   # beside the tracking's own threads workers
+        work = _FrameWork(self, start, stop)
         with ThreadPoolExecutor(max_workers=helpers, thread_name_prefix="hybridtrack-camera") as pool:
-            work = _FrameWork(self, start)
             running = [pool.submit(work.help) for _ in range(helpers)]
-            for i in range(start, stop):
-                item = work.finish()                 # the caller joins in, then takes the frame
+            try:
+                for i in range(start, stop):
+                    item = work.finish(i)            # the caller joins in, then takes the frame
+                    yield emit(i, item)
+            finally:
+                work.close()
                 for r in running:
                     r.result()                       # the helpers' errors are the caller's
-                running = []
-                work = _FrameWork(self, i + 1) if i + 1 < stop else None
-                # Not during the run's first frame: its tracking is the tracker's global search
-                # (many frame periods), and the next frame read meanwhile would wait through it
-                # (its pose 2-5 periods after its images; README, "Speed"). Once it is over,
-                # the caller and the helpers read that frame side by side.
-                if work is not None and i > start:
-                    running = [pool.submit(work.help) for _ in range(helpers)]
-                yield emit(i, item)
-                if work is not None and not running:
-                    work.t0 = time.perf_counter()
-                    running = [pool.submit(work.help) for _ in range(helpers)]
 
 
 class _FrameWork:
-    """One frame's front end shared between threads: :meth:`help` (a helper, ahead of time) and
-    :meth:`finish` (the caller, when it needs the frame) both take the frame's cameras one at a
-    time until none is left; whichever finishes the last camera builds the hull; :meth:`finish`
-    returns ``(Observation, seconds, problems, stages)``. The cameras' results are kept in the
-    rig's order, so the observation does not depend on who did what."""
+    """The frames' front end shared between threads: :meth:`help` (a helper, ahead of time) and
+    :meth:`finish` (the caller, when it needs frame ``i``) take cameras one at a time, the
+    earliest frame's first, from a window of at most two frames: the one the caller has asked
+    for and the next (the run's first frame alone, until the caller comes back from its tracking,
+    the tracker's global search). Whichever thread finishes a frame's last camera builds its hull,
+    while the other threads go on with the next frame's cameras (no core idles through the hull's
+    serial step); :meth:`finish` returns ``(Observation, seconds, problems, stages)``. The cameras'
+    results are kept in the rig's order, so the observation does not depend on who did what."""
 
-    def __init__(self, front_end: FrontEnd, i: int) -> None:
+    def __init__(self, front_end: FrontEnd, start: int, stop: int) -> None:
         import threading
 
-        self.fe, self.i = front_end, i
+        self.fe, self.start, self.stop = front_end, start, stop
         self.names = front_end.sequence.camera_names
-        self.results: list = [None] * len(self.names)
-        self.taken = self.finished = 0
+        self.frames: dict[int, dict] = {}    # the open frames: results, taken, finished, t0, item
         self.cond = threading.Condition()
-        self.item = None
         self.error: BaseException | None = None
-        self.t0 = time.perf_counter()
-        self.caller_in = False   # the caller is in finish(): no tracking runs beside the hull
+        self.closed = False
+        self.asked = start        # the frame the caller has asked for (or tracks)
+        self.limit = start        # the last frame anybody may work on
+        self.waiting = False      # the caller is in finish(): no tracking runs beside a hull
 
-    def _work(self) -> None:
-        while True:
+    def _frame(self, j: int) -> dict:
+        f = self.frames.get(j)
+        if f is None:
+            f = self.frames[j] = {"results": [None] * len(self.names), "taken": 0, "finished": 0,
+                                  "t0": time.perf_counter(), "item": None}
+        return f
+
+    def _pick(self):
+        """The next camera ``(frame, k)`` anybody may take, or None (under the lock)."""
+        for j in range(self.asked, min(self.limit, self.stop - 1) + 1):
+            f = self._frame(j)
+            if f["taken"] < len(self.names):
+                f["taken"] += 1
+                return j, f["taken"] - 1
+        return None
+
+    def _camera(self, j: int, k: int) -> None:
+        """Camera ``k`` of frame ``j`` (outside the lock), and frame ``j``'s hull when it was the
+        last; any error goes to the caller."""
+        try:
+            result = self.fe._camera(j, self.names[k])
+        except BaseException as exc:
             with self.cond:
-                if self.taken == len(self.names) or self.error is not None:
-                    return
-                k = self.taken
-                self.taken += 1
-            try:
-                result = self.fe._camera(self.i, self.names[k])
-            except BaseException as exc:      # handed to the caller by finish()
-                with self.cond:
-                    self.error = exc
-                    self.cond.notify_all()
-                return
-            with self.cond:
-                self.results[k] = result
-                self.finished += 1
-                last = self.finished == len(self.names)
+                self.error = exc
                 self.cond.notify_all()
-            if last:
-                # Once the caller has come for the frame, the other threads have nothing left to
-                # do: the hull's crossings take them all. Ahead of time (the caller tracking the
-                # frame before), one thread, as the helper's share.
-                with self.cond:
-                    threads = self.fe.threads if self.caller_in else 1
-                try:
-                    obs, problems, stages = self.fe._hull(self.i, self.results, threads)
-                    item = (obs, time.perf_counter() - self.t0, problems, stages)
-                except BaseException as exc:
-                    item, self.error = None, exc
-                with self.cond:
-                    self.item = item
-                    self.cond.notify_all()
+            return
+        with self.cond:
+            f = self.frames[j]
+            f["results"][k] = result
+            f["finished"] += 1
+            if f["finished"] < len(self.names):
+                return
+            # The hull's crossings take all the threads only when the caller waits for this
+            # frame and no camera is left for the others; else one (the others read on).
+            idle = self.waiting and self.asked == j and not any(
+                self.frames.get(x, {"taken": 0})["taken"] < len(self.names)
+                for x in range(j + 1, min(self.limit, self.stop - 1) + 1))
+            threads = self.fe.threads if idle else 1
+        try:
+            obs, problems, stages = self.fe._hull(j, f["results"], threads)
+            item = (obs, time.perf_counter() - f["t0"], problems, stages)
+        except BaseException as exc:
+            item = None
+            with self.cond:
+                self.error = exc
+        with self.cond:
+            f["item"] = item
+            self.cond.notify_all()
 
     def help(self) -> None:
-        self._work()
+        while True:
+            with self.cond:
+                while True:
+                    if self.closed or self.error is not None:
+                        return
+                    job = self._pick()
+                    if job is not None:
+                        break
+                    self.cond.wait()
+            self._camera(*job)
 
-    def finish(self):
+    def finish(self, i: int):
         with self.cond:
-            self.caller_in = True
-        self._work()
+            self.asked, self.waiting = i, True
+            # Not during the run's first frame: its tracking is the tracker's global search (many
+            # frame periods), and a frame read meanwhile would wait through it (README, "Speed").
+            self.limit = i if i == self.start else i + 1
+            self.cond.notify_all()
+        try:
+            while True:
+                with self.cond:
+                    while True:
+                        if self.error is not None:
+                            raise self.error
+                        f = self.frames.get(i)
+                        if f is not None and f["item"] is not None:
+                            del self.frames[i]
+                            return f["item"]
+                        job = self._pick()
+                        if job is not None:
+                            break
+                        self.cond.wait()
+                self._camera(*job)
+        finally:
+            with self.cond:
+                self.waiting = False
+
+    def close(self) -> None:
         with self.cond:
-            while self.item is None and self.error is None:
-                self.cond.wait()
-            if self.error is not None:
-                raise self.error
-            return self.item
+            self.closed = True
+            self.cond.notify_all()
 
 
 #: The GIL's switch interval while the scheduler runs two or more threads (Python's is 5 ms).
