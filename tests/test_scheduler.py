@@ -176,7 +176,7 @@ def test_the_next_frame_is_read_while_a_hull_is_built_and_never_two_frames_ahead
 
     def camera(self, i, name):
         with lock:
-            events.append(("camera", i, time.perf_counter(), asked[0]))
+            events.append(("camera", i, time.perf_counter(), asked[0], name))
         return real_camera(self, i, name)
 
     monkeypatch.setattr(FrontEnd, "_hull", slow_hull)
@@ -189,12 +189,16 @@ def test_the_next_frame_is_read_while_a_hull_is_built_and_never_two_frames_ahead
         asked[0] = k          # the caller asks for frame k (it tracks frame k - 1 before)
         i, obs, _ = next(stream)
         got.append(obs.points)
+        time.sleep(0.05)      # "tracking" frame k: the helper goes on with frame k + 1 meanwhile
     hulls = [e for e in events if e[0] == "hull"]
     cameras = [e for e in events if e[0] == "camera"]
     # Frame j's cameras only once the caller has asked for frame j - 1, and none but the first
     # frame's before the caller is back from the first frame's tracking and asks for frame 1.
-    assert all(j <= a + 1 and (j == 0 or a >= 1) for _, j, _, a in cameras), cameras
-    overlap = [(i, j) for _, i, h0, h1 in hulls for _, j, t, _ in cameras if j == i + 1 and h0 < t < h1]
+    assert all(j <= a + 1 and (j == 0 or a >= 1) for _, j, _, a, _ in cameras), cameras
+    # Every camera of every frame read once, and every hull built once.
+    assert sorted((j, n) for _, j, _, _, n in cameras) == sorted((j, n) for j in range(N) for n in fe.sequence.camera_names)
+    assert sorted(i for _, i, _, _ in hulls) == list(range(N))
+    overlap = [(i, j) for _, i, h0, h1 in hulls for _, j, t, _, _ in cameras if j == i + 1 and h0 < t < h1]
     assert overlap, (hulls, cameras)
     ref = [obs.points for _, obs, _ in FrontEnd(Sequence.open(scene["seq"]), threads=1).observations(0, N)]
     for p, q in zip(ref, got):

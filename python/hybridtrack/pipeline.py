@@ -337,6 +337,7 @@ class _FrameWork:
                         f = self.frames.get(i)
                         if f is not None and f["item"] is not None:
                             del self.frames[i]
+                            self.asked = i + 1     # frame i is the caller's: nobody opens it again
                             return f["item"]
                         job = self._pick()
                         if job is not None:
