@@ -7,6 +7,7 @@ pose, and peak memory over a long (looped) take.
     python bench/bench_end_to_end.py [--frames 120] [--compare /work/wt/base/python] [--repeats 2]
                                      [--long 3000] [--quick] [--out bench/results/end_to_end.txt]
     python bench/bench_end_to_end.py --stages-only 5 --compare /work/wt/base/python --out bench/results/front_end_stages.txt
+    python bench/bench_end_to_end.py --timeline 3 --compare /work/wt/base/python --out bench/results/timeline.txt
 
 Every timed run is a fresh subprocess with one tree's ``python/`` first on ``PYTHONPATH``; with
 ``--compare`` the two trees' runs alternate (this tree, the other, this tree, ...) so that both
@@ -101,6 +102,50 @@ def _stages(seq, fe, cfg, n: int) -> dict:
     return {k: 1e3 * v / n for k, v in t.items()}
 
 
+def _instrument(fe, tracker) -> list:
+    """Record ``(thread, what, start, end, thread CPU)`` of every camera (read, segment, the hull's
+    per-view part), hull, tracking step and condition-variable wait of the run (any tree's front end)."""
+    import threading
+
+    events: list = []
+
+    def wrap(obj, name, what):
+        f = getattr(obj, name)
+
+        def timed(*a, **k):
+            t0, c0 = time.perf_counter(), time.thread_time()
+            try:
+                return f(*a, **k)
+            finally:
+                events.append((threading.current_thread().name, what, t0, time.perf_counter(), time.thread_time() - c0))
+        setattr(obj, name, timed)
+
+    wrap(fe, "_camera", "cameras")
+    wrap(fe, "_hull", "hull")
+    wrap(tracker, "step", "tracking")
+    wrap(threading.Condition, "wait", "wait")
+    return events
+
+
+def _timeline(events: list, skip: int = 5) -> dict:
+    """Per thread, ms per frame of the steady state (from the end of tracking step ``skip`` to the
+    last's): wall in each activity, its thread CPU, and the rest (the caller's writer and glue;
+    a helper's time between jobs)."""
+    steps = sorted(e[3] for e in events if e[1] == "tracking")
+    a, b = steps[skip], steps[-1]
+    n = len(steps) - 1 - skip
+    out: dict = {"frames": n, "wall_ms_per_frame": 1e3 * (b - a) / n, "threads": {}}
+    for name, what, s0, s1, c in events:
+        lo, hi = max(s0, a), min(s1, b)
+        if hi > lo:
+            t = out["threads"].setdefault(name, {})
+            t[what] = t.get(what, 0.0) + 1e3 * (hi - lo) / n
+            t[what + " cpu"] = t.get(what + " cpu", 0.0) + 1e3 * c * (hi - lo) / max(s1 - s0, 1e-12) / n
+    for t in out["threads"].values():
+        t["rest"] = out["wall_ms_per_frame"] - sum(v for k, v in t.items() if not k.endswith(" cpu"))
+    return out
+
+
 def child(args) -> None:
     """One timed run in this process (whichever tree is on the path); prints one JSON line."""
     from hybridtrack.api import make_tracker
@@ -130,9 +175,12 @@ def child(args) -> None:
     fe = FrontEnd(seq, cfg.silhouettes, cfg.hull, **extra)
     # Testing frames leaves the background model as it is: the timed run may use the same front end.
     out = {"stages_serial_ms": _stages(seq, fe, cfg, min(20, stop)) if not args.long else {}}
+    events = _instrument(fe, tracker) if args.timeline else None
     c0, t0 = _cpu(), time.perf_counter()
     _, s = track(seq, tracker, Path(args.run_out), stop=stop, front_end=fe)
     wall, cpu = time.perf_counter() - t0, _cpu() - c0
+    if events is not None:
+        out["timeline"] = _timeline(events)
     t = s["timing"]
     n = s["frames_done"]
     out.update({"frames": n, "wall": wall, "first": t["first_frame_seconds"], "overall": t["frames_per_second"],
@@ -150,10 +198,12 @@ def child(args) -> None:
     print("RESULT " + json.dumps(out))
 
 
-def _run(tree_python: str, seq: Path, out: Path, threads: int, frames: int, long: int = 0, stages_only: bool = False) -> dict:
+def _run(tree_python: str, seq: Path, out: Path, threads: int, frames: int, long: int = 0, stages_only: bool = False,
+         timeline: bool = False) -> dict:
     env = dict(os.environ, PYTHONPATH=tree_python)
     cmd = [sys.executable, str(Path(__file__).resolve()), "--child", "--seq", str(seq), "--run-out", str(out),
-           "--threads", str(threads), "--frames", str(frames), "--long", str(long)] + (["--stages-only", "1"] if stages_only else [])
+           "--threads", str(threads), "--frames", str(frames), "--long", str(long)] + (["--stages-only", "1"] if stages_only else []) \
+        + (["--timeline", "1"] if timeline else [])
     proc = subprocess.run(cmd, env=env, capture_output=True, text=True)
     for line in proc.stdout.splitlines():
         if line.startswith("RESULT "):
@@ -184,6 +234,8 @@ def main(argv=None):
     ap.add_argument("--out", default=str(ROOT / "bench" / "results" / "end_to_end.txt"))
     ap.add_argument("--stages-only", type=int, default=0, metavar="N",
                     help="only the serial stage CPU times (30 frames), N alternating runs per tree: the figure a loaded machine distorts least")
+    ap.add_argument("--timeline", type=int, default=0, metavar="N",
+                    help="only per-thread timelines at 2 threads (busy, CPU, waiting, per frame), N alternating runs per tree")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--seq", help=argparse.SUPPRESS)
     ap.add_argument("--run-out", help=argparse.SUPPRESS)
@@ -200,6 +252,8 @@ def main(argv=None):
     load0 = os.getloadavg()
     if args.stages_only:
         return _stages_only(trees, seq_dir, work, args, load0)
+    if args.timeline:
+        return _timelines(trees, seq_dir, work, args, load0)
     runs: dict[tuple[str, int], list[dict]] = {}
     for rep in range(args.repeats):
         for threads in (1, 2):
@@ -268,6 +322,31 @@ def _stages_only(trees: dict, seq_dir: Path, work: Path, args, load0) -> None:
         n, b = least["now"], least["base"]
         lines.append("  now against base: " + ", ".join(f"{k} {n[k] / b[k]:.3f}x" for k in n)
                      + f", front end {sum(n.values()) / sum(b.values()):.3f}x")
+    report(lines, args.out)
+
+
+def _timelines(trees: dict, seq_dir: Path, work: Path, args, load0) -> None:
+    """Where each thread's time goes at 2 threads, the trees alternating ``args.timeline`` times:
+    ms per frame of the steady state (the caller's writer included), the fastest run of each."""
+    got: dict[str, list[dict]] = {name: [] for name in trees}
+    for rep in range(args.timeline):
+        for name, tree in trees.items():
+            r = _run(tree, seq_dir, work / f"run_{name}_timeline", 2, args.frames, timeline=True)
+            got[name].append(r)
+            print(f"  [{rep}] {name}: {r['steady']:.1f} frames/s steady", flush=True)
+    load1 = os.getloadavg()
+    lines = [f"per-thread timelines at 2 threads, ms per frame of the steady state ({args.frames} frames of the generated walk, "
+             f"7 x 640 x 480, hybrid 40 particles), {args.timeline} alternating runs per tree, the fastest; load average "
+             f"{load0[0]:.1f} at start, {load1[0]:.1f} at the end; wall in each activity (its thread CPU); rest = the "
+             "caller's writer and glue, a helper's time between jobs"]
+    for name, rs in got.items():
+        r = max(rs, key=lambda r: r["steady"])
+        tl = r["timeline"]
+        lines.append(f"  {name:4s} {r['steady']:.1f} frames/s steady, wall {tl['wall_ms_per_frame']:.2f} ms per frame")
+        for thread, t in sorted(tl["threads"].items()):
+            parts = ", ".join(f"{k} {t[k]:.2f}" + (f" ({t[k + ' cpu']:.2f})" if k + " cpu" in t and k != "wait" else "")
+                              for k in ("cameras", "hull", "tracking", "wait", "rest") if k in t)
+            lines.append(f"    {thread}: {parts}")
     report(lines, args.out)
 
 

@@ -176,13 +176,14 @@ class FrontEnd:
         caller tracks the current frame (with 2 threads, the tracking's own workers and one
         helper: never more than one thread over the cores), and the caller, back for the next
         frame, takes the cameras still left, side by side with the helpers; whoever finishes the
-        last camera builds the hull (its crossings on all ``threads`` once the caller has come
-        for the frame, on one while the caller still tracks: ``HullConfig.threads`` is the
-        scheduler's). The run's first frame is the exception: the next frame is read only once
-        the caller is back from it (its tracking is the tracker's global search).
-        Without ``prefetch`` a frame's cameras go to ``threads`` workers. Only one frame is held
-        ahead: memory stays flat, and a frame's pose follows its last image by at most about two
-        frame periods. The observations are the same for any thread count.
+        last camera builds the hull while the others take the following frame's cameras (its
+        crossings on all ``threads`` when the caller waits for the frame and no camera is left,
+        else on one: ``HullConfig.threads`` is the scheduler's). The run's first frame is the
+        exception: the next frame is read only once the caller is back from it (its tracking is
+        the tracker's global search). Without ``prefetch`` a frame's cameras go to ``threads``
+        workers. At most the frame asked for and the next are open: memory stays flat, and a
+        frame's pose follows its last image by at most about two frame periods. The
+        observations are the same for any thread count.
         """
         n = self.sequence.n_frames
         stop = n if stop is None else min(stop, n)
