@@ -136,3 +136,28 @@ def test_coarse_sampling_keeps_particle_0_and_the_best_few():
                 {"relative_resets": -1}):
         with pytest.raises(InputDataError):
             FilterConfig(**bad).proposal()
+
+
+def test_the_limb_search_runs_at_the_first_initialisation_only_unless_asked():
+    """``reinit_limb_search`` off (the default): a lost track's re-initialisation keeps the
+    global search's pose as it is (the kick stays on the wrong leg); the first initialisation,
+    or a re-initialisation with the setting on, finds the right leg."""
+    from hybridtrack.proposals import HybridProposal
+
+    body, truth, obs = _kick_case()
+    tracker = Tracker(TrackerConfig(filter=FilterConfig(method="icp")), body=body)
+
+    def refine_fn(X):
+        return tracker.model.refine(tracker.limits.clamp(X), obs, 15)
+
+    def error(x):
+        return np.linalg.norm(forward_kinematics(x, body).joints - forward_kinematics(truth, body).joints, axis=1).mean()
+
+    x_ref, d_ref = refine_fn(swapped(truth, "legs")[None, :])
+    x0, d0 = x_ref[0], float(d_ref[0])
+    x_r, d_r = HybridProposal().improve_start(x0, d0, refine_fn, None, reinit=True)
+    assert d_r == d0 and np.array_equal(x_r, x0)
+    x_f, d_f = HybridProposal().improve_start(x0, d0, refine_fn, None)
+    assert error(x_f) < 15.0 and d_f < d0
+    x_a, d_a = HybridProposal(HybridConfig(reinit_limb_search=True)).improve_start(x0, d0, refine_fn, None, reinit=True)
+    assert error(x_a) < 15.0 and d_a < d0

@@ -136,6 +136,13 @@ class HybridConfig:
     #: With the gate opened by the relative test alone, this many limb hypotheses (``None``:
     #: ``limb_resets``).
     relative_resets: int | None = 0
+    #: Whether :attr:`limb_search` also runs at a re-initialisation (a lost track's global search
+    #: around its estimate), not only at the first. Off: on the robustness bench's kicks on 3
+    #: cameras (3 seeds) 29.5 +- 0.2 mm against 33.6 +- 0.3 with it, no other cell worse (see the
+    #: README's robustness section): on 3 views the hull's ghost volumes let a limb moved to a
+    #: region centre fit as well as the right one, and a re-initialisation is where the track has
+    #: just been found wrong, so the search's limb jumps are coin tosses there.
+    reinit_limb_search: bool = False
 
     def __post_init__(self) -> None:
         if self.stage is not None and not self.stage >= 1:
@@ -211,12 +218,14 @@ class _Anchored:
     def _sample(self, X, s, history, rng, model) -> tuple[np.ndarray, np.ndarray]:
         raise NotImplementedError
 
-    def improve_start(self, x: np.ndarray, d: float, refine_fn, prior, coarse_fn=None) -> tuple[np.ndarray, float]:
+    def improve_start(self, x: np.ndarray, d: float, refine_fn, prior, coarse_fn=None,
+                      reinit: bool = False) -> tuple[np.ndarray, float]:
         """The initialisation's best pose ``x (25,)`` (D ``d``) after ``config.limb_search``
         rounds of :func:`limb_search`; ``coarse_fn(poses (K, 25)) -> (poses, D)``: the cheap
-        refinement of the coarse stage (used with ``config.search_keep``)."""
+        refinement of the coarse stage (used with ``config.search_keep``). ``reinit``: a lost
+        track's re-initialisation, searched only with ``config.reinit_limb_search``."""
         c = self.config
-        if not c.limb_search:
+        if not c.limb_search or (reinit and not c.reinit_limb_search):
             return x, d
         keep = c.search_keep if coarse_fn is not None else None
         return limb_search(x, d, refine_fn, prior, c.limb_search, coarse_fn=coarse_fn, keep=keep)

@@ -61,7 +61,7 @@ class FilterConfig:
     ``keep_residual``, ``keep_previous``, ``anchor_iterations``, ``gate``, ``gate_window``, ``stage``,
     ``stage_gain``, ``gate_distance``, ``limb_resets``, ``reset_penalty``, ``swaps``,
     ``limb_search``, ``search_keep``, ``coarse_keep``, ``coarse_iterations``, ``coarse_stride``,
-    ``relative_particles``, ``relative_resets``:
+    ``relative_particles``, ``relative_resets``, ``reinit_limb_search``:
     :class:`hybridtrack.proposals.HybridConfig`.
     ``pf_sigma_*``: :class:`hybridtrack.proposals.DiffusionConfig` of the full-space baselines;
     ``apf_layers``, ``apf_alpha``: :class:`hybridtrack.proposals.AnnealingConfig`;
@@ -99,6 +99,7 @@ class FilterConfig:
     coarse_stride: int = HybridConfig.coarse_stride
     relative_particles: int | None = HybridConfig.relative_particles
     relative_resets: int | None = HybridConfig.relative_resets
+    reinit_limb_search: bool = HybridConfig.reinit_limb_search
     pf_sigma_translation: float = DiffusionConfig.sigma_translation
     pf_sigma_angle: float = DiffusionConfig.sigma_angle
     apf_layers: int = AnnealingConfig.layers
@@ -135,7 +136,8 @@ class FilterConfig:
                                                  self.limb_resets, self.reset_penalty, self.swaps,
                                                  self.limb_search, self.search_keep, self.coarse_keep,
                                                  self.coarse_iterations, self.coarse_stride,
-                                                 self.relative_particles, self.relative_resets),
+                                                 self.relative_particles, self.relative_resets,
+                                                 self.reinit_limb_search),
             IcpProposal: lambda: IcpConfig(self.icp_iterations),
             DiffusionProposal: lambda: diffusion,
             AnnealedProposal: lambda: AnnealingConfig(self.apf_layers, self.apf_alpha, diffusion),
@@ -273,7 +275,8 @@ class Tracker:
                                     self.config.init, around=around, keep=min(n, 8), coarse_fn=coarse_fn)
             if hasattr(self.proposal, "improve_start"):
                 # The hybrid filter searches the best pose's limbs too (HybridConfig.limb_search),
-                # coarse to fine as the global search.
+                # coarse to fine as the global search; at a re-initialisation (``around``) only
+                # with HybridConfig.reinit_limb_search.
                 ic = self.config.init
                 stride = max(1, min(ic.coarse_stride, len(obs.points) // ic.coarse_min_points))
 
@@ -282,7 +285,7 @@ class Tracker:
                                      ic.coarse_iterations)
 
                 best[0], d[0] = self.proposal.improve_start(best[0], float(d[0]), refine_fn, self.prior,
-                                                            coarse_fn=limb_coarse)
+                                                            coarse_fn=limb_coarse, reinit=around is not None)
         if hasattr(self.proposal, "reset"):
             self.proposal.reset()  # a new track: the proposal forgets the old one
         reps = int(np.ceil(n / len(best)))
