@@ -441,8 +441,8 @@ def test_a_folders_jpegs_are_decoded_by_simplejpeg_with_opencvs_pixels(tmp_path,
     from hybridtrack import sequence as sequence_module
     from hybridtrack.live.sources import FolderSource, decode_image, resolve
 
-    if sequence_module._simplejpeg is None:
-        pytest.skip("simplejpeg not installed")
+    # simplejpeg is a dependency (pyproject.toml): its absence is a broken install, not a skip.
+    assert sequence_module._simplejpeg is not None, "simplejpeg is not installed"
     rng = np.random.default_rng(3)
     img = cv2.GaussianBlur(rng.integers(0, 256, (96, 128, 3), dtype=np.uint8), (5, 5), 0)
     jpg = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 85])[1].tobytes()

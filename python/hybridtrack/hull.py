@@ -343,19 +343,27 @@ def _first_intervals_rust(origin_w: np.ndarray, dirs_w: np.ndarray, targets: lis
     """``_reference.hull_crossings_all`` + ``hull_first_intervals`` in the Rust core: (t0, t1) (P,) of the
     rays ``origin_w + t dirs_w (P, 3)``, NaN where no interval in at least ``need`` of
     ``targets``' cones survives; ``threads`` workers over the targets (the same bits for any number)."""
-    sizes = np.array([len(v.W) for v in targets], dtype=np.int64)
-    offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
     return _core.hull_intervals(
         np.ascontiguousarray(origin_w, dtype=np.float64),
         np.ascontiguousarray(dirs_w, dtype=np.float64),
-        np.ascontiguousarray(np.stack([v.cam.R for v in targets]), dtype=np.float64),
-        np.ascontiguousarray(np.stack([v.cam.T for v in targets]), dtype=np.float64),
-        np.ascontiguousarray(np.concatenate([v.W[:, :2] for v in targets]), dtype=np.float64),
-        np.concatenate([v.nxt + o for v, o in zip(targets, offsets[:-1])]).astype(np.int64),
-        offsets,
-        np.array([v.complement for v in targets], dtype=bool),
+        *_stacked_cones(targets),
         int(max(need, 0)),
         int(threads),
+    )
+
+
+def _stacked_cones(views: list[_View]) -> tuple:
+    """The core's stacked form of ``views``' cones: ``(rotations (V, 3, 3), translations (V, 3),
+    vertices (M, 2), next (M,) int64 into the stack, offsets (V + 1,), complement (V,))``."""
+    sizes = np.array([len(v.W) for v in views], dtype=np.int64)
+    offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+    return (
+        np.ascontiguousarray(np.stack([v.cam.R for v in views]), dtype=np.float64),
+        np.ascontiguousarray(np.stack([v.cam.T for v in views]), dtype=np.float64),
+        np.ascontiguousarray(np.concatenate([v.W[:, :2] for v in views]), dtype=np.float64),
+        np.concatenate([v.nxt + o for v, o in zip(views, offsets[:-1])]).astype(np.int64),
+        offsets,
+        np.array([v.complement for v in views], dtype=bool),
     )
 
 
@@ -363,8 +371,6 @@ def _first_intervals_many(sources: list[_View], cones: list[_View], targets: lis
     """:func:`_first_intervals_rust` of every source view's rays (``sources[i].rays``) against the
     cones ``targets[i]`` (indices into ``cones``), in one call of the core: ``(t0, t1)`` lists of
     (P_i,) arrays, each the bits :func:`_first_intervals_rust` gives."""
-    sizes = np.array([len(v.W) for v in cones], dtype=np.int64)
-    offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
     n_rays = np.array([len(v.rays) for v in sources], dtype=np.int64)
     ray_offsets = np.concatenate([[0], np.cumsum(n_rays)]).astype(np.int64)
     t0, t1 = _core.hull_intervals_many(
@@ -373,12 +379,7 @@ def _first_intervals_many(sources: list[_View], cones: list[_View], targets: lis
         ray_offsets,
         np.array([j for t in targets for j in t], dtype=np.int64),
         np.concatenate([[0], np.cumsum([len(t) for t in targets])]).astype(np.int64),
-        np.ascontiguousarray(np.stack([v.cam.R for v in cones]), dtype=np.float64),
-        np.ascontiguousarray(np.stack([v.cam.T for v in cones]), dtype=np.float64),
-        np.ascontiguousarray(np.concatenate([v.W[:, :2] for v in cones]), dtype=np.float64),
-        np.concatenate([v.nxt + o for v, o in zip(cones, offsets[:-1])]).astype(np.int64),
-        offsets,
-        np.array([v.complement for v in cones], dtype=bool),
+        *_stacked_cones(cones),
         int(max(need, 0)),
         int(threads),
     )

@@ -539,18 +539,33 @@ fn hull_intervals<'py>(
     };
     let (_, d) = rows(py, &directions, "hull directions", 3)?;
     let dirs = points_from_rows("hull directions", &d).or_py(py)?;
+    let cones = stacked_cones(py, &rotations, &translations, &vertices, &next, &offsets, &complement)?;
+    let out = py.detach(|| cones.first_intervals(&o, &dirs, need, threads)).or_py(py)?;
+    let t0: Vec<f64> = out.iter().map(|x| x.map_or(f64::NAN, |i| i.t0)).collect();
+    let t1: Vec<f64> = out.iter().map(|x| x.map_or(f64::NAN, |i| i.t1)).collect();
+    Ok((Array1::from(t0).into_pyarray(py), Array1::from(t1).into_pyarray(py)))
+}
+
+/// The V target cones of `hull_intervals` and `hull_intervals_many` from their stacked arrays
+/// (`rotations: (V, 3, 3)`, `translations: (V, 3)`, `vertices: (M, 2)`, `next: (M,)`,
+/// `offsets: (V + 1,)`, `complement: (V,)`), checked.
+fn stacked_cones(
+    py: Python<'_>,
+    rotations: &PyReadonlyArray3<'_, f64>,
+    translations: &PyReadonlyArray2<'_, f64>,
+    vertices: &PyReadonlyArray2<'_, f64>,
+    next: &PyReadonlyArray1<'_, i64>,
+    offsets: &PyReadonlyArray1<'_, i64>,
+    complement: &PyReadonlyArray1<'_, bool>,
+) -> PyResult<Cones> {
     let r = rotations.as_array();
     if r.shape()[1..] != [3, 3] {
         return Err(to_py(py, CoreError::Shape { what: "hull rotations", expected: "(V, 3, 3)".into(), got: format!("{:?}", r.shape()) }));
     }
     let r: Vec<f64> = r.iter().copied().collect();
-    let (_, t) = rows(py, &translations, "hull translations", 3)?;
-    let (_, w) = rows(py, &vertices, "hull vertices", 2)?;
-    let cones = Cones::from_stacked(&r, &t, &w, &vec1(&next), &vec1(&offsets), &vec1(&complement)).or_py(py)?;
-    let out = py.detach(|| cones.first_intervals(&o, &dirs, need, threads)).or_py(py)?;
-    let t0: Vec<f64> = out.iter().map(|x| x.map_or(f64::NAN, |i| i.t0)).collect();
-    let t1: Vec<f64> = out.iter().map(|x| x.map_or(f64::NAN, |i| i.t1)).collect();
-    Ok((Array1::from(t0).into_pyarray(py), Array1::from(t1).into_pyarray(py)))
+    let (_, t) = rows(py, translations, "hull translations", 3)?;
+    let (_, w) = rows(py, vertices, "hull vertices", 2)?;
+    Cones::from_stacked(&r, &t, &w, &vec1(next), &vec1(offsets), &vec1(complement)).or_py(py)
 }
 
 /// Visual hull, every source view at once: `hull_intervals` of source `s`'s rays
@@ -581,14 +596,7 @@ fn hull_intervals_many<'py>(
     let origins = points_from_rows("hull origins", &o).or_py(py)?;
     let (_, d) = rows(py, &directions, "hull directions", 3)?;
     let dirs = points_from_rows("hull directions", &d).or_py(py)?;
-    let r = rotations.as_array();
-    if r.shape()[1..] != [3, 3] {
-        return Err(to_py(py, CoreError::Shape { what: "hull rotations", expected: "(V, 3, 3)".into(), got: format!("{:?}", r.shape()) }));
-    }
-    let r: Vec<f64> = r.iter().copied().collect();
-    let (_, t) = rows(py, &translations, "hull translations", 3)?;
-    let (_, w) = rows(py, &vertices, "hull vertices", 2)?;
-    let cones = Cones::from_stacked(&r, &t, &w, &vec1(&next), &vec1(&offsets), &vec1(&complement)).or_py(py)?;
+    let cones = stacked_cones(py, &rotations, &translations, &vertices, &next, &offsets, &complement)?;
     let n_views = complement.as_array().len() as i64;
     let (ro, tg, to) = (vec1(&ray_offsets), vec1(&targets), vec1(&target_offsets));
     let s = origins.len();
