@@ -20,10 +20,14 @@ Reported: mean joint error (MPJPE, mm), the worst frame's mean error, frames who
 exceeds 100 mm. Judged by joint error, never by D. Bodies: ``default`` (BodyDimensions()),
 ``skeleton`` (the prior's, i.e. the training actor's: what ``track`` uses unless told),
 ``oracle`` (the test skeleton's own lengths, from the ground truth: not available to a user,
-the floor of the model's shape alone), ``estimated`` (hybridtrack.calibrate.estimate_body on a
+the floor of the model's shape alone), ``population`` (hybridtrack.population's skeleton at the
+training actor's stature, not estimated), ``estimated`` (hybridtrack.calibrate.estimate_body on a
 self-initialised track with the prior's body: shape from the person, no ground truth; its
 dimensions against the true skeleton's are in the JSON), ``estimated_d`` (the same with every
-dimension from D and accepted on D alone: the estimator before the contact girth). Per joint
+dimension from D and accepted on D alone: the estimator before the contact girth),
+``estimated_model`` / ``estimated_pop`` / ``estimated_pop_sd`` (the estimator with the priors
+centred on the model's skeleton / on the population skeleton / on it with the population's
+spreads: ``CalibrateConfig.prior_skeleton`` and ``prior_sd``). Per joint
 refinement errors and the estimate's skeleton offsets against the truth are reported too.
 ``--cameras 4``: the same studio with four cameras (a looser hull). Results:
 bench/results/shape*.json and .md (``--tag``).
@@ -158,14 +162,17 @@ class Cylinders:
         from hybridtrack.body import BodyDimensions
         from hybridtrack.mocap.retarget import estimate_body
 
-        return {"default": BodyDimensions(), "skeleton": prior.body, "oracle": estimate_body(gt_joints)}
+        from hybridtrack.population import population_body, stature
+
+        return {"default": BodyDimensions(), "skeleton": prior.body, "oracle": estimate_body(gt_joints),
+                "population": population_body(stature(prior.body))}
 
     _tracks: dict = {}
 
     def start_poses(self, prior, obs, reference, threads):
         """The self-initialised track with the reference body the estimate starts from (one per
-        take, shared by the estimate's variants)."""
-        key = (id(obs), self.name)
+        take and reference, shared by the estimate's variants)."""
+        key = (id(obs), self.name, reference.to_array().tobytes())
         if key not in Cylinders._tracks:
             Cylinders._tracks.clear()
             Cylinders._tracks[key] = self.track(prior, obs, reference, threads)[1]
@@ -174,10 +181,11 @@ class Cylinders:
     def estimate(self, prior, obs, threads, config=None):
         """The body from the person: a self-initialised track with the prior's body, then
         hybridtrack.calibrate.estimate_body on its poses (no ground truth)."""
-        from hybridtrack.calibrate import estimate_body
+        from hybridtrack.calibrate import estimate_body, prior_reference
 
-        poses = self.start_poses(prior, obs, prior.body, threads)
-        return estimate_body(obs, poses, prior.body, threads=threads, config=config)
+        reference = prior_reference(prior.body, config)
+        poses = self.start_poses(prior, obs, reference, threads)
+        return estimate_body(obs, poses, reference, threads=threads, config=config)
 
     def refine_from_truth(self, poses, obs, body):
         from hybridtrack.body import forward_kinematics
@@ -209,9 +217,9 @@ class Rounded(Cylinders):
         return {k: v.with_model("rounded") for k, v in super().bodies(prior, gt_joints).items()}
 
     def estimate(self, prior, obs, threads, config=None):
-        from hybridtrack.calibrate import estimate_body
+        from hybridtrack.calibrate import estimate_body, prior_reference
 
-        reference = prior.body.with_model("rounded")
+        reference = prior_reference(prior.body.with_model("rounded"), config)
         poses = self.start_poses(prior, obs, reference, threads)
         return estimate_body(obs, poses, reference, threads=threads, config=config)
 
@@ -224,7 +232,13 @@ def _estimates():
 
     # "estimated": the estimator's defaults; "estimated_d": every dimension from D, the girth too,
     # accepted on D alone (the estimator before the contact girth and the hull-extent acceptance).
-    return {"estimated": CalibrateConfig(), "estimated_d": CalibrateConfig(contact_quantile=None, accept_on="d")}
+    # "estimated_model" / "estimated_pop": the estimator with the model's skeleton (one training
+    # actor's) or the population skeleton (hybridtrack.population) as the priors' reference;
+    # "estimated_pop_sd": the population's reference and its spreads.
+    return {"estimated": CalibrateConfig(), "estimated_d": CalibrateConfig(contact_quantile=None, accept_on="d"),
+            "estimated_model": CalibrateConfig(prior_skeleton="model"),
+            "estimated_pop": CalibrateConfig(prior_skeleton="population"),
+            "estimated_pop_sd": CalibrateConfig(prior_skeleton="population", prior_sd="population")}
 
 
 ESTIMATES = _estimates()
@@ -294,7 +308,8 @@ def main(argv=None):
                         row["estimate_cpu_s"] = time.process_time() - cpu  # the start track too, if not shared
                         body = est.body
                         row["estimate"] = est.to_dict()
-                        row["dims"] = {"estimated": dims(body), "true": dims(bodies["oracle"]), "prior": dims(prior.body)}
+                        row["dims"] = {"estimated": dims(body), "true": dims(bodies["oracle"]), "prior": dims(prior.body),
+                                       "reference": dims(est.reference)}
                         log(f"  {build:16s} {est.message} ({est.seconds:.1f} s)")
                     else:
                         body = bodies[body_name]

@@ -79,9 +79,10 @@ def neutral_value(name: str) -> float:
     return 0.0 if name in OFFSETS else 1.0
 
 
-def prior_range(name: str) -> tuple[float, float]:
-    """The priors' range of a factor: three spreads either side of its centre."""
-    sd = PRIOR_SD[name]
+def prior_range(name: str, sd: dict | None = None) -> tuple[float, float]:
+    """The priors' range of a factor: three spreads (``sd``, default :data:`PRIOR_SD`) either
+    side of its centre."""
+    sd = (PRIOR_SD if sd is None else sd)[name]
     return (-3 * sd, 3 * sd) if name in OFFSETS else (math.exp(-3 * sd), math.exp(3 * sd))
 
 
@@ -92,6 +93,31 @@ def _to_u(name: str, value: float) -> float:
 
 def _from_u(name: str, u: float) -> float:
     return float(u) if name in OFFSETS else math.exp(u)
+
+
+#: The references the body estimate's priors can centre on (``CalibrateConfig.prior_skeleton``).
+PRIOR_SKELETONS = ("population", "model")
+
+
+def prior_sds(config: "CalibrateConfig | None" = None) -> dict:
+    """The factors' prior spreads under ``config.prior_sd``."""
+    if config is not None and config.prior_sd == "population":
+        from .population import population_prior_sd
+
+        return population_prior_sd(PRIOR_SD)
+    return dict(PRIOR_SD)
+
+
+def prior_reference(model_body: BodyDimensions, config: "CalibrateConfig | None" = None) -> BodyDimensions:
+    """The body the estimate starts from and its priors centre on: ``model_body`` (the model's
+    skeleton, ``config.prior_skeleton="model"``) or the population skeleton
+    (:func:`hybridtrack.population.population_body`) at ``model_body``'s stature and with its
+    surface model (``"population"``)."""
+    if config is None or config.prior_skeleton == "model":
+        return model_body
+    from .population import population_body, stature
+
+    return population_body(stature(model_body), model_body.model)
 
 
 @dataclass(frozen=True)
@@ -108,7 +134,11 @@ class CalibrateConfig:
     accepted when it lowers ``"data"``, D plus the hull's top and floor term (the default), or
     ``"d"``, D alone (a body far from the reference, a child's, refined from a track with the
     reference's, may keep a higher D in the poses' local minimum although its size is plainly
-    the hull's)."""
+    the hull's). ``prior_skeleton``: the reference the priors centre on, ``"population"`` (the
+    mean normalised skeleton of several mocap actors, :mod:`hybridtrack.population`, at the
+    model's stature) or ``"model"`` (the model's own skeleton, one training actor's): see
+    :func:`prior_reference`. ``prior_sd``: the factors' spreads, ``"literature"``
+    (:data:`PRIOR_SD`) or ``"population"`` (widened to the population's spread where larger)."""
 
     n_frames: int = 6
     span: int = 120
@@ -124,8 +154,15 @@ class CalibrateConfig:
     contact_quantile: float | None = 0.1
     accept_on: str = "data"
     free: tuple[str, ...] = ("scale", "torso", "legs", "arms", "shoulders", "shoulder_height", "hips", "girth")
+    prior_skeleton: str = "model"
+    prior_sd: str = "literature"
 
     def __post_init__(self) -> None:
+        if self.prior_skeleton not in PRIOR_SKELETONS:
+            raise InputDataError(f"CalibrateConfig.prior_skeleton must be one of {', '.join(PRIOR_SKELETONS)}, "
+                                 f"got {self.prior_skeleton!r}")
+        if self.prior_sd not in ("literature", "population"):
+            raise InputDataError(f"CalibrateConfig.prior_sd must be 'literature' or 'population', got {self.prior_sd!r}")
         unknown = [k for k in self.free if k not in FACTORS]
         if unknown or "scale" not in self.free:
             raise InputDataError(f"CalibrateConfig.free must name factors of {FACTORS}, 'scale' among them; got {self.free!r}")
@@ -160,12 +197,15 @@ class BodyEstimate:
     #: fitted before it (the acceptance test's).
     contact: float = 1.0
     d_fit: float = float("nan")
+    #: Which reference the priors centred on (``CalibrateConfig.prior_skeleton``) and spreads.
+    prior_skeleton: str = "model"
+    prior_sd: str = "literature"
 
     def to_dict(self) -> dict:
         return {"accepted": self.accepted, "factors": self.factors, "identified": self.identified,
                 "d_per_point_before": self.d_before, "d_per_point_after": self.d_after, "frames": self.frames,
                 "message": self.message, "seconds": round(self.seconds, 3), "contact_girth": round(self.contact, 4),
-                "d_per_point_fit": self.d_fit}
+                "d_per_point_fit": self.d_fit, "prior_skeleton": self.prior_skeleton, "prior_sd": self.prior_sd}
 
 
 def body_from_factors(reference: BodyDimensions, f: dict) -> BodyDimensions:
@@ -202,10 +242,6 @@ def body_from_factors(reference: BodyDimensions, f: dict) -> BodyDimensions:
                    foot_height=reference.foot_height * s * g["legs"])
 
 
-def _bounds(name: str) -> tuple[float, float]:
-    return prior_range(name)
-
-
 def estimate_body(observations, poses, reference: BodyDimensions, *, config: CalibrateConfig | None = None,
                   refine_config=None, likelihood=None, limits: JointLimits | None = None, threads: int = 0) -> BodyEstimate:
     """Estimate the body from ``observations`` (a list of ``(points (S, 3), normals (S, 3))``)
@@ -221,6 +257,9 @@ def estimate_body(observations, poses, reference: BodyDimensions, *, config: Cal
     likelihood = likelihood or LikelihoodConfig()
     refine_config = refine_config or RefineConfig(stiffness=5.0)
     limits = limits or JointLimits()
+    SD = prior_sds(config)
+    kept = "the model's body" if config.prior_skeleton == "model" else "the population body"
+    tags = {"prior_skeleton": config.prior_skeleton, "prior_sd": config.prior_sd}
     poses = np.asarray(poses, dtype=np.float64)
     if len(observations) != len(poses):
         raise InputDataError(f"estimate_body: {len(observations)} observations but {len(poses)} poses")
@@ -231,11 +270,11 @@ def estimate_body(observations, poses, reference: BodyDimensions, *, config: Cal
 
     def fallback(msg: str, d=float("nan")) -> BodyEstimate:
         return BodyEstimate(reference, False, neutral, {k: False for k in FACTORS}, d, d, frames,
-                            msg, time.perf_counter() - t0, reference)
+                            msg, time.perf_counter() - t0, reference, **tags)
 
     if len(frames) < config.min_frames:
         return fallback(f"body estimation skipped: only {len(frames)} of the first {T} frames have a hull of "
-                        f">= {config.min_points} points (need {config.min_frames}); keeping the model's body")
+                        f">= {config.min_points} points (need {config.min_frames}); keeping {kept}")
     # At most max_points per frame (every k-th, in order): D's mean barely changes and the
     # search over the factors, which evaluates D a thousand times, takes a third of the time.
     obs = []
@@ -268,7 +307,7 @@ def estimate_body(observations, poses, reference: BodyDimensions, *, config: Cal
         return hull_term(X, body) + stature_term(X, body)
 
     def prior_term(f: dict) -> float:
-        return config.prior_weight * sum((_to_u(k, f[k]) / PRIOR_SD[k]) ** 2 for k in FACTORS)
+        return config.prior_weight * sum((_to_u(k, f[k]) / SD[k]) ** 2 for k in FACTORS)
 
     def refit(X, body):
         return np.array([refine(x, p, n, body=body, limits=limits, config=refine_config, likelihood=likelihood).poses
@@ -288,7 +327,7 @@ def estimate_body(observations, poses, reference: BodyDimensions, *, config: Cal
     # 1. The stature: a 1-D search, the poses refined at every trial size.
     best = (data(X_ref, reference) + 0.0, 1.0, X_ref)
     for s in config.scale_grid:
-        lo, hi = _bounds("scale")
+        lo, hi = prior_range("scale", SD)
         if not lo <= s <= hi or s == 1.0:
             continue
         f = dict(neutral, scale=float(s))
@@ -299,7 +338,7 @@ def estimate_body(observations, poses, reference: BodyDimensions, *, config: Cal
     # ... and halfway to each neighbour of the best.
     step = math.log(config.scale_grid[1] / config.scale_grid[0]) / 2 if len(config.scale_grid) > 1 else 0.0
     for s in (best[1] * math.exp(-step), best[1] * math.exp(step)):
-        if not _bounds("scale")[0] <= s <= _bounds("scale")[1]:
+        if not prior_range("scale", SD)[0] <= s <= prior_range("scale", SD)[1]:
             continue
         f = dict(neutral, scale=float(s))
         X = refit(rescaled(best[2], s / best[1]), body_from_factors(reference, f))
@@ -312,8 +351,8 @@ def estimate_body(observations, poses, reference: BodyDimensions, *, config: Cal
     names = [k for k in FACTORS if k in config.free]
     # The search runs in the prior's whitened coordinates (each factor's log ratio or offset over
     # its spread), so that mm offsets and ratios are steps of one scale.
-    sd = np.array([PRIOR_SD[k] for k in names])
-    bounds = [tuple(_to_u(k, b) / PRIOR_SD[k] for b in _bounds(k)) for k in names]
+    sd = np.array([SD[k] for k in names])
+    bounds = [tuple(_to_u(k, b) / SD[k] for b in prior_range(k, SD)) for k in names]
     for _ in range(config.rounds):
         def J(v, X=X):
             g = dict(f, **{k: _from_u(k, x) for k, x in zip(names, v * sd)})
@@ -329,35 +368,35 @@ def estimate_body(observations, poses, reference: BodyDimensions, *, config: Cal
     body = body_from_factors(reference, f)
     d0 = data(X, body)
     for k in names:
-        h = 0.02 * (PRIOR_SD[k] / 0.05 if k in OFFSETS else 1.0)
+        h = 0.02 * (SD[k] / 0.05 if k in OFFSETS else 1.0)
         up, dn = dict(f), dict(f)
         up[k] = _from_u(k, _to_u(k, f[k]) + h)
         dn[k] = _from_u(k, _to_u(k, f[k]) - h)
         curv = (data(X, body_from_factors(reference, up)) - 2 * d0 + data(X, body_from_factors(reference, dn))) / h**2
-        identified[k] = bool(curv >= config.identifiable * 2 * config.prior_weight / PRIOR_SD[k] ** 2)
+        identified[k] = bool(curv >= config.identifiable * 2 * config.prior_weight / SD[k] ** 2)
     if not all(identified[k] for k in names):
         f = {k: (f[k] if identified[k] else neutral_value(k)) for k in FACTORS}
         body = body_from_factors(reference, f)
         X = refit(X, body)
     d_after = hull_term(X, body)
-    inside = all(_bounds(k)[0] - 1e-9 * abs(_bounds(k)[0]) - 1e-9 <= f[k] <= _bounds(k)[1] * (1 + 1e-9) + 1e-9
+    inside = all(prior_range(k, SD)[0] - 1e-9 * abs(prior_range(k, SD)[0]) - 1e-9 <= f[k] <= prior_range(k, SD)[1] * (1 + 1e-9) + 1e-9
                  for k in FACTORS)
     factors = {k: round(f[k], 4) for k in FACTORS}
     if not inside:
         return BodyEstimate(reference, False, factors, identified, d_before, d_after, frames,
-                            "body estimate rejected: it leaves the priors' range; keeping the model's body",
-                            time.perf_counter() - t0, reference, d_fit=d_after)
+                            f"body estimate rejected: it leaves the priors' range; keeping {kept}",
+                            time.perf_counter() - t0, reference, d_fit=d_after, **tags)
     # The D-fitted body's (the contact girth comes after).
     data_after = data(X, body)
     if config.accept_on == "d" and not d_after < d_before:
         return BodyEstimate(reference, False, factors, identified, d_before, d_after, frames,
                             f"body estimate rejected: it does not lower D ({d_after:.1f} >= {d_before:.1f} mm^2 per point); "
-                            "keeping the model's body", time.perf_counter() - t0, reference, d_fit=d_after)
+                            f"keeping {kept}", time.perf_counter() - t0, reference, d_fit=d_after, **tags)
     if config.accept_on == "data" and not data_after < data_before:
         return BodyEstimate(reference, False, factors, identified, d_before, d_after, frames,
                             f"body estimate rejected: it does not lower D with the hull's top and floor ({data_after:.1f} >= "
-                            f"{data_before:.1f} mm^2 per point); keeping the model's body", time.perf_counter() - t0,
-                            reference, d_fit=d_after)
+                            f"{data_before:.1f} mm^2 per point); keeping {kept}", time.perf_counter() - t0,
+                            reference, d_fit=d_after, **tags)
     d_fit = d_after
     contact = 1.0
     if config.contact_quantile is not None and "girth" in names and identified["girth"]:
@@ -379,7 +418,7 @@ def estimate_body(observations, poses, reference: BodyDimensions, *, config: Cal
                     ratios.append(max(r + float(np.quantile(sd_part, config.contact_quantile)), 0.25 * r) / r)
                     counts.append(len(sd_part))
         if ratios:
-            lo, hi = _bounds("girth")
+            lo, hi = prior_range("girth", SD)
             g = min(max(f["girth"] * float(np.average(ratios, weights=counts)), lo), hi)
             # D rises (the ghost volume is no longer fitted): judged by joint error, and
             # accepted on the fit above (bench/bench_shape.py).
@@ -396,10 +435,10 @@ def estimate_body(observations, poses, reference: BodyDimensions, *, config: Cal
              f"{data_after:.1f})"
            + (f"; kept at the prior (not seen by the hull): {', '.join(unseen)}" if unseen else ""))
     return BodyEstimate(body, True, factors, identified, d_before, d_after, frames, msg, time.perf_counter() - t0,
-                        reference, contact, d_fit)
+                        reference, contact, d_fit, **tags)
 
 
-__all__ = ["FACTORS", "OFFSETS", "PRIOR_SD", "neutral_value", "prior_range", "CalibrateConfig", "BodyEstimate", "body_from_factors", "estimate_body"]
+__all__ = ["FACTORS", "OFFSETS", "PRIOR_SD", "PRIOR_SKELETONS", "prior_sds", "prior_reference", "neutral_value", "prior_range", "CalibrateConfig", "BodyEstimate", "body_from_factors", "estimate_body"]
 
 
 def calibrate_sequence(sequence, model, *, frames: tuple[int, int | None] | None = None, threads: int = 0,
@@ -408,7 +447,8 @@ def calibrate_sequence(sequence, model, *, frames: tuple[int, int | None] | None
     :class:`hybridtrack.sequence.Sequence`) with the motion prior ``model`` (a path or a prior)
     and the body's surface ``body_model`` (None: the prior's body's, the paper's cylinders):
     the frames ``frames = (A, B)``, at most ``config.span`` of them (default: the first), are tracked with the
-    prior's body, self-initialised, and :func:`estimate_body` runs on that track."""
+    reference body (:func:`prior_reference`: the prior's body, or the population skeleton at its
+    stature), self-initialised, and :func:`estimate_body` runs on that track."""
     import dataclasses
     from pathlib import Path
 
@@ -429,6 +469,9 @@ def calibrate_sequence(sequence, model, *, frames: tuple[int, int | None] | None
     reference = prior.body if getattr(prior, "body", None) is not None else BodyDimensions()
     if body_model is not None:
         reference = reference.with_model(body_model)
+    # The population skeleton at the model's stature (config.prior_skeleton="population"): the
+    # start track and the priors' centre.
+    reference = prior_reference(reference, config)
     start, stop = frames if frames is not None else (0, None)
     stop = min(seq.n_frames, start + config.span, seq.n_frames if stop is None else stop)
     if not 0 <= start < stop:
@@ -470,7 +513,9 @@ def load_estimate(path) -> BodyEstimate | None:
     try:
         return BodyEstimate(body, bool(report["accepted"]), dict(report["factors"]), dict(report["identified"]),
                             float(report["d_per_point_before"]), float(report["d_per_point_after"]),
-                            list(report["frames"]), str(report["message"]), float(report["seconds"]), None)
+                            list(report["frames"]), str(report["message"]), float(report["seconds"]), None,
+                            prior_skeleton=str(report.get("prior_skeleton", "model")),
+                            prior_sd=str(report.get("prior_sd", "literature")))
     except (KeyError, TypeError, ValueError):
         return None
 

@@ -1,0 +1,86 @@
+"""The population skeleton as the body estimate's prior (issue 11): the shipped table's body,
+and the estimate centred on it never raises D and stays in the priors' range."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from hybridtrack.body import BodyDimensions
+from hybridtrack.calibrate import (
+    FACTORS, OFFSETS, PRIOR_SD, CalibrateConfig, body_from_factors, estimate_body, load_estimate, prior_range,
+    prior_reference, prior_sds, save_body,
+)
+from hybridtrack.errors import InputDataError
+from hybridtrack.population import body_from_normalised, population_body, population_prior_sd, stature, symmetric
+
+from test_calibrate import hull_of, poses_for
+
+
+def test_the_population_body_has_the_stature_asked_and_is_symmetric():
+    for s in (1500.0, 1750.0, 1950.0):
+        body = population_body(s)
+        assert stature(body) == pytest.approx(s, rel=1e-6)
+        assert symmetric(body) == body
+    # Its proportions are those of adults: legs about half the stature, shoulders wider than hips.
+    b = population_body(1700.0)
+    legs = b.length("r_upper_leg") + b.length("r_lower_leg")
+    assert 0.45 < legs / 1700.0 < 0.55
+    assert b.r_shoulder[0] - b.l_shoulder[0] > b.r_hip[0] - b.l_hip[0] > 0
+    assert population_body(1700.0, "rounded").model == "rounded"
+    with pytest.raises(InputDataError, match="positive length"):
+        population_body(-1.0)
+    with pytest.raises(InputDataError, match="38 finite"):
+        body_from_normalised(np.zeros(5), 1700.0)
+
+
+def test_prior_reference_and_spreads_follow_the_config():
+    model = BodyDimensions().scaled(1.1).with_model("rounded")
+    assert prior_reference(model, CalibrateConfig(prior_skeleton="model")) is model
+    pop = prior_reference(model, CalibrateConfig(prior_skeleton="population"))
+    assert pop.model == "rounded" and stature(pop) == pytest.approx(stature(model))
+    assert pop == population_body(stature(model), "rounded")
+    assert prior_sds(CalibrateConfig()) == PRIOR_SD
+    wide = prior_sds(CalibrateConfig(prior_sd="population"))
+    assert wide == population_prior_sd(PRIOR_SD)
+    assert all(wide[k] >= PRIOR_SD[k] for k in FACTORS) and wide != PRIOR_SD
+    for kwargs in ({"prior_skeleton": "actor"}, {"prior_sd": "wide"}):
+        with pytest.raises(InputDataError, match="CalibrateConfig.prior_"):
+            CalibrateConfig(**kwargs)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_the_population_prior_never_raises_d_and_stays_in_its_range(seed):
+    config = CalibrateConfig(n_frames=4, free=FACTORS, prior_skeleton="population", prior_sd="population")
+    reference = prior_reference(BodyDimensions(), config)
+    sd = prior_sds(config)
+    rng = np.random.default_rng(seed)
+    # A person off the population in every factor, some outside the range.
+    f = {k: float(rng.normal(0.0, 1.5 * sd[k]) if k in OFFSETS else np.exp(rng.normal(0.0, 1.5 * sd[k])))
+         for k in FACTORS}
+    body = body_from_factors(reference, f)
+    X = poses_for(body, 4)
+    obs = hull_of(body, X, seed=seed, n=800)
+    start = X + rng.normal(0.0, 0.05, X.shape) * np.r_[np.full(3, 300.0), np.ones(22)]
+    est = estimate_body(obs, start, reference, config=config)
+    print(est.message, est.factors)
+    assert all(prior_range(k, sd)[0] - 1e-6 <= est.factors[k] <= prior_range(k, sd)[1] + 1e-6 for k in FACTORS)
+    assert est.prior_skeleton == "population" and est.prior_sd == "population"
+    if est.accepted:
+        assert est.d_fit < est.d_before
+    else:
+        assert est.body == reference and "keeping the population body" in est.message
+
+
+def test_the_prior_skeleton_is_recorded_in_body_json(tmp_path):
+    config = CalibrateConfig(n_frames=4, prior_skeleton="population")
+    reference = prior_reference(BodyDimensions(), config)
+    X = poses_for(reference, 4)
+    est = estimate_body(hull_of(reference, X, n=800), X, reference, config=config)
+    save_body(est, tmp_path / "body.json")
+    report = json.loads((tmp_path / "body.json").read_text())["estimate"]
+    assert report["prior_skeleton"] == "population" and report["prior_sd"] == "literature"
+    back = load_estimate(tmp_path / "body.json")
+    assert back.prior_skeleton == "population" and back.body == est.body
