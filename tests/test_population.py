@@ -84,3 +84,26 @@ def test_the_prior_skeleton_is_recorded_in_body_json(tmp_path):
     assert report["prior_skeleton"] == "population" and report["prior_sd"] == "literature"
     back = load_estimate(tmp_path / "body.json")
     assert back.prior_skeleton == "population" and back.body == est.body
+
+
+def test_cli_calibrate_prior_skeleton_reaches_the_library_and_the_file(tmp_path, monkeypatch, capsys):
+    import hybridtrack.calibrate
+    from hybridtrack.calibrate import BodyEstimate
+    from hybridtrack.cli import main
+
+    seen = {}
+
+    def fake(sequence, model, *, frames=None, threads=0, seed=0, config=None, body_model=None):
+        seen["config"] = config
+        body = prior_reference(BodyDimensions(), config)
+        return BodyEstimate(body, False, {}, {}, 1.0, 1.0, [], "kept", 0.0, body, prior_skeleton=config.prior_skeleton)
+
+    monkeypatch.setattr(hybridtrack.calibrate, "calibrate_sequence", fake)
+    for choice in ("population", "model"):
+        out = tmp_path / f"{choice}.json"
+        assert main(["calibrate", str(tmp_path), "--model", "m.npz", "--out", str(out), "--prior-skeleton", choice]) == 0
+        assert seen["config"].prior_skeleton == choice
+        assert json.loads(out.read_text())["estimate"]["prior_skeleton"] == choice
+    assert main(["calibrate", str(tmp_path), "--model", "m.npz", "--out", str(out)]) == 0
+    assert seen["config"].prior_skeleton == "population" == CalibrateConfig().prior_skeleton
+    capsys.readouterr()

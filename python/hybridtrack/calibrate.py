@@ -154,7 +154,7 @@ class CalibrateConfig:
     contact_quantile: float | None = 0.1
     accept_on: str = "data"
     free: tuple[str, ...] = ("scale", "torso", "legs", "arms", "shoulders", "shoulder_height", "hips", "girth")
-    prior_skeleton: str = "model"
+    prior_skeleton: str = "population"
     prior_sd: str = "literature"
 
     def __post_init__(self) -> None:
@@ -246,7 +246,9 @@ def estimate_body(observations, poses, reference: BodyDimensions, *, config: Cal
                   refine_config=None, likelihood=None, limits: JointLimits | None = None, threads: int = 0) -> BodyEstimate:
     """Estimate the body from ``observations`` (a list of ``(points (S, 3), normals (S, 3))``)
     and starting ``poses (T, 25)`` of the same frames (e.g. a track with ``reference``). Uses K
-    frames spread over the first ``config.span``. See the module docstring."""
+    frames spread over the first ``config.span``. The priors centre on ``reference`` (make it
+    with :func:`prior_reference`; ``BodyEstimate.prior_skeleton`` says whether it is the
+    population's) with the spreads of ``config.prior_sd``. See the module docstring."""
     from scipy.optimize import minimize
 
     from .geometry import LikelihoodConfig, distance_term, nearest_points
@@ -258,8 +260,12 @@ def estimate_body(observations, poses, reference: BodyDimensions, *, config: Cal
     refine_config = refine_config or RefineConfig(stiffness=5.0)
     limits = limits or JointLimits()
     SD = prior_sds(config)
-    kept = "the model's body" if config.prior_skeleton == "model" else "the population body"
-    tags = {"prior_skeleton": config.prior_skeleton, "prior_sd": config.prior_sd}
+    # What the priors centre on, as it is (``reference``), not as the config would choose it.
+    from .population import population_body, stature
+
+    skeleton = "population" if reference == population_body(stature(reference), reference.model) else "model"
+    kept = "the model's body" if skeleton == "model" else "the population body"
+    tags = {"prior_skeleton": skeleton, "prior_sd": config.prior_sd}
     poses = np.asarray(poses, dtype=np.float64)
     if len(observations) != len(poses):
         raise InputDataError(f"estimate_body: {len(observations)} observations but {len(poses)} poses")
