@@ -4,6 +4,7 @@ on another actor.
     nice -n 10 python bench/bench_shape.py [--quick] [--frames 40] [--builds all] [--models cylinders]
                                            [--bodies default,skeleton,oracle,estimated,estimated_d]
                                            [--cameras 7] [--work bench/work/shape] [--models cylinders,rounded]
+                                           [--population "CMU 09,CMU 35,..."]
 
 For each motion a test take of one actor is resized to every build of ``hybridtrack synth
 --shape`` (the ground truth is the resized mocap skeleton's joints) and rendered by the synth
@@ -33,7 +34,8 @@ refinement errors and the estimate's skeleton offsets against the truth are repo
 bench/results/shape*.json and .md (``--tag``).
 
 Held out: the test actors (CMU 07, HDM05 bd, CMU 135) never train the prior (CMU 35, HDM05 dg,
-Bandai Namco set 1); nothing in the model or the builds was tuned on these frames.
+Bandai Namco set 1) nor the population skeleton (CMU 09, 35, HDM05 dg, tr:
+hybridtrack.population); nothing in the model or the builds was tuned on these frames.
 """
 
 from __future__ import annotations
@@ -262,9 +264,24 @@ def main(argv=None):
     ap.add_argument("--tag", default="shape", help="results file stem (default shape)")
     ap.add_argument("--merge", default="", help="results JSON files (comma-separated) whose rows join this one's")
     ap.add_argument("--report-only", action="store_true", help="run nothing: merge and write the report")
+    ap.add_argument("--population", default="", metavar="ACTORS",
+                    help="the population skeleton from these actors of hybridtrack.population.ACTORS (comma-separated, "
+                         "computed from the data now) instead of the shipped table, e.g. "
+                         "'CMU 09,CMU 35,HDM05 dg,HDM05 tr,Bandai Namco'")
     args = ap.parse_args(argv)
     if not DATA.exists():
         sys.exit(f"the mocap data is not at {DATA}")
+    if args.population:
+        import hybridtrack._population_table as table
+        from hybridtrack.population import ACTORS, population_statistics
+
+        names = [a.strip() for a in args.population.split(",")]
+        unknown = [a for a in names if a not in ACTORS]
+        if unknown:
+            sys.exit(f"--population: unknown actors {unknown}; known: {', '.join(ACTORS)}")
+        stats = population_statistics(DATA, actors={a: ACTORS[a] for a in names}, exclude=())
+        table.MEAN, table.SD, table.STATURE_MM = stats.mean, stats.sd, stats.stature_mm
+        log(f"population skeleton from {', '.join(stats.actors)}")
     builds = list(BUILDS) if args.builds == "all" else args.builds.split(",")
     motions = args.motions.split(",")
     n_frames = args.frames
