@@ -1,11 +1,12 @@
 """Shape from the person (issue 11): the body's dimensions estimated from the hull jointly with
 the poses of a few frames, under anthropometric priors.
 
-The unknowns are factors ``f`` (eight by default) of a reference body (the training skeleton's, from the
-model file), not its 38 numbers: D alone does not identify a cylinder body's shape (fitting ten
-free shape numbers to the hull cut D by 2.7x but distorted the body: limbs 1.4x thicker, the
-torso 1.7x deeper), so the estimate keeps the reference's proportions and lets them move only
-as people differ:
+The unknowns are factors ``f`` (eight by default) of a reference body (by default the population
+skeleton of :mod:`hybridtrack.population` at the model's stature; or the training skeleton's,
+from the model file: ``CalibrateConfig.prior_skeleton``, :func:`prior_reference`), not its 38
+numbers: D alone does not identify a cylinder body's shape (fitting ten free shape numbers to
+the hull cut D by 2.7x but distorted the body: limbs 1.4x thicker, the torso 1.7x deeper), so
+the estimate keeps the reference's proportions and lets them move only as people differ:
 
 * ``scale``: the stature, every length and radius (proportions co-vary with stature);
 * ``torso``, ``legs``, ``arms``: the segments' lengths relative to the stature;

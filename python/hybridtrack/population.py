@@ -6,9 +6,11 @@ priors centred on that reference. With the model's skeleton as the reference (on
 actor), the estimate inherits that actor's proportions and joint placement (the hull does not
 see joint centres): bench/results/shape_contact.md shows its errors identical across builds,
 per test actor. The population reference is the mean of several actors' skeletons, each divided
-by its stature (:func:`stature`) and made left-right symmetric, scaled to the stature wanted;
-the spread of each factor's quantity among them widens the factor's prior where it exceeds the
-adult literature's (:func:`population_prior_sd`).
+by its stature (:func:`stature`) and made left-right symmetric, scaled to the stature wanted
+(bench/bench_shape.py: joint error 28.2 / 31.1 / 50.2 -> 21.6 / 25.3 / 22.3 mm from the true
+pose, walking / jogging / boxing). The spread of each factor's quantity among them can widen
+the factor's prior where it exceeds the adult literature's (:func:`population_prior_sd`,
+``CalibrateConfig.prior_sd="population"``: off, it did not lower the joint error).
 
 Each actor's skeleton is :func:`hybridtrack.mocap.retarget.estimate_body` of the 15 joints of
 its takes (what a model trained on it carries, and the bench's true skeleton), through the

@@ -57,3 +57,20 @@ def test_bad_actor_lists_get_a_clear_error(mocap_dir):
         population_statistics(mocap_dir, actors={"CMU 09": ACTORS["CMU 09"]}, exclude=())
     with pytest.raises(InputDataError, match="not found"):
         population_statistics(mocap_dir, actors={"a": ("walking/nope.amc",), "b": ("walking/nope2.amc",)}, exclude=())
+
+
+def test_bandai_namco_places_the_pelvis_and_shoulders_elsewhere_than_acclaim(mocap_dir):
+    # Why population.EXCLUDED leaves it out: measured, normalised by stature. If the BVH mapping
+    # is changed to put its pelvis where the Acclaim root is, this fails and the exclusion must
+    # be revisited.
+    from hybridtrack.population import factor_coordinates, stature
+
+    def placement(actor):
+        b = symmetric(actor_skeleton(mocap_dir, ACTORS[actor], FAST))
+        c = factor_coordinates(b)
+        return c["hip_height"] / stature(b), c["hip_forward"] / stature(b), np.exp(c["shoulders"])
+
+    acclaim = [placement(a) for a in ACTORS if a != "Bandai Namco"]
+    depth, forward, width = placement("Bandai Namco")
+    assert all(0.045 < d < 0.07 and 0.015 < f < 0.05 and 0.2 < w < 0.3 for d, f, w in acclaim)
+    assert depth < 0.02 and abs(forward) < 0.005 and width < 0.14
