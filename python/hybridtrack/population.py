@@ -32,18 +32,16 @@ from .body import BodyDimensions, standing_height
 from .errors import InputDataError
 
 #: The actors of ``../shared/data/mocap`` with distinct skeletons: name -> takes (relative paths).
-#: Bandai Namco sets 1 and 2 share one skeleton (the same bone lengths to 0.1 mm), so they are one
-#: actor; CMU 135's take is long (3261 frames): its first 1200 give the same skeleton.
+#: Bandai Namco sets 1 and 2 share one skeleton (their files' bone offsets are the same, only the
+#: root's rest offset differs), so they are one actor. At most :data:`MAX_FRAMES` frames of a take are read (CMU 135's has 3261).
 ACTORS: dict[str, tuple[str, ...]] = {
     "CMU 07": ("walking/07_05.amc",),
     "CMU 09": ("jogging/09_06.amc",),
     "CMU 35": ("walking/35_01.amc",),
     "CMU 135": ("boxing/135_06.amc",),
-    "HDM05 bd": ("jogging/HDM_bd_jogLeftCircle4StepsRstart_001_120.amc", "jogging/HDM_bd_jogLeftCircle4StepsRstart_002_120.amc"),
-    "HDM05 dg": ("jogging/HDM_dg_jogLeftCircle4StepsRstart_008_120.amc", "jogging/HDM_dg_jogLeftCircle4StepsRstart_009_120.amc",
-                 "jogging/HDM_dg_jogLeftCircle4StepsRstart_010_120.amc"),
-    "HDM05 tr": ("jogging/HDM_tr_jogLeftCircle4StepsRstart_014_120.amc", "jogging/HDM_tr_jogLeftCircle4StepsRstart_015_120.amc",
-                 "jogging/HDM_tr_jogLeftCircle4StepsRstart_016_120.amc", "jogging/HDM_tr_jogLeftCircle4StepsRstart_017_120.amc"),
+    "HDM05 bd": tuple(f"jogging/HDM_bd_jogLeftCircle4StepsRstart_{k:03d}_120.amc" for k in (1, 2)),
+    "HDM05 dg": tuple(f"jogging/HDM_dg_jogLeftCircle4StepsRstart_{k:03d}_120.amc" for k in (8, 9, 10)),
+    "HDM05 tr": tuple(f"jogging/HDM_tr_jogLeftCircle4StepsRstart_{k:03d}_120.amc" for k in (14, 15, 16, 17)),
     "Bandai Namco": ("walking/dataset-1_walk_normal_001.bvh", "boxing/dataset-1_punch_normal_001.bvh",
                      "walking/dataset-2_walk_normal_001.bvh", "walking/dataset-2_walk_normal_002.bvh"),
 }
