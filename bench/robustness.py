@@ -40,7 +40,9 @@ sampling: the selected particles diffused in the full space, then refined). Per 
 error (MPJPE, mm) of the filter's own estimates (no smoothing), worst frame, frames over 100 mm,
 lost-track re-initialisations, tracking seconds per frame (wall clock, the first, initialising
 frame excluded), CPU seconds per frame (the process's threads, initialisation included: the
-fairer figure on a shared machine), and the frames where hybrid's gate opened (sampled). Seeds: mean +- sd; icp is
+fairer figure on a shared machine), the same split into the first (initialising) step's CPU
+seconds and the other steps' per frame (hybrid's start-up limb search against its frames), and
+the frames where hybrid's gate opened (sampled). Seeds: mean +- sd; icp is
 deterministic (one run); pf and apf run ``--pf-seeds`` seeds.
 
 Results: bench/results/robustness.md and robustness.json.
@@ -336,6 +338,18 @@ def run(method, prior, body, items, gt, seed, threads, overrides=None):
     from hybridtrack.pipeline import track
 
     tracker = make(method, prior, body, seed, threads, overrides)
+    # CPU seconds of each step (the first one initialises: the global search, and hybrid's limb
+    # search), so that the start-up and the tracking after it are timed apart.
+    step_cpu = []
+    plain_step = tracker.step
+
+    def timed_step(*a, **k):
+        c0 = time.process_time()
+        out = plain_step(*a, **k)
+        step_cpu.append(time.process_time() - c0)
+        return out
+
+    tracker.step = timed_step
     # The tracker's frame numbers are the items' positions, so that each frame's random numbers
     # depend on (seed, step), whatever the frame rate.
     cpu0 = time.process_time()
@@ -353,6 +367,9 @@ def run(method, prior, body, items, gt, seed, threads, overrides=None):
     return {"mpjpe": float(err.mean()), "worst": float(err.max()), "over100": int((err > 100).sum()),
             "reinit": int(sum(r.reinitialised for r in result.frames)) - 1,
             "seconds": float(secs[1:].mean() if len(secs) > 1 else secs[0]), "cpu": float(cpu),
+            # The first (initialising) step's CPU seconds, and the other steps' per frame.
+            "cpu_init": float(step_cpu[0]),
+            "cpu_track": float(np.mean(step_cpu[1:]) if len(step_cpu) > 1 else step_cpu[0]),
             # Frames where the gate opened (more than one particle: ESS above 1).
             "sampled": int(sum(bool(r.ess > 1.0 + 1e-9) for r in result.frames[1:])),
             "errors": err.round(1).tolist()}
@@ -360,7 +377,7 @@ def run(method, prior, body, items, gt, seed, threads, overrides=None):
 
 def summarise(rows):
     out = {}
-    for k in ("mpjpe", "worst", "over100", "reinit", "seconds", "cpu", "sampled"):
+    for k in ("mpjpe", "worst", "over100", "reinit", "seconds", "cpu", "cpu_init", "cpu_track", "sampled"):
         v = np.array([r.get(k, np.nan) for r in rows], dtype=float)
         out[k] = [float(v.mean()), float(v.std())]
     out["seeds"] = len(rows)
@@ -378,9 +395,11 @@ def targets(res: dict) -> dict:
         ok = h["mpjpe"][0] <= 0.5 * i["mpjpe"][0] and h["over100"][0] == 0
     else:
         ok = h["mpjpe"][0] <= i["mpjpe"][0] + 1.0
-    cpu = h.get("cpu", [np.nan])[0] / max(i.get("cpu", [np.nan])[0], 1e-9)
+    def ratio(k):
+        return float(h.get(k, [np.nan])[0] / max(i.get(k, [np.nan])[0], 1e-9))
+
     return {"icp_fails": bool(hard), "accuracy_ok": bool(ok), "time_ratio": h["seconds"][0] / max(i["seconds"][0], 1e-9),
-            "cpu_ratio": float(cpu)}
+            "cpu_ratio": ratio("cpu"), "cpu_track_ratio": ratio("cpu_track"), "cpu_init_ratio": ratio("cpu_init")}
 
 
 def _cell(s):
@@ -400,8 +419,8 @@ def write_report(results: dict, out: Path, tag: str = "robustness") -> None:
              "Held-out splits: " + "; ".join(f"{m}: {t}" for m, t in results["splits"].items()), "",
              "Seeds: " + ", ".join(f"{m} {n}" for m, n in results["seeds"].items()), ""]
     head = ("| motion | condition | " + " | ".join(methods) + " | ok | hybrid/icp wall time | hybrid/icp CPU time "
-            "| hybrid frames sampled |")
-    lines += [head, "|" + "---|" * (len(methods) + 6)]
+            "| hybrid/icp CPU, first frame | hybrid/icp CPU, other frames | hybrid frames sampled |")
+    lines += [head, "|" + "---|" * (len(methods) + 8)]
     summary = {c: {m: [] for m in methods} for c in CONDITIONS}
     order = {c: i for i, c in enumerate(CONDITIONS)}
     for key, res in sorted(runs.items(), key=lambda kv: (list(MOTIONS).index(kv[0].split("|")[0]),
@@ -410,14 +429,15 @@ def write_report(results: dict, out: Path, tag: str = "robustness") -> None:
         t = targets(res) if "hybrid" in res and "icp" in res else None
         cells = [(_cell(res[m]) if m in res else "") for m in methods]
         flag = "" if t is None else ("yes" if t["accuracy_ok"] else "**no**") + (" (icp fails)" if t["icp_fails"] else "")
-        ratio = "" if t is None else f"{t['time_ratio']:.2f} | {t['cpu_ratio']:.2f}"
+        ratio = " | " * 3 if t is None else (f"{t['time_ratio']:.2f} | {t['cpu_ratio']:.2f} | {t['cpu_init_ratio']:.2f} | "
+                                         f"{t['cpu_track_ratio']:.2f}")
         sampled = f"{res['hybrid']['sampled'][0]:.0f} / {len(res['hybrid']['per_seed'][0]['errors']) - 1}" if "hybrid" in res else ""
         lines.append(f"| {motion} | {cond} | " + " | ".join(cells) + f" | {flag} | {ratio} | {sampled} |")
         for m in methods:
             if m in res:
                 summary[cond][m].append(res[m])
     lines += ["", "Mean over motions per condition: MPJPE mm (frames over 100 mm, summed), CPU ms per frame (this "
-              "process's threads, initialisation included):", "",
+              "process's threads, initialisation included) / CPU ms per frame after the first (initialising) one:", "",
               "| condition | " + " | ".join(methods) + " |", "|" + "---|" * (len(methods) + 1)]
     for c in CONDITIONS:
         if not any(summary[c].values()):
@@ -426,7 +446,9 @@ def write_report(results: dict, out: Path, tag: str = "robustness") -> None:
         for m in methods:
             rows = summary[c][m]
             cells.append("" if not rows else f"{np.mean([r['mpjpe'][0] for r in rows]):.1f} "
-                         f"({sum(r['over100'][0] for r in rows):.0f}) {1000 * np.mean([r['cpu'][0] for r in rows]):.0f} ms")
+                         f"({sum(r['over100'][0] for r in rows):.0f}) {1000 * np.mean([r['cpu'][0] for r in rows]):.0f} ms"
+                         + (f" / {1000 * np.mean([r['cpu_track'][0] for r in rows]):.1f} ms"
+                            if all("cpu_track" in r for r in rows) else ""))
         lines.append(f"| {c} | " + " | ".join(cells) + " |")
     (out / f"{tag}.md").write_text("\n".join(lines) + "\n")
 
