@@ -143,6 +143,12 @@ class HybridConfig:
     #: region centre fit as well as the right one, and a re-initialisation is where the track has
     #: just been found wrong, so the search's limb jumps are coin tosses there.
     reinit_limb_search: bool = False
+    #: The limb search's result (all its rounds) replaces the start only if its D is below ``1 -
+    #: search_margin`` times the start's: accepted on evidence, not on any drop. On the robustness
+    #: bench's 3-camera takes the search lowered D by 5 % on jogging with wrong limbs (a limb in a
+    #: ghost volume) and by 14 % on the kicks with right ones; 0: any drop (see the README's
+    #: robustness section, item 20).
+    search_margin: float = 0.1
 
     def __post_init__(self) -> None:
         if self.stage is not None and not self.stage >= 1:
@@ -166,6 +172,8 @@ class HybridConfig:
             raise InputDataError(f"HybridConfig: anchor_iterations must be >= 1, got {self.anchor_iterations}")
         if self.gate_window < 1:
             raise InputDataError(f"HybridConfig: gate_window must be >= 1, got {self.gate_window}")
+        if not 0 <= self.search_margin < 1:
+            raise InputDataError(f"HybridConfig: search_margin must lie in [0, 1), got {self.search_margin}")
 
 
 @dataclass(frozen=True)
@@ -202,6 +210,11 @@ class _Anchored:
     config: HybridConfig
     n_particles: int
 
+    @property
+    def anchored(self) -> bool:
+        """Whether particle 0 of every frame's set is the refined last estimate."""
+        return self.config.keep_previous and self.config.anchor_iterations is not None
+
     def reset(self) -> None:
         """Forget the recent estimates' D (a new track)."""
         self._recent: list[float] = []
@@ -228,7 +241,9 @@ class _Anchored:
         if not c.limb_search or (reinit and not c.reinit_limb_search):
             return x, d
         keep = c.search_keep if coarse_fn is not None else None
-        return limb_search(x, d, refine_fn, prior, c.limb_search, coarse_fn=coarse_fn, keep=keep)
+        y, dy = limb_search(x, d, refine_fn, prior, c.limb_search, coarse_fn=coarse_fn, keep=keep)
+        # Accepted on evidence: the rounds together must lower D by search_margin of the start's.
+        return (y, dy) if dy < (1.0 - c.search_margin) * d else (x, d)
 
     def _refine_sampled(self, Xs, pen, obs, model) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Refinement of the sampled particles ``Xs (K, 25)`` (``pen (K,)``: each one's factor

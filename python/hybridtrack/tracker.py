@@ -61,7 +61,7 @@ class FilterConfig:
     ``keep_residual``, ``keep_previous``, ``anchor_iterations``, ``gate``, ``gate_window``, ``stage``,
     ``stage_gain``, ``gate_distance``, ``limb_resets``, ``reset_penalty``, ``swaps``,
     ``limb_search``, ``search_keep``, ``coarse_keep``, ``coarse_iterations``, ``coarse_stride``,
-    ``relative_particles``, ``relative_resets``, ``reinit_limb_search``:
+    ``relative_particles``, ``relative_resets``, ``reinit_limb_search``, ``search_margin``:
     :class:`hybridtrack.proposals.HybridConfig`.
     ``pf_sigma_*``: :class:`hybridtrack.proposals.DiffusionConfig` of the full-space baselines;
     ``apf_layers``, ``apf_alpha``: :class:`hybridtrack.proposals.AnnealingConfig`;
@@ -100,6 +100,7 @@ class FilterConfig:
     relative_particles: int | None = HybridConfig.relative_particles
     relative_resets: int | None = HybridConfig.relative_resets
     reinit_limb_search: bool = HybridConfig.reinit_limb_search
+    search_margin: float = HybridConfig.search_margin
     pf_sigma_translation: float = DiffusionConfig.sigma_translation
     pf_sigma_angle: float = DiffusionConfig.sigma_angle
     apf_layers: int = AnnealingConfig.layers
@@ -110,6 +111,12 @@ class FilterConfig:
     lost_ratio: float = 0.0
     reinit_if_better: bool = True
     icp_iterations: int = IcpConfig.iterations
+    #: With ``estimate="map"`` and a proposal whose particle 0 is the refined last estimate
+    #: (hybrid's ``keep_previous`` with ``anchor_iterations``): the estimate leaves particle 0 only
+    #: for a particle whose D is below ``1 - anchor_margin`` times particle 0's (hysteresis; the
+    #: weights are unchanged, and lost-track detection and a re-initialisation judge the
+    #: estimate's D). 0: the lowest D. 0.04: see the README's robustness section, item 20.
+    anchor_margin: float = 0.04
 
     def __post_init__(self) -> None:
         if self.method not in PROPOSALS:
@@ -118,6 +125,8 @@ class FilterConfig:
             raise InputDataError(f"estimate must be 'map' or 'mean', got {self.estimate!r}")
         if self.n_particles is not None and self.n_particles < 1:
             raise InputDataError(f"n_particles must be >= 1, got {self.n_particles}")
+        if not 0 <= self.anchor_margin < 1:
+            raise InputDataError(f"anchor_margin must lie in [0, 1), got {self.anchor_margin}")
 
     @property
     def particles(self) -> int:
@@ -137,7 +146,7 @@ class FilterConfig:
                                                  self.limb_search, self.search_keep, self.coarse_keep,
                                                  self.coarse_iterations, self.coarse_stride,
                                                  self.relative_particles, self.relative_resets,
-                                                 self.reinit_limb_search),
+                                                 self.reinit_limb_search, self.search_margin),
             IcpProposal: lambda: IcpConfig(self.icp_iterations),
             DiffusionProposal: lambda: diffusion,
             AnnealedProposal: lambda: AnnealingConfig(self.apf_layers, self.apf_alpha, diffusion),
@@ -358,6 +367,10 @@ class Tracker:
         """The frame's pose ``(25,)`` and its D: the MAP particle or the weighted mean."""
         best = int(np.argmin(d))
         if self.config.filter.estimate == "map":
+            m = self.config.filter.anchor_margin
+            if m and best and getattr(self.proposal, "anchored", False) and not d[best] < (1.0 - m) * d[0]:
+                # Hysteresis: particle 0 (refinement alone) stays the estimate unless beaten clearly.
+                best = 0
             return self.particles[best], float(d[best])
         est = weighted_mean(self.particles, self.weights.w)
         return est, float(self.model.distance(est[None, :], obs)[0])
