@@ -48,8 +48,8 @@ def test_three_camera_walk_icp_drifts_hybrid_holds():
     """A walk at 30 Hz seen by 3 cameras (320 x 240): the hull has ghost volumes and holes, and
     refinement alone drifts onto them. Measured: icp 64.2 mm mean joint error (worst frame 82),
     hybrid 28.3 (worst 47; 27.9 / 43 before the margins of issue 12's fourth round, 27.4 / 44
-    before the coarse-to-fine sampling of its third, 36.9 / 65 with 4 or 8 samples kept). Held to: icp at least 20 mm worse on the mean,
-    hybrid's worst frame under 60 mm."""
+    before the coarse-to-fine sampling of its third, 36.9 / 65 with 4 or 8 samples kept). Held
+    to: icp at least 20 mm worse on the mean, hybrid's worst frame under 60 mm."""
     prior, obs, truth = _case("walk", 30.0, 3, 20, (320, 240))
     icp, hybrid = _errors(prior, obs, truth, "icp"), _errors(prior, obs, truth, "hybrid")
     print(f"3-camera walk: icp {icp.mean():.1f} (worst {icp.max():.1f}), hybrid {hybrid.mean():.1f} "
@@ -61,7 +61,8 @@ def test_three_camera_walk_icp_drifts_hybrid_holds():
 def test_fast_punch_at_15_hz_icp_loses_the_arms_hybrid_holds():
     """Procedural punches at 15 Hz (wrists up to ~5 m/s: 35 cm between frames) seen by 3
     cameras (240 x 180). Measured: icp 33.5 mm mean joint error (worst frame 65.2), hybrid 27.1
-    (worst 37.6; 37.3 before the margins of issue 12's fourth round). Held to: icp at least 5 mm worse on the mean and 20 mm on the worst frame.
+    (worst 37.6; 37.3 before the margins of issue 12's fourth round). Held to: icp at least 5
+    mm worse on the mean and 20 mm on the worst frame.
     (With 7 cameras both track these punches within 1 mm of each other: the filter's
     sampling pays where the views are few.)"""
     prior, obs, truth = _case("box", 15.0, 3, 12, (240, 180))
