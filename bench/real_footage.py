@@ -196,17 +196,21 @@ def _observe(fe, start: int, stop: int) -> list:
     return [(i, obs, sec) for i, obs, sec in fe.observations(start, stop)]
 
 
-def _track_items(items, tracker, out: Path):
+def _track_items(items, tracker, out: Path, masks=None, rig=None):
+    """Track ``items``; with ``masks`` (a MaskStore) and the tracker's ``refine_masks`` on, each
+    frame's estimate is refined to them in the loop (``hybridtrack.silhouette_fit.refine_to_masks``)."""
     from hybridtrack.pipeline import track
+    from hybridtrack.silhouette_fit import mask_source
 
+    source = mask_source(masks, rig) if masks is not None and tracker.config.refine_masks.mode != "off" else None
     t0 = time.perf_counter()
-    result, summary = track(items, tracker, out_dir=out)
+    result, summary = track(items, tracker, out_dir=out, masks=source)
     return result.to_arrays(), summary, time.perf_counter() - t0
 
 
 def run(seq, prior_path: Path, out: Path, frames: tuple[int, int], seed: int = 0, second_pass: bool = True,
         body_estimate: str = "estimate", colour: bool = False, margin: float = 0.03, fresh: bool = False,
-        refit: int = 0, refine_pose: bool = False, n_passes: int = 2) -> dict:
+        refit: int = 0, refine_pose: bool = False, n_passes: int = 2, refine_masks: str = "off") -> dict:
     """Track frames ``frames = (start, stop)`` of the take ``seq`` (a :class:`CachedTake`); with
     ``second_pass``, the background estimated again with the first track's model (dilated by
     ``margin`` of the image height) left out of the vote (``hybridtrack.background``, step 5: the
@@ -235,8 +239,12 @@ def run(seq, prior_path: Path, out: Path, frames: tuple[int, int], seed: int = 0
                                  hull=HullConfig(points_per_view=300))
     prior = load_prior(prior_path)
 
-    def tracker_for(body=None):
-        return make_tracker(prior, "hybrid", threads=2, seed=seed, config=config, lost_distance=REAL_LOST_DISTANCE,
+    from hybridtrack.silhouette_fit import MaskRefineConfig
+
+    def tracker_for(body=None, refine=False):
+        # refine: the later passes' in-loop refinement to the masks (--refine-masks; the first pass never)
+        cfg = dataclasses.replace(config, refine_masks=MaskRefineConfig(mode=refine_masks if refine else "off"))
+        return make_tracker(prior, "hybrid", threads=2, seed=seed, config=cfg, lost_distance=REAL_LOST_DISTANCE,
                             body=body)
 
     tracker = tracker_for()
@@ -319,8 +327,8 @@ def run(seq, prior_path: Path, out: Path, frames: tuple[int, int], seed: int = 0
 
         if body_report:
             print(f"[real] body ({t_body:.0f} s): {body_report['message']}", flush=True)
-        tracker = tracker_for(body)
-        track_arrays, summary, t_tr2 = _track_items(items, tracker, out)
+        tracker = tracker_for(body, refine=True)
+        track_arrays, summary, t_tr2 = _track_items(items, tracker, out, masks, seq.rig)
         ious = model_mask_iou(track_arrays, seq.rig, masks, tracker.body)
         for k in range(refit):
             # The body refitted to the masks over this track's poses (hybridtrack.silhouette_fit),
@@ -333,8 +341,8 @@ def run(seq, prior_path: Path, out: Path, frames: tuple[int, int], seed: int = 0
             passes[f"{name}_before_refit_{k + 1}"] = {"ious": ious, "seconds": t_tr2, "frames_per_second": n_fps(t_tr2),
                                                       "reinitialisations": summary.get("reinitialisations"),
                                                       "distance": [float(d) for d in track_arrays["distance"]]}
-            tracker = tracker_for(fit.body)
-            track_arrays, summary, t_tr2 = _track_items(items, tracker, out)
+            tracker = tracker_for(fit.body, refine=True)
+            track_arrays, summary, t_tr2 = _track_items(items, tracker, out, masks, seq.rig)
             ious = model_mask_iou(track_arrays, seq.rig, masks, tracker.body)
             body_report = {"message": f"{body_report['message'] if body_report else 'the training body'}; then {fit.message}",
                            "factors": {**(body_report or {}).get("factors", {}),
@@ -360,9 +368,13 @@ def run(seq, prior_path: Path, out: Path, frames: tuple[int, int], seed: int = 0
         if k_pass == 1:
             passes["first"]["ious_on_new_masks"] = model_mask_iou(first, seq.rig, masks, tracker_for().body)
         n = len(track_arrays["frames"])
+        ms = summary.get("timing", {}).get("stages_ms_mean", {}).get("mask_refine")
+        if ms is not None:
+            print(f"[real] {name}: in-loop refinement to the masks {ms:.0f} ms per frame (wall)", flush=True)
         passes[name] = {"ious": ious, "background_seconds": t_bg2, "front_end_seconds": t_fe2, "seconds": t_tr2,
                             "body_seconds": t_body, "frames_per_second": n / (t_fe2 + t_tr2),
                             "reinitialisations": summary.get("reinitialisations"), "body": body_report,
+                            "mask_refine_ms": summary.get("timing", {}).get("stages_ms_mean", {}).get("mask_refine"),
                             "distance": [float(d) for d in track_arrays["distance"]]}
     t5 = time.perf_counter()
     write_overlay_videos(seq, track_arrays, out, masks, tracker.body)
@@ -489,6 +501,9 @@ def main(argv=None) -> int:
     ap.add_argument("--passes", type=int, choices=(2, 3, 4), default=3,
                     help="passes: each after the first estimates the background again with the previous track's model "
                          "left out of the vote")
+    ap.add_argument("--refine-masks", choices=("off", "on"), default="off",
+                    help="the later passes' tracker refines each frame's estimate to the masks in the loop "
+                         "(hybridtrack.silhouette_fit.refine_to_masks, fed back into the filter); the first pass never")
     ap.add_argument("--fresh", action="store_true", help="compute the first pass again (not from the work folder)")
     ap.add_argument("--tag", default="", help="a suffix for the results' file names (a variant's run)")
     ap.add_argument("--cache", type=Path, default=ROOT / "bench" / "work" / "real_footage",
@@ -514,7 +529,7 @@ def main(argv=None) -> int:
         runs[p] = run(take, train(p, work), work / f"out_{p}{args.tag}", args.frames, second_pass=not args.one_pass,
                       colour=args.colour, body_estimate=args.body, margin=args.margin, fresh=args.fresh,
                       refit=args.refit, refine_pose=args.refine_pose,
-                      n_passes=args.passes)
+                      n_passes=args.passes, refine_masks=args.refine_masks)
         report(runs, args, time.perf_counter() - t_all)  # after each prior: a long run keeps what it finished
     return 0
 

@@ -360,7 +360,7 @@ _SWITCH_INTERVAL = 0.0005
 
 
 #: The per-stage timings each frame records (``FrameResult.timings``), in ``--profile``'s order.
-STAGES = ("read", "silhouettes", "hull", "front_end", "tracking", "latency")
+STAGES = ("read", "silhouettes", "hull", "front_end", "tracking", "mask_refine", "latency")
 
 
 def _jsonable(v):
@@ -533,7 +533,7 @@ def _motion(arrays: dict, gt, fps: float) -> dict:
 
 def track(sequence, tracker, out_dir=None, start: int = 0, stop: int | None = None,
           init_from_ground_truth: bool = False, progress: bool = False, front_end=None,
-          resume: bool = False, run_info: dict | None = None, post_filter=None):
+          resume: bool = False, run_info: dict | None = None, post_filter=None, masks=None):
     """Track ``sequence`` (a :class:`hybridtrack.sequence.Sequence`, or an iterable of
     ``(frame_index, Observation)`` or ``(frame_index, Observation, front_end_seconds)``) with
     ``tracker``; returns ``(TrackResult, summary)``, the summary ``None`` without ``out_dir``.
@@ -547,6 +547,11 @@ def track(sequence, tracker, out_dir=None, start: int = 0, stop: int | None = No
     The results returned, and written to ``track.npz``, are smoothed by ``tracker.config.smoother``
     (a fixed-lag Kalman smoother, on by default, ``lag`` frames) and filtered by ``post_filter``
     (see :class:`TrackWriter`); ``frames.jsonl`` keeps the filter's own estimates.
+
+    ``masks``: a function ``frame -> hybridtrack.silhouette_fit.FrameMasks | None`` for the
+    tracker's refinement to the masks (``tracker.config.refine_masks``; e.g.
+    :func:`hybridtrack.silhouette_fit.mask_source`); for a sequence it defaults to the front end's
+    masks when the refinement is ``"on"``, or ``"auto"`` and the background was estimated.
     """
     from .checkpoint import load_checkpoint, restore_tracker, save_checkpoint
 
@@ -579,8 +584,14 @@ def track(sequence, tracker, out_dir=None, start: int = 0, stop: int | None = No
             gt = sequence.ground_truth
             total = end - start
             if first < end:
+                mode = tracker.config.refine_masks.mode
                 fe = front_end or FrontEnd(sequence, tracker.config.silhouettes, tracker.config.hull,
-                                           threads=tracker.config.threads)
+                                           keep_masks=mode != "off", threads=tracker.config.threads)
+                if masks is None and fe.masks is not None and (
+                        mode == "on" or (mode == "auto" and fe.background_estimate is not None)):
+                    from .silhouette_fit import mask_source
+
+                    masks = mask_source(fe.masks, sequence.rig)
                 items = fe.observations(first, end, with_stages=True)
             else:
                 items = iter(())
@@ -594,8 +605,12 @@ def track(sequence, tracker, out_dir=None, start: int = 0, stop: int | None = No
             if init_from_ground_truth and tracker.particles is None:
                 truth = _truth_pose(gt, frame)
             t1 = time.perf_counter()
-            r = tracker.step(obs, frame, truth=truth)
+            frame_masks = masks(frame) if masks is not None and tracker.config.refine_masks.mode != "off" else None
+            t_masks = time.perf_counter() - t1
+            r = tracker.step(obs, frame, truth=truth, masks=frame_masks)
             t2 = time.perf_counter()
+            if "mask_refine" in r.timings:
+                r.timings["mask_refine"] += t_masks
             # Per stage: CPU seconds of reading, silhouettes (summed over cameras) and hull; the
             # tracking's wall clock; the latency from the frame's last image to its pose.
             r.timings.update({k: v for k, v in stages.items() if k != "images_read_at"})

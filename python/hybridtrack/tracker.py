@@ -162,6 +162,12 @@ def _default_silhouettes():
     return SilhouetteConfig()
 
 
+def _default_mask_refine():
+    from .silhouette_fit import MaskRefineConfig
+
+    return MaskRefineConfig()
+
+
 def _default_hull():
     from .hull import HullConfig
 
@@ -183,6 +189,8 @@ class TrackerConfig:
     silhouettes: object = field(default_factory=_default_silhouettes)
     hull: object = field(default_factory=_default_hull)
     smoother: SmootherConfig = field(default_factory=SmootherConfig)
+    #: The estimate refined to the frame's masks (hybridtrack.silhouette_fit.MaskRefineConfig).
+    refine_masks: object = field(default_factory=_default_mask_refine)
     threads: int = 0
     seed: int = 0
     #: The body's surface model, ``"cylinders"`` or ``"rounded"`` (hybridtrack.body.BODY_MODELS);
@@ -298,9 +306,12 @@ class Tracker:
         return d
 
     # -- one frame -----------------------------------------------------------------------------
-    def step(self, obs: Observation, frame: int | None = None, truth=None) -> FrameResult:
+    def step(self, obs: Observation, frame: int | None = None, truth=None, masks=None) -> FrameResult:
         """Advance one frame with ``obs`` (hull points and normals). ``truth``: a ``(25,)`` pose
-        used only to initialise (``--init-from-ground-truth``).
+        used only to initialise (``--init-from-ground-truth``). ``masks``: the frame's
+        :class:`hybridtrack.silhouette_fit.FrameMasks`; unless ``config.refine_masks.mode`` is
+        ``"off"``, the estimate is then refined to them and becomes the MAP particle and the
+        estimate the next frame starts from (departure from the paper: image-space refinement).
 
         The recursion of Eq. 20: the particles of the last frame are selected by weight, moved by
         the proposal, and weighted by the likelihood alone, since the proposal is the motion
@@ -340,10 +351,32 @@ class Tracker:
             else:
                 reinit = True
                 est, d_est = self.particles[best], float(d[best])
+        seconds = None
+        if masks is not None and self.config.refine_masks.mode != "off":
+            est, d_est, seconds = self._refine_to_masks(est, d_est, d, obs, masks, reinit)
         if self.regions is None or len(self.regions) != len(self.particles):
             self.regions = self.model.assign(self.particles)
         self._push(est)
-        return self._result(frame, est, d_est, t0, len(obs.points), ess, reinit, lost)
+        result = self._result(frame, est, d_est, t0, len(obs.points), ess, reinit, lost)
+        if seconds is not None:
+            result.timings["mask_refine"] = seconds
+        return result
+
+    def _refine_to_masks(self, est, d_est, d, obs, masks, reinit):
+        """The estimate refined to the frame's masks (:func:`hybridtrack.silhouette_fit.refine_to_masks`,
+        the previous frame's limbs as one start unless the track was just initialised); a better
+        fit replaces the MAP particle. Returns ``(estimate, its D, wall seconds)``."""
+        from .silhouette_fit import refine_to_masks
+
+        t0 = time.perf_counter()
+        c = self.config.refine_masks
+        prev = self.history[-1] if self.history and not reinit else None
+        x, info = refine_to_masks(est, masks, self.body, self.limits, c, previous=prev,
+                                  threads=c.threads or self.config.threads)
+        if info["iou_after"] > info["iou_before"]:
+            self.particles[int(np.argmin(d))] = x
+            est, d_est = x, float(self.model.distance(x[None, :], obs)[0])
+        return est, d_est, time.perf_counter() - t0
 
     def _select(self, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         """The particles ``(N, 25)`` and regions ``(N,)`` the proposal starts from: drawn by

@@ -772,6 +772,111 @@ impl PyMog2 {
     }
 }
 
+/// The masks of one frame, one per camera, to score the model's silhouette against
+/// (`crate::silhouette`): `k: (V, 3, 3)`, `dist: (V, 5)`, `rotations: (V, 3, 3)`,
+/// `translations: (V, 3)` mm (X_cam = R X_world + T), `scales: (V,)` (mask pixels per image
+/// pixel), `masks`: V arrays `(h, w)` uint8, non-zero = in (any size each).
+#[pyclass(name = "MaskScorer", module = "hybridtrack._core", frozen)]
+struct PyMaskScorer(crate::silhouette::MaskScorer);
+
+fn matrix3_rows(a: &numpy::ndarray::ArrayView3<'_, f64>, v: usize) -> crate::math::Matrix3 {
+    crate::math::Matrix3::from_fn(|r, c| a[[v, r, c]])
+}
+
+#[pymethods]
+impl PyMaskScorer {
+    #[new]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        py: Python<'_>,
+        k: PyReadonlyArray3<'_, f64>,
+        dist: PyReadonlyArray2<'_, f64>,
+        rotations: PyReadonlyArray3<'_, f64>,
+        translations: PyReadonlyArray2<'_, f64>,
+        scales: PyReadonlyArray1<'_, f64>,
+        masks: Vec<PyReadonlyArray2<'_, u8>>,
+    ) -> PyResult<Self> {
+        use crate::silhouette::MaskCamera;
+        let (kk, rr) = (k.as_array(), rotations.as_array());
+        let v = masks.len();
+        let shape_err = |what: &'static str, expected: String, got: &[usize]| to_py(py, CoreError::Shape { what, expected, got: format!("{got:?}") });
+        if kk.shape() != [v, 3, 3] {
+            return Err(shape_err("mask scorer K", format!("({v}, 3, 3)"), kk.shape()));
+        }
+        if rr.shape() != [v, 3, 3] {
+            return Err(shape_err("mask scorer rotations", format!("({v}, 3, 3)"), rr.shape()));
+        }
+        let (_, d) = rows(py, &dist, "mask scorer dist", 5)?;
+        let (_, t) = rows(py, &translations, "mask scorer translations", 3)?;
+        let s = vec1(&scales);
+        if d.len() != 5 * v || t.len() != 3 * v || s.len() != v {
+            return Err(to_py(py, CoreError::Shape { what: "mask scorer cameras", expected: format!("{v} cameras (one per mask)"), got: format!("{} dist, {} translations, {} scales", d.len() / 5, t.len() / 3, s.len()) }));
+        }
+        let cameras: Vec<MaskCamera> = (0..v)
+            .map(|i| MaskCamera {
+                k: matrix3_rows(&kk, i),
+                dist: [d[5 * i], d[5 * i + 1], d[5 * i + 2], d[5 * i + 3], d[5 * i + 4]],
+                rotation: matrix3_rows(&rr, i),
+                translation: Vector::new(t[3 * i], t[3 * i + 1], t[3 * i + 2]),
+                scale: s[i],
+            })
+            .collect();
+        let pixels: Vec<(usize, usize, Vec<u8>)> = masks
+            .iter()
+            .map(|m| {
+                let a = m.as_array();
+                (a.ncols(), a.nrows(), a.iter().copied().collect())
+            })
+            .collect();
+        let refs: Vec<(usize, usize, &[u8])> = pixels.iter().map(|(w, h, p)| (*w, *h, p.as_slice())).collect();
+        let scorer = py.detach(|| crate::silhouette::MaskScorer::new(cameras, &refs)).or_py(py)?;
+        Ok(Self(scorer))
+    }
+
+    /// IoU `(P, V)` of the model's silhouette at `poses: (P, 25)` with `body: (39,)` against each
+    /// view's mask; NaN where both are empty. Poses on `threads` workers (0 = one per core), the
+    /// GIL released, the same numbers for any count. `base: (25,)`: a pose whose parts most of
+    /// `poses` share (a search's current pose): its parts are drawn once (the same numbers).
+    #[pyo3(signature = (poses, body, threads=1, base=None))]
+    fn iou<'py>(
+        &self,
+        py: Python<'py>,
+        poses: PyReadonlyArray2<'py, f64>,
+        body: PyReadonlyArray1<'py, f64>,
+        threads: usize,
+        base: Option<PyReadonlyArray1<'py, f64>>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let (p, x) = rows(py, &poses, "poses", N_DOF)?;
+        let dims = body_from(py, &body)?;
+        let base = base.map(|b| vec1(&b));
+        let out = py.detach(|| self.0.iou(&x, &dims, threads, base.as_deref())).or_py(py)?;
+        let a = Array2::from_shape_vec((p, self.0.n_views()), out).map_err(|e| PyValueError::new_err(e.to_string()))?;
+        Ok(a.into_pyarray(py))
+    }
+
+    /// The silhouette of `pose: (25,)` in view `view`: `(h, w)` uint8, 0 or 255.
+    fn silhouette<'py>(&self, py: Python<'py>, pose: PyReadonlyArray1<'py, f64>, body: PyReadonlyArray1<'py, f64>, view: usize) -> PyResult<Bound<'py, PyArray2<u8>>> {
+        let dims = body_from(py, &body)?;
+        let x = vec1(&pose);
+        let img = py.detach(|| self.0.silhouette(&x, &dims, view)).or_py(py)?;
+        let (h, w) = self.0.shapes()[view.min(self.0.n_views() - 1)];
+        let a = Array2::from_shape_vec((h, w), img).map_err(|e| PyValueError::new_err(e.to_string()))?;
+        Ok(a.into_pyarray(py))
+    }
+
+    /// `(height, width)` of each view's mask.
+    #[getter]
+    fn shapes(&self) -> Vec<(usize, usize)> {
+        self.0.shapes()
+    }
+
+    /// Mask pixels of each view.
+    #[getter]
+    fn areas(&self) -> Vec<u64> {
+        self.0.areas()
+    }
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("DOF_NAMES", DOF_NAMES.to_vec())?;
@@ -788,6 +893,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyLikelihoodConfig>()?;
     m.add_class::<PyRefineConfig>()?;
     m.add_class::<PyMog2>()?;
+    m.add_class::<PyMaskScorer>()?;
     m.add_function(wrap_pyfunction!(forward_kinematics_batch, m)?)?;
     m.add_function(wrap_pyfunction!(nearest_points, m)?)?;
     m.add_function(wrap_pyfunction!(distance_terms, m)?)?;

@@ -72,6 +72,10 @@ def add_parser(sub):
                         "<camera>.png, or estimates them from the take when it has none (6 cameras or more; the "
                         "message says what was found); 'none': the plain visual hull; DIR: a folder of "
                         "<camera>.png masks (non-zero where that camera cannot see the person)")
+    p.add_argument("--refine-masks", choices=("off", "on", "auto"), default=None,
+                   help="refine each frame's estimate to the masks in image space (the projected model's IoU) and "
+                        "track on from it: 'auto' where the background was estimated from the take (real footage), "
+                        "'on', 'off' (default: hybridtrack.silhouette_fit.MaskRefineConfig's)")
     p.add_argument("--videos", action="store_true", help="write OUT/overlay_<camera>.mp4: the model and the mask outline")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--profile", action="store_true",
@@ -84,6 +88,7 @@ def add_parser(sub):
 
 def run(args) -> int:
     from ..api import track_sequence
+    from ..silhouette_fit import MaskRefineConfig
     from ..smoothing import SmootherConfig
     from ..tracker import TrackerConfig
 
@@ -94,7 +99,9 @@ def run(args) -> int:
         seed=args.seed, start=start, stop=stop, body=args.body, init_from_ground_truth=args.init_from_ground_truth,
         overlays=args.overlays, plots=args.plots, progress=not args.quiet, resume=args.resume,
         overwrite=args.overwrite, export=args.export, background=args.background, videos=args.videos, echo=print,
-        config=TrackerConfig(smoother=SmootherConfig(lag=args.lag)), post_filter=post_filter,
+        config=TrackerConfig(smoother=SmootherConfig(lag=args.lag),
+                             refine_masks=MaskRefineConfig(**({} if args.refine_masks is None else {"mode": args.refine_masks}))),
+        post_filter=post_filter,
         body_model=args.body_model, occluders=args.occluders,
     )
     if "body_estimate" in summary:
