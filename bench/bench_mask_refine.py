@@ -106,6 +106,73 @@ def run_one(prior, body, rig, items, masks, gt, seed, mode, threads):
             "reinit": int(sum(r.reinitialised for r in result.frames)) - 1}
 
 
+def speed(prior, test, rig, items, masks, n: int = 10) -> dict:
+    """CPU ms per frame (one thread, ``time.process_time``) of ``refine_to_masks`` from the filter's
+    poses of a run with the refinement off, on ``n`` frames: with the search's shared base pose
+    (what the tracker does), without it, and of the Python post-filter ``refine_poses_to_masks``
+    (OpenCV renders) on the same frames; and the IoU each reaches."""
+    from hybridtrack.api import make_tracker
+    from hybridtrack.body import JointLimits
+    from hybridtrack.overlay import MaskStore
+    from hybridtrack.pipeline import track
+    from hybridtrack.silhouette_fit import FrameMasks, MaskRefineConfig, refine_poses_to_masks, refine_to_masks
+
+    tracker = make_tracker(prior, "hybrid", threads=1, seed=0, body=test.body)
+    result, _ = track(items, tracker)
+    poses = np.stack([r.pose for r in result.frames])
+    pick = np.linspace(1, len(poses) - 1, n).astype(int)
+    store = MaskStore()
+    for t in pick:
+        for name, a in masks[t].items():
+            store.put(int(t), name, a.astype(np.uint8))
+    fms = {int(t): FrameMasks(rig, {c.name: store.get(int(t), c.name) for c in rig}) for t in pick}
+    cfg, lim, out = MaskRefineConfig(mode="on"), JointLimits(), {}
+    for label, shared in (("kernel, shared base", True), ("kernel, no shared base", False)):
+        t0, after = time.process_time(), []
+        for t in pick:
+            after.append(refine_to_masks(poses[t], fms[int(t)], test.body, lim, cfg, threads=1,
+                                         shared_base=shared)[1]["iou_after"])
+        out[label] = {"cpu_ms_per_frame": 1e3 * (time.process_time() - t0) / n, "iou_after": float(np.mean(after))}
+    ms = [{c.name: store.get(int(t), c.name) for c in rig} for t in pick]
+    t0 = time.process_time()
+    _, before, after = refine_poses_to_masks(poses[pick], ms, rig, test.body, lim)
+    out["python post-filter (refine_poses_to_masks)"] = {"cpu_ms_per_frame": 1e3 * (time.process_time() - t0) / n,
+                                                         "iou_after": float(np.nanmean(after))}
+    out["before"] = float(np.nanmean(before))
+    return out
+
+
+def no_plate(work: Path, cameras: tuple[int, ...], n_frames: int = 40) -> list[str]:
+    """Renders with no empty-scene frames (the background estimated from the take, the path
+    ``auto`` turns the refinement on for): a procedural walk (30 Hz, 320 x 240, the default rig),
+    the prior trained on another procedural walk (other seed), tracked by ``track_sequence``
+    with ``refine_masks`` off and ``auto``; the joint error and the mean IoU."""
+    from hybridtrack.api import track_sequence
+    from hybridtrack.cameras import Rig
+    from hybridtrack.mocap import procedural
+    from hybridtrack.prior import VQPCAPrior
+    from hybridtrack.silhouette_fit import MaskRefineConfig
+    from hybridtrack.synth import SynthConfig, render_sequence
+    from hybridtrack.tracker import TrackerConfig
+
+    prior = VQPCAPrior(n_regions=8, n_dims=3, random_state=0).fit(procedural.generate("walk", 120, fps=30.0, seed=6).poses)
+    lines = ["| cameras | refinement | MPJPE mm | mean IoU | refinement wall ms/frame |", "|---|---|---|---|---|"]
+    for k in cameras:
+        seq = work / f"noplate_walk_{k}"
+        if not (seq / "ground_truth.npz").exists():
+            clip = procedural.generate("walk", n_frames, fps=30.0, seed=5 + k)
+            render_sequence(clip, seq, rig=Rig.default(k, (320, 240)), config=SynthConfig(size=(320, 240), seed=2, n_background=0))
+        for mode in ("off", "auto"):
+            s = track_sequence(seq, prior, work / f"noplate_out_{k}_{mode}", threads=1, overwrite=True,
+                               config=TrackerConfig(refine_masks=MaskRefineConfig(mode=mode)))
+            ious = [x for v in s["model_iou"]["per_frame"].values() for x in v if x is not None]
+            ms = s["timing"]["stages_ms_mean"].get("mask_refine")
+            lines.append(f"| {k} | {mode} | {s['metrics']['mpjpe_mm']:.1f} | {np.mean(ious):.3f} | "
+                         + ("" if ms is None else f"{ms:.0f}") + " |")
+            print(lines[-1], flush=True)
+    return lines
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="walking, 3 cameras, 20 frames, one seed")
@@ -117,6 +184,12 @@ def main(argv=None) -> int:
     ap.add_argument("--work", default=str(ROOT / "bench" / "work" / "robustness"))
     ap.add_argument("--out", default=str(ROOT / "bench" / "results"))
     ap.add_argument("--tag", default="mask_refine_real4")
+    ap.add_argument("--no-plate", action="store_true",
+                    help="only renders with no empty-scene frames (the background estimated, where 'auto' refines): "
+                         "procedural walks, --cameras, tracked by track_sequence, refinement off and auto")
+    ap.add_argument("--speed", action="store_true",
+                    help="only the step's CPU time: refine_to_masks with and without the shared base pose, and the "
+                         "Python post-filter, on 10 frames of the first motion and each --cameras (one thread)")
     args = ap.parse_args(argv)
     if args.quick:
         args.motions, args.cameras, args.frames, args.seeds = "walking", "3", 20, "0"
@@ -124,6 +197,33 @@ def main(argv=None) -> int:
     work.mkdir(parents=True, exist_ok=True)
     rows = []
     t_all = time.perf_counter()
+    if args.no_plate:
+        lines = [f"# Renders with no empty-scene frames (`python bench/bench_mask_refine.py {' '.join(sys.argv[1:] if argv is None else argv)}`)",
+                 "", "A procedural walk, 40 frames at 30 Hz, 320 x 240, the default rig; the background estimated from the "
+                 "take; the prior trained on another procedural walk (held out: another seed); `track_sequence` with "
+                 "`refine_masks` off and auto (on here: the background was estimated); smoothed track (the default lag).", ""]
+        lines += no_plate(work, tuple(int(c) for c in args.cameras.split(",")))
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / f"{args.tag}_noplate.md").write_text("\n".join(lines) + "\n")
+        return 0
+    if args.speed:
+        motion = args.motions.split(",")[0]
+        data, test, prior = takes(motion, args.frames, tuple(int(c) for c in args.cameras.split(",")), work)
+        lines = [f"# CPU time of the refinement step (`python bench/bench_mask_refine.py {' '.join(sys.argv[1:] if argv is None else argv)}`)",
+                 "", f"{motion}, 10 frames, the filter's poses (refinement off) refined to the renderer's masks (640 x 480), "
+                 "one thread, `time.process_time`.", "",
+                 "| cameras | search | CPU ms per frame | mean IoU before -> after |", "|---|---|---|---|"]
+        for k, (rig, items, masks) in data.items():
+            sp = speed(prior, test, rig, items, masks)
+            for label, v in sp.items():
+                if label != "before":
+                    lines.append(f"| {k} | {label} | {v['cpu_ms_per_frame']:.0f} | {sp['before']:.3f} -> {v['iou_after']:.3f} |")
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / f"{args.tag}_speed.md").write_text("\n".join(lines) + "\n")
+        print("\n".join(lines))
+        return 0
     for motion in args.motions.split(","):
         data, test, prior = takes(motion, args.frames, tuple(int(c) for c in args.cameras.split(",")), work)
         for k, (rig, items, masks) in data.items():

@@ -119,3 +119,44 @@ def test_a_shared_base_pose_gives_the_same_numbers():
     steps = np.where(np.arange(25) < 3, 30.0, 0.1)
     cand = np.concatenate([base + np.diag(steps), base - np.diag(steps), _poses(3, seed=10)])
     assert np.array_equal(fm.iou(cand, body, 2), fm.iou(cand, body, 2, base=base))
+
+
+@pytest.fixture(scope="module")
+def rendered(tmp_path_factory):
+    from scenes import rendered_walk, walk_prior
+
+    root = tmp_path_factory.mktemp("maskrefine")
+    prior, _ = walk_prior(root, 120, clip_seed=11, n_regions=6)
+    clip, seq = rendered_walk(root / "seq", 5, clip_seed=12, cameras=4, size=(160, 120), seed=3, n_background=4)
+    return prior, clip, seq
+
+
+def _run(rendered, mode):
+    from hybridtrack.api import make_tracker
+    from hybridtrack.pipeline import track
+    from hybridtrack.sequence import Sequence
+    from hybridtrack.tracker import TrackerConfig
+
+    prior, clip, seq = rendered
+    tracker = make_tracker(prior, "hybrid", particles=8, threads=1, seed=0,
+                           config=TrackerConfig(refine_masks=MaskRefineConfig(mode=mode, steps=(0.1, 0.04))))
+    result, _ = track(Sequence.open(seq), tracker)
+    return tracker, result
+
+
+def test_the_tracker_refines_to_the_masks_and_tracks_on_from_there(rendered):
+    off_tracker, off = _run(rendered, "off")
+    on_tracker, on = _run(rendered, "on")
+    auto_tracker, auto = _run(rendered, "auto")
+    assert all("mask_refine" in r.timings for r in on.frames)
+    assert not any("mask_refine" in r.timings for r in off.frames + auto.frames)
+    # auto with an empty-scene plate (a render): the refinement stays off, the track is the same.
+    assert np.array_equal(off.poses, auto.poses)
+    assert not np.allclose(off.poses, on.poses)
+    # The refined estimate is what the next frame starts from.
+    raw = on_tracker.history[-1]
+    assert np.any(np.all(on_tracker.particles == raw, axis=1))
+    from hybridtrack.tracker import TrackerConfig
+
+    cfg = on_tracker.config
+    assert TrackerConfig.from_dict(cfg.to_dict()).refine_masks == cfg.refine_masks

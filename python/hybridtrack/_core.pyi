@@ -21,6 +21,7 @@ __all__ = [
     "DOF_NAMES",
     "JOINT_NAMES",
     "LikelihoodConfig",
+    "MaskScorer",
     "Mog2",
     "N_BODY_PARAMS",
     "PART_DOF_SLICE",
@@ -167,3 +168,21 @@ class Mog2:
     def shape(self) -> tuple[int, int, int]: ...
     @property
     def frames(self) -> int: ...
+
+@final
+class MaskScorer:
+    """One frame's masks, one per camera, to score the body model's silhouette against
+    (rust/src/silhouette.rs): K (V, 3, 3), dist (V, 5), rotations (V, 3, 3), translations (V, 3) mm,
+    scales (V,) mask pixels per image pixel, masks: V arrays (h, w) uint8, non-zero = in."""
+
+    def __new__(cls, k: _F, dist: _F, rotations: _F, translations: _F, scales: _F,
+                masks: list[NDArray[np.uint8]]) -> MaskScorer: ...
+    def iou(self, poses: _F, body: _F, threads: int = 1, base: _F | None = None) -> _F:
+        """IoU (P, V) of the model at poses (P, 25) with body (39,) against each mask (NaN: both empty);
+        base (25,): a pose most of them share parts with, its parts drawn once (the same numbers)."""
+    def silhouette(self, pose: _F, body: _F, view: int) -> NDArray[np.uint8]:
+        """The model's silhouette at pose (25,) in view `view`: (h, w) uint8, 0 or 255."""
+    @property
+    def shapes(self) -> list[tuple[int, int]]: ...
+    @property
+    def areas(self) -> list[int]: ...

@@ -318,7 +318,11 @@ class MaskRefineConfig:
     filter's estimate refined to the frame's masks by :func:`refine_to_masks`, and fed back (it
     becomes the estimate the next frame starts from).
 
-    ``mode``: one of :data:`REFINE_MODES`. ``steps``: the pattern search's step sizes, joint
+    ``mode``: one of :data:`REFINE_MODES`; ``"auto"`` (the default): on where the background was
+    estimated from the take (real footage without an empty plate: there it lifts the projected
+    model's IoU; on the renders' 7-camera studio it cost 0.3-0.5 mm of joint error on walking and
+    punches, while with 3-4 cameras it helped: README, "Real footage"). :func:`hybridtrack.pipeline.track`
+    decides; a tracker given masks refines unless ``"off"``. ``steps``: the pattern search's step sizes, joint
     angles in radians (the translation's is ``translation_mm`` times that, mm); at most
     ``max_iterations`` iterations per step. ``max_angle`` / ``max_translation``: how far an entry
     may move from the filter's estimate (radians / mm), within the joint limits as well.
@@ -326,7 +330,7 @@ class MaskRefineConfig:
     ``threads``: the kernel's workers (0 = the tracker's).
     """
 
-    mode: str = "off"
+    mode: str = "auto"
     steps: tuple = (0.15, 0.05, 0.02)
     max_iterations: int = 8
     translation_mm: float = 250.0
@@ -404,7 +408,8 @@ def mask_source(store, rig):
 
 
 def refine_to_masks(x0, frame_masks: FrameMasks, body: BodyDimensions, limits=None,
-                    config: MaskRefineConfig | None = None, previous=None, threads: int = 1) -> tuple[np.ndarray, dict]:
+                    config: MaskRefineConfig | None = None, previous=None, threads: int = 1,
+                    shared_base: bool = True) -> tuple[np.ndarray, dict]:
     """The pose ``x0 (25,)`` refined to one frame's masks: a pattern search that maximises the
     module's ``J`` (the mean IoU over the views), within the joint ``limits`` and ``config``'s
     bounds around ``x0``. Each iteration scores every entry's ``+-step`` candidates in one call
@@ -412,7 +417,9 @@ def refine_to_masks(x0, frame_masks: FrameMasks, body: BodyDimensions, limits=No
     moves at once; the step shrinks through ``config.steps`` when nothing improves.
     ``previous``: the last frame's pose, whose limbs are tried as a start (with
     ``config.hypotheses``, as is the legs-swapped ``x0``). Returns ``(pose, info)``, ``info``
-    with ``iou_before``, ``iou_after`` and ``evaluations``."""
+    with ``iou_before``, ``iou_after`` and ``evaluations``. ``shared_base``: the candidates' unchanged
+    parts are drawn once per iteration (the kernel's ``base``; the same result, ~2.5x less CPU;
+    False only to measure that)."""
     from .body import JointLimits
 
     c = config or MaskRefineConfig()
@@ -442,7 +449,7 @@ def refine_to_masks(x0, frame_masks: FrameMasks, body: BodyDimensions, limits=No
         for _ in range(c.max_iterations):
             cand = np.concatenate([best_x + eye * d, best_x - eye * d])
             cand = np.clip(cand, lo, hi)
-            v = frame_masks.score(cand, body, threads, base=best_x)
+            v = frame_masks.score(cand, body, threads, base=best_x if shared_base else None)
             n_eval += len(cand)
             gain = v - best
             # per entry, its better direction
