@@ -2,7 +2,7 @@
 
     python bench/real_footage.py [--quick] [--frames A:B] [--scale S] [--prior walking|boxing|both]
                                  [--passes 2|3|4] [--refit N] [--no-refine-pose] [--body fit|estimate|stature|model]
-                                 [--one-pass] [--colour] [--fresh] [--tag T] [--cache DIR]
+                                 [--one-pass] [--colour] [--fresh] [--tag T] [--cache DIR] [--refine-masks on|off]
 
 Fetches ``pose2sim==0.10.49`` with pip (``pip download --no-deps``) into a cache folder (default
 ``bench/work/real_footage``, git-ignored), unpacks ``Pose2Sim/Demo_SinglePerson/videos/cam0{1..4}.mp4``
@@ -23,6 +23,11 @@ estimated from the take itself (the demo has no empty-scene frames), in passes:
    frame by frame to the masks (``silhouette_fit.refine_poses_to_masks``, a post-filter; the
    ``*_filter_only`` rows are the filter's own track);
 3. (``--passes 3``, the default) step 2 again, the exclusion from pass 2's refined track, the body kept.
+
+``--refine-masks on``: the later passes' tracker refines each frame's estimate to the masks in
+its loop (``TrackerConfig.refine_masks``, ``hybridtrack.silhouette_fit.refine_to_masks``: the
+post-filter's search, in the Rust kernel, fed back into the filter); with ``--no-refine-pose``
+the rows are the tracker's own track, smoothed (track.npz) and ``*_unsmoothed`` (frames.jsonl).
 
 ``--quick`` (the development loop): frames 0:30 at half resolution, two passes, no pose
 refinement (about 1 min with the first pass cached; ``--scale 0.5`` with all 100 frames: ~2 min
@@ -368,6 +373,13 @@ def run(seq, prior_path: Path, out: Path, frames: tuple[int, int], seed: int = 0
         if k_pass == 1:
             passes["first"]["ious_on_new_masks"] = model_mask_iou(first, seq.rig, masks, tracker_for().body)
         n = len(track_arrays["frames"])
+        if refine_masks != "off" and not refine_pose:
+            # The filter's own estimates as it made them (frames.jsonl), before the fixed-lag
+            # smoother that track.npz (the rows above) holds.
+            raw = _unsmoothed(out)
+            passes[f"{name}_unsmoothed"] = {"ious": model_mask_iou(raw, seq.rig, masks, tracker.body), "seconds": t_tr2,
+                                            "frames_per_second": n_fps(t_tr2), "reinitialisations": summary.get("reinitialisations"),
+                                            "distance": [float(d) for d in raw["distance"]]}
         ms = summary.get("timing", {}).get("stages_ms_mean", {}).get("mask_refine")
         if ms is not None:
             print(f"[real] {name}: in-loop refinement to the masks {ms:.0f} ms per frame (wall)", flush=True)
@@ -390,6 +402,13 @@ def run(seq, prior_path: Path, out: Path, frames: tuple[int, int], seed: int = 0
 
 
 PASS_NAMES = ("first", "second", "third", "fourth")
+
+
+def _unsmoothed(out: Path) -> dict:
+    """``frames``, ``pose``, ``distance`` of the filter's own estimates of the run in ``out`` (frames.jsonl)."""
+    rows = [json.loads(line) for line in (out / "frames.jsonl").read_text().splitlines() if line.strip()]
+    return {"frames": np.array([r["frame"] for r in rows]), "pose": np.array([r["pose"] for r in rows], dtype=float),
+            "distance": np.array([np.nan if r["distance"] is None else r["distance"] for r in rows], dtype=float)}
 
 
 def _mask_sets(masks, track_arrays, seq) -> list[dict]:
