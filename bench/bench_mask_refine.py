@@ -81,7 +81,7 @@ def run_one(prior, body, rig, items, masks, gt, seed, mode, threads):
     from hybridtrack.api import make_tracker
     from hybridtrack.overlay import MaskStore, iou_summary, model_mask_iou
     from hybridtrack.pipeline import track
-    from hybridtrack.silhouette_fit import MaskRefineConfig, mask_source
+    from hybridtrack.mask_refine import MaskRefineConfig, mask_source
     from hybridtrack.tracker import TrackerConfig
 
     store = MaskStore()
@@ -115,7 +115,8 @@ def speed(prior, test, rig, items, masks, n: int = 10) -> dict:
     from hybridtrack.body import JointLimits
     from hybridtrack.overlay import MaskStore
     from hybridtrack.pipeline import track
-    from hybridtrack.silhouette_fit import FrameMasks, MaskRefineConfig, refine_poses_to_masks, refine_to_masks
+    from hybridtrack.mask_refine import FrameMasks, MaskRefineConfig, refine_to_masks
+    from hybridtrack.silhouette_fit import refine_poses_to_masks
 
     tracker = make_tracker(prior, "hybrid", threads=1, seed=0, body=test.body)
     result, _ = track(items, tracker)
@@ -151,7 +152,7 @@ def no_plate(work: Path, cameras: tuple[int, ...], n_frames: int = 40) -> list[s
     from hybridtrack.cameras import Rig
     from hybridtrack.mocap import procedural
     from hybridtrack.prior import VQPCAPrior
-    from hybridtrack.silhouette_fit import MaskRefineConfig
+    from hybridtrack.mask_refine import MaskRefineConfig
     from hybridtrack.synth import SynthConfig, render_sequence
     from hybridtrack.tracker import TrackerConfig
 

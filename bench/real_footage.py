@@ -25,7 +25,7 @@ estimated from the take itself (the demo has no empty-scene frames), in passes:
 3. (``--passes 3``, the default) step 2 again, the exclusion from pass 2's refined track, the body kept.
 
 ``--refine-masks on``: the later passes' tracker refines each frame's estimate to the masks in
-its loop (``TrackerConfig.refine_masks``, ``hybridtrack.silhouette_fit.refine_to_masks``: the
+its loop (``TrackerConfig.refine_masks``, ``hybridtrack.mask_refine.refine_to_masks``: the
 post-filter's search, in the Rust kernel, fed back into the filter); with ``--no-refine-pose``
 the rows are the tracker's own track, smoothed (track.npz) and ``*_unsmoothed`` (frames.jsonl).
 
@@ -203,9 +203,9 @@ def _observe(fe, start: int, stop: int) -> list:
 
 def _track_items(items, tracker, out: Path, masks=None, rig=None):
     """Track ``items``; with ``masks`` (a MaskStore) and the tracker's ``refine_masks`` on, each
-    frame's estimate is refined to them in the loop (``hybridtrack.silhouette_fit.refine_to_masks``)."""
+    frame's estimate is refined to them in the loop (``hybridtrack.mask_refine.refine_to_masks``)."""
     from hybridtrack.pipeline import track
-    from hybridtrack.silhouette_fit import mask_source
+    from hybridtrack.mask_refine import mask_source
 
     source = mask_source(masks, rig) if masks is not None and tracker.config.refine_masks.mode != "off" else None
     t0 = time.perf_counter()
@@ -244,7 +244,7 @@ def run(seq, prior_path: Path, out: Path, frames: tuple[int, int], seed: int = 0
                                  hull=HullConfig(points_per_view=300))
     prior = load_prior(prior_path)
 
-    from hybridtrack.silhouette_fit import MaskRefineConfig
+    from hybridtrack.mask_refine import MaskRefineConfig
 
     def tracker_for(body=None, refine=False):
         # refine: the later passes' in-loop refinement to the masks (--refine-masks; the first pass never)
@@ -522,7 +522,7 @@ def main(argv=None) -> int:
                          "left out of the vote")
     ap.add_argument("--refine-masks", choices=("off", "on"), default="off",
                     help="the later passes' tracker refines each frame's estimate to the masks in the loop "
-                         "(hybridtrack.silhouette_fit.refine_to_masks, fed back into the filter); the first pass never")
+                         "(hybridtrack.mask_refine.refine_to_masks, fed back into the filter); the first pass never")
     ap.add_argument("--fresh", action="store_true", help="compute the first pass again (not from the work folder)")
     ap.add_argument("--tag", default="", help="a suffix for the results' file names (a variant's run)")
     ap.add_argument("--cache", type=Path, default=ROOT / "bench" / "work" / "real_footage",

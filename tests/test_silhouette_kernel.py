@@ -1,6 +1,6 @@
 """The Rust kernel behind the tracker's refinement to the masks (``_core.MaskScorer``,
 rust/src/silhouette.rs): parity with overlay.model_silhouette + overlay.iou, bad input, the
-pattern search (silhouette_fit.refine_to_masks) and the tracker's optional step.
+pattern search (mask_refine.refine_to_masks) and the tracker's optional step.
 
 Tolerance stated here: the kernel's silhouette differs from cv2.fillConvexPoly's only along the
 outline (every differing pixel within 1 px of cv2's outline), and the IoU by at most 0.02 at
@@ -15,7 +15,7 @@ from hybridtrack.body import BodyDimensions, JointLimits
 from hybridtrack.cameras import Camera, Rig
 from hybridtrack.errors import InputDataError
 from hybridtrack.overlay import iou, model_silhouette
-from hybridtrack.silhouette_fit import FrameMasks, MaskRefineConfig, refine_to_masks
+from hybridtrack.mask_refine import FrameMasks, MaskRefineConfig, refine_to_masks
 
 
 def _rig():

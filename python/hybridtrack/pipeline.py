@@ -548,9 +548,9 @@ def track(sequence, tracker, out_dir=None, start: int = 0, stop: int | None = No
     (a fixed-lag Kalman smoother, on by default, ``lag`` frames) and filtered by ``post_filter``
     (see :class:`TrackWriter`); ``frames.jsonl`` keeps the filter's own estimates.
 
-    ``masks``: a function ``frame -> hybridtrack.silhouette_fit.FrameMasks | None`` for the
+    ``masks``: a function ``frame -> hybridtrack.mask_refine.FrameMasks | None`` for the
     tracker's refinement to the masks (``tracker.config.refine_masks``; e.g.
-    :func:`hybridtrack.silhouette_fit.mask_source`); for a sequence it defaults to the front end's
+    :func:`hybridtrack.mask_refine.mask_source`); for a sequence it defaults to the front end's
     masks when the refinement is ``"on"``, or ``"auto"`` and the background was estimated.
     """
     from .checkpoint import load_checkpoint, restore_tracker, save_checkpoint
@@ -589,7 +589,7 @@ def track(sequence, tracker, out_dir=None, start: int = 0, stop: int | None = No
                                            keep_masks=mode != "off", threads=tracker.config.threads)
                 if masks is None and fe.masks is not None and (
                         mode == "on" or (mode == "auto" and fe.background_estimate is not None)):
-                    from .silhouette_fit import mask_source
+                    from .mask_refine import mask_source
 
                     masks = mask_source(fe.masks, sequence.rig)
                 items = fe.observations(first, end, with_stages=True)

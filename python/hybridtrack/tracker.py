@@ -163,7 +163,7 @@ def _default_silhouettes():
 
 
 def _default_mask_refine():
-    from .silhouette_fit import MaskRefineConfig
+    from .mask_refine import MaskRefineConfig
 
     return MaskRefineConfig()
 
@@ -189,7 +189,7 @@ class TrackerConfig:
     silhouettes: object = field(default_factory=_default_silhouettes)
     hull: object = field(default_factory=_default_hull)
     smoother: SmootherConfig = field(default_factory=SmootherConfig)
-    #: The estimate refined to the frame's masks (hybridtrack.silhouette_fit.MaskRefineConfig).
+    #: The estimate refined to the frame's masks (hybridtrack.mask_refine.MaskRefineConfig).
     refine_masks: object = field(default_factory=_default_mask_refine)
     threads: int = 0
     seed: int = 0
@@ -309,7 +309,7 @@ class Tracker:
     def step(self, obs: Observation, frame: int | None = None, truth=None, masks=None) -> FrameResult:
         """Advance one frame with ``obs`` (hull points and normals). ``truth``: a ``(25,)`` pose
         used only to initialise (``--init-from-ground-truth``). ``masks``: the frame's
-        :class:`hybridtrack.silhouette_fit.FrameMasks`; unless ``config.refine_masks.mode`` is
+        :class:`hybridtrack.mask_refine.FrameMasks`; unless ``config.refine_masks.mode`` is
         ``"off"``, the estimate is then refined to them and becomes the MAP particle and the
         estimate the next frame starts from (departure from the paper: image-space refinement).
 
@@ -353,7 +353,7 @@ class Tracker:
                 est, d_est = self.particles[best], float(d[best])
         seconds = None
         if masks is not None and self.config.refine_masks.mode != "off":
-            est, d_est, seconds = self._refine_to_masks(est, d_est, d, obs, masks, reinit)
+            est, d_est, seconds = self._refine_to_masks(est, d_est, obs, masks, reinit)
         if self.regions is None or len(self.regions) != len(self.particles):
             self.regions = self.model.assign(self.particles)
         self._push(est)
@@ -362,11 +362,11 @@ class Tracker:
             result.timings["mask_refine"] = seconds
         return result
 
-    def _refine_to_masks(self, est, d_est, d, obs, masks, reinit):
-        """The estimate refined to the frame's masks (:func:`hybridtrack.silhouette_fit.refine_to_masks`,
+    def _refine_to_masks(self, est, d_est, obs, masks, reinit):
+        """The estimate refined to the frame's masks (:func:`hybridtrack.mask_refine.refine_to_masks`,
         the previous frame's limbs as one start unless the track was just initialised); a better
-        fit replaces the MAP particle. Returns ``(estimate, its D, wall seconds)``."""
-        from .silhouette_fit import refine_to_masks
+        fit replaces the heaviest particle (the MAP one). Returns ``(estimate, its D, wall seconds)``."""
+        from .mask_refine import refine_to_masks
 
         t0 = time.perf_counter()
         c = self.config.refine_masks
@@ -374,7 +374,7 @@ class Tracker:
         x, info = refine_to_masks(est, masks, self.body, self.limits, c, previous=prev,
                                   threads=c.threads or self.config.threads)
         if info["iou_after"] > info["iou_before"]:
-            self.particles[int(np.argmin(d))] = x
+            self.particles[int(np.argmax(self.weights.w))] = x
             est, d_est = x, float(self.model.distance(x[None, :], obs)[0])
         return est, d_est, time.perf_counter() - t0
 

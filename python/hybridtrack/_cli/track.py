@@ -75,7 +75,7 @@ def add_parser(sub):
     p.add_argument("--refine-masks", choices=("off", "on", "auto"), default=None,
                    help="refine each frame's estimate to the masks in image space (the projected model's IoU) and "
                         "track on from it: 'auto' where the background was estimated from the take (real footage), "
-                        "'on', 'off' (default: hybridtrack.silhouette_fit.MaskRefineConfig's)")
+                        "'on', 'off' (default: hybridtrack.mask_refine.MaskRefineConfig's)")
     p.add_argument("--videos", action="store_true", help="write OUT/overlay_<camera>.mp4: the model and the mask outline")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--profile", action="store_true",
@@ -88,7 +88,7 @@ def add_parser(sub):
 
 def run(args) -> int:
     from ..api import track_sequence
-    from ..silhouette_fit import MaskRefineConfig
+    from ..mask_refine import MaskRefineConfig
     from ..smoothing import SmootherConfig
     from ..tracker import TrackerConfig
 

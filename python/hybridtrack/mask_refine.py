@@ -1,0 +1,204 @@
+"""The tracker's optional per-frame step: its estimate refined to the frame's masks in image space.
+
+The filter fits the model to the visual hull, whose ghost volume (few views) and losses (a limb
+the masks lost in one view) the masks themselves do not share. :func:`refine_to_masks` searches
+the pose whose projected model (the Rust kernel ``_core.MaskScorer``, rust/src/silhouette.rs: the
+silhouette of :func:`hybridtrack.overlay.model_silhouette`, up to a pixel along the outline)
+overlaps the frame's masks best,
+
+    J(x) = 1 / C sum_c IoU(S_c(x), M_c)
+
+over the cameras ``c`` whose mask is not empty, within the joint limits and bounds around the
+filter's estimate; :meth:`hybridtrack.tracker.Tracker.step` feeds the result back (it becomes
+the MAP particle and the estimate the next frame starts from). Kept apart from
+:mod:`hybridtrack.silhouette_fit` (the bench's body fit and post-filter), which reaches up to the
+pipeline through :mod:`hybridtrack.calibrate`: this module sits below the filter.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .body import BodyDimensions
+from .errors import InputDataError
+
+def _swap_legs(pose: np.ndarray) -> np.ndarray:
+    """The pose with the two legs' angles exchanged (the abduction and twist mirrored)."""
+    from .body import DOF_INDEX
+
+    out = pose.copy()
+    for a, sign in (("hip_rx", 1.0), ("hip_ry", -1.0), ("hip_rz", -1.0), ("knee_rx", 1.0)):
+        r, l = DOF_INDEX["r_" + a], DOF_INDEX["l_" + a]
+        out[r], out[l] = sign * pose[l], sign * pose[r]
+    return out
+
+
+#: ``MaskRefineConfig.mode``: off, on, or on only where the masks come from a background
+#: estimated from the take (real footage without an empty plate; see the README, "Real footage").
+REFINE_MODES = ("off", "on", "auto")
+
+
+@dataclass(frozen=True)
+class MaskRefineConfig:
+    """The tracker's optional per-frame step (:meth:`hybridtrack.tracker.Tracker.step`): the
+    filter's estimate refined to the frame's masks by :func:`refine_to_masks`, and fed back (it
+    becomes the estimate the next frame starts from).
+
+    ``mode``: one of :data:`REFINE_MODES`; ``"auto"`` (the default): on where the background was
+    estimated from the take (real footage without an empty plate: there it lifts the projected
+    model's IoU; on the renders' 7-camera studio it cost 0.3-0.5 mm of joint error on walking and
+    punches, while with 3-4 cameras it helped: README, "Real footage"). :func:`hybridtrack.pipeline.track`
+    decides; a tracker given masks refines unless ``"off"``. ``steps``: the pattern search's step sizes, joint
+    angles in radians (the translation's is ``translation_mm`` times that, mm); at most
+    ``max_iterations`` iterations per step. ``max_angle`` / ``max_translation``: how far an entry
+    may move from the filter's estimate (radians / mm), within the joint limits as well.
+    ``hypotheses``: the legs-swapped estimate and the previous frame's limbs tried as starts.
+    ``threads``: the kernel's workers (0 = the tracker's).
+    """
+
+    mode: str = "auto"
+    steps: tuple = (0.15, 0.05, 0.02)
+    max_iterations: int = 8
+    translation_mm: float = 250.0
+    max_angle: float = 0.8
+    max_translation: float = 150.0
+    hypotheses: bool = True
+    threads: int = 0
+
+    def __post_init__(self) -> None:
+        if self.mode not in REFINE_MODES:
+            raise InputDataError(f"MaskRefineConfig: mode must be one of {REFINE_MODES}, got {self.mode!r}")
+        if not self.steps or any(not (0 < s < 1) for s in self.steps):
+            raise InputDataError("MaskRefineConfig: steps must be radians in (0, 1)")
+        if not (isinstance(self.max_iterations, (int, np.integer)) and self.max_iterations >= 1):
+            raise InputDataError(f"MaskRefineConfig: max_iterations must be a whole number >= 1, got {self.max_iterations!r}")
+        if not (self.max_angle > 0 and self.max_translation > 0 and self.translation_mm > 0):
+            raise InputDataError("MaskRefineConfig: max_angle, max_translation and translation_mm must be > 0")
+
+
+class FrameMasks:
+    """One frame's masks ready for the kernel (``hybridtrack._core.MaskScorer``): ``masks``
+    (camera name -> mask, non-zero = in, at ``scales[name]`` of the camera's image size, e.g. a
+    :class:`hybridtrack.overlay.MaskStore`'s), for the cameras of ``rig``. Views whose mask is
+    empty are kept but left out of the mean (:meth:`score`)."""
+
+    def __init__(self, rig, masks: dict, scales: dict | None = None):
+        from . import _core
+
+        names = [n for n in masks if masks[n] is not None]
+        if not names:
+            raise InputDataError("mask refinement: no masks for this frame")
+        cams = [rig[n] for n in names]
+        arrays, sc = [], []
+        for n, cam in zip(names, cams):
+            m = np.asarray(masks[n])
+            if m.ndim != 2:
+                raise InputDataError(f"mask refinement: camera {n!r}'s mask has shape {m.shape}, expected (h, w)")
+            if cam.size is None:
+                raise InputDataError(f"mask refinement: camera {n!r} has no image size")
+            s = float(scales[n]) if scales and n in scales else m.shape[0] / cam.size[1]
+            arrays.append(np.ascontiguousarray(m > 0, dtype=np.uint8))
+            sc.append(s)
+        self.names = tuple(names)
+        self.scorer = _core.MaskScorer(np.stack([c.K for c in cams]), np.stack([c.dist for c in cams]),
+                                       np.stack([c.R for c in cams]), np.stack([c.T for c in cams]),
+                                       np.asarray(sc, dtype=np.float64), arrays)
+        self.used = np.asarray(self.scorer.areas) > 0
+
+    def iou(self, poses, body: BodyDimensions, threads: int = 1, base=None) -> np.ndarray:
+        """IoU ``(P, V)`` of the model at ``poses (P, 25)`` with each view's mask; ``base (25,)``:
+        a pose whose parts most of them share, drawn once (the same numbers, faster)."""
+        P = np.ascontiguousarray(np.asarray(poses, dtype=np.float64).reshape(-1, 25))
+        b = None if base is None else np.ascontiguousarray(base, dtype=np.float64)
+        return self.scorer.iou(P, body.to_array(), threads, b)
+
+    def score(self, poses, body: BodyDimensions, threads: int = 1, base=None) -> np.ndarray:
+        """The module's ``J`` for one frame: the mean IoU over the views with a non-empty mask, ``(P,)``."""
+        if not self.used.any():
+            return np.zeros(len(np.asarray(poses).reshape(-1, 25)))
+        return self.iou(poses, body, threads, base)[:, self.used].mean(axis=1)
+
+
+def mask_source(store, rig):
+    """A function ``frame -> FrameMasks | None`` over a :class:`hybridtrack.overlay.MaskStore`
+    (``None`` where the frame has no masks), as :func:`hybridtrack.pipeline.track` takes it."""
+
+    def masks_for(frame: int):
+        ms = {c.name: store.get(int(frame), c.name) for c in rig}
+        ms = {n: m for n, m in ms.items() if m is not None}
+        if not ms:
+            return None
+        return FrameMasks(rig, ms, {n: store.scale(n) for n in ms})
+
+    return masks_for
+
+
+def refine_to_masks(x0, frame_masks: FrameMasks, body: BodyDimensions, limits=None,
+                    config: MaskRefineConfig | None = None, previous=None, threads: int = 1,
+                    shared_base: bool = True) -> tuple[np.ndarray, dict]:
+    """The pose ``x0 (25,)`` refined to one frame's masks: a pattern search that maximises the
+    module's ``J`` (the mean IoU over the views), within the joint ``limits`` and ``config``'s
+    bounds around ``x0``. Each iteration scores every entry's ``+-step`` candidates in one call
+    of the kernel (50 poses), then takes the better of the best single move and all improving
+    moves at once; the step shrinks through ``config.steps`` when nothing improves.
+    ``previous``: the last frame's pose, whose limbs are tried as a start (with
+    ``config.hypotheses``, as is the legs-swapped ``x0``). Returns ``(pose, info)``, ``info``
+    with ``iou_before``, ``iou_after`` and ``evaluations``. ``shared_base``: the candidates' unchanged
+    parts are drawn once per iteration (the kernel's ``base``; the same result, ~2.5x less CPU;
+    False only to measure that)."""
+    from .body import JointLimits
+
+    c = config or MaskRefineConfig()
+    lim = limits or JointLimits()
+    x0 = np.asarray(x0, dtype=np.float64)
+    if x0.shape != (25,) or not np.all(np.isfinite(x0)):
+        raise InputDataError(f"mask refinement: the pose must be 25 finite numbers, got shape {x0.shape}")
+    is_t = np.zeros(25, bool)
+    is_t[:3] = True
+    reach = np.where(is_t, c.max_translation, c.max_angle)
+    lo = np.maximum(np.asarray(lim.lower), x0 - reach)
+    hi = np.minimum(np.asarray(lim.upper), x0 + reach)
+    x0c = np.clip(x0, lo, hi)
+    starts = [x0c]
+    if c.hypotheses:
+        starts.append(np.clip(_swap_legs(x0), lo, hi))
+        if previous is not None and np.all(np.isfinite(previous)):
+            starts.append(np.clip(np.concatenate([x0[:6], np.asarray(previous)[6:]]), lo, hi))
+    s0 = frame_masks.score(np.stack(starts), body, threads)
+    n_eval = len(starts)
+    before = float(s0[0])
+    k = int(np.argmax(s0))
+    best_x, best = (starts[k], float(s0[k])) if s0[k] > before + 1e-6 else (x0c, before)
+    eye = np.eye(25)
+    for step in c.steps:
+        d = step * np.where(is_t, c.translation_mm, 1.0)
+        for _ in range(c.max_iterations):
+            cand = np.concatenate([best_x + eye * d, best_x - eye * d])
+            cand = np.clip(cand, lo, hi)
+            v = frame_masks.score(cand, body, threads, base=best_x if shared_base else None)
+            n_eval += len(cand)
+            gain = v - best
+            # per entry, its better direction
+            up, down = gain[:25], gain[25:]
+            direction = np.where(up >= down, 1, -1)
+            g = np.maximum(up, down)
+            improving = g > 1e-6
+            if not improving.any():
+                break
+            single = int(np.argmax(gain))
+            moves = [cand[single]]
+            if improving.sum() > 1:
+                combined = best_x.copy()
+                idx = np.nonzero(improving)[0]
+                combined[idx] = np.where(direction[idx] > 0, cand[idx, idx], cand[25 + idx, idx])
+                moves.append(combined)
+            vm = frame_masks.score(np.stack(moves), body, threads) if len(moves) > 1 else np.array([v[single]])
+            n_eval += len(moves) if len(moves) > 1 else 0
+            j = int(np.argmax(vm))
+            best_x, best = moves[j], float(vm[j])
+    return best_x, {"iou_before": before, "iou_after": best, "evaluations": n_eval}
+
+
+__all__ = ["FrameMasks", "MaskRefineConfig", "REFINE_MODES", "mask_source", "refine_to_masks"]
