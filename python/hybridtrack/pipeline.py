@@ -360,7 +360,9 @@ _SWITCH_INTERVAL = 0.0005
 
 
 #: The per-stage timings each frame records (``FrameResult.timings``), in ``--profile``'s order.
-STAGES = ("read", "silhouettes", "hull", "front_end", "tracking", "mask_refine", "latency")
+STAGES = ("read", "silhouettes", "hull", "front_end", "tracking", "latency")
+#: Stages only some runs have (``mask_refine``: the tracker's refinement to the masks, wall seconds).
+OPTIONAL_STAGES = ("mask_refine",)
 
 
 def _jsonable(v):
@@ -491,7 +493,7 @@ class TrackWriter:
                 # of reading and of the silhouettes (summed over cameras) and of the hull; the
                 # front end's and the tracking's wall clock; from a frame's last image to its pose.
                 "stages_ms_mean": {k: float(1e3 * np.mean([r.timings[k] for r in results if k in r.timings]))
-                                   for k in STAGES if any(k in r.timings for r in results)},
+                                   for k in STAGES + OPTIONAL_STAGES if any(k in r.timings for r in results)},
             }
             summary["reinitialisations"] = int(arrays["reinitialised"].sum()) - 1
             try:

@@ -133,7 +133,7 @@ def profile_text(summary: dict) -> str:
     st = t.get("stages_ms_mean", {})
     names = {"read": "read images (CPU, summed over cameras)", "silhouettes": "silhouettes (CPU, summed over cameras)",
              "hull": "visual hull (CPU)", "front_end": "front end (wall)", "tracking": "tracking (wall)",
-             "latency": "last image -> pose (wall)"}
+             "mask_refine": "  of it: refinement to the masks (wall)", "latency": "last image -> pose (wall)"}
     threads = summary.get("threads")
     lines = [f"profile, mean per frame over {t.get('frames_this_session', 0)} frames"
              f"{'' if threads is None else f', threads {threads}'} (first frame {t.get('first_frame_seconds', float('nan')):.2f} s, "
