@@ -2,7 +2,7 @@
 
     python bench/real_footage.py [--quick] [--frames A:B] [--scale S] [--prior walking|boxing|both]
                                  [--passes 2|3|4] [--refit N] [--no-refine-pose] [--body fit|estimate|stature|model]
-                                 [--one-pass] [--colour] [--fresh] [--tag T] [--cache DIR]
+                                 [--one-pass] [--colour] [--fresh] [--tag T] [--cache DIR] [--refine-masks on|off]
 
 Fetches ``pose2sim==0.10.49`` with pip (``pip download --no-deps``) into a cache folder (default
 ``bench/work/real_footage``, git-ignored), unpacks ``Pose2Sim/Demo_SinglePerson/videos/cam0{1..4}.mp4``
@@ -23,6 +23,11 @@ estimated from the take itself (the demo has no empty-scene frames), in passes:
    frame by frame to the masks (``silhouette_fit.refine_poses_to_masks``, a post-filter; the
    ``*_filter_only`` rows are the filter's own track);
 3. (``--passes 3``, the default) step 2 again, the exclusion from pass 2's refined track, the body kept.
+
+``--refine-masks on``: the later passes' tracker refines each frame's estimate to the masks in
+its loop (``TrackerConfig.refine_masks``, ``hybridtrack.mask_refine.refine_to_masks``: the
+post-filter's search, in the Rust kernel, fed back into the filter); with ``--no-refine-pose``
+the rows are the tracker's own track, smoothed (track.npz) and ``*_unsmoothed`` (frames.jsonl).
 
 ``--quick`` (the development loop): frames 0:30 at half resolution, two passes, no pose
 refinement (about 1 min with the first pass cached; ``--scale 0.5`` with all 100 frames: ~2 min
@@ -196,17 +201,21 @@ def _observe(fe, start: int, stop: int) -> list:
     return [(i, obs, sec) for i, obs, sec in fe.observations(start, stop)]
 
 
-def _track_items(items, tracker, out: Path):
+def _track_items(items, tracker, out: Path, masks=None, rig=None):
+    """Track ``items``; with ``masks`` (a MaskStore) and the tracker's ``refine_masks`` on, each
+    frame's estimate is refined to them in the loop (``hybridtrack.mask_refine.refine_to_masks``)."""
     from hybridtrack.pipeline import track
+    from hybridtrack.mask_refine import mask_source
 
+    source = mask_source(masks, rig) if masks is not None and tracker.config.refine_masks.mode != "off" else None
     t0 = time.perf_counter()
-    result, summary = track(items, tracker, out_dir=out)
+    result, summary = track(items, tracker, out_dir=out, masks=source)
     return result.to_arrays(), summary, time.perf_counter() - t0
 
 
 def run(seq, prior_path: Path, out: Path, frames: tuple[int, int], seed: int = 0, second_pass: bool = True,
         body_estimate: str = "estimate", colour: bool = False, margin: float = 0.03, fresh: bool = False,
-        refit: int = 0, refine_pose: bool = False, n_passes: int = 2) -> dict:
+        refit: int = 0, refine_pose: bool = False, n_passes: int = 2, refine_masks: str = "off") -> dict:
     """Track frames ``frames = (start, stop)`` of the take ``seq`` (a :class:`CachedTake`); with
     ``second_pass``, the background estimated again with the first track's model (dilated by
     ``margin`` of the image height) left out of the vote (``hybridtrack.background``, step 5: the
@@ -235,8 +244,12 @@ def run(seq, prior_path: Path, out: Path, frames: tuple[int, int], seed: int = 0
                                  hull=HullConfig(points_per_view=300))
     prior = load_prior(prior_path)
 
-    def tracker_for(body=None):
-        return make_tracker(prior, "hybrid", threads=2, seed=seed, config=config, lost_distance=REAL_LOST_DISTANCE,
+    from hybridtrack.mask_refine import MaskRefineConfig
+
+    def tracker_for(body=None, refine=False):
+        # refine: the later passes' in-loop refinement to the masks (--refine-masks; the first pass never)
+        cfg = dataclasses.replace(config, refine_masks=MaskRefineConfig(mode=refine_masks if refine else "off"))
+        return make_tracker(prior, "hybrid", threads=2, seed=seed, config=cfg, lost_distance=REAL_LOST_DISTANCE,
                             body=body)
 
     tracker = tracker_for()
@@ -319,8 +332,8 @@ def run(seq, prior_path: Path, out: Path, frames: tuple[int, int], seed: int = 0
 
         if body_report:
             print(f"[real] body ({t_body:.0f} s): {body_report['message']}", flush=True)
-        tracker = tracker_for(body)
-        track_arrays, summary, t_tr2 = _track_items(items, tracker, out)
+        tracker = tracker_for(body, refine=True)
+        track_arrays, summary, t_tr2 = _track_items(items, tracker, out, masks, seq.rig)
         ious = model_mask_iou(track_arrays, seq.rig, masks, tracker.body)
         for k in range(refit):
             # The body refitted to the masks over this track's poses (hybridtrack.silhouette_fit),
@@ -333,8 +346,8 @@ def run(seq, prior_path: Path, out: Path, frames: tuple[int, int], seed: int = 0
             passes[f"{name}_before_refit_{k + 1}"] = {"ious": ious, "seconds": t_tr2, "frames_per_second": n_fps(t_tr2),
                                                       "reinitialisations": summary.get("reinitialisations"),
                                                       "distance": [float(d) for d in track_arrays["distance"]]}
-            tracker = tracker_for(fit.body)
-            track_arrays, summary, t_tr2 = _track_items(items, tracker, out)
+            tracker = tracker_for(fit.body, refine=True)
+            track_arrays, summary, t_tr2 = _track_items(items, tracker, out, masks, seq.rig)
             ious = model_mask_iou(track_arrays, seq.rig, masks, tracker.body)
             body_report = {"message": f"{body_report['message'] if body_report else 'the training body'}; then {fit.message}",
                            "factors": {**(body_report or {}).get("factors", {}),
@@ -360,9 +373,20 @@ def run(seq, prior_path: Path, out: Path, frames: tuple[int, int], seed: int = 0
         if k_pass == 1:
             passes["first"]["ious_on_new_masks"] = model_mask_iou(first, seq.rig, masks, tracker_for().body)
         n = len(track_arrays["frames"])
+        if refine_masks != "off" and not refine_pose:
+            # The filter's own estimates as it made them (frames.jsonl), before the fixed-lag
+            # smoother that track.npz (the rows above) holds.
+            raw = _unsmoothed(out)
+            passes[f"{name}_unsmoothed"] = {"ious": model_mask_iou(raw, seq.rig, masks, tracker.body), "seconds": t_tr2,
+                                            "frames_per_second": n_fps(t_tr2), "reinitialisations": summary.get("reinitialisations"),
+                                            "distance": [float(d) for d in raw["distance"]]}
+        ms = summary.get("timing", {}).get("stages_ms_mean", {}).get("mask_refine")
+        if ms is not None:
+            print(f"[real] {name}: in-loop refinement to the masks {ms:.0f} ms per frame (wall)", flush=True)
         passes[name] = {"ious": ious, "background_seconds": t_bg2, "front_end_seconds": t_fe2, "seconds": t_tr2,
                             "body_seconds": t_body, "frames_per_second": n / (t_fe2 + t_tr2),
                             "reinitialisations": summary.get("reinitialisations"), "body": body_report,
+                            "mask_refine_ms": summary.get("timing", {}).get("stages_ms_mean", {}).get("mask_refine"),
                             "distance": [float(d) for d in track_arrays["distance"]]}
     t5 = time.perf_counter()
     write_overlay_videos(seq, track_arrays, out, masks, tracker.body)
@@ -378,6 +402,13 @@ def run(seq, prior_path: Path, out: Path, frames: tuple[int, int], seed: int = 0
 
 
 PASS_NAMES = ("first", "second", "third", "fourth")
+
+
+def _unsmoothed(out: Path) -> dict:
+    """``frames``, ``pose``, ``distance`` of the filter's own estimates of the run in ``out`` (frames.jsonl)."""
+    rows = [json.loads(line) for line in (out / "frames.jsonl").read_text().splitlines() if line.strip()]
+    return {"frames": np.array([r["frame"] for r in rows]), "pose": np.array([r["pose"] for r in rows], dtype=float),
+            "distance": np.array([np.nan if r["distance"] is None else r["distance"] for r in rows], dtype=float)}
 
 
 def _mask_sets(masks, track_arrays, seq) -> list[dict]:
@@ -489,6 +520,9 @@ def main(argv=None) -> int:
     ap.add_argument("--passes", type=int, choices=(2, 3, 4), default=3,
                     help="passes: each after the first estimates the background again with the previous track's model "
                          "left out of the vote")
+    ap.add_argument("--refine-masks", choices=("off", "on"), default="off",
+                    help="the later passes' tracker refines each frame's estimate to the masks in the loop "
+                         "(hybridtrack.mask_refine.refine_to_masks, fed back into the filter); the first pass never")
     ap.add_argument("--fresh", action="store_true", help="compute the first pass again (not from the work folder)")
     ap.add_argument("--tag", default="", help="a suffix for the results' file names (a variant's run)")
     ap.add_argument("--cache", type=Path, default=ROOT / "bench" / "work" / "real_footage",
@@ -514,7 +548,7 @@ def main(argv=None) -> int:
         runs[p] = run(take, train(p, work), work / f"out_{p}{args.tag}", args.frames, second_pass=not args.one_pass,
                       colour=args.colour, body_estimate=args.body, margin=args.margin, fresh=args.fresh,
                       refit=args.refit, refine_pose=args.refine_pose,
-                      n_passes=args.passes)
+                      n_passes=args.passes, refine_masks=args.refine_masks)
         report(runs, args, time.perf_counter() - t_all)  # after each prior: a long run keeps what it finished
     return 0
 

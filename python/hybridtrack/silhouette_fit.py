@@ -28,6 +28,7 @@ import numpy as np
 
 from .body import BodyDimensions
 from .errors import InputDataError
+from .mask_refine import _swap_legs
 from .overlay import model_silhouette
 
 #: The fitted factors, in the order the search visits them.
@@ -225,17 +226,6 @@ class PoseRefineConfig:
             raise InputDataError("PoseRefineConfig: steps must be radians in (0, 1)")
         if not (self.max_angle > 0 and self.max_translation > 0 and self.translation_mm > 0):
             raise InputDataError("PoseRefineConfig: max_angle, max_translation and translation_mm must be > 0")
-
-
-def _swap_legs(pose: np.ndarray) -> np.ndarray:
-    """The pose with the two legs' angles exchanged (the abduction and twist mirrored)."""
-    from .body import DOF_INDEX
-
-    out = pose.copy()
-    for a, sign in (("hip_rx", 1.0), ("hip_ry", -1.0), ("hip_rz", -1.0), ("knee_rx", 1.0)):
-        r, l = DOF_INDEX["r_" + a], DOF_INDEX["l_" + a]
-        out[r], out[l] = sign * pose[l], sign * pose[r]
-    return out
 
 
 def refine_poses_to_masks(poses, masks: list[dict], rig, body: BodyDimensions, limits=None,
