@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
-from hybridtrack.cameras import Camera, Rig
+from hybridtrack.cameras import Camera, Rig, load_qca
 from hybridtrack.errors import CalibrationError, InputDataError
 
 SEED = 20261213
@@ -337,6 +337,38 @@ def test_qca_reader_against_a_projection_worked_by_hand(tmp_path):
     np.testing.assert_allclose(side.project([[0.0, 0.0, 1000.0]])[0], [500.0, 400.0], atol=1e-9)
     # 100 mm right and 100 mm up at 3 m: (500 + 1500 / 30, 400 - 2000 / 30)
     np.testing.assert_allclose(side.project([[100.0, 0.0, 1100.0]])[0], [550.0, 400.0 - 2000.0 / 30.0], atol=1e-9)
+
+
+def test_qca_video_letterboxed_from_the_window_worked_by_hand(tmp_path):
+    # Pose2Sim's demo: two 1080 x 1920 videos hold the 1088 x 1920 window scaled by 1080 / 1088 with
+    # 7 black rows above and below. Here the "down" camera's 1000 x 800 window in a 900 x 800
+    # video: scaled by 0.9 to 900 x 720, 40 black rows above and below.
+    path = tmp_path / "Calib.qca.txt"
+    path.write_text(_QCA)
+    rig = load_qca(path, frame_sizes={"down": (900, 800), "side": (1000, 800)})
+    down, side = rig["down"], rig["side"]
+    assert down.size == (900, 800) and side.size == (1000, 800)
+    # u' = 0.9 (u + 0.5) - 0.5, v' = 0.9 (v + 0.5) - 0.5 + 40 on the window's K (fx 1500, (500, 400))
+    np.testing.assert_allclose(down.K, [[1350.0, 0.0, 449.95], [0.0, 1350.0, 399.95], [0.0, 0.0, 1.0]])
+    np.testing.assert_allclose(side.K, load_qca(path)["side"].K)  # the video is the window: unchanged
+    assert load_qca(path, frame_sizes={"side": (1000, 800)})["down"].size is None
+    u, v = load_qca(path)["down"].project([[100.0, 200.0, 0.0]])[0]
+    np.testing.assert_allclose(down.project([[100.0, 200.0, 0.0]])[0], [0.9 * (u + 0.5) - 0.5, 0.9 * (v + 0.5) - 0.5 + 40.0],
+                               atol=1e-9)
+    # The same with pixels: a blob drawn near (u, v) in the window, resized by cv2 and padded: its
+    # centroid moves as the mapping says (within 0.02 px).
+    win = np.zeros((800, 1000), np.float32)
+    yy, xx = np.mgrid[0:800, 0:1000]
+    win[(xx - u) ** 2 + (yy - v) ** 2 < 30.0 ** 2] = 1.0
+    small = cv2.resize(win, (900, 720), interpolation=cv2.INTER_AREA)
+    frame = np.zeros((800, 900), np.float32)
+    frame[40:760] = small
+    ys, xs = np.mgrid[0:800, 0:900]
+    centroid = [(xs * frame).sum() / frame.sum(), (ys * frame).sum() / frame.sum()]
+    cw = [(xx * win).sum() / win.sum(), (yy * win).sum() / win.sum()]
+    np.testing.assert_allclose(centroid, [0.9 * (cw[0] + 0.5) - 0.5, 0.9 * (cw[1] + 0.5) - 0.5 + 40.0], atol=0.02)
+    with pytest.raises(CalibrationError, match="'down'.*frame size"):
+        load_qca(path, frame_sizes={"down": (0, 800)})
 
 
 def test_qca_reader_errors_name_the_file_and_camera(tmp_path):

@@ -509,32 +509,62 @@ def _qca_float(node, key: str, where: str) -> float:
     return v
 
 
-def load_qca(path, names: list[str] | None = None) -> "Rig":
+def _qca_fit_window(K: np.ndarray, window: tuple[int, int], frame: tuple[int, int]) -> np.ndarray:
+    """``K (3, 3)`` of a ``window = (W, H)`` image for a ``frame = (w, h)`` video that holds the
+    window scaled uniformly to fit (``s = min(w / W, h / H)``, ``round(W s) x round(H s)``
+    pixels) and centred with black bars (``ffmpeg``'s scale + pad; what Pose2Sim's demo does).
+    Pixel centres map as ``u' = sx (u + 0.5) - 0.5 + ox`` (``sx = round(W s) / W``, ``ox`` the
+    left bar's width), likewise ``v'``."""
+    (W, H), (w, h) = window, frame
+    s = min(w / W, h / H)
+    sw, sh = int(round(W * s)), int(round(H * s))
+    ox, oy = (w - sw) // 2, (h - sh) // 2
+    sx, sy = sw / W, sh / H
+    out = np.array(K, dtype=float)
+    out[0, 0] *= sx
+    out[0, 1] *= sx
+    out[1, 1] *= sy
+    out[0, 2] = sx * (K[0, 2] + 0.5) - 0.5 + ox
+    out[1, 2] = sy * (K[1, 2] + 0.5) - 0.5 + oy
+    return out
+
+
+def load_qca(path, names: list[str] | None = None, frame_sizes: dict | None = None) -> "Rig":
     """Read a Qualisys Track Manager calibration export (``*.qca.txt``, XML): one ``<camera>`` per
     camera, named by its ``serial``; inactive cameras (``active="0"``) are skipped.
 
-    Units and conventions, as found in QTM's files (and checked on Pose2Sim's demo, whose person's
-    cap triangulates from its four views to a median of 15-35 px, the spread of a cap's
-    silhouette centroid seen from different sides; see ``bench/real_footage.py``):
+    Units and conventions, as found in QTM's files and checked on Pose2Sim's demo against its
+    own checkerboard images (``bench/check_qca.py``, ``bench/results/calib16.md``):
 
     * ``<intrinsic>`` in **sub-pixels, 64 per pixel**, on the whole sensor: ``fx =
       focalLengthU / 64``, ``fy = focalLengthV / 64``, ``cx = centerPointU / 64 - left``,
       ``cy = centerPointV / 64 - top`` where ``left``/``top`` are the ``<fov_video>`` window's
       first pixel (the video is that window of the sensor); ``skew / 64`` is ``K[0, 1]``.
       ``focallength`` (mm) is ignored. Integer pixel coordinates are pixel centres (the fov's
-      ``right="1087"`` is the last pixel's index of a 1088-pixel row); a half-pixel slip here
-      would be far below what the demo can show.
+      ``right="1087"`` is the last pixel's index of a 1088-pixel row). On the demo the focal
+      lengths agree with a checkerboard calibration of the same cameras within 0.1-1 %, and
+      with these intrinsics fixed the boards' corners reproject to 0.43-0.47 px RMS (1.06 px on
+      one camera with a blurred board).
     * ``<transform>``: ``x, y, z`` the camera's **centre in world millimetres**;
       ``r11 .. r33`` (row i, column j) a rotation ``M`` from the world into Qualisys's camera
       frame, which looks along **-z with y up**: ``X_cam = diag(1, -1, -1) M (X_world - C)`` in
-      OpenCV's frame, so ``R = diag(1, -1, -1) M`` and ``T = -R C``. (The other three readings,
+      OpenCV's frame, so ``R = diag(1, -1, -1) M`` and ``T = -R C`` (Pose2Sim's converter
+      composes the same: transpose, invert, half turn about x). (The other three readings,
       ``M^T`` or without the half turn, put the triangulated cap 10-40 m away or behind cameras.)
     * Distortion: Brown-Conrady on normalised coordinates, ``radialDistortion1..3`` = OpenCV's
-      ``k1, k2, k3`` and ``tangentalDistortion1, 2`` (QTM's spelling) = ``p1, p2`` (Pose2Sim
-      reads them the same way). On the demo the distortion moves the cap's reprojection by
-      under 1 px, so its sign conventions are taken from QTM and Pose2Sim, not measured.
-    * ``size``: left ``None`` (the sequence's frames give it): the demo's fov windows say 1088 x
-      1920 while two of its four videos are 1080 wide, so the window is not the video's size.
+      ``k1, k2, k3`` and ``tangentalDistortion1, 2`` (QTM's spelling) = ``p1, p2``, **as
+      written**. (Pose2Sim 0.10.49 divides them by 64 too; a free checkerboard calibration of
+      the demo's cameras finds ``k1`` -0.03 to -0.06 and ``k2`` 0.10-0.19, the file's -0.047 and
+      0.135-0.140 unscaled, not ~0.001.) It moves the demo's image corners by ~7 px.
+    * ``size``: without ``frame_sizes``, ``None`` (the sequence's frames give it) and ``K`` that
+      of the fov window. ``frame_sizes`` (camera name -> ``(width, height)`` of its video)
+      sets ``size``; a video whose size is not the window's is taken to hold the window
+      **scaled to fit and centred with black bars**, and ``K`` is mapped to it
+      (:func:`_qca_fit_window`). On the demo, cam01 and cam02's videos are 1080 x 1920 while the
+      window (and the same cameras' 1088 x 1920 extrinsics images) are 1088 x 1920: registered
+      on the static scene, the video is the image scaled by 1080 / 1088 on both axes with 7
+      black rows at the top and at the bottom (not a crop); reading them with the window's ``K``
+      misplaces points by up to 7-8 px at the frame's edges.
     """
     import xml.etree.ElementTree as ET
 
@@ -570,11 +600,27 @@ def load_qca(path, names: list[str] | None = None) -> "Rig":
         K = np.array([[f["focalLengthU"] / QCA_SUBPIXELS, skew / QCA_SUBPIXELS, f["centerPointU"] / QCA_SUBPIXELS - left],
                       [0.0, f["focalLengthV"] / QCA_SUBPIXELS, f["centerPointV"] / QCA_SUBPIXELS - top],
                       [0.0, 0.0, 1.0]])
+        size = None
+        if frame_sizes is not None and name in frame_sizes:
+            try:
+                w, h = (int(v) for v in frame_sizes[name])
+            except (TypeError, ValueError):
+                raise CalibrationError(f"{where}: frame size must be (width, height), got {frame_sizes[name]!r}") from None
+            if w <= 0 or h <= 0:
+                raise CalibrationError(f"{where}: frame size must be positive, got {frame_sizes[name]!r}")
+            size = (w, h)
+            if fov is not None:
+                window = (int(round(_qca_float(fov, "right", where) - left)) + 1,
+                          int(round(_qca_float(fov, "bottom", where) - top)) + 1)
+                if min(window) <= 0:
+                    raise CalibrationError(f"{where}: <fov_video> window {window[0]}x{window[1]} is empty")
+                if window != size:
+                    K = _qca_fit_window(K, window, size)
         M = np.array([[_qca_float(tr, f"r{i}{j}", where) for j in (1, 2, 3)] for i in (1, 2, 3)])
         C = np.array([_qca_float(tr, axis, where) for axis in "xyz"])
         R = check_rotation(_QCA_TO_OPENCV @ M, where, tol=1e-5)
         dist = [f["radialDistortion1"], f["radialDistortion2"], f["tangentalDistortion1"], f["tangentalDistortion2"], k3]
-        cams.append(Camera(name, K=K, dist=dist, R=R, T=-R @ C))
+        cams.append(Camera(name, K=K, dist=dist, R=R, T=-R @ C, size=size))
     if not cams:
         raise CalibrationError(f"{path}: every camera is inactive (active=\"0\")")
     rig = Rig(tuple(cams))
