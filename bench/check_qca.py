@@ -29,7 +29,8 @@ git-ignored, never into the repository):
    px) and the visual hull's point count, every 5th frame. ``--quick``: frames 0-49, masks on every
    10th.
 
-Writes ``<out>.md`` and ``<out>.json``.
+Writes ``<out>.md`` and ``<out>.json``; a hand-written section of ``<out>.md`` from ``## What this
+shows`` on is kept when the file is written again.
 """
 
 from __future__ import annotations
@@ -210,14 +211,16 @@ def calibration_free_masks(take: _Take, frames) -> dict:
 
 
 def cap_contours(take: _Take) -> dict:
-    """``{(frame, camera): (n, 2)}``: the outline of the cyan cap (the largest blob of
-    ``real_footage.cap_triangulation``'s colour range, at least 600 full-resolution pixels) in
-    full-resolution pixel coordinates, every frame the take holds."""
+    """``{(frame, camera): (n, 2)}``: the outline of the cyan cap (the largest blob in HSV
+    82-100 / 90-255 / 45-255, wider than ``real_footage.cap_triangulation``'s so that the cap's
+    shaded side is in: with the narrower range cam03's outline misses it, and its tangency
+    errors against the others are 13-28 px instead of 14-22) of at least 600 full-resolution
+    pixels, in full-resolution pixel coordinates, every frame the take holds."""
     out = {}
     s = take.scale
     for f in range(take.n_frames):
         for n in take.rig.names:
-            m = cv2.inRange(cv2.cvtColor(take.frames[n][f], cv2.COLOR_BGR2HSV), (80, 120, 100), (100, 255, 255))
+            m = cv2.inRange(cv2.cvtColor(take.frames[n][f], cv2.COLOR_BGR2HSV), (82, 90, 45), (100, 255, 255))
             k, lab, st, _ = cv2.connectedComponentsWithStats(m)
             if k < 2:
                 continue
@@ -233,7 +236,7 @@ def _skew(t: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -t[2], t[1]], [t[2], 0.0, -t[0]], [-t[1], t[0], 0.0]])
 
 
-def epipolar_tangency(rig, contours: dict) -> dict:
+def epipolar_tangency(rig, contours: dict, frames=None) -> dict:
     """The cap's epipolar tangency error: for each ordered pair of views (i, j) and frame, the two
     epipolar lines of view i tangent to the cap's outline, carried into view j (``x_j^T E x_i = 0``
     on undistorted normalised points), against view j's own tangent points: their distance in
@@ -241,7 +244,7 @@ def epipolar_tangency(rig, contours: dict) -> dict:
     object under a true calibration give 0 (the tangent points are the same frontier points, unlike
     a centroid, which moves with the viewpoint). ``{"i>j": [distances]}``."""
     out = {}
-    frames = sorted({f for f, _ in contours})
+    frames = sorted({f for f, _ in contours}) if frames is None else frames
     for i, j in ((a, b) for a in rig.names for b in rig.names if a != b):
         ci, cj = rig[i], rig[j]
         r_ij = cj.R @ ci.R.T
@@ -267,13 +270,47 @@ def epipolar_tangency(rig, contours: dict) -> dict:
     return out
 
 
-def multiview_effect(take: _Take, rigs: dict, frames) -> dict:
+def _with_principal_point(rig, name: str, d):
+    from dataclasses import replace
+
+    from hybridtrack.cameras import Rig
+
+    out = []
+    for c in rig:
+        if c.name == name:
+            K = c.K.copy()
+            K[0, 2] += d[0]
+            K[1, 2] += d[1]
+            c = replace(c, K=K)
+        out.append(c)
+    return Rig(tuple(out))
+
+
+def refit_principal_points(rig, contours: dict, fit_frames) -> dict:
+    """Per camera, the shift ``(du, dv)`` px of its principal point (the others as they are) that
+    minimises the median epipolar tangency error of the pairs it is in, on ``fit_frames``
+    (Nelder-Mead from 0, 10 px steps): a diagnostic of which camera disagrees with the rest."""
+    from scipy.optimize import minimize
+
+    out = {}
+    for c in rig:
+        def cost(d, name=c.name):
+            t = epipolar_tangency(_with_principal_point(rig, name, d), contours, fit_frames)
+            return float(np.median(np.concatenate([v for k, v in t.items() if name in k.split(">") and v])))
+
+        x0 = np.zeros(2)
+        r = minimize(cost, x0, method="Nelder-Mead",
+                     options=dict(xatol=0.1, fatol=0.01, maxfev=200, initial_simplex=np.vstack([x0, x0 + 10 * np.eye(2)])))
+        out[c.name] = {"shift_px": [float(v) for v in r.x], "fit_median_px": float(r.fun), "start_median_px": cost(x0)}
+    return out
+
+
+def multiview_effect(take: _Take, rigs: dict, frames, contours: dict, held_out) -> dict:
     from hybridtrack.consistency import ConsistencyConfig, MultiViewConsistency
     from hybridtrack.hull import HullConfig, visual_hull
     from real_footage import cap_triangulation
 
     masks = calibration_free_masks(take, frames)
-    contours = cap_contours(take)
     settings = {"bench (25 mm, 8 px at 480 px)": dict(voxel_mm=25.0, scale=0.25, slack_px=8),
                 "fine (15 mm, 2 px at 960 px)": dict(voxel_mm=15.0, scale=0.5, slack_px=2)}
     out = {}
@@ -282,7 +319,7 @@ def multiview_effect(take: _Take, rigs: dict, frames) -> dict:
         cap = cap_triangulation(take.with_rig(small), range(take.n_frames))
         # in full-resolution pixels (the centroids are found at the take's scale)
         row = {"cap": {k: (v if k == "frames" else [e / take.scale for e in v]) for k, v in cap.items()}}
-        tang = epipolar_tangency(rig, contours)
+        tang = epipolar_tangency(rig, contours, held_out)
         row["tangency_pairs"] = {k: float(np.median(v)) for k, v in tang.items() if v}
         row["tangency"] = {n: float(np.median(sum((v for k, v in tang.items() if k.endswith(">" + n)), [])))
                            for n in rig.names}
@@ -319,8 +356,15 @@ def report(res: dict, out: Path) -> None:
         L.append(f"| {n} | {g['video_size'][0]}x{g['video_size'][1]} | {g['ext_size'][0]}x{g['ext_size'][1]} | {g['inliers']}/{g['matches']} "
                  f"| {g['ext_x_from_video'][0]:.4f} x {g['ext_x_from_video'][1]:+.2f} | {g['ext_y_from_video'][0]:.4f} y {g['ext_y_from_video'][1]:+.2f} "
                  f"| {g['residual_px']:.2f} | {g['dark_rows_top']} / {g['dark_rows_bottom']} |")
-    L += ["", "## 3. Multi-view effect (masks independent of the calibration: background estimated from the take, half resolution)", "",
-          f"Mask frames: {res['mask_frames']}.", "",
+    L += ["", "## 3. Principal points refitted to the cap's epipolar tangency (diagnostic)", "",
+          f"Fitted on frames {res['fit_frames'][0]}-{res['fit_frames'][1]}, one camera at a time (the others as read, "
+          "letterboxed): the shift that minimises the median tangency error of the pairs the camera is in.", "",
+          "| camera | shift du dv px | median px before / after the shift (fit frames) |", "|---|---|---|"]
+    for n, r in res["principal_point_refit"].items():
+        L.append(f"| {n} | {r['shift_px'][0]:+.1f} {r['shift_px'][1]:+.1f} | {r['start_median_px']:.1f} / {r['fit_median_px']:.1f} |")
+    L += ["", "## 4. Multi-view effect (masks independent of the calibration: background estimated from the take, half resolution)", "",
+          f"Mask frames: {res['mask_frames']}. The cap's epipolar tangency on the held-out frames "
+          f"{res['held_out_frames'][0]}-{res['held_out_frames'][1]}; its centroid's reprojection on every frame where all four views see it.", "",
           "| rig | cap's epipolar tangency, median px, cam01-04 | cap centroid reprojection median / p90 px cam01-04 (frames) | masks' agreement, bench setting | masks' agreement, fine | hull points (mean) |",
           "|---|---|---|---|---|---|"]
     for label, r in res["multiview"].items():
@@ -330,12 +374,17 @@ def report(res: dict, out: Path) -> None:
         b = " ".join(f"{v:.3f}" for v in r["fine (15 mm, 2 px at 960 px)"].values())
         t = " ".join(f"{v:.1f}" for v in r["tangency"].values())
         L.append(f"| {label} | {t} | {capt} | {a} | {b} | {np.mean(r['hull_points']):.0f} |")
-    L += ["", "The cap's epipolar tangency per ordered pair of views (median px; `i>j`: i's tangents carried into j):", "",
+    L += ["", "The cap's epipolar tangency per ordered pair of views (median px, held-out frames; `i>j`: i's tangents carried into j):", "",
           "| rig | " + " | ".join(res["multiview"][next(iter(res["multiview"]))]["tangency_pairs"]) + " |",
           "|---|" + "---|" * len(res["multiview"][next(iter(res["multiview"]))]["tangency_pairs"])]
     for label, r in res["multiview"].items():
         L.append(f"| {label} | " + " | ".join(f"{v:.1f}" for v in r["tangency_pairs"].values()) + " |")
-    out.with_suffix(".md").write_text("\n".join(L) + "\n")
+    # the hand-written part (what the figures mean) is kept when the file is written again
+    md = out.with_suffix(".md")
+    keep = ""
+    if md.is_file() and "\n## What this shows" in md.read_text():
+        keep = "\n## What this shows" + md.read_text().split("\n## What this shows", 1)[1]
+    md.write_text("\n".join(L) + "\n" + keep)
 
 
 def main(argv=None) -> int:
@@ -361,8 +410,20 @@ def main(argv=None) -> int:
     res["mask_frames"] = frames
     # before: the window's K on every video (sizes from the frames, as the sequence fills them in)
     before = type(window)(tuple(c.with_size(sizes[c.name]) for c in window))
-    res["multiview"] = multiview_effect(take, {"before: the window's K": before, "after: K mapped to the letterboxed frames": letterboxed},
-                                        frames)
+    contours = cap_contours(take)
+    # the principal-point diagnostic is fitted on the first half of the take, judged on the second
+    half = take.n_frames // 2
+    fit_frames, held_out = list(range(half)), list(range(half, take.n_frames))
+    res["principal_point_refit"] = refit_principal_points(letterboxed, contours, fit_frames)
+    res["fit_frames"], res["held_out_frames"] = [0, half - 1], [half, take.n_frames - 1]
+    # the camera whose shift helps most on the fit frames
+    worst = max(res["principal_point_refit"].items(), key=lambda kv: kv[1]["start_median_px"] - kv[1]["fit_median_px"])
+    refit = _with_principal_point(letterboxed, worst[0], worst[1]["shift_px"])
+    res["refit_camera"] = worst[0]
+    rigs = {"before: the window's K": before, "after: K mapped to the letterboxed frames": letterboxed,
+            f"before + {worst[0]}'s principal point shifted as refitted": _with_principal_point(before, worst[0], worst[1]["shift_px"]),
+            f"after + {worst[0]}'s principal point refitted (diagnostic)": refit}
+    res["multiview"] = multiview_effect(take, rigs, frames, contours, held_out)
     res["seconds"] = time.perf_counter() - t0
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.with_suffix(".json").write_text(json.dumps(res, indent=1, default=float))

@@ -565,6 +565,10 @@ def load_qca(path, names: list[str] | None = None, frame_sizes: dict | None = No
       on the static scene, the video is the image scaled by 1080 / 1088 on both axes with 7
       black rows at the top and at the bottom (not a crop); reading them with the window's ``K``
       misplaces points by up to 7-8 px at the frame's edges.
+
+    The demo's file itself is not consistent everywhere: the cap's epipolar tangency puts cam03
+    15-24 px off the other three views (they agree to 3-11 px), mended by shifting its principal
+    point by about (+22, +19) px; that is the file's, not the reading's, and is not applied here.
     """
     import xml.etree.ElementTree as ET
 
