@@ -18,16 +18,19 @@ git-ignored, never into the repository):
    each video's first frame registered to the same camera's ``calibration/extrinsics/camXX_ext.png``
    (SIFT matches on the static scene, RANSAC affine): scale and offset per axis, and the dark rows at
    the frame's top and bottom (letterbox bars).
-3. **Multi-view effect** of reading the 1080-wide videos with the window's ``K`` (before) or with
-   ``K`` mapped to the letterboxed frame (``load_qca(..., frame_sizes=...)``, after): the cyan cap's
-   epipolar tangency error (:func:`epipolar_tangency`, every frame, half resolution; the gauge that
-   a viewpoint cannot bias), its centroid triangulated and reprojected (``bench/real_footage.py``'s
-   ``cap_triangulation``), and on masks that do not depend on the calibration (the background estimated from the
-   take, ``hybridtrack.background.fit_from_take``, then subtraction, half resolution, every 10th
-   frame) the masks' multi-view agreement (``MultiViewConsistency.reprojection_iou``, the real
-   footage bench's setting: 25 mm voxels, 8 px slack at 480 px; and a fine one: 15 mm, 2 px at 960
-   px) and the visual hull's point count, every 5th frame. ``--quick``: frames 0-49, masks on every
-   10th.
+3. **Which camera disagrees** (a diagnostic): per camera, the principal-point shift that minimises
+   the cyan cap's epipolar tangency error (:func:`epipolar_tangency`: frontier points, which on
+   exact silhouettes a viewpoint cannot bias, unlike a centroid) of the pairs it is in, fitted on the take's first half.
+4. **Multi-view effect** of reading the 1080-wide videos with the window's ``K`` (before) or with
+   ``K`` mapped to the letterboxed frame (``load_qca(..., frame_sizes=...)``, after), and of the
+   diagnostic's shift of the camera it helps most: the cap's epipolar tangency on the take's
+   second half (held out from the fit), its centroid triangulated and reprojected
+   (``bench/real_footage.py``'s ``cap_triangulation``), and on masks that do not depend on the
+   calibration (the background estimated from the take, ``hybridtrack.background.fit_from_take``,
+   then subtraction; every 5th frame) the masks' multi-view agreement
+   (``MultiViewConsistency.reprojection_iou``, the real-footage bench's setting: 25 mm voxels, 8 px
+   slack at 480 px; and a fine one: 15 mm, 2 px at 960 px) and the visual hull's point count. All
+   at half resolution. ``--quick``: frames 0-49 (fit 0-24, held out 25-49), masks every 10th.
 
 Writes ``<out>.md`` and ``<out>.json``; a hand-written section of ``<out>.md`` from ``## What this
 shows`` on is kept when the file is written again.
@@ -36,8 +39,8 @@ shows`` on is kept when the file is written again.
 from __future__ import annotations
 
 import argparse
-import glob
 import json
+import shutil
 import subprocess
 import sys
 import time
@@ -73,6 +76,8 @@ def fetch(cache: Path) -> Path:
         for member in z.namelist():
             if member.startswith(DEMO + "calibration/") or member.startswith(DEMO + "videos/") or member == DEMO + "Config.toml":
                 z.extract(member, cache / "_wheel")
+    if demo.exists():  # a partial extraction
+        shutil.rmtree(demo)
     (cache / "_wheel" / DEMO).rename(demo)
     return demo
 
@@ -391,7 +396,7 @@ def main(argv=None) -> int:
     from hybridtrack.cameras import load_qca
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--quick", action="store_true", help="masks on frames 0-49 only")
+    ap.add_argument("--quick", action="store_true", help="frames 0-49 only (about 1.5 min)")
     ap.add_argument("--cache", type=Path, default=ROOT / "bench" / "work" / "check_qca")
     ap.add_argument("--out", type=Path, default=ROOT / "bench" / "results" / "calib16")
     args = ap.parse_args(argv)
@@ -402,8 +407,8 @@ def main(argv=None) -> int:
     sizes = {n: tuple(_first_frame(demo / "videos" / f"{n}.mp4").shape[1::-1]) for n in CAMERAS}
     letterboxed = load_qca(qca, frame_sizes=sizes)
     res = {"quick": args.quick, "intrinsics": check_intrinsics(demo, window), "geometry": check_geometry(demo)}
-    print(json.dumps({n: {k: round(v, 2) if isinstance(v, float) else v for k, v in r["qca"].items() if "rms" in k}
-                      for n, r in res["intrinsics"].items()}), flush=True)
+    print("[check_qca] boards' RMS px with the qca's intrinsics: "
+          + ", ".join(f"{n} {r['qca']['rms_px']:.2f}" for n, r in res["intrinsics"].items()), flush=True)
     n = 50 if args.quick else 100
     take = _Take(demo, letterboxed, n, scale=0.5)
     frames = list(range(0, take.n_frames, 10 if args.quick else 5))
