@@ -388,3 +388,21 @@ def test_qca_reader_errors_name_the_file_and_camera(tmp_path):
     bad.write_text("<other/>")
     with pytest.raises(CalibrationError, match="not a Qualisys calibration"):
         Rig.load(bad)
+
+
+def test_a_sequence_maps_a_qca_window_to_its_frames(tmp_path):
+    # Sequence.open reads the frames' sizes and gives them to load_qca: the "down" camera's frames
+    # are 900 x 800 (its 1000 x 800 window scaled and letterboxed), "side"'s are its window.
+    from hybridtrack.sequence import Sequence
+
+    (tmp_path / "Calib.qca.txt").write_text(_QCA)
+    for name, (w, h) in {"down": (900, 800), "side": (1000, 800)}.items():
+        (tmp_path / "images" / name).mkdir(parents=True)
+        cv2.imwrite(str(tmp_path / "images" / name / "000000.png"), np.zeros((h, w, 3), np.uint8))
+    seq = Sequence.open(tmp_path)
+    want = load_qca(tmp_path / "Calib.qca.txt", frame_sizes={"down": (900, 800), "side": (1000, 800)})
+    for name in ("down", "side"):
+        np.testing.assert_array_equal(seq.rig[name].K, want[name].K)
+        assert seq.rig[name].size == want[name].size
+    assert seq.rig["down"].K[0, 0] == 1350.0 and seq.rig["side"].K[0, 0] == 1500.0
+    assert Sequence.open(tmp_path, cameras=["side"]).rig.names == ("side",)

@@ -720,16 +720,19 @@ class Rig:
         return cls(tuple(cams))
 
     @classmethod
-    def load(cls, folder, names: list[str] | None = None) -> "Rig":
+    def load(cls, folder, names: list[str] | None = None, frame_sizes: dict | None = None) -> "Rig":
         """Read a calibration: ``folder/intri.yml`` + ``extri.yml`` (EasyMocap), else a
         ``Calib.toml`` / ``calibration.toml`` in ``folder`` (Pose2Sim / anipose), else a Qualisys
         ``*.qca.txt``. ``folder`` may also be the path of a ``.toml`` or ``.qca.txt`` file.
-        ``names`` picks (and orders) a subset of cameras."""
+        ``names`` picks (and orders) a subset of cameras. ``frame_sizes`` (camera name ->
+        ``(width, height)`` of its frames) reaches :func:`load_qca` only, whose intrinsics are
+        those of a sensor window that the video may have scaled; the other formats state their
+        image size and ignore it."""
         p = Path(folder)
         if p.is_file() and p.suffix.lower() == ".toml":
             return load_toml(p, names)
         if p.is_file() and p.name.lower().endswith(".qca.txt"):
-            return load_qca(p, names)
+            return load_qca(p, names, frame_sizes)
         if not p.is_dir():
             raise CalibrationError(f"{p}: calibration folder not found")
         if (p / "intri.yml").exists() or (p / "extri.yml").exists():
@@ -739,7 +742,7 @@ class Rig:
             return load_toml(tomls[0], names)
         qcas = sorted(q for q in p.iterdir() if q.is_file() and q.name.lower().endswith(".qca.txt"))
         if qcas:
-            return load_qca(qcas[0], names)
+            return load_qca(qcas[0], names, frame_sizes)
         raise CalibrationError(f"{p}: no calibration found (expected intri.yml + extri.yml, Calib.toml or *.qca.txt)")
 
     def save(self, folder) -> None:
