@@ -237,58 +237,8 @@ def cap_contours(take: _Take) -> dict:
     return out
 
 
-def _skew(t: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -t[2], t[1]], [t[2], 0.0, -t[0]], [-t[1], t[0], 0.0]])
-
-
-def epipolar_tangency(rig, contours: dict, frames=None) -> dict:
-    """The cap's epipolar tangency error: for each ordered pair of views (i, j) and frame, the two
-    epipolar lines of view i tangent to the cap's outline, carried into view j (``x_j^T E x_i = 0``
-    on undistorted normalised points), against view j's own tangent points: their distance in
-    full-resolution pixels (``fx`` of j times the normalised distance). Exact silhouettes of one
-    object under a true calibration give 0 (the tangent points are the same frontier points, unlike
-    a centroid, which moves with the viewpoint). ``{"i>j": [distances]}``."""
-    out = {}
-    frames = sorted({f for f, _ in contours}) if frames is None else frames
-    for i, j in ((a, b) for a in rig.names for b in rig.names if a != b):
-        ci, cj = rig[i], rig[j]
-        r_ij = cj.R @ ci.R.T
-        E = _skew(cj.T - r_ij @ ci.T) @ r_ij
-        e_j = cj.R @ ci.center + cj.T  # the epipole in view j (homogeneous, normalised)
-        ds = []
-        for f in frames:
-            if (f, i) not in contours or (f, j) not in contours:
-                continue
-            xi = np.c_[ci.pixels_to_normalized(contours[(f, i)]), np.ones(len(contours[(f, i)]))]
-            xj = np.c_[cj.pixels_to_normalized(contours[(f, j)]), np.ones(len(contours[(f, j)]))]
-            li, lj = xi @ E.T, np.cross(e_j[None], xj)  # lines through e_j: from i's outline, through j's
-
-            def angle(lines):
-                return np.arctan2(-lines[:, 0], lines[:, 1])
-
-            ref = angle(np.cross(e_j, xj.mean(0))[None])[0]
-            ai, aj = ((angle(x) - ref + np.pi / 2) % np.pi - np.pi / 2 for x in (li, lj))
-            for pick in (np.argmin, np.argmax):
-                line = li[pick(ai)]
-                ds.append(float(abs(line @ xj[pick(aj)]) / np.hypot(line[0], line[1]) * cj.K[0, 0]))
-        out[f"{i}>{j}"] = ds
-    return out
-
-
-def _with_principal_point(rig, name: str, d):
-    from dataclasses import replace
-
-    from hybridtrack.cameras import Rig
-
-    out = []
-    for c in rig:
-        if c.name == name:
-            K = c.K.copy()
-            K[0, 2] += d[0]
-            K[1, 2] += d[1]
-            c = replace(c, K=K)
-        out.append(c)
-    return Rig(tuple(out))
+from hybridtrack.calibration_check import epipolar_tangency  # noqa: E402  (the library's)
+from hybridtrack.calibration_check import shift_principal_point as _with_principal_point  # noqa: E402
 
 
 def refit_principal_points(rig, contours: dict, fit_frames) -> dict:

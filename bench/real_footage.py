@@ -496,6 +496,23 @@ def _frames(text: str) -> tuple[int, int]:
         raise argparse.ArgumentTypeError(f"--frames wants A:B, got {text!r}") from None
 
 
+def shifted_principal_points(rig, specs: list[str]):
+    """``rig`` with each ``"CAM:DU,DV"`` camera's principal point moved by ``(DU, DV)`` px (a
+    diagnostic of a calibration file's error: ``hybridtrack.calibration_check``'s refit)."""
+    from hybridtrack.calibration_check import shift_principal_point
+
+    for spec in specs:
+        try:
+            name, rest = spec.split(":")
+            du, dv = (float(v) for v in rest.split(","))
+        except ValueError:
+            raise SystemExit(f"--principal-point {spec!r}: expected CAM:DU,DV (e.g. cam03:22.0,18.6)") from None
+        if name not in rig.names:
+            raise SystemExit(f"--principal-point {spec!r}: no camera {name!r} (the rig has {', '.join(rig.names)})")
+        rig = shift_principal_point(rig, name, (du, dv))
+    return rig
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true",
@@ -523,6 +540,9 @@ def main(argv=None) -> int:
     ap.add_argument("--refine-masks", choices=("off", "on"), default="off",
                     help="the later passes' tracker refines each frame's estimate to the masks in the loop "
                          "(hybridtrack.mask_refine.refine_to_masks, fed back into the filter); the first pass never")
+    ap.add_argument("--principal-point", action="append", default=[], metavar="CAM:DU,DV",
+                    help="a diagnostic: shift CAM's principal point by (DU, DV) full-resolution px before tracking "
+                         "(bench/check_qca.py's refit, e.g. cam03:22.0,18.6); repeatable")
     ap.add_argument("--fresh", action="store_true", help="compute the first pass again (not from the work folder)")
     ap.add_argument("--tag", default="", help="a suffix for the results' file names (a variant's run)")
     ap.add_argument("--cache", type=Path, default=ROOT / "bench" / "work" / "real_footage",
@@ -540,7 +560,11 @@ def main(argv=None) -> int:
     work = args.cache / "work"
     t_all = time.perf_counter()
     t0 = time.perf_counter()
-    take = CachedTake(Sequence.open(seq_dir), args.scale, work)
+    seq = Sequence.open(seq_dir)
+    if args.principal_point:
+        seq.rig = shifted_principal_points(seq.rig, args.principal_point)
+        args.fresh = True  # the cached first pass was made with the file's calibration
+    take = CachedTake(seq, args.scale, work)
     print(f"[real] take at x{args.scale:g} ready in {time.perf_counter() - t0:.1f} s", flush=True)
     runs = {}
     for p in priors:

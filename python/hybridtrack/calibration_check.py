@@ -1,0 +1,170 @@
+"""A rig's calibration checked against the person's silhouettes: epipolar tangency.
+
+For two views ``i`` and ``j`` of one object, the two epipolar lines of view ``i`` tangent to
+its outline carry, into view ``j``, the lines through ``j``'s epipole that must be tangent to
+``j``'s outline too (the tangent points are images of the same *frontier points*; Sinha and
+Pollefeys, "Camera network calibration from dynamic silhouettes", CVPR 2004). Under a true
+calibration and exact silhouettes the distance between the carried line and ``j``'s own tangent
+point is 0; a camera whose intrinsics or pose are off shows a larger error in every pair it is in.
+Unlike a centroid, which moves with the viewpoint, it needs no feature matched across views: the
+silhouettes the tracker uses are enough, so it works on any take.
+
+:func:`outline_contours` takes masks to outlines; :func:`epipolar_tangency` gives the errors
+per ordered pair; :func:`check_calibration` reports, per camera, the median error of its pairs
+and the principal-point shift (px) that would lower it most (a camera with a wrong file, or a
+video cut or scaled from the calibrated sensor window, stands out). The shift is a diagnostic,
+fitted on some frames and judged on others; nothing here changes the rig unless the caller
+applies :func:`shift_principal_point`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import cv2
+import numpy as np
+
+from .cameras import Rig
+from .errors import InputDataError
+
+
+def outline_contours(masks: dict, scale: float = 1.0, min_area_px: float = 2000.0) -> dict:
+    """``{(frame, camera): (n, 2)}`` outlines of the largest blob of each mask in ``masks``
+    (``{frame: {camera: (h, w) mask}}``, non-zero = person) in full-resolution pixel coordinates
+    when the masks are at ``scale`` of it (pixel centres: ``u = (u' + 0.5) / scale - 0.5``); a
+    blob under ``min_area_px`` full-resolution pixels, or an empty mask, gives no outline."""
+    if not scale > 0:
+        raise InputDataError(f"outline_contours: scale must be > 0, got {scale!r}")
+    out = {}
+    for f, views in masks.items():
+        for name, m in views.items():
+            m8 = (np.asarray(m) > 0).astype(np.uint8)
+            if m8.ndim != 2:
+                raise InputDataError(f"outline_contours: frame {f}, camera {name!r}: a mask must be 2-D, got {m8.shape}")
+            k, lab, st, _ = cv2.connectedComponentsWithStats(m8)
+            if k < 2:
+                continue
+            b = 1 + int(np.argmax(st[1:, cv2.CC_STAT_AREA]))
+            if st[b, cv2.CC_STAT_AREA] < min_area_px * scale * scale:
+                continue
+            cs, _ = cv2.findContours((lab == b).astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+            out[(int(f), str(name))] = (max(cs, key=len).reshape(-1, 2).astype(float) + 0.5) / scale - 0.5
+    return out
+
+
+def _skew(t: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -t[2], t[1]], [t[2], 0.0, -t[0]], [-t[1], t[0], 0.0]])
+
+
+def _angle(lines: np.ndarray) -> np.ndarray:
+    """The direction angle of image lines ``(..., 3)`` (a, b, c: a u + b v + c = 0)."""
+    return np.arctan2(-lines[..., 0], lines[..., 1])
+
+
+def epipolar_tangency(rig: Rig, contours: dict, frames=None) -> dict:
+    """``{"i>j": [px, ...]}``: for each ordered pair of views and each frame both outline, the two
+    epipolar lines of view ``i`` tangent to its outline, carried into view ``j`` (``x_j^T E x_i =
+    0`` on undistorted normalised points), against view ``j``'s own tangent points: their distance
+    in ``j``'s pixels (``fx`` of ``j`` times the normalised distance). ``frames``: the frames to
+    use (default every frame in ``contours``)."""
+    out = {}
+    frames = sorted({f for f, _ in contours}) if frames is None else list(frames)
+    for i, j in ((a, b) for a in rig.names for b in rig.names if a != b):
+        ci, cj = rig[i], rig[j]
+        r_ij = cj.R @ ci.R.T
+        E = _skew(cj.T - r_ij @ ci.T) @ r_ij
+        e_j = cj.R @ ci.center + cj.T  # view i's centre in j's camera frame: the epipole
+        ds = []
+        for f in frames:
+            if (f, i) not in contours or (f, j) not in contours:
+                continue
+            xi = np.c_[ci.pixels_to_normalized(contours[(f, i)]), np.ones(len(contours[(f, i)]))]
+            xj = np.c_[cj.pixels_to_normalized(contours[(f, j)]), np.ones(len(contours[(f, j)]))]
+            li, lj = xi @ E.T, np.cross(e_j[None], xj)  # lines through e_j: from i's outline, through j's
+            ref = _angle(np.cross(e_j, xj.mean(0)))
+            ai, aj = ((_angle(x) - ref + np.pi / 2) % np.pi - np.pi / 2 for x in (li, lj))
+            for pick in (np.argmin, np.argmax):
+                line = li[pick(ai)]
+                ds.append(float(abs(line @ xj[pick(aj)]) / np.hypot(line[0], line[1]) * cj.K[0, 0]))
+        out[f"{i}>{j}"] = ds
+    return out
+
+
+def shift_principal_point(rig: Rig, name: str, shift) -> Rig:
+    """``rig`` with camera ``name``'s principal point moved by ``shift = (du, dv)`` px."""
+    if name not in rig.names:
+        raise InputDataError(f"shift_principal_point: no camera {name!r} (the rig has {', '.join(rig.names)})")
+    cams = []
+    for c in rig:
+        if c.name == name:
+            K = c.K.copy()
+            K[0, 2] += float(shift[0])
+            K[1, 2] += float(shift[1])
+            c = replace(c, K=K)
+        cams.append(c)
+    return Rig(tuple(cams))
+
+
+def _camera_median(rig: Rig, name: str, contours: dict, frames) -> float:
+    t = epipolar_tangency(rig, contours, frames)
+    v = [d for k, ds in t.items() if name in k.split(">") for d in ds]
+    return float(np.median(v)) if v else float("nan")
+
+
+@dataclass(frozen=True)
+class CameraCheck:
+    """One camera's epipolar tangency (median px over its pairs) on the fit and held-out frames,
+    as calibrated and with the principal point moved by ``shift`` (the fit's best)."""
+
+    name: str
+    median_px: float
+    shift_px: tuple[float, float]
+    median_fit_shifted_px: float
+    held_out_px: float
+    held_out_shifted_px: float
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "median_px": self.median_px, "shift_px": list(self.shift_px),
+                "median_fit_shifted_px": self.median_fit_shifted_px, "held_out_px": self.held_out_px,
+                "held_out_shifted_px": self.held_out_shifted_px}
+
+
+def check_calibration(rig: Rig, contours: dict, fit_frames=None, held_out_frames=None) -> list[CameraCheck]:
+    """Per camera (the others as calibrated): the median epipolar tangency of its pairs, and the
+    principal-point shift (px; Nelder-Mead from 0, 10 px first steps) that minimises it on
+    ``fit_frames``, with the median it gives on ``held_out_frames`` before and after. Default:
+    the first half of the frames in ``contours`` fit, the second half is held out."""
+    from scipy.optimize import minimize
+
+    frames = sorted({f for f, _ in contours})
+    if len(frames) < 2:
+        raise InputDataError(f"check_calibration: needs outlines on at least 2 frames, got {len(frames)}")
+    if fit_frames is None or held_out_frames is None:
+        half = len(frames) // 2
+        fit_frames, held_out_frames = frames[:half], frames[half:]
+    out = []
+    for c in rig:
+        def cost(d, name=c.name):
+            v = _camera_median(shift_principal_point(rig, name, d), name, contours, fit_frames)
+            return v if np.isfinite(v) else 1e9
+
+        x0 = np.zeros(2)
+        r = minimize(cost, x0, method="Nelder-Mead",
+                     options=dict(xatol=0.1, fatol=0.01, maxfev=200, initial_simplex=np.vstack([x0, x0 + 10 * np.eye(2)])))
+        shift = (float(r.x[0]), float(r.x[1]))
+        moved = shift_principal_point(rig, c.name, shift)
+        out.append(CameraCheck(c.name, _camera_median(rig, c.name, contours, fit_frames), shift, float(r.fun),
+                               _camera_median(rig, c.name, contours, held_out_frames),
+                               _camera_median(moved, c.name, contours, held_out_frames)))
+    return out
+
+
+def worst_camera(checks: list[CameraCheck], min_gain: float = 0.5, min_px: float = 8.0) -> CameraCheck | None:
+    """The camera whose fitted shift lowers its held-out error most, if that error is over
+    ``min_px`` and the shift removes at least ``min_gain`` of it; else None (the rig agrees)."""
+    best = max(checks, key=lambda c: c.held_out_px - c.held_out_shifted_px, default=None)
+    if best is None or not best.held_out_px > min_px or not best.held_out_shifted_px <= (1 - min_gain) * best.held_out_px:
+        return None
+    return best
+
+
+__all__ = ["CameraCheck", "check_calibration", "epipolar_tangency", "outline_contours", "shift_principal_point", "worst_camera"]
