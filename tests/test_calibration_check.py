@@ -57,3 +57,25 @@ def test_bad_input_is_named():
         shift_principal_point(rig, "X", (1.0, 1.0))
     with pytest.raises(InputDataError, match="at least 2 frames"):
         check_calibration(rig, {})
+
+
+def test_check_calibration_command_names_the_camera_whose_file_is_off(tmp_path, capsys):
+    import json
+
+    from hybridtrack.cli import main
+    from hybridtrack.synth import SynthConfig, render_sequence
+
+    rig = Rig.default(4, (320, 240))
+    seq = render_sequence(walk_clip(12), tmp_path / "SEQ", rig=rig, config=SynthConfig(noise="none", n_background=3))
+    assert main(["check-calibration", str(seq), "--every", "1", "--out", str(tmp_path / "ok.json")]) == 0
+    assert "agrees" in capsys.readouterr().out
+    assert json.loads((tmp_path / "ok.json").read_text())["worst"] is None
+    shift_principal_point(Rig.load(seq), "C3", (-12.0, 8.0)).save(seq)  # the file is now wrong for C3
+    assert main(["check-calibration", str(seq), "--every", "1", "--out", str(tmp_path / "off.json")]) == 0
+    out = capsys.readouterr().out
+    assert "camera 'C3' disagrees" in out, out
+    report = json.loads((tmp_path / "off.json").read_text())
+    c3 = next(c for c in report["checks"] if c["name"] == "C3")
+    np.testing.assert_allclose(c3["shift_px"], (12.0, -8.0), atol=3.0)
+    assert main(["check-calibration", str(tmp_path / "nowhere")]) == 2
+    assert "nowhere" in capsys.readouterr().err

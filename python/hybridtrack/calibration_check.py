@@ -27,16 +27,20 @@ from .cameras import Rig
 from .errors import InputDataError
 
 
-def outline_contours(masks: dict, scale: float = 1.0, min_area_px: float = 2000.0) -> dict:
+def outline_contours(masks: dict, scale: float | dict = 1.0, min_area_px: float = 2000.0) -> dict:
     """``{(frame, camera): (n, 2)}`` outlines of the largest blob of each mask in ``masks``
     (``{frame: {camera: (h, w) mask}}``, non-zero = person) in full-resolution pixel coordinates
-    when the masks are at ``scale`` of it (pixel centres: ``u = (u' + 0.5) / scale - 0.5``); a
-    blob under ``min_area_px`` full-resolution pixels, or an empty mask, gives no outline."""
-    if not scale > 0:
-        raise InputDataError(f"outline_contours: scale must be > 0, got {scale!r}")
+    when the masks are at ``scale`` of it (a number, or camera name -> number; pixel centres:
+    ``u = (u' + 0.5) / scale - 0.5``); a blob under ``min_area_px`` full-resolution pixels, or an
+    empty mask, gives no outline."""
+    scales = scale if isinstance(scale, dict) else None
+    for v in (scales.values() if scales is not None else [scale]):
+        if not (isinstance(v, (int, float)) and v > 0):
+            raise InputDataError(f"outline_contours: scale must be > 0, got {v!r}")
     out = {}
     for f, views in masks.items():
         for name, m in views.items():
+            scale = scales.get(name, 1.0) if scales is not None else scale
             m8 = (np.asarray(m) > 0).astype(np.uint8)
             if m8.ndim != 2:
                 raise InputDataError(f"outline_contours: frame {f}, camera {name!r}: a mask must be 2-D, got {m8.shape}")
@@ -167,4 +171,35 @@ def worst_camera(checks: list[CameraCheck], min_gain: float = 0.5, min_px: float
     return best
 
 
-__all__ = ["CameraCheck", "check_calibration", "epipolar_tangency", "outline_contours", "shift_principal_point", "worst_camera"]
+def check_sequence(sequence, frames: tuple[int, int | None] | None = None, every: int = 2,
+                   threads: int = 0) -> tuple[list[CameraCheck], CameraCheck | None]:
+    """:func:`check_calibration` on a sequence (a folder or a
+    :class:`hybridtrack.sequence.Sequence`): the front end's silhouettes of every ``every``-th
+    frame of ``frames = (A, B)`` (default all; the background from ``background/`` or estimated
+    from the take; *no* multi-view pruning, which would use the calibration under test), their
+    outlines, the first half of those frames fitted and the second half held out. Returns the
+    per-camera checks and :func:`worst_camera` (None: the rig agrees with the silhouettes)."""
+    from .overlay import MaskStore
+    from .pipeline import FrontEnd
+    from .sequence import Sequence
+
+    if every < 1:
+        raise InputDataError(f"check_sequence: every must be >= 1, got {every!r}")
+    seq = sequence if hasattr(sequence, "read_frame") else Sequence.open(sequence)
+    if len(seq.rig.names) < 2:
+        raise InputDataError(f"check_sequence: the calibration check needs at least 2 cameras, the rig has {len(seq.rig.names)}")
+    start, stop = frames if frames is not None else (0, None)
+    stop = seq.n_frames if stop is None else min(stop, seq.n_frames)
+    fe = FrontEnd(seq, consistency=False, threads=threads)
+    store = MaskStore()  # at most 480 px high: enough for outlines, small for a long take
+    for i in range(start, stop, every):
+        frame = seq.read_frame(i)
+        for n, m in (frame.masks or fe.background.segment(frame.images)).items():
+            store.put(i, n, m)
+    masks = {i: {n: store.get(i, n) for n in seq.rig.names if (i, n) in store} for i in range(start, stop, every)}
+    contours = outline_contours(masks, {n: store.scale(n) or 1.0 for n in seq.rig.names})
+    checks = check_calibration(seq.rig, contours)
+    return checks, worst_camera(checks)
+
+
+__all__ = ["CameraCheck", "check_sequence", "check_calibration", "epipolar_tangency", "outline_contours", "shift_principal_point", "worst_camera"]

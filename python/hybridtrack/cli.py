@@ -13,7 +13,7 @@ import sys
 from .errors import HybridTrackError
 
 #: Subcommands in the order ``--help`` lists them; a module that is missing is skipped.
-SUBCOMMANDS = ("demo", "synth", "train", "calibrate", "track", "live", "evaluate", "export", "batch")
+SUBCOMMANDS = ("demo", "synth", "train", "calibrate", "check_calibration", "track", "live", "evaluate", "export", "batch")
 
 
 def build_parser() -> argparse.ArgumentParser:
