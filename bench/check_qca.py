@@ -243,21 +243,12 @@ from hybridtrack.calibration_check import shift_principal_point as _with_princip
 
 def refit_principal_points(rig, contours: dict, fit_frames) -> dict:
     """Per camera, the shift ``(du, dv)`` px of its principal point (the others as they are) that
-    minimises the median epipolar tangency error of the pairs it is in, on ``fit_frames``
-    (Nelder-Mead from 0, 10 px steps): a diagnostic of which camera disagrees with the rest."""
-    from scipy.optimize import minimize
+    minimises the median epipolar tangency error of the pairs it is in, on ``fit_frames``: the
+    library's :func:`hybridtrack.calibration_check.check_calibration`, in this bench's layout."""
+    from hybridtrack.calibration_check import check_calibration
 
-    out = {}
-    for c in rig:
-        def cost(d, name=c.name):
-            t = epipolar_tangency(_with_principal_point(rig, name, d), contours, fit_frames)
-            return float(np.median(np.concatenate([v for k, v in t.items() if name in k.split(">") and v])))
-
-        x0 = np.zeros(2)
-        r = minimize(cost, x0, method="Nelder-Mead",
-                     options=dict(xatol=0.1, fatol=0.01, maxfev=200, initial_simplex=np.vstack([x0, x0 + 10 * np.eye(2)])))
-        out[c.name] = {"shift_px": [float(v) for v in r.x], "fit_median_px": float(r.fun), "start_median_px": cost(x0)}
-    return out
+    return {c.name: {"shift_px": list(c.shift_px), "fit_median_px": c.median_fit_shifted_px, "start_median_px": c.median_px}
+            for c in check_calibration(rig, contours, fit_frames, fit_frames)}
 
 
 def multiview_effect(take: _Take, rigs: dict, frames, contours: dict, held_out) -> dict:
