@@ -315,10 +315,11 @@ def run(seq, prior_path: Path, out: Path, frames: tuple[int, int], seed: int = 0
             body = body_from_factors(tracker.body, {"scale": ratio})
             body_report = {"message": f"stature from the hull's tallest top: x{ratio:.3f}", "factors": {"scale": ratio}}
         elif body_estimate == "estimate":
-            from hybridtrack.calibrate import estimate_body
+            from hybridtrack.calibrate import CalibrateConfig, estimate_body, prior_reference
 
+            # The priors centred as `track` centres them (CalibrateConfig's default: the population skeleton).
             est = estimate_body([(o.points, o.normals) for _, o, _ in items], first["pose"][:len(items)],
-                                tracker.body, threads=2)
+                                prior_reference(tracker.body, CalibrateConfig()), threads=2)
             body, body_report = est.body, est.to_dict()
         elif body_estimate == "fit":
             from hybridtrack.silhouette_fit import fit_body_to_masks
