@@ -334,13 +334,11 @@ def make(method: str, prior, body, seed: int, threads: int, overrides: dict | No
     return make_tracker(prior, method, threads=threads, seed=seed, body=body, **(kw if method == "hybrid" else {}))
 
 
-def run(method, prior, body, items, gt, seed, threads, overrides=None):
-    from hybridtrack.pipeline import track
-
-    tracker = make(method, prior, body, seed, threads, overrides)
-    # CPU seconds of each step (the first one initialises: the global search, and hybrid's limb
-    # search), so that the start-up and the tracking after it are timed apart.
-    step_cpu = []
+def timed_steps(tracker) -> list[float]:
+    """Time every ``tracker.step`` from now on: the returned list gets each step's CPU seconds
+    (this process, all its threads). The first step initialises (the global search, and hybrid's
+    limb search), so the start-up and the tracking after it can be told apart."""
+    step_cpu: list[float] = []
     plain_step = tracker.step
 
     def timed_step(*a, **k):
@@ -350,6 +348,14 @@ def run(method, prior, body, items, gt, seed, threads, overrides=None):
         return out
 
     tracker.step = timed_step
+    return step_cpu
+
+
+def run(method, prior, body, items, gt, seed, threads, overrides=None):
+    from hybridtrack.pipeline import track
+
+    tracker = make(method, prior, body, seed, threads, overrides)
+    step_cpu = timed_steps(tracker)
     # The tracker's frame numbers are the items' positions, so that each frame's random numbers
     # depend on (seed, step), whatever the frame rate.
     cpu0 = time.process_time()

@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from _report import report  # bench/_report.py: this script's folder is first on sys.path
+
 
 def ratios(runs: dict, key: str) -> np.ndarray:
     return np.array([v["hybrid"][key][0] / v["icp"][key][0] for v in runs.values()])
@@ -60,10 +62,7 @@ def main(argv=None):
         lines.append(f"| {name} | {c['identical']} | {c['max_delta']:+.2f} ({c['worst_cell'].replace('|', ' ')}) | "
                      f"{len(c['moved'])}{': ' + moved + more if moved else ''} | {c['cpu'][0]:.2f} / {c['cpu'][1]:.2f} | "
                      f"{c['cpu_init'][0]:.2f} / {c['cpu_init'][1]:.2f} | {c['cpu_track'][0]:.2f} / {c['cpu_track'][1]:.2f} |")
-    text = "\n".join(lines) + "\n"
-    if args.out:
-        Path(args.out).write_text(text)
-    print(text)
+    report(lines, args.out or None)
 
 
 if __name__ == "__main__":

@@ -20,7 +20,8 @@ import traceback
 from collections import defaultdict
 from pathlib import Path
 
-import numpy as np
+
+from _report import report  # bench/_report.py: this script's folder is first on sys.path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "bench"))
@@ -94,10 +95,7 @@ def main(argv=None):
                      f"{h - i:+.2f} ({100 * (h - i) / extra:.0f} %) |")
     lines.append(f"| total | {total['hybrid']:.2f} | | {total['icp']:.2f} | | {extra:+.2f} "
                  f"(hybrid/icp {total['hybrid'] / total['icp']:.2f}x) |")
-    text = "\n".join(lines) + "\n"
-    if args.out:
-        Path(args.out).write_text(text)
-    print(text)
+    report(lines, args.out or None)
 
 
 if __name__ == "__main__":

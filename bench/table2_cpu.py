@@ -80,17 +80,10 @@ def run(method, prior, items, gt_joints, seed, threads):
     from hybridtrack.api import make_tracker
     from hybridtrack.pipeline import track
 
+    from robustness import timed_steps  # bench/robustness.py
+
     tracker = make_tracker(prior, method, threads=threads, seed=seed)
-    step_cpu = []
-    plain = tracker.step
-
-    def timed(*a, **k):
-        c0 = time.process_time()
-        out = plain(*a, **k)
-        step_cpu.append(time.process_time() - c0)
-        return out
-
-    tracker.step = timed
+    step_cpu = timed_steps(tracker)
     c0 = time.process_time()
     result, _ = track(items, tracker)
     total = time.process_time() - c0

@@ -3,15 +3,14 @@
 from __future__ import annotations
 
 import json
-import math
 
 import numpy as np
 import pytest
 
 from hybridtrack.body import DOF_INDEX, BodyDimensions
 from hybridtrack.calibrate import (
-    FACTORS, OFFSETS, PRIOR_SD, BodyEstimate, CalibrateConfig, body_from_factors, estimate_body, load_estimate,
-    neutral_value, prior_range, save_body,
+    FACTORS, OFFSETS, BodyEstimate, CalibrateConfig, body_from_factors, estimate_body, load_estimate,
+    neutral_value, prior_range, prior_reference, prior_sds, save_body,
 )
 from hybridtrack.geometry import sample_surface
 
@@ -76,24 +75,33 @@ def test_another_actors_body_20_percent_off_converges_towards_the_truth():
     assert est.factors["scale"] == pytest.approx(1 / 1.2, rel=0.03)
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_estimation_never_raises_d_and_stays_in_the_priors_range(seed):
+# The priors centred on the model's skeleton with the literature's spreads (seeds 0-2), and on the
+# population skeleton with the actors' spreads (seeds 0-1).
+@pytest.mark.parametrize("seed, skeleton, sd_from", [(0, "model", "literature"), (1, "model", "literature"),
+                                                    (2, "model", "literature"), (0, "population", "population"),
+                                                    (1, "population", "population")])
+def test_estimation_never_raises_d_and_stays_in_the_priors_range(seed, skeleton, sd_from):
+    config = CalibrateConfig(n_frames=4, free=FACTORS, prior_skeleton=skeleton, prior_sd=sd_from)
+    reference = prior_reference(REFERENCE, config)
+    sd = prior_sds(config)
     rng = np.random.default_rng(seed)
     # Some outside the range; every factor free, offsets too.
-    f = {k: float(rng.normal(0.0, 1.5 * PRIOR_SD[k]) if k in OFFSETS else np.exp(rng.normal(0.0, 1.5 * PRIOR_SD[k])))
+    f = {k: float(rng.normal(0.0, 1.5 * sd[k]) if k in OFFSETS else np.exp(rng.normal(0.0, 1.5 * sd[k])))
          for k in FACTORS}
-    body = body_from_factors(REFERENCE, f)
+    body = body_from_factors(reference, f)
     X = poses_for(body, 4)
     obs = hull_of(body, X, seed=seed, n=800)
     start = X + rng.normal(0.0, 0.05, X.shape) * np.r_[np.full(3, 300.0), np.ones(22)]
-    est = estimate_body(obs, start, REFERENCE, config=CalibrateConfig(n_frames=4, free=FACTORS))
-    assert in_range(est)
+    est = estimate_body(obs, start, reference, config=config)
+    assert all(prior_range(k, sd)[0] - 1e-6 <= est.factors[k] <= prior_range(k, sd)[1] + 1e-6 for k in FACTORS)
+    assert est.prior_skeleton == skeleton and est.prior_sd == sd_from
     if est.accepted:
         # The D-fitted body's D (the acceptance test's); the contact girth after it may trade D
         # for the girth the hull's contact points give.
         assert est.d_fit < est.d_before
     else:
-        assert est.body == REFERENCE and "keeping the model's body" in est.message
+        kept = "the model's body" if skeleton == "model" else "the population body"
+        assert est.body == reference and f"keeping {kept}" in est.message
 
 
 def test_unseen_dimensions_stay_at_their_prior():

@@ -1,5 +1,6 @@
 """The population skeleton as the body estimate's prior (issue 11): the shipped table's body,
-and the estimate centred on it never raises D and stays in the priors' range."""
+and what the estimate records of it (that it never raises D and stays in the priors' range:
+test_calibrate.test_estimation_never_raises_d_and_stays_in_the_priors_range)."""
 
 from __future__ import annotations
 
@@ -10,8 +11,7 @@ import pytest
 
 from hybridtrack.body import BodyDimensions
 from hybridtrack.calibrate import (
-    FACTORS, OFFSETS, PRIOR_SD, CalibrateConfig, body_from_factors, estimate_body, load_estimate, prior_range,
-    prior_reference, prior_sds, save_body,
+    FACTORS, PRIOR_SD, CalibrateConfig, estimate_body, load_estimate, prior_reference, prior_sds, save_body,
 )
 from hybridtrack.errors import InputDataError
 from hybridtrack.population import body_from_normalised, population_body, population_prior_sd, stature, symmetric
@@ -49,29 +49,6 @@ def test_prior_reference_and_spreads_follow_the_config():
     for kwargs in ({"prior_skeleton": "actor"}, {"prior_sd": "wide"}):
         with pytest.raises(InputDataError, match="CalibrateConfig.prior_"):
             CalibrateConfig(**kwargs)
-
-
-@pytest.mark.parametrize("seed", [0, 1])
-def test_the_population_prior_never_raises_d_and_stays_in_its_range(seed):
-    config = CalibrateConfig(n_frames=4, free=FACTORS, prior_skeleton="population", prior_sd="population")
-    reference = prior_reference(BodyDimensions(), config)
-    sd = prior_sds(config)
-    rng = np.random.default_rng(seed)
-    # A person off the population in every factor, some outside the range.
-    f = {k: float(rng.normal(0.0, 1.5 * sd[k]) if k in OFFSETS else np.exp(rng.normal(0.0, 1.5 * sd[k])))
-         for k in FACTORS}
-    body = body_from_factors(reference, f)
-    X = poses_for(body, 4)
-    obs = hull_of(body, X, seed=seed, n=800)
-    start = X + rng.normal(0.0, 0.05, X.shape) * np.r_[np.full(3, 300.0), np.ones(22)]
-    est = estimate_body(obs, start, reference, config=config)
-    print(est.message, est.factors)
-    assert all(prior_range(k, sd)[0] - 1e-6 <= est.factors[k] <= prior_range(k, sd)[1] + 1e-6 for k in FACTORS)
-    assert est.prior_skeleton == "population" and est.prior_sd == "population"
-    if est.accepted:
-        assert est.d_fit < est.d_before
-    else:
-        assert est.body == reference and "keeping the population body" in est.message
 
 
 def test_the_prior_skeleton_is_recorded_in_body_json(tmp_path):

@@ -64,15 +64,15 @@ def _angle(lines: np.ndarray) -> np.ndarray:
     return np.arctan2(-lines[..., 0], lines[..., 1])
 
 
-def epipolar_tangency(rig: Rig, contours: dict, frames=None) -> dict:
+def epipolar_tangency(rig: Rig, contours: dict, frames=None, camera: str | None = None) -> dict:
     """``{"i>j": [px, ...]}``: for each ordered pair of views and each frame both outline, the two
     epipolar lines of view ``i`` tangent to its outline, carried into view ``j`` (``x_j^T E x_i =
     0`` on undistorted normalised points), against view ``j``'s own tangent points: their distance
     in ``j``'s pixels (``fx`` of ``j`` times the normalised distance). ``frames``: the frames to
-    use (default every frame in ``contours``)."""
+    use (default every frame in ``contours``); ``camera``: only the pairs it is in."""
     out = {}
     frames = sorted({f for f, _ in contours}) if frames is None else list(frames)
-    for i, j in ((a, b) for a in rig.names for b in rig.names if a != b):
+    for i, j in ((a, b) for a in rig.names for b in rig.names if a != b and camera in (None, a, b)):
         ci, cj = rig[i], rig[j]
         r_ij = cj.R @ ci.R.T
         E = _skew(cj.T - r_ij @ ci.T) @ r_ij
@@ -109,8 +109,7 @@ def shift_principal_point(rig: Rig, name: str, shift) -> Rig:
 
 
 def _camera_median(rig: Rig, name: str, contours: dict, frames) -> float:
-    t = epipolar_tangency(rig, contours, frames)
-    v = [d for k, ds in t.items() if name in k.split(">") for d in ds]
+    v = [d for ds in epipolar_tangency(rig, contours, frames, camera=name).values() for d in ds]
     return float(np.median(v)) if v else float("nan")
 
 

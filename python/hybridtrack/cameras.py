@@ -633,6 +633,28 @@ def load_qca(path, names: list[str] | None = None, frame_sizes: dict | None = No
     return rig
 
 
+def calibration_source(folder) -> tuple[str, Path]:
+    """Which calibration :meth:`Rig.load` reads for ``folder``: ``("easymocap", folder)`` for
+    ``intri.yml`` + ``extri.yml``, else ``("toml", file)`` for a ``Calib*.toml``, else ``("qca",
+    file)`` for a ``*.qca.txt``; ``folder`` may also be a ``.toml`` or ``.qca.txt`` file itself."""
+    p = Path(folder)
+    if p.is_file() and p.suffix.lower() == ".toml":
+        return "toml", p
+    if p.is_file() and p.name.lower().endswith(".qca.txt"):
+        return "qca", p
+    if not p.is_dir():
+        raise CalibrationError(f"{p}: calibration folder not found")
+    if (p / "intri.yml").exists() or (p / "extri.yml").exists():
+        return "easymocap", p
+    tomls = sorted(q for q in p.glob("*.toml") if q.stem.lower().startswith("calib"))
+    if tomls:
+        return "toml", tomls[0]
+    qcas = sorted(q for q in p.iterdir() if q.is_file() and q.name.lower().endswith(".qca.txt"))
+    if qcas:
+        return "qca", qcas[0]
+    raise CalibrationError(f"{p}: no calibration found (expected intri.yml + extri.yml, Calib.toml or *.qca.txt)")
+
+
 def _fmt(x: float) -> str:
     return repr(float(x))
 
@@ -728,22 +750,12 @@ class Rig:
         ``(width, height)`` of its frames) reaches :func:`load_qca` only, whose intrinsics are
         those of a sensor window that the video may have scaled; the other formats state their
         image size and ignore it."""
-        p = Path(folder)
-        if p.is_file() and p.suffix.lower() == ".toml":
-            return load_toml(p, names)
-        if p.is_file() and p.name.lower().endswith(".qca.txt"):
-            return load_qca(p, names, frame_sizes)
-        if not p.is_dir():
-            raise CalibrationError(f"{p}: calibration folder not found")
-        if (p / "intri.yml").exists() or (p / "extri.yml").exists():
+        kind, p = calibration_source(folder)
+        if kind == "easymocap":
             return load_easymocap(p, names)
-        tomls = sorted(q for q in p.glob("*.toml") if q.stem.lower().startswith("calib"))
-        if tomls:
-            return load_toml(tomls[0], names)
-        qcas = sorted(q for q in p.iterdir() if q.is_file() and q.name.lower().endswith(".qca.txt"))
-        if qcas:
-            return load_qca(qcas[0], names, frame_sizes)
-        raise CalibrationError(f"{p}: no calibration found (expected intri.yml + extri.yml, Calib.toml or *.qca.txt)")
+        if kind == "toml":
+            return load_toml(p, names)
+        return load_qca(p, names, frame_sizes)
 
     def save(self, folder) -> None:
         """Write ``folder/intri.yml`` and ``folder/extri.yml`` (EasyMocap layout, T in metres;
@@ -794,4 +806,4 @@ class Rig:
         path.write_text("\n".join(lines), encoding="utf-8")
 
 
-__all__ = ["Camera", "Rig", "MM_PER_M", "QCA_SUBPIXELS", "check_rotation", "load_easymocap", "load_qca", "load_toml"]
+__all__ = ["Camera", "Rig", "MM_PER_M", "QCA_SUBPIXELS", "calibration_source", "check_rotation", "load_easymocap", "load_qca", "load_toml"]

@@ -25,7 +25,7 @@ import cv2
 import numpy as np
 
 from .body import JOINT_NAMES
-from .cameras import Rig
+from .cameras import Rig, calibration_source
 from .errors import CalibrationError, SequenceError
 
 try:  # libjpeg-turbo without OpenCV's layers: the same pixels as cv2.imread, ~18 % less CPU (README, "Speed")
@@ -203,16 +203,6 @@ class _Video:
         self.cap.release()
 
 
-def _is_qca(folder: Path) -> bool:
-    """Whether :meth:`Rig.load` reads ``folder``'s calibration from a Qualisys ``*.qca.txt`` (the
-    same order of preference: EasyMocap's yml, then a ``Calib*.toml``, then a qca)."""
-    if (folder / "intri.yml").exists() or (folder / "extri.yml").exists():
-        return False
-    if any(q.stem.lower().startswith("calib") for q in folder.glob("*.toml")):
-        return False
-    return any(q.is_file() and q.name.lower().endswith(".qca.txt") for q in folder.iterdir())
-
-
 class Sequence:
     """A sequence folder opened for reading. Build with :meth:`open`."""
 
@@ -281,7 +271,7 @@ class Sequence:
                 )
             cams.append(cam)
         rig = Rig(tuple(cams))
-        if all(c.size is not None for c in rig.cameras) and _is_qca(folder):
+        if all(c.size is not None for c in rig.cameras) and calibration_source(folder)[0] == "qca":
             # A Qualisys file gives K on its sensor window; a video may be that window scaled
             # and letterboxed (Pose2Sim's demo: 1088 x 1920 -> 1080 x 1920), so K is mapped
             # to each camera's frames (load_qca's frame_sizes).
