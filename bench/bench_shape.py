@@ -212,14 +212,14 @@ class Cylinders:
             Cylinders._tracks[key] = self.track(prior, obs, reference, threads)[1]
         return Cylinders._tracks[key]
 
-    def estimate(self, prior, obs, threads, config=None, masks=None):
+    def estimate(self, prior, obs, threads, config=None):
         """The body from the person: a self-initialised track with the prior's body, then
         hybridtrack.calibrate.estimate_body on its poses (no ground truth)."""
         from hybridtrack.calibrate import estimate_body, prior_reference
 
         reference = prior_reference(prior.body, config)
         poses = self.start_poses(prior, obs, reference, threads)
-        return estimate_body(obs, poses, reference, threads=threads, config=config, masks=masks)
+        return estimate_body(obs, poses, reference, threads=threads, config=config)
 
     def refine_from_truth(self, poses, obs, body):
         from hybridtrack.body import forward_kinematics
@@ -250,12 +250,12 @@ class Rounded(Cylinders):
     def bodies(self, prior, gt_joints):
         return {k: v.with_model("rounded") for k, v in super().bodies(prior, gt_joints).items()}
 
-    def estimate(self, prior, obs, threads, config=None, masks=None):
+    def estimate(self, prior, obs, threads, config=None):
         from hybridtrack.calibrate import estimate_body, prior_reference
 
         reference = prior_reference(prior.body.with_model("rounded"), config)
         poses = self.start_poses(prior, obs, reference, threads)
-        return estimate_body(obs, poses, reference, threads=threads, config=config, masks=masks)
+        return estimate_body(obs, poses, reference, threads=threads, config=config)
 
 
 MODELS = {"cylinders": Cylinders, "rounded": Rounded}
@@ -264,8 +264,6 @@ MODELS = {"cylinders": Cylinders, "rounded": Rounded}
 def _estimates():
     from hybridtrack.calibrate import CalibrateConfig
 
-    _BASE = CalibrateConfig().free
-    _JOINTS = ("r_knee", "l_knee", "r_elbow", "l_elbow", "shoulder_tilt")
     # "estimated": the estimator's defaults; "estimated_d": every dimension from D, the girth too,
     # accepted on D alone (the estimator before the contact girth and the hull-extent acceptance).
     # "estimated_model" / "estimated_pop": the estimator with the model's skeleton (one training
@@ -274,20 +272,7 @@ def _estimates():
     return {"estimated": CalibrateConfig(), "estimated_d": CalibrateConfig(contact_quantile=None, accept_on="d"),
             "estimated_model": CalibrateConfig(prior_skeleton="model"),
             "estimated_pop": CalibrateConfig(prior_skeleton="population"),
-            "estimated_pop_sd": CalibrateConfig(prior_skeleton="population", prior_sd="population"),
-            # Fourth pass: the K frames chosen for the spread of knee and elbow angles, and each
-            # knee's and elbow's place on its limb and the shoulders' tilt freed.
-            "estimated_bend": CalibrateConfig(frame_choice="bend"),
-            "estimated_joints": CalibrateConfig(frame_choice="bend", free=_BASE + _JOINTS),
-            "estimated_joints_even": CalibrateConfig(free=_BASE + _JOINTS),
-            "estimated_joints_k10": CalibrateConfig(frame_choice="bend", n_frames=10, free=_BASE + _JOINTS),
-            "estimated_limbs": CalibrateConfig(frame_choice="bend", free=_BASE + _JOINTS[:4]),
-            "estimated_tilt": CalibrateConfig(free=_BASE + ("shoulder_tilt",)),
-            # The shoulder and hip joints' front-back place from the masks' IoU.
-            "estimated_masks": CalibrateConfig(mask_factors=("hip_forward", "shoulder_forward")),
-            "estimated_masks3": CalibrateConfig(mask_factors=("hip_forward", "shoulder_forward", "hip_height")),
-            "estimated_masks_w": CalibrateConfig(mask_factors=("hip_forward", "shoulder_forward"), mask_prior=0.002)}
-
+            "estimated_pop_sd": CalibrateConfig(prior_skeleton="population", prior_sd="population")}
 
 
 ESTIMATES = _estimates()
@@ -367,10 +352,8 @@ def main(argv=None):
                     row = {"motion": motion, "build": build, "model": model_name, "body": body_name,
                            "stature_mm": data["stature"]}
                     if body_name in ESTIMATES:
-                        cfg = ESTIMATES[body_name]
-                        masks = take_masks(motion, build, n_frames, work, cameras=args.cameras) if cfg.mask_factors else None
                         cpu = time.process_time()
-                        est = model.estimate(prior, data["observations"], args.threads, cfg, masks=masks)
+                        est = model.estimate(prior, data["observations"], args.threads, ESTIMATES[body_name])
                         row["estimate_cpu_s"] = time.process_time() - cpu  # the start track too, if not shared
                         body = est.body
                         row["estimate"] = est.to_dict()

@@ -118,6 +118,50 @@ def scan_take(motion, build, n_frames, work, k_frames, model="cylinders"):
     return {"frames": [int(t) for t in frames], "scans": out}
 
 
+#: Groups of the body's numbers swapped between the estimate and the true skeleton (--swap).
+SWAP_GROUPS = {"torso length": ("lengths", (0,)), "head length": ("lengths", (9,)), "upper arms": ("lengths", (1, 3)),
+               "forearms": ("lengths", (2, 4)), "thighs": ("lengths", (5, 7)), "shanks": ("lengths", (6, 8)),
+               "shoulder joints": ("fields", ("r_shoulder", "l_shoulder")), "hip joints": ("fields", ("r_hip", "l_hip")),
+               "neck": ("fields", ("neck",)), "radii": ("fields", ("radii", "torso_radius_y")),
+               "hand and foot": ("fields", ("hand_length", "foot_height"))}
+
+
+def _swap(dst, src, group):
+    kind, idx = SWAP_GROUPS[group]
+    if kind == "lengths":
+        L = list(dst.lengths)
+        for k in idx:
+            L[k] = src.lengths[k]
+        return replace(dst, lengths=tuple(L))
+    return replace(dst, **{k: getattr(src, k) for k in idx})
+
+
+def swap_take(motion, build, n_frames, work, threads=2):
+    """Where the estimate's error is: refinement from the truth (all frames) with the true
+    skeleton with one group of numbers taken from the estimate, and the estimate with that group
+    taken from the true skeleton."""
+    from hybridtrack.calibrate import CalibrateConfig, estimate_body, prior_reference
+    from hybridtrack.mocap.retarget import estimate_body as skeleton_of
+
+    prior = B.train_prior(motion)
+    data = B.observations(motion, build, n_frames, work)
+    gt, obs = data["joints"], data["observations"]
+    model = B.Cylinders()
+    oracle = skeleton_of(gt)
+    reference = prior_reference(prior.body, CalibrateConfig())
+    est = estimate_body(obs, model.track(prior, obs, reference, threads)[1], reference).body
+
+    def err(body):
+        return float(B.per_frame_errors(model.refine_from_truth(data["poses"], obs, body), gt).mean())
+
+    rows = {"oracle": err(oracle), "estimate": err(est)}
+    for g in SWAP_GROUPS:
+        rows[g] = {"oracle_with_estimate_s": err(_swap(oracle, est, g)), "estimate_with_true": err(_swap(est, oracle, g))}
+    B.log(f"  {motion}/{build} swap: " + ", ".join(f"{k} {v if isinstance(v, float) else v['estimate_with_true']:.1f}"
+                                                    for k, v in rows.items()))
+    return rows
+
+
 def verdict(scan):
     """'seen' (D's minimum at the truth, rising >= 5 % of D at the grid's ends), 'flat' (D within
     2 % over the grid), else 'biased' (the minimum elsewhere)."""
@@ -128,7 +172,7 @@ def verdict(scan):
     if (d.max() - d.min()) < 0.02 * d[at]:
         return "flat"
     best = int(np.argmin(d))
-    if abs(best - at) <= 0 or (d[at] - d.min()) < 0.005 * d[at]:
+    if best == at or (d[at] - d.min()) < 0.005 * d[at]:
         return "seen"
     return "biased"
 
@@ -155,6 +199,20 @@ def write_report(results, path):
             imax = rows[int(np.argmax([r["iou"] for r in rows]))]["amount"]
             lines.append(f"| {name} | {amounts} {scan['unit']} | {d} | {iou} ({iou_t}) | {err} | {dmin:g} | {imax:g} | {verdict(scan)} |")
         lines.append("")
+    if results.get("swaps"):
+        takes = list(results["swaps"])
+        lines += ["## Where the estimate's error is (refinement from the truth, all frames, mm)", "",
+                  "The estimate (this branch's default `estimate_body` on the self-initialised track) against the true "
+                  "skeleton, one group of numbers exchanged at a time: the true skeleton with the estimate's group, "
+                  "and the estimate with the true group.", "",
+                  "| group | " + " | ".join(f"{t}: true with the estimate's / estimate with the true" for t in takes) + " |",
+                  "|---|" + "---|" * len(takes)]
+        sw = results["swaps"]
+        lines.append("| (none) | " + " | ".join(f"{sw[t]['oracle']:.1f} / {sw[t]['estimate']:.1f}" for t in takes) + " |")
+        for g in SWAP_GROUPS:
+            lines.append(f"| {g} | " + " | ".join(f"{sw[t][g]['oracle_with_estimate_s']:.1f} / {sw[t][g]['estimate_with_true']:.1f}"
+                                                  for t in takes) + " |")
+        lines.append("")
     path.write_text("\n".join(lines) + "\n")
 
 
@@ -166,12 +224,21 @@ def main(argv=None):
     ap.add_argument("--out", default=str(ROOT / "bench" / "results"))
     ap.add_argument("--tag", default="shape5_identifiability")
     ap.add_argument("--model", default="cylinders", help="the body model scanned (cylinders, rounded)")
+    ap.add_argument("--swap", default="", help="takes (motion/build, comma-separated) for the table of swapped groups")
+    ap.add_argument("--merge", action="store_true", help="keep the takes already in <tag>.json")
     args = ap.parse_args(argv)
     work, out = Path(args.work), Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    results = {"frames": args.frames, "model": args.model, "takes": {}}
+    results = {"frames": args.frames, "model": args.model, "takes": {}, "swaps": {}}
+    if args.merge and (out / f"{args.tag}.json").exists():
+        results = {**results, **json.loads((out / f"{args.tag}.json").read_text())}
+        results.setdefault("swaps", {})
     t0 = time.perf_counter()
-    for spec in args.takes.split(","):
+    for spec in filter(None, args.swap.split(",")):
+        motion, build = spec.split("/")
+        results["swaps"][spec] = swap_take(motion, build, 40, work)
+        (out / f"{args.tag}.json").write_text(json.dumps(results, indent=1))
+    for spec in filter(None, args.takes.split(",")):
         motion, build = spec.split("/")
         results["takes"][spec] = scan_take(motion, build, 40, work, args.frames, args.model)
         (out / f"{args.tag}.json").write_text(json.dumps(results, indent=1))

@@ -57,12 +57,10 @@ from .errors import InputDataError
 
 #: The shape factors, in order.
 FACTORS = ("scale", "torso", "head", "legs", "shanks", "arms", "forearms", "shoulders", "shoulder_height",
-           "shoulder_forward", "hips", "hip_height", "hip_forward", "girth",
-           "r_knee", "l_knee", "r_elbow", "l_elbow", "shoulder_tilt", "hands", "feet")
+           "shoulder_forward", "hips", "hip_height", "hip_forward", "girth")
 #: Factors that are offsets in mm (added, in the torso frame, after the stature's scaling); all
 #: others are ratios (multiplied).
-OFFSETS = frozenset({"shoulder_forward", "hip_height", "hip_forward", "r_knee", "l_knee", "r_elbow", "l_elbow",
-                     "shoulder_tilt"})
+OFFSETS = frozenset({"shoulder_forward", "hip_height", "hip_forward"})
 #: Prior spread: the standard deviation of the log ratio, or of the offset in mm. Stature varies
 #: by ~7 % among adults of one sex and far more across ages (a child of 1.3 m is 0.76 of a 1.7 m
 #: adult, a tall man of 1.95 m 1.15): 0.2, and the hull sees it plainly. Segment lengths relative
@@ -74,9 +72,7 @@ OFFSETS = frozenset({"shoulder_forward", "hip_height", "hip_forward", "r_knee", 
 #: by ~25 % (body mass index 18 to 35).
 PRIOR_SD = {"scale": 0.2, "torso": 0.07, "head": 0.08, "legs": 0.04, "shanks": 0.04, "arms": 0.05, "forearms": 0.05,
             "shoulders": 0.2, "shoulder_height": 0.05, "shoulder_forward": 25.0, "hips": 0.15, "hip_height": 25.0,
-            "hip_forward": 20.0, "girth": 0.25,
-            "r_knee": 15.0, "l_knee": 15.0, "r_elbow": 12.0, "l_elbow": 12.0, "shoulder_tilt": 10.0,
-            "hands": 0.15, "feet": 0.15}
+            "hip_forward": 20.0, "girth": 0.25}
 
 
 def neutral_value(name: str) -> float:
@@ -161,15 +157,8 @@ class CalibrateConfig:
     free: tuple[str, ...] = ("scale", "torso", "legs", "arms", "shoulders", "shoulder_height", "hips", "girth")
     prior_skeleton: str = "population"
     prior_sd: str = "literature"
-    frame_choice: str = "even"
-    mask_factors: tuple[str, ...] = ()
-    mask_prior: float = 0.0005
-    mask_steps: tuple[float, ...] = (1.0, 0.5)
-    mask_rounds: int = 2
 
     def __post_init__(self) -> None:
-        if self.frame_choice not in ("even", "bend"):
-            raise InputDataError(f"CalibrateConfig.frame_choice must be 'even' or 'bend', got {self.frame_choice!r}")
         if self.prior_skeleton not in PRIOR_SKELETONS:
             raise InputDataError(f"CalibrateConfig.prior_skeleton must be one of {', '.join(PRIOR_SKELETONS)}, "
                                  f"got {self.prior_skeleton!r}")
@@ -235,18 +224,11 @@ def body_from_factors(reference: BodyDimensions, f: dict) -> BodyDimensions:
         lengths[k] *= s * g["legs"]
     for k in (6, 8):
         lengths[k] *= s * g["legs"] * g["shanks"]
-    # Each knee and elbow moved up its limb by an offset (mm), the limb's length kept: the bend
-    # point of one side, which only frames where that joint bends show.
-    for k, name in ((5, "r_knee"), (7, "l_knee"), (1, "r_elbow"), (3, "l_elbow")):
-        d = min(g[name], 0.5 * lengths[k])
-        lengths[k] -= d
-        lengths[k + 1] += d
     radii = [r * s * g["girth"] for r in reference.radii]
 
-    def shoulder(v, side):
-        # side: +1 right, -1 left; the tilt raises the left shoulder joint and lowers the right.
+    def shoulder(v):
         return (v[0] * s * g["shoulders"], v[1] * s + g["shoulder_forward"],
-                v[2] * s * g["torso"] * g["shoulder_height"] - 0.5 * side * g["shoulder_tilt"])
+                v[2] * s * g["torso"] * g["shoulder_height"])
 
     def hip(v):
         return (v[0] * s * g["hips"], v[1] * s + g["hip_forward"], v[2] * s - g["hip_height"])
@@ -254,41 +236,15 @@ def body_from_factors(reference: BodyDimensions, f: dict) -> BodyDimensions:
     n = reference.neck
     return replace(reference, lengths=tuple(lengths), radii=tuple(radii),
                    torso_radius_y=reference.torso_radius_y * s * g["girth"],
-                   r_shoulder=shoulder(reference.r_shoulder, 1.0), l_shoulder=shoulder(reference.l_shoulder, -1.0),
+                   r_shoulder=shoulder(reference.r_shoulder), l_shoulder=shoulder(reference.l_shoulder),
                    r_hip=hip(reference.r_hip), l_hip=hip(reference.l_hip),
                    neck=(n[0] * s, n[1] * s, n[2] * s * g["torso"]),
-                   hand_length=reference.hand_length * s * g["arms"] * g["hands"],
-                   foot_height=reference.foot_height * s * g["legs"] * g["feet"])
-
-
-#: The knee and elbow angles of the pose vector, whose spread :func:`bend_frames` maximises.
-BEND_DOFS = ("r_knee_rx", "l_knee_rx", "r_elbow_rx", "l_elbow_rx")
-
-
-def bend_frames(observations, poses, T: int, config: "CalibrateConfig") -> list:
-    """K frames of the first ``T`` with a usable hull, chosen for the diversity of their knee and
-    elbow angles (:data:`BEND_DOFS`, in the start track ``poses``) rather than evenly spaced: a
-    straight limb shows the hull only its total length, a bent one where the joint is. Greedy
-    farthest-point selection in the angles (radians), starting from the frame of the largest
-    total bend; ties broken by the earlier frame. Sorted."""
-    from .body import DOF_INDEX
-
-    usable = [t for t in range(T) if len(observations[t][0]) >= config.min_points and np.all(np.isfinite(poses[t]))]
-    if len(usable) <= config.n_frames:
-        return usable
-    A = np.abs(np.asarray(poses)[usable][:, [DOF_INDEX[k] for k in BEND_DOFS]])
-    chosen = [int(np.argmax(A.sum(axis=1)))]
-    dist = np.linalg.norm(A - A[chosen[0]], axis=1)
-    while len(chosen) < config.n_frames:
-        i = int(np.argmax(dist))
-        chosen.append(i)
-        dist = np.minimum(dist, np.linalg.norm(A - A[i], axis=1))
-    return sorted(usable[i] for i in chosen)
+                   hand_length=reference.hand_length * s * g["arms"],
+                   foot_height=reference.foot_height * s * g["legs"])
 
 
 def estimate_body(observations, poses, reference: BodyDimensions, *, config: CalibrateConfig | None = None,
-                  refine_config=None, likelihood=None, limits: JointLimits | None = None, threads: int = 0,
-                  masks=None) -> BodyEstimate:
+                  refine_config=None, likelihood=None, limits: JointLimits | None = None, threads: int = 0) -> BodyEstimate:
     """Estimate the body from ``observations`` (a list of ``(points (S, 3), normals (S, 3))``)
     and starting ``poses (T, 25)`` of the same frames (e.g. a track with ``reference``). Uses K
     frames spread over the first ``config.span``. The priors centre on ``reference`` (make it
@@ -315,11 +271,8 @@ def estimate_body(observations, poses, reference: BodyDimensions, *, config: Cal
     if len(observations) != len(poses):
         raise InputDataError(f"estimate_body: {len(observations)} observations but {len(poses)} poses")
     T = min(len(observations), config.span)
-    if config.frame_choice == "bend":
-        frames = bend_frames(observations, poses, T, config)
-    else:
-        candidates = np.unique(np.linspace(0, T - 1, config.n_frames).round().astype(int)) if T else np.array([], int)
-        frames = [int(t) for t in candidates if len(observations[t][0]) >= config.min_points and np.all(np.isfinite(poses[t]))]
+    candidates = np.unique(np.linspace(0, T - 1, config.n_frames).round().astype(int)) if T else np.array([], int)
+    frames = [int(t) for t in candidates if len(observations[t][0]) >= config.min_points and np.all(np.isfinite(poses[t]))]
     neutral = {k: neutral_value(k) for k in FACTORS}
 
     def fallback(msg: str, d=float("nan")) -> BodyEstimate:
@@ -482,52 +435,12 @@ def estimate_body(observations, poses, reference: BodyDimensions, *, config: Cal
             body = body_from_factors(reference, f)
             X = refit(X, body)
             d_after = hull_term(X, body)
-    mask_note = ""
-    if masks is not None and config.mask_factors:
-        # 5. Where the shoulder and hip joints sit front to back, from the silhouettes: D is flat
-        # along them (the refined poses make up for a moved joint), while the model's IoU with the
-        # masks at those refined poses peaks near the true offsets (bench/work scans, README
-        # "Fourth pass"). A coordinate search on a grid of half prior spreads, the poses refined
-        # by D at every trial body, the objective -IoU + mask_prior * sum (u / sd)^2.
-        fm = [masks(t) if callable(masks) else masks[t] for t in frames]
-        use = [i for i, m in enumerate(fm) if m is not None]
-        if len(use) >= config.min_frames:
-            def mask_j(g, Xs):
-                b = body_from_factors(reference, g)
-                Y = refit(Xs, b)
-                iou = float(np.mean([fm[i].score(Y[i][None], b, threads=max(threads, 1))[0] for i in use]))
-                return -iou + config.mask_prior * sum((_to_u(k, g[k]) / SD[k]) ** 2 for k in config.mask_factors), iou, Y
-
-            j0, iou0, _ = mask_j(f, X)
-            jbest, ioub = j0, iou0
-            for _round in range(config.mask_rounds):
-                moved = False
-                for k in config.mask_factors:
-                    lo, hi = prior_range(k, SD)
-                    for step in config.mask_steps:
-                        for sgn in (-1.0, 1.0):
-                            u = _to_u(k, f[k]) + sgn * step * SD[k]
-                            v = _from_u(k, u)
-                            if not lo <= v <= hi:
-                                continue
-                            g = dict(f, **{k: v})
-                            j, iou, Y = mask_j(g, X)
-                            if j < jbest - 1e-6:
-                                jbest, ioub, f, X, moved = j, iou, g, Y, True
-                                identified[k] = True
-                if not moved:
-                    break
-            factors = {k: round(f[k], 4) for k in FACTORS}
-            body = body_from_factors(reference, f)
-            d_after = hull_term(X, body)
-            mask_note = (f"; from the masks (IoU {iou0:.3f} -> {ioub:.3f}): "
-                         + ", ".join(f"{k} {f[k]:+.0f} mm" for k in config.mask_factors))
     unseen = [k for k in names if not identified[k]]
     msg = (f"body estimated from {len(frames)} frames: stature x{f['scale']:.3f}, girth x{f['girth']:.3f}"
            + (f" ({contact:.2f} of D's, from the hull's contact points)" if contact != 1.0 else "")
            + f", D per point {d_before:.1f} -> {d_fit:.1f} mm^2 (with the hull's top and floor {data_before:.1f} -> "
              f"{data_after:.1f})"
-           + (f"; kept at the prior (not seen by the hull): {', '.join(unseen)}" if unseen else "") + mask_note)
+           + (f"; kept at the prior (not seen by the hull): {', '.join(unseen)}" if unseen else ""))
     return BodyEstimate(body, True, factors, identified, d_before, d_after, frames, msg, time.perf_counter() - t0,
                         reference, contact, d_fit, **tags)
 
