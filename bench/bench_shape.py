@@ -117,6 +117,38 @@ def observations(motion, build_name, n_frames, work, force=False, cameras=7):
     return {"joints": clip.joints, "poses": clip.poses, "observations": obs, "stature": stature(clip.joints)}
 
 
+def take_masks(motion, build_name, n_frames, work, cameras=7):
+    """The renderer's true masks of the take (what the hull was carved from), one
+    hybridtrack.mask_refine.FrameMasks per frame (cached, bit-packed, beside the hull cache)."""
+    from hybridtrack.cameras import Rig
+    from hybridtrack.mask_refine import FrameMasks
+    from hybridtrack.synth import BUILDS, Renderer, SynthConfig, body_scale, build_clip, center_clip
+
+    rig = Rig.default(cameras, (640, 480), **STUDIO)
+    cache = work / (f"{motion}_{build_name}_{n_frames}" + ("" if cameras == 7 else f"_{cameras}cams") + "_masks.npz")
+    names = [c.name for c in rig]
+    if cache.exists():
+        z = np.load(cache, allow_pickle=False)
+        packed, shape = z["masks"], tuple(z["shape"])
+    else:
+        clip = load(MOTIONS[motion]["test"]).slice(0, n_frames)
+        clip, _ = center_clip(clip)
+        build = BUILDS[build_name]
+        clip = build_clip(clip, build)
+        renderer = Renderer(rig, SynthConfig(noise="none", seed=0), scale=body_scale(clip.joints), build=build)
+        frames = []
+        for t in range(clip.n_frames):
+            fr = renderer.render_frame(clip.joints[t], {k: v[t] for k, v in clip.extras.items()}, t)
+            frames.append(np.stack([np.asarray(fr.masks[n]) > 0 for n in names]))
+        m = np.stack(frames)
+        shape = m.shape
+        packed = np.packbits(m.reshape(-1))
+        work.mkdir(parents=True, exist_ok=True)
+        np.savez_compressed(cache, masks=packed, shape=np.array(shape))
+    m = np.unpackbits(packed)[: int(np.prod(shape))].reshape(shape).astype(np.uint8)
+    return [FrameMasks(rig, {n: m[t, i] for i, n in enumerate(names)}) for t in range(shape[0])]
+
+
 def train_prior(motion):
     from hybridtrack.prior import VQPCAPrior
 
