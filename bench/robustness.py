@@ -142,7 +142,8 @@ def train_prior(train, regions=20, dims=3):
     from hybridtrack.prior import VQPCAPrior
 
     X = np.concatenate([c.poses for c in train])
-    prior = VQPCAPrior(n_regions=regions, n_dims=dims, random_state=0).fit(X, lengths=[c.n_frames for c in train])
+    prior = VQPCAPrior(n_regions=regions, n_dims=dims, random_state=0).fit(X, lengths=[c.n_frames for c in train],
+                                                                            fps=FPS)
     prior.body = train[0].body
     return prior
 
@@ -318,20 +319,23 @@ def observations(motion: str, test, work: Path, n_frames: int) -> dict:
 
 
 # -- tracking -------------------------------------------------------------------------------------
-def make(method: str, prior, body, seed: int, threads: int, overrides: dict | None = None):
+def make(method: str, prior, body, seed: int, threads: int, overrides: dict | None = None, fps: float = FPS):
     """The tracker of ``method``; ``overrides``: FilterConfig settings for hybrid and its
-    ablations (``--hybrid``, to compare variants)."""
+    ablations (``--hybrid``, to compare variants); ``fps``: the condition's frame rate (every
+    method is told it, as ``track`` tells it the sequence's; a ``rate_adapt`` among the overrides
+    applies to every method too)."""
     from hybridtrack.api import make_tracker
     from hybridtrack.proposals import DiffusedRefineProposal
     from hybridtrack.tracker import Tracker
 
-    kw = overrides or {}
+    rate = {"fps": fps, **({"rate_adapt": overrides["rate_adapt"]} if overrides and "rate_adapt" in overrides else {})}
+    kw = {**(overrides or {}), **rate}
     if method == "hybrid-uniform":
         return make_tracker(uniform_transitions(prior), "hybrid", threads=threads, seed=seed, body=body, **kw)
     if method == "hybrid-diffused":
         tr = make_tracker(prior, "hybrid", threads=threads, seed=seed, body=body, **kw)
         return Tracker(tr.config, prior=prior, body=body, proposal=DiffusedRefineProposal(tr.proposal.config))
-    return make_tracker(prior, method, threads=threads, seed=seed, body=body, **(kw if method == "hybrid" else {}))
+    return make_tracker(prior, method, threads=threads, seed=seed, body=body, **(kw if method == "hybrid" else rate))
 
 
 def timed_steps(tracker) -> list[float]:
@@ -351,10 +355,10 @@ def timed_steps(tracker) -> list[float]:
     return step_cpu
 
 
-def run(method, prior, body, items, gt, seed, threads, overrides=None):
+def run(method, prior, body, items, gt, seed, threads, overrides=None, fps=FPS):
     from hybridtrack.pipeline import track
 
-    tracker = make(method, prior, body, seed, threads, overrides)
+    tracker = make(method, prior, body, seed, threads, overrides, fps)
     step_cpu = timed_steps(tracker)
     # The tracker's frame numbers are the items' positions, so that each frame's random numbers
     # depend on (seed, step), whatever the frame rate.
@@ -521,7 +525,8 @@ def main(argv=None):
             items = obs[cond]
             res = {}
             for m in methods:
-                rows = [run(m, prior, test.body, items, test.joints, s, args.threads, overrides) for s in range(seeds[m])]
+                fps = FPS / STRIDES.get(cond, 1)
+                rows = [run(m, prior, test.body, items, test.joints, s, args.threads, overrides, fps) for s in range(seeds[m])]
                 res[m] = {**summarise(rows), "per_seed": rows}
             results["runs"][f"{motion}|{cond}"] = res
             log(f"{motion:8s} {cond:15s} " + "  ".join(f"{m} {res[m]['mpjpe'][0]:.1f}/{res[m]['worst'][0]:.0f}/"

@@ -106,7 +106,11 @@ def track_sequence(sequence, model, out, method="hybrid", particles=None, thread
             estimate = calibrate_sequence(seq, prior, frames=(start, stop), threads=threads, seed=seed,
                                           body_model=body_model or (config.body_model if config else None))
         body = estimate.body
-    tracker = make_tracker(prior, method, particles, threads, seed, body, config=config, body_model=body_model)
+    # The take's frame rate, where the sequence knows it, so that a prior learnt at another rate
+    # is used at this one (FilterConfig.fps; hybridtrack.rate).
+    rate = {} if (config is not None and config.filter.fps is not None) or getattr(seq, "fps_source", "default") == "default" \
+        else {"fps": float(seq.fps)}
+    tracker = make_tracker(prior, method, particles, threads, seed, body, config=config, body_model=body_model, **rate)
     # The front end first: a take too short for its own background is refused before anything
     # is written.
     fe = FrontEnd(seq, tracker.config.silhouettes, tracker.config.hull, background=background, keep_masks=True, echo=echo,

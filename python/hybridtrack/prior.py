@@ -170,6 +170,9 @@ class VQPCAPrior:
         self.transition_pseudocount = transition_pseudocount
         self.body: BodyDimensions | None = None
         self.clip_names: list[str] = []
+        #: The frame rate of the training clips (Hz), so that a take at another rate gets one
+        #: frame's worth of steps (:mod:`hybridtrack.rate`); ``None``: not known.
+        self.fps: float | None = None
 
     _PARAMS = ("n_regions", "n_dims", "max_iter", "tol", "reg", "random_state", "dofs", "transition_pseudocount")
 
@@ -235,9 +238,13 @@ class VQPCAPrior:
         return r, S, P
 
     # -- learning -------------------------------------------------------------------------------
-    def fit(self, X, lengths=None, *, body: BodyDimensions | None = None, names=None) -> "VQPCAPrior":
+    def fit(self, X, lengths=None, *, body: BodyDimensions | None = None, names=None,
+            fps: float | None = None) -> "VQPCAPrior":
         """Learn from poses ``X (T, 25)`` (several sequences end to end, ``lengths`` their frame
-        counts). ``body`` and ``names`` (the training clips) are stored with the model."""
+        counts). ``body``, ``names`` (the training clips) and ``fps`` (their frame rate) are
+        stored with the model."""
+        if fps is not None and not (np.isfinite(fps) and fps > 0):
+            raise InputDataError(f"fps: the training clips' frame rate must be a positive number, got {fps}")
         X = _check_X(X)
         T = X.shape[0]
         lengths = _check_lengths(lengths, T)
@@ -310,6 +317,8 @@ class VQPCAPrior:
             self.body = body
         if names is not None:
             self.clip_names = [str(v) for v in names]
+        if fps is not None:
+            self.fps = float(fps)
         return self
 
     def _e_step(self, Y, bounds, centers, covs, transmat, startprob):
@@ -442,6 +451,7 @@ class VQPCAPrior:
             "dof_names": [DOF_NAMES[i] for i in self.dofs_],
             "body": None if self.body is None else self.body.to_dict(),
             "clip_names": list(self.clip_names),
+            "fps": None if getattr(self, "fps", None) is None else float(self.fps),
             "monitor": {"history": self.monitor_.history, "log_likelihood": self.monitor_.log_likelihood,
                         "converged": self.monitor_.converged, "tol": self.monitor_.tol, "max_iter": self.monitor_.max_iter},
         }
@@ -497,6 +507,11 @@ class VQPCAPrior:
                                               converged=bool(mon["converged"]))
             obj.body = None if meta["body"] is None else BodyDimensions.from_dict(meta["body"], source=str(path))
             obj.clip_names = [str(c) for c in meta["clip_names"]]
+            # Files written before the rate was recorded have none (not known).
+            fps = meta.get("fps")
+            obj.fps = None if fps is None else float(fps)
+            if obj.fps is not None and not (np.isfinite(obj.fps) and obj.fps > 0):
+                raise ModelFileError(f"{path}: fps {fps!r} is not a positive frame rate")
         except KeyError as exc:
             raise ModelFileError(f"{path}: missing entry {exc}") from None
         except (TypeError, ValueError, AttributeError, OverflowError) as exc:

@@ -291,12 +291,15 @@ class Sequence:
         gt_path = folder / "ground_truth.npz"
         gt = GroundTruth.load(gt_path) if gt_path.is_file() else None
         if gt is not None:
-            fps = gt.fps
+            fps, source = gt.fps, "ground_truth"
         elif videos and all(v.fps > 0 for v in videos.values()):
-            fps = min(v.fps for v in videos.values())
+            fps, source = min(v.fps for v in videos.values()), "videos"
         else:
-            fps = DEFAULT_FPS
-        return cls(folder, rig, frame_names, images, videos, masks, gt, fps)
+            fps, source = DEFAULT_FPS, "default"
+        seq = cls(folder, rig, frame_names, images, videos, masks, gt, fps)
+        # Where fps came from: "default" is a guess (track then does not adapt the prior to it).
+        seq.fps_source = source
+        return seq
 
     # --- properties -----------------------------------------------------------------------
     @property

@@ -117,6 +117,12 @@ class FilterConfig:
     #: weights are unchanged, and lost-track detection and a re-initialisation judge the
     #: estimate's D). 0: the lowest D. 0.04: see the README's robustness section, item 20.
     anchor_margin: float = 0.04
+    #: The take's frame rate (Hz; ``None``: the prior's). Where it differs from the prior's
+    #: training rate (``VQPCAPrior.fps``), the parts named in ``rate_adapt`` are scaled to one
+    #: tracked frame's worth of prior steps (:func:`hybridtrack.rate.adapt_to_rate`; ``"off"``:
+    #: none). See the README's robustness section, item 23.
+    fps: float | None = None
+    rate_adapt: str = "transitions,spread,dynamics"
 
     def __post_init__(self) -> None:
         if self.method not in PROPOSALS:
@@ -127,6 +133,11 @@ class FilterConfig:
             raise InputDataError(f"n_particles must be >= 1, got {self.n_particles}")
         if not 0 <= self.anchor_margin < 1:
             raise InputDataError(f"anchor_margin must lie in [0, 1), got {self.anchor_margin}")
+        if self.fps is not None and not (np.isfinite(self.fps) and self.fps > 0):
+            raise InputDataError(f"fps must be None or a positive number of frames per second, got {self.fps}")
+        from .rate import parse_parts
+
+        parse_parts(self.rate_adapt)
 
     @property
     def particles(self) -> int:
@@ -247,15 +258,20 @@ class Tracker:
 
     def __init__(self, config: TrackerConfig | None = None, prior=None, body: BodyDimensions | None = None,
                  limits: JointLimits | None = None, proposal: Proposal | None = None):
+        from .rate import adapt_to_rate
+
         self.config = config or TrackerConfig()
         self.prior = prior
         self.body = body or getattr(prior, "body", None) or BodyDimensions()
         if self.config.body_model is not None:
             self.body = self.body.with_model(self.config.body_model)
         self.limits = limits or JointLimits()
-        self.proposal = proposal or self.config.filter.proposal()
-        self.model = TrackingModel(self.body, self.limits, prior, self.config.likelihood, self.config.refine,
-                                   GlobalDynamics(self.config.filter.dynamics()), self.config.threads)
+        # The take's frame rate against the prior's (FilterConfig.fps, rate_adapt): the settings
+        # and prior one tracked frame needs; self.config stays as given.
+        run, prior, self.rate = adapt_to_rate(self.config, prior)
+        self.proposal = proposal or run.filter.proposal()
+        self.model = TrackingModel(self.body, self.limits, prior, run.likelihood, run.refine,
+                                   GlobalDynamics(run.filter.dynamics()), self.config.threads)
         if self.proposal.needs_prior and prior is None:
             raise InputDataError(f"the {getattr(self.proposal, 'name', 'chosen')} method needs a motion prior "
                                  "(train one with 'hybridtrack train')")

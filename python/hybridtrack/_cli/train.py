@@ -71,7 +71,7 @@ def run(args) -> int:
     X = np.concatenate([c.poses for c in clips])
     lengths = [c.n_frames for c in clips]
     prior = VQPCAPrior(n_regions=args.regions, n_dims=args.dims, random_state=args.seed)
-    prior.fit(X, lengths, body=clips[0].body, names=[c.source for c in clips])
+    prior.fit(X, lengths, body=clips[0].body, names=[c.source for c in clips], fps=args.fps)
     prior.save(args.out)
     err = prior.reconstruction_error(X)
     print(f"trained on {X.shape[0]} frames from {len(clips)} motion(s) at {args.fps:g} fps; M={args.regions}, m={args.dims}; "
