@@ -8,7 +8,9 @@ its kicks: wrists and ankles at 6-7 m/s), rendered by ``hybridtrack.synth`` (its
 a 7-camera studio, 640 x 480, 60 Hz), then seen under the conditions users meet:
 
 * frame rate 60 / 30 / 15 Hz (every 2nd / 4th frame of the 60 Hz render: the same motion, larger
-  steps between frames);
+  steps between frames), and 15 Hz on 4 and on 3 cameras (every 4th frame of those conditions);
+  every method is told the condition's rate (``FilterConfig.fps``, as ``track`` tells it the
+  sequence's), and the prior its training rate (60 Hz: :mod:`hybridtrack.rate`);
 * 7 / 4 / 3 cameras (a subset of the same rig, spread around it);
 * damaged silhouettes: 10 % and 25 % of the masks with a hole or a blob (a disc of 4-8 % of the
   silhouette's height, cut out of it or stuck beside it), and one camera's mask missing in a
@@ -34,9 +36,11 @@ take and tests on CMU subject 135. The tracker is given the test actor's body di
 Affordable on two shared cores: each (motion) is rendered once; every condition's observations
 (hull points and normals) are computed once from the masks and cached under ``--work``; then
 methods x seeds track the cached observations (``pipeline.track`` takes ``(frame, Observation)``).
-Methods: ``hybrid``, ``icp``, ``pf``, ``apf`` and two ablations of hybrid: ``hybrid-uniform``
-(the learned transitions a_ij replaced by uniform ones) and ``hybrid-diffused`` (no subspace
-sampling: the selected particles diffused in the full space, then refined). Per run: mean joint
+Methods: ``hybrid``, ``icp``, ``pf``, ``apf`` and three ablations of hybrid: ``hybrid-uniform``
+(the learned transitions a_ij replaced by uniform ones), ``hybrid-diffused`` (no subspace
+sampling: the selected particles diffused in the full space, then refined) and
+``hybrid-norate`` (the prior's 60 Hz transitions and spreads used per tracked frame whatever
+the rate: ``FilterConfig.rate_adapt="off"``, what hybrid did before :mod:`hybridtrack.rate`). Per run: mean joint
 error (MPJPE, mm) of the filter's own estimates (no smoothing), worst frame, frames over 100 mm,
 lost-track re-initialisations, tracking seconds per frame (wall clock, the first, initialising
 frame excluded), CPU seconds per frame (the process's threads, initialisation included: the
@@ -76,18 +80,20 @@ MOTIONS = {
               "test": ("boxing/135_06.amc", "boxing/135.asf", (240, 480))},
 }
 CONDITIONS = ("60Hz", "30Hz", "15Hz", "4 cams", "3 cams", "damaged 10%", "damaged 25%", "camera missing", "occluder",
-              "occluder estimated", "occluder unmasked")
+              "occluder estimated", "occluder unmasked", "15Hz 4 cams", "15Hz 3 cams")
 # The occluder conditions: the same carved masks; "occluder" gives the hull the bollard's masks
 # (SEQ/occluders/<cam>.png), "occluder estimated" the masks estimated from the take
 # (occlusion.estimate_occluders), "occluder unmasked" nothing (the plain visual hull).
 OCCLUDER_CONDITIONS = ("occluder", "occluder estimated", "occluder unmasked")
-METHODS = ("hybrid", "icp", "pf", "apf", "hybrid-uniform", "hybrid-diffused")
+METHODS = ("hybrid", "icp", "pf", "apf", "hybrid-uniform", "hybrid-diffused", "hybrid-norate")
 FPS = 60.0
 N_CAMERAS = 7
 SIZE = (640, 480)
 STUDIO = {"radius": (5000.0, 6500.0), "fill": 0.4}  # as bench/table2.py: the jog circles 1.4 m out
 SUBSETS = {"4 cams": 4, "3 cams": 3}
-STRIDES = {"30Hz": 2, "15Hz": 4}
+STRIDES = {"30Hz": 2, "15Hz": 4, "15Hz 4 cams": 4, "15Hz 3 cams": 4}
+# The condition whose hulls a strided condition takes every STRIDES-th frame of.
+STRIDE_BASE = {"15Hz 4 cams": "4 cams", "15Hz 3 cams": "3 cams"}
 OCCLUDED_CAMERAS = (0, 3)
 POLE = {"radius": 150.0, "height": 1100.0, "ahead": 700.0}
 
@@ -314,7 +320,7 @@ def observations(motion: str, test, work: Path, n_frames: int) -> dict:
         base = {c: _unpack({k: f[f"{c}/{k}"] for k in ("counts", "points", "normals")}) for c in own}
     out = {c: list(enumerate(base[c])) for c in own}
     for c, k in STRIDES.items():
-        out[c] = [(i, o) for i, o in enumerate(base["60Hz"]) if i % k == 0]
+        out[c] = [(i, o) for i, o in enumerate(base[STRIDE_BASE.get(c, "60Hz")]) if i % k == 0]
     return out
 
 
@@ -332,6 +338,9 @@ def make(method: str, prior, body, seed: int, threads: int, overrides: dict | No
     kw = {**(overrides or {}), **rate}
     if method == "hybrid-uniform":
         return make_tracker(uniform_transitions(prior), "hybrid", threads=threads, seed=seed, body=body, **kw)
+    if method == "hybrid-norate":
+        # The ablation of hybridtrack.rate: the prior's 60 Hz steps used per tracked frame.
+        return make_tracker(prior, "hybrid", threads=threads, seed=seed, body=body, **{**kw, "rate_adapt": "off"})
     if method == "hybrid-diffused":
         tr = make_tracker(prior, "hybrid", threads=threads, seed=seed, body=body, **kw)
         return Tracker(tr.config, prior=prior, body=body, proposal=DiffusedRefineProposal(tr.proposal.config))

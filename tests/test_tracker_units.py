@@ -75,7 +75,7 @@ def test_every_method_is_a_proposal_configured_from_the_flat_filter_config():
                                    "stage", "stage_gain", "gate_distance", "limb_resets", "reset_penalty", "swaps",
                                    "limb_search", "search_keep", "coarse_keep", "coarse_iterations",
                                    "coarse_stride", "relative_particles", "relative_resets", "reinit_limb_search",
-                                   "search_margin", "anchor_margin"}
+                                   "search_margin", "anchor_margin", "fps", "rate_adapt"}
     assert {k: new[k] for k in set(new) - set(old)} == {k: getattr(FilterConfig(), k) for k in set(new) - set(old)}
 
 

@@ -72,6 +72,8 @@ class FilterConfig:
     or an effective sample size below ``lost_ess`` of the particles, marks the track lost and
     re-initialises it; with ``reinit_if_better`` the global search's pose replaces the track
     only if its D is lower (else the track goes on: a search is not a better answer by itself).
+    ``fps``, ``rate_adapt``: the take's frame rate and what :func:`hybridtrack.rate.adapt_to_rate`
+    scales where it differs from the prior's training rate.
     """
 
     method: str = "hybrid"
@@ -272,6 +274,10 @@ class Tracker:
         self.proposal = proposal or run.filter.proposal()
         self.model = TrackingModel(self.body, self.limits, prior, run.likelihood, run.refine,
                                    GlobalDynamics(run.filter.dynamics()), self.config.threads)
+        # The (re-)initialisation's search is not a frame-to-frame step: it refines with the
+        # configured stiffness whatever the rate.
+        self._start_model = self.model if run.refine == self.config.refine else TrackingModel(
+            self.body, self.limits, prior, run.likelihood, self.config.refine, self.model.dynamics, self.config.threads)
         if self.proposal.needs_prior and prior is None:
             raise InputDataError(f"the {getattr(self.proposal, 'name', 'chosen')} method needs a motion prior "
                                  "(train one with 'hybridtrack train')")
@@ -299,10 +305,10 @@ class Tracker:
             it = self.config.init.iterations
 
             def refine_fn(X):
-                return self.model.refine(self.limits.clamp(X), obs, it)
+                return self._start_model.refine(self.limits.clamp(X), obs, it)
 
             def coarse_fn(X, p, q, k):
-                return self.model.refine(X, Observation(p, q), k)
+                return self._start_model.refine(X, Observation(p, q), k)
 
             best, d = global_search(obs.points, obs.normals, self.body, self.limits, self.prior, refine_fn,
                                     self.config.init, around=around, keep=min(n, 8), coarse_fn=coarse_fn)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .common import non_negative_int, parse_frames, positive_int
+from .common import non_negative_int, parse_frames, positive_float, positive_int
 from .smoothing_args import add_filter_arguments, add_lag_argument, filter_from_args
 
 
@@ -76,6 +76,11 @@ def add_parser(sub):
                    help="refine each frame's estimate to the masks in image space (the projected model's IoU) and "
                         "track on from it: 'auto' where the background was estimated from the take (real footage), "
                         "'on', 'off' (default: hybridtrack.mask_refine.MaskRefineConfig's)")
+    p.add_argument("--fps", type=positive_float, default=None,
+                   help="the take's frame rate (default: the sequence's, from its ground_truth.npz or videos; "
+                        "images alone: the prior's). A prior learnt at another rate (hybridtrack train --fps) is "
+                        "used at this one: its transitions and spreads over one frame's worth of its steps "
+                        "(hybridtrack.rate)")
     p.add_argument("--videos", action="store_true", help="write OUT/overlay_<camera>.mp4: the model and the mask outline")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--profile", action="store_true",
@@ -90,7 +95,7 @@ def run(args) -> int:
     from ..api import track_sequence
     from ..mask_refine import MaskRefineConfig
     from ..smoothing import SmootherConfig
-    from ..tracker import TrackerConfig
+    from ..tracker import FilterConfig, TrackerConfig
 
     start, stop = args.frames
     post_filter = filter_from_args(args)
@@ -99,7 +104,7 @@ def run(args) -> int:
         seed=args.seed, start=start, stop=stop, body=args.body, init_from_ground_truth=args.init_from_ground_truth,
         overlays=args.overlays, plots=args.plots, progress=not args.quiet, resume=args.resume,
         overwrite=args.overwrite, export=args.export, background=args.background, videos=args.videos, echo=print,
-        config=TrackerConfig(smoother=SmootherConfig(lag=args.lag),
+        config=TrackerConfig(filter=FilterConfig(fps=args.fps), smoother=SmootherConfig(lag=args.lag),
                              refine_masks=MaskRefineConfig(**({} if args.refine_masks is None else {"mode": args.refine_masks}))),
         post_filter=post_filter,
         body_model=args.body_model, occluders=args.occluders,
