@@ -201,7 +201,8 @@ def test_the_checkpoint_covers_every_state_attribute_of_the_tracker(scene):
     from hybridtrack.checkpoint import STATE_ATTRIBUTES
 
     t = make_tracker(load_prior(scene["model"]), "hybrid")
-    fixed = {"config", "prior", "body", "limits", "proposal", "model"}
+    # rate and _start_model: what the frame rate made of the config (hybridtrack.rate), fixed too.
+    fixed = {"config", "prior", "body", "limits", "proposal", "model", "rate", "_start_model"}
     assert set(vars(t)) - fixed == set(STATE_ATTRIBUTES)
     # The proposal's own memory (the gate's recent D) goes through its state()/restore().
     assert set(vars(t.proposal)) - {"config", "n_particles"} == {"_recent"}

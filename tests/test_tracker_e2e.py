@@ -214,10 +214,11 @@ def test_the_summary_returned_is_the_one_written(walk, tmp_path):
     written = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert json.loads(json.dumps(summary)) == written
     # The saved config makes the same tracker config again, with the particles actually used
-    # (not None for "the method's default").
+    # (not None for "the method's default") and the take's frame rate (hybridtrack.rate).
     cfg = TrackerConfig.from_dict(written["config"])
+    assert cfg.filter.fps == written["fps"] == 60.0
     assert cfg.filter.method == "icp" and cfg.seed == 5 and cfg.to_dict() == make_tracker(
-        walk["prior"], "icp", particles=1, seed=5).config.to_dict()
+        walk["prior"], "icp", particles=1, seed=5, fps=60.0).config.to_dict()
     with pytest.raises(InputDataError, match="magic"):
         TrackerConfig.from_dict({"filter": {"magic": 1}})
 
