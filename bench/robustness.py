@@ -8,7 +8,9 @@ its kicks: wrists and ankles at 6-7 m/s), rendered by ``hybridtrack.synth`` (its
 a 7-camera studio, 640 x 480, 60 Hz), then seen under the conditions users meet:
 
 * frame rate 60 / 30 / 15 Hz (every 2nd / 4th frame of the 60 Hz render: the same motion, larger
-  steps between frames);
+  steps between frames), and 15 Hz on 4 and on 3 cameras (every 4th frame of those conditions);
+  every method is told the condition's rate (``FilterConfig.fps``, as ``track`` tells it the
+  sequence's), and the prior its training rate (60 Hz: :mod:`hybridtrack.rate`);
 * 7 / 4 / 3 cameras (a subset of the same rig, spread around it);
 * damaged silhouettes: 10 % and 25 % of the masks with a hole or a blob (a disc of 4-8 % of the
   silhouette's height, cut out of it or stuck beside it), and one camera's mask missing in a
@@ -34,9 +36,11 @@ take and tests on CMU subject 135. The tracker is given the test actor's body di
 Affordable on two shared cores: each (motion) is rendered once; every condition's observations
 (hull points and normals) are computed once from the masks and cached under ``--work``; then
 methods x seeds track the cached observations (``pipeline.track`` takes ``(frame, Observation)``).
-Methods: ``hybrid``, ``icp``, ``pf``, ``apf`` and two ablations of hybrid: ``hybrid-uniform``
-(the learned transitions a_ij replaced by uniform ones) and ``hybrid-diffused`` (no subspace
-sampling: the selected particles diffused in the full space, then refined). Per run: mean joint
+Methods: ``hybrid``, ``icp``, ``pf``, ``apf`` and three ablations of hybrid: ``hybrid-uniform``
+(the learned transitions a_ij replaced by uniform ones), ``hybrid-diffused`` (no subspace
+sampling: the selected particles diffused in the full space, then refined) and
+``hybrid-norate`` (the prior's 60 Hz transitions and spreads used per tracked frame whatever
+the rate: ``FilterConfig.rate_adapt="off"``, what hybrid did before :mod:`hybridtrack.rate`). Per run: mean joint
 error (MPJPE, mm) of the filter's own estimates (no smoothing), worst frame, frames over 100 mm,
 lost-track re-initialisations, tracking seconds per frame (wall clock, the first, initialising
 frame excluded), CPU seconds per frame (the process's threads, initialisation included: the
@@ -76,18 +80,20 @@ MOTIONS = {
               "test": ("boxing/135_06.amc", "boxing/135.asf", (240, 480))},
 }
 CONDITIONS = ("60Hz", "30Hz", "15Hz", "4 cams", "3 cams", "damaged 10%", "damaged 25%", "camera missing", "occluder",
-              "occluder estimated", "occluder unmasked")
+              "occluder estimated", "occluder unmasked", "15Hz 4 cams", "15Hz 3 cams")
 # The occluder conditions: the same carved masks; "occluder" gives the hull the bollard's masks
 # (SEQ/occluders/<cam>.png), "occluder estimated" the masks estimated from the take
 # (occlusion.estimate_occluders), "occluder unmasked" nothing (the plain visual hull).
 OCCLUDER_CONDITIONS = ("occluder", "occluder estimated", "occluder unmasked")
-METHODS = ("hybrid", "icp", "pf", "apf", "hybrid-uniform", "hybrid-diffused")
+METHODS = ("hybrid", "icp", "pf", "apf", "hybrid-uniform", "hybrid-diffused", "hybrid-norate")
 FPS = 60.0
 N_CAMERAS = 7
 SIZE = (640, 480)
 STUDIO = {"radius": (5000.0, 6500.0), "fill": 0.4}  # as bench/table2.py: the jog circles 1.4 m out
 SUBSETS = {"4 cams": 4, "3 cams": 3}
-STRIDES = {"30Hz": 2, "15Hz": 4}
+STRIDES = {"30Hz": 2, "15Hz": 4, "15Hz 4 cams": 4, "15Hz 3 cams": 4}
+# The condition whose hulls a strided condition takes every STRIDES-th frame of.
+STRIDE_BASE = {"15Hz 4 cams": "4 cams", "15Hz 3 cams": "3 cams"}
 OCCLUDED_CAMERAS = (0, 3)
 POLE = {"radius": 150.0, "height": 1100.0, "ahead": 700.0}
 
@@ -142,7 +148,8 @@ def train_prior(train, regions=20, dims=3):
     from hybridtrack.prior import VQPCAPrior
 
     X = np.concatenate([c.poses for c in train])
-    prior = VQPCAPrior(n_regions=regions, n_dims=dims, random_state=0).fit(X, lengths=[c.n_frames for c in train])
+    prior = VQPCAPrior(n_regions=regions, n_dims=dims, random_state=0).fit(X, lengths=[c.n_frames for c in train],
+                                                                            fps=FPS)
     prior.body = train[0].body
     return prior
 
@@ -313,25 +320,31 @@ def observations(motion: str, test, work: Path, n_frames: int) -> dict:
         base = {c: _unpack({k: f[f"{c}/{k}"] for k in ("counts", "points", "normals")}) for c in own}
     out = {c: list(enumerate(base[c])) for c in own}
     for c, k in STRIDES.items():
-        out[c] = [(i, o) for i, o in enumerate(base["60Hz"]) if i % k == 0]
+        out[c] = [(i, o) for i, o in enumerate(base[STRIDE_BASE.get(c, "60Hz")]) if i % k == 0]
     return out
 
 
 # -- tracking -------------------------------------------------------------------------------------
-def make(method: str, prior, body, seed: int, threads: int, overrides: dict | None = None):
+def make(method: str, prior, body, seed: int, threads: int, overrides: dict | None = None, fps: float = FPS):
     """The tracker of ``method``; ``overrides``: FilterConfig settings for hybrid and its
-    ablations (``--hybrid``, to compare variants)."""
+    ablations (``--hybrid``, to compare variants); ``fps``: the condition's frame rate (every
+    method is told it, as ``track`` tells it the sequence's; a ``rate_adapt`` among the overrides
+    applies to every method too)."""
     from hybridtrack.api import make_tracker
     from hybridtrack.proposals import DiffusedRefineProposal
     from hybridtrack.tracker import Tracker
 
-    kw = overrides or {}
+    rate = {"fps": fps, **({"rate_adapt": overrides["rate_adapt"]} if overrides and "rate_adapt" in overrides else {})}
+    kw = {**(overrides or {}), **rate}
     if method == "hybrid-uniform":
         return make_tracker(uniform_transitions(prior), "hybrid", threads=threads, seed=seed, body=body, **kw)
+    if method == "hybrid-norate":
+        # The ablation of hybridtrack.rate: the prior's 60 Hz steps used per tracked frame.
+        return make_tracker(prior, "hybrid", threads=threads, seed=seed, body=body, **{**kw, "rate_adapt": "off"})
     if method == "hybrid-diffused":
         tr = make_tracker(prior, "hybrid", threads=threads, seed=seed, body=body, **kw)
         return Tracker(tr.config, prior=prior, body=body, proposal=DiffusedRefineProposal(tr.proposal.config))
-    return make_tracker(prior, method, threads=threads, seed=seed, body=body, **(kw if method == "hybrid" else {}))
+    return make_tracker(prior, method, threads=threads, seed=seed, body=body, **(kw if method == "hybrid" else rate))
 
 
 def timed_steps(tracker) -> list[float]:
@@ -351,10 +364,10 @@ def timed_steps(tracker) -> list[float]:
     return step_cpu
 
 
-def run(method, prior, body, items, gt, seed, threads, overrides=None):
+def run(method, prior, body, items, gt, seed, threads, overrides=None, fps=FPS):
     from hybridtrack.pipeline import track
 
-    tracker = make(method, prior, body, seed, threads, overrides)
+    tracker = make(method, prior, body, seed, threads, overrides, fps)
     step_cpu = timed_steps(tracker)
     # The tracker's frame numbers are the items' positions, so that each frame's random numbers
     # depend on (seed, step), whatever the frame rate.
@@ -521,7 +534,8 @@ def main(argv=None):
             items = obs[cond]
             res = {}
             for m in methods:
-                rows = [run(m, prior, test.body, items, test.joints, s, args.threads, overrides) for s in range(seeds[m])]
+                fps = FPS / STRIDES.get(cond, 1)
+                rows = [run(m, prior, test.body, items, test.joints, s, args.threads, overrides, fps) for s in range(seeds[m])]
                 res[m] = {**summarise(rows), "per_seed": rows}
             results["runs"][f"{motion}|{cond}"] = res
             log(f"{motion:8s} {cond:15s} " + "  ".join(f"{m} {res[m]['mpjpe'][0]:.1f}/{res[m]['worst'][0]:.0f}/"

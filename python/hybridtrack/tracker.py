@@ -72,6 +72,8 @@ class FilterConfig:
     or an effective sample size below ``lost_ess`` of the particles, marks the track lost and
     re-initialises it; with ``reinit_if_better`` the global search's pose replaces the track
     only if its D is lower (else the track goes on: a search is not a better answer by itself).
+    ``fps``, ``rate_adapt``: the take's frame rate and what :func:`hybridtrack.rate.adapt_to_rate`
+    scales where it differs from the prior's training rate.
     """
 
     method: str = "hybrid"
@@ -117,6 +119,12 @@ class FilterConfig:
     #: weights are unchanged, and lost-track detection and a re-initialisation judge the
     #: estimate's D). 0: the lowest D. 0.04: see the README's robustness section, item 20.
     anchor_margin: float = 0.04
+    #: The take's frame rate (Hz; ``None``: the prior's). Where it differs from the prior's
+    #: training rate (``VQPCAPrior.fps``), the parts named in ``rate_adapt`` are scaled to one
+    #: tracked frame's worth of prior steps (:func:`hybridtrack.rate.adapt_to_rate`; ``"off"``:
+    #: none). See the README's robustness section, item 23.
+    fps: float | None = None
+    rate_adapt: str = "transitions,spread,dynamics"
 
     def __post_init__(self) -> None:
         if self.method not in PROPOSALS:
@@ -127,6 +135,11 @@ class FilterConfig:
             raise InputDataError(f"n_particles must be >= 1, got {self.n_particles}")
         if not 0 <= self.anchor_margin < 1:
             raise InputDataError(f"anchor_margin must lie in [0, 1), got {self.anchor_margin}")
+        if self.fps is not None and not (np.isfinite(self.fps) and self.fps > 0):
+            raise InputDataError(f"fps must be None or a positive number of frames per second, got {self.fps}")
+        from .rate import parse_parts
+
+        parse_parts(self.rate_adapt)
 
     @property
     def particles(self) -> int:
@@ -247,15 +260,24 @@ class Tracker:
 
     def __init__(self, config: TrackerConfig | None = None, prior=None, body: BodyDimensions | None = None,
                  limits: JointLimits | None = None, proposal: Proposal | None = None):
+        from .rate import adapt_to_rate
+
         self.config = config or TrackerConfig()
         self.prior = prior
         self.body = body or getattr(prior, "body", None) or BodyDimensions()
         if self.config.body_model is not None:
             self.body = self.body.with_model(self.config.body_model)
         self.limits = limits or JointLimits()
-        self.proposal = proposal or self.config.filter.proposal()
-        self.model = TrackingModel(self.body, self.limits, prior, self.config.likelihood, self.config.refine,
-                                   GlobalDynamics(self.config.filter.dynamics()), self.config.threads)
+        # The take's frame rate against the prior's (FilterConfig.fps, rate_adapt): the settings
+        # and prior one tracked frame needs; self.config stays as given.
+        run, prior, self.rate = adapt_to_rate(self.config, prior)
+        self.proposal = proposal or run.filter.proposal()
+        self.model = TrackingModel(self.body, self.limits, prior, run.likelihood, run.refine,
+                                   GlobalDynamics(run.filter.dynamics()), self.config.threads)
+        # The (re-)initialisation's search is not a frame-to-frame step: it refines with the
+        # configured stiffness whatever the rate.
+        self._start_model = self.model if run.refine == self.config.refine else TrackingModel(
+            self.body, self.limits, prior, run.likelihood, self.config.refine, self.model.dynamics, self.config.threads)
         if self.proposal.needs_prior and prior is None:
             raise InputDataError(f"the {getattr(self.proposal, 'name', 'chosen')} method needs a motion prior "
                                  "(train one with 'hybridtrack train')")
@@ -283,10 +305,10 @@ class Tracker:
             it = self.config.init.iterations
 
             def refine_fn(X):
-                return self.model.refine(self.limits.clamp(X), obs, it)
+                return self._start_model.refine(self.limits.clamp(X), obs, it)
 
             def coarse_fn(X, p, q, k):
-                return self.model.refine(X, Observation(p, q), k)
+                return self._start_model.refine(X, Observation(p, q), k)
 
             best, d = global_search(obs.points, obs.normals, self.body, self.limits, self.prior, refine_fn,
                                     self.config.init, around=around, keep=min(n, 8), coarse_fn=coarse_fn)
