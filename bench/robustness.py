@@ -252,8 +252,10 @@ def observations(motion: str, test, work: Path, n_frames: int) -> dict:
         obs = {c: [] for c in own}
         hidden = []
         carved = []
+        clean = []
         for t in range(n_frames):
             masks = renderer.render_frame(test.joints[t], {k: v[t] for k, v in test.extras.items()}, t).masks
+            clean.append(masks)
             sets = {"60Hz": masks}
             for c, s in subsets.items():
                 sets[c] = {n: masks[n] for n in s}
@@ -277,6 +279,9 @@ def observations(motion: str, test, work: Path, n_frames: int) -> dict:
                 h = visual_hull(sets[c], rigs.get(c, rig), hull_cfg)
                 obs[c].append(Observation(h.points, h.normals))
         given = {n: pm for n, (pm, _) in poles.items()}
+        # The clean 7-camera masks, kept (bit-packed) for the tracker's mask choice (--masks).
+        np.savez_compressed(work / f"masks_{motion}_{n_frames}.npz", names=np.array(names),
+                            masks=np.packbits(np.stack([[f[n] for n in names] for f in clean]), axis=-1))
         # The carved masks and the bollard's, kept (bit-packed) for studying the occluder estimate.
         np.savez_compressed(work / f"occmasks_{motion}_{n_frames}.npz", names=np.array(names),
                             masks=np.packbits(np.stack([[occ[n] for n in names] for occ in carved]), axis=-1),
@@ -317,15 +322,61 @@ def observations(motion: str, test, work: Path, n_frames: int) -> dict:
     return out
 
 
+def condition_masks(motion: str, work: Path, n_frames: int) -> dict:
+    """Condition -> per item (as :func:`observations`' lists) the frame's masks ``{camera: (h, w)
+    bool}``, the same masks its hull was computed from (the clean renders kept by
+    :func:`observations`, damaged, subset or carved as there)."""
+    from hybridtrack.cameras import Rig
+
+    with np.load(work / f"masks_{motion}_{n_frames}.npz") as f:
+        names, packed = [str(n) for n in f["names"]], f["masks"]
+    with np.load(work / f"occmasks_{motion}_{n_frames}.npz") as f:
+        occ_packed = f["masks"]
+    w = SIZE[0]
+    clean = [{n: np.unpackbits(packed[t, i], axis=-1, count=w).astype(bool) for i, n in enumerate(names)}
+             for t in range(n_frames)]
+    carved = [{n: np.unpackbits(occ_packed[t, i], axis=-1, count=w).astype(bool) for i, n in enumerate(names)}
+              for t in range(n_frames)]
+    rig = Rig.default(N_CAMERAS, SIZE, **STUDIO)
+    out = {"60Hz": clean}
+    for c, k in SUBSETS.items():
+        s = [names[i] for i in np.round(np.linspace(0, N_CAMERAS, k, endpoint=False)).astype(int)]
+        out[c] = [{n: m[n] for n in s} for m in clean]
+    for c, p in (("damaged 10%", 0.10), ("damaged 25%", 0.25)):
+        out[c] = []
+        for t, masks in enumerate(clean):
+            rng = np.random.default_rng([7, t, int(100 * p)])
+            out[c].append({n: damage(m, rng) if rng.random() < p else m for n, m in masks.items()})
+    out["camera missing"] = [{n: m for n, m in masks.items() if not (n == names[0] and (t // 5) % 3 == 1)}
+                             for t, masks in enumerate(clean)]
+    for c in OCCLUDER_CONDITIONS:
+        out[c] = carved
+    for c, k in STRIDES.items():
+        out[c] = [m for i, m in enumerate(clean) if i % k == 0]
+    return out, rig
+
+
+def frame_masks_for(masks: list, rig) -> list:
+    """The kernel's :class:`hybridtrack.mask_refine.FrameMasks` per item."""
+    from hybridtrack.mask_refine import FrameMasks
+
+    return [FrameMasks(rig, {n: m.astype(np.uint8) for n, m in ms.items()}) for ms in masks]
+
+
 # -- tracking -------------------------------------------------------------------------------------
-def make(method: str, prior, body, seed: int, threads: int, overrides: dict | None = None):
+def make(method: str, prior, body, seed: int, threads: int, overrides: dict | None = None, config=None):
     """The tracker of ``method``; ``overrides``: FilterConfig settings for hybrid and its
-    ablations (``--hybrid``, to compare variants)."""
-    from hybridtrack.api import make_tracker
+    ablations (``--hybrid``, to compare variants); ``config``: their TrackerConfig (the masks'
+    settings, ``--mask-choice`` / ``--refine-masks``)."""
+    from hybridtrack.api import make_tracker as _make
     from hybridtrack.proposals import DiffusedRefineProposal
     from hybridtrack.tracker import Tracker
 
     kw = overrides or {}
+
+    def make_tracker(prior, method, **k):
+        return _make(prior, method, config=config if method == "hybrid" else None, **k)
+
     if method == "hybrid-uniform":
         return make_tracker(uniform_transitions(prior), "hybrid", threads=threads, seed=seed, body=body, **kw)
     if method == "hybrid-diffused":
@@ -351,15 +402,19 @@ def timed_steps(tracker) -> list[float]:
     return step_cpu
 
 
-def run(method, prior, body, items, gt, seed, threads, overrides=None):
+def run(method, prior, body, items, gt, seed, threads, overrides=None, config=None, masks=None):
+    """One run; ``masks``: per item its :class:`hybridtrack.mask_refine.FrameMasks`, given to the
+    hybrid methods (with ``config``'s mask settings)."""
     from hybridtrack.pipeline import track
 
-    tracker = make(method, prior, body, seed, threads, overrides)
+    hybrid = method.startswith("hybrid")
+    tracker = make(method, prior, body, seed, threads, overrides, config if hybrid else None)
     step_cpu = timed_steps(tracker)
     # The tracker's frame numbers are the items' positions, so that each frame's random numbers
     # depend on (seed, step), whatever the frame rate.
     cpu0 = time.process_time()
-    result, _ = track([(k, obs) for k, (_, obs) in enumerate(items)], tracker)
+    source = (lambda k: masks[k]) if masks is not None and hybrid else None
+    result, _ = track([(k, obs) for k, (_, obs) in enumerate(items)], tracker, masks=source)
     # CPU seconds of this process (all its threads) per frame, the initialisation included: on a
     # machine shared with other jobs the wall clock says more about the others than about us.
     cpu = (time.process_time() - cpu0) / len(items)
@@ -472,6 +527,10 @@ def main(argv=None):
     ap.add_argument("--out", default=str(ROOT / "bench" / "results"))
     ap.add_argument("--tag", default="robustness", help="result file name (robustness.md/.json)")
     ap.add_argument("--hybrid", default="{}", help="FilterConfig overrides (JSON) for hybrid and its ablations")
+    ap.add_argument("--mask-choice", default="", help="MaskChoiceConfig settings (JSON) for the hybrid methods: "
+                    "their sampled frames' estimate chosen by the masks (the masks given to the tracker)")
+    ap.add_argument("--refine-masks", default="off", help="MaskRefineConfig.mode for the hybrid methods (the "
+                    "estimate refined to the masks every frame)")
     ap.add_argument("--merge", default="", help="comma-separated result JSONs (runs of other methods) to merge "
                     "into --tag's report, instead of running")
     ap.add_argument("--quick", action="store_true", help="one seed, hybrid and icp: a smoke run")
@@ -507,6 +566,13 @@ def main(argv=None):
     results = {"args": " ".join(argv if argv is not None else sys.argv[1:]) or "(defaults)",
                "machine": f"{os.cpu_count()} cores shared, {args.threads} threads", "splits": {}, "seeds": seeds,
                "runs": {}}
+    config = None
+    if args.mask_choice or args.refine_masks != "off":
+        from hybridtrack.mask_refine import MaskChoiceConfig, MaskRefineConfig
+        from hybridtrack.tracker import TrackerConfig
+
+        config = TrackerConfig(mask_choice=MaskChoiceConfig(**json.loads(args.mask_choice or '{"mode": "off"}')),
+                               refine_masks=MaskRefineConfig(mode=args.refine_masks))
     t_all = time.perf_counter()
     for motion in args.motions.split(","):
         train, test = clips(motion, work)
@@ -517,11 +583,17 @@ def main(argv=None):
                                      f"frames {spec['test'][2][0]}:{spec['test'][2][1]}, first {args.frames} at 60 Hz")
         n = min(args.frames, test.n_frames)
         obs = observations(motion, test, work, n)
+        all_masks = condition_masks(motion, work, n) if config is not None else None
         for cond in conditions:
             items = obs[cond]
+            fm = None
+            if all_masks is not None:
+                masks, rig = all_masks
+                fm = frame_masks_for(masks[cond], rig)
             res = {}
             for m in methods:
-                rows = [run(m, prior, test.body, items, test.joints, s, args.threads, overrides) for s in range(seeds[m])]
+                rows = [run(m, prior, test.body, items, test.joints, s, args.threads, overrides, config, fm)
+                        for s in range(seeds[m])]
                 res[m] = {**summarise(rows), "per_seed": rows}
             results["runs"][f"{motion}|{cond}"] = res
             log(f"{motion:8s} {cond:15s} " + "  ".join(f"{m} {res[m]['mpjpe'][0]:.1f}/{res[m]['worst'][0]:.0f}/"

@@ -78,6 +78,50 @@ class MaskRefineConfig:
             raise InputDataError("MaskRefineConfig: max_angle, max_translation and translation_mm must be > 0")
 
 
+#: ``MaskChoiceConfig.mode``: off, on, or on only where the frame has few views (``max_views``).
+CHOICE_MODES = ("off", "on", "auto")
+
+
+@dataclass(frozen=True)
+class MaskChoiceConfig:
+    """The hybrid filter's choice among its particles by the masks, in the frames where it
+    sampled (:meth:`hybridtrack.tracker.Tracker.step`, :func:`choose_by_masks`): with few
+    cameras the visual hull has ghost volume that a wrong pose fits as well as the true one (the
+    same D), but a pose in a ghost leaves true mask pixels uncovered, so the projected model's
+    IoU against the masks can tell them apart.
+
+    ``mode``: one of :data:`CHOICE_MODES`; ``"auto"``: on where the frame's masks have at most
+    ``max_views`` non-empty views. ``tolerance``: the candidates are the particles whose D is at
+    most ``1 + tolerance`` times the lowest; of them the one with the highest mean IoU is the
+    estimate (the weights, and so the particle set, are unchanged). ``refine``: then
+    :func:`refine_to_masks` from the ``refine`` best candidates by IoU, each a start, the highest
+    refined IoU kept (0: none). ``each_frame``: where it applies, every frame's estimate is also
+    refined to the masks (:func:`refine_to_masks` with the tracker's ``refine_masks`` settings, as
+    ``refine_masks.mode="on"`` does on every take). ``threads``: the kernel's workers (0 = the
+    tracker's)."""
+
+    mode: str = "auto"
+    max_views: int = 4
+    tolerance: float = 0.1
+    refine: int = 0
+    each_frame: bool = True
+    threads: int = 0
+
+    def __post_init__(self) -> None:
+        if self.mode not in CHOICE_MODES:
+            raise InputDataError(f"MaskChoiceConfig: mode must be one of {CHOICE_MODES}, got {self.mode!r}")
+        if not self.tolerance >= 0 or self.refine < 0 or self.max_views < 1:
+            raise InputDataError("MaskChoiceConfig: tolerance and refine must be >= 0, max_views >= 1")
+
+    def applies(self, frame_masks: "FrameMasks") -> bool:
+        """Whether the choice runs on a frame with these masks."""
+        return self.mode == "on" or (self.mode == "auto" and int(frame_masks.used.sum()) <= self.max_views)
+
+    def refines(self, frame_masks: "FrameMasks") -> bool:
+        """Whether that frame's estimate is refined to its masks (``each_frame``)."""
+        return self.each_frame and self.applies(frame_masks)
+
+
 class FrameMasks:
     """One frame's masks ready for the kernel (``hybridtrack._core.MaskScorer``): ``masks``
     (camera name -> mask, non-zero = in, at ``scales[name]`` of the camera's image size, e.g. a
@@ -201,4 +245,30 @@ def refine_to_masks(x0, frame_masks: FrameMasks, body: BodyDimensions, limits=No
     return best_x, {"iou_before": before, "iou_after": best, "evaluations": n_eval}
 
 
-__all__ = ["FrameMasks", "MaskRefineConfig", "REFINE_MODES", "mask_source", "refine_to_masks"]
+def choose_by_masks(X, d, frame_masks: FrameMasks, body: BodyDimensions, config: MaskChoiceConfig,
+                    limits=None, refine_config: MaskRefineConfig | None = None,
+                    threads: int = 1) -> tuple[np.ndarray, int, dict]:
+    """Of the particles ``X (N, 25)`` with D ``d (N,)``, the one to be the frame's estimate by
+    :class:`MaskChoiceConfig`: those with D within ``1 + tolerance`` of the lowest, the highest
+    mean IoU against ``frame_masks`` (ties: the lower D); with ``config.refine``, refined to the
+    masks (:func:`refine_to_masks`) from that many of the best. Returns ``(pose (25,), its row in
+    X or -1 if refined, info)``, ``info`` with the candidates' ``iou`` and the chosen ``iou_after``."""
+    X = np.asarray(X, dtype=np.float64)
+    d = np.asarray(d, dtype=np.float64)
+    cand = np.nonzero(d <= (1.0 + config.tolerance) * d.min())[0]
+    iou = frame_masks.score(X[cand], body, threads)
+    order = cand[np.lexsort((d[cand], -iou))]
+    k = int(order[0])
+    best, best_iou = X[k], float(iou[np.searchsorted(cand, k)])
+    info = {"candidates": len(cand), "iou": iou, "iou_after": best_iou}
+    if config.refine:
+        rc = refine_config or MaskRefineConfig()
+        for j in order[: config.refine]:
+            x, r = refine_to_masks(X[j], frame_masks, body, limits, rc, threads=threads)
+            if r["iou_after"] > info["iou_after"]:
+                best, info["iou_after"], k = x, r["iou_after"], -1
+    return best, k, info
+
+
+__all__ = ["CHOICE_MODES", "FrameMasks", "MaskChoiceConfig", "MaskRefineConfig", "REFINE_MODES", "choose_by_masks",
+           "mask_source", "refine_to_masks"]

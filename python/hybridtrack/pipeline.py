@@ -607,7 +607,8 @@ def track(sequence, tracker, out_dir=None, start: int = 0, stop: int | None = No
             if init_from_ground_truth and tracker.particles is None:
                 truth = _truth_pose(gt, frame)
             t1 = time.perf_counter()
-            frame_masks = masks(frame) if masks is not None and tracker.config.refine_masks.mode != "off" else None
+            frame_masks = masks(frame) if masks is not None and (tracker.config.refine_masks.mode != "off" or
+                                                                  tracker.config.mask_choice.mode != "off") else None
             t_masks = time.perf_counter() - t1
             r = tracker.step(obs, frame, truth=truth, masks=frame_masks)
             t2 = time.perf_counter()

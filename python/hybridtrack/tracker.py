@@ -177,6 +177,12 @@ def _default_mask_refine():
     return MaskRefineConfig()
 
 
+def _default_mask_choice():
+    from .mask_refine import MaskChoiceConfig
+
+    return MaskChoiceConfig()
+
+
 def _default_hull():
     from .hull import HullConfig
 
@@ -200,6 +206,8 @@ class TrackerConfig:
     smoother: SmootherConfig = field(default_factory=SmootherConfig)
     #: The estimate refined to the frame's masks (hybridtrack.mask_refine.MaskRefineConfig).
     refine_masks: object = field(default_factory=_default_mask_refine)
+    #: The sampled frames' estimate chosen by the masks (hybridtrack.mask_refine.MaskChoiceConfig).
+    mask_choice: object = field(default_factory=_default_mask_choice)
     threads: int = 0
     seed: int = 0
     #: The body's surface model, ``"cylinders"`` or ``"rounded"`` (hybridtrack.body.BODY_MODELS);
@@ -346,6 +354,8 @@ class Tracker:
         self.weights = Weights(self.model.log_likelihood(d))
         ess = self.weights.ess
         est, d_est = self._estimate(d, obs)
+        if masks is not None and len(self.particles) > 1 and self.config.mask_choice.applies(masks):
+            est, d_est = self._choose_by_masks(est, d_est, d, obs, masks)
         lost = self._is_lost(d_est, ess) and not reinit
         if lost:
             kept = (self.particles, self.regions, self.weights, self.history, self._d_init,
@@ -361,7 +371,7 @@ class Tracker:
                 reinit = True
                 est, d_est = self.particles[best], float(d[best])
         seconds = None
-        if masks is not None and self.config.refine_masks.mode != "off":
+        if masks is not None and (self.config.refine_masks.mode != "off" or self.config.mask_choice.refines(masks)):
             est, d_est, seconds = self._refine_to_masks(est, d_est, obs, masks, reinit)
         if self.regions is None or len(self.regions) != len(self.particles):
             self.regions = self.model.assign(self.particles)
@@ -370,6 +380,18 @@ class Tracker:
         if seconds is not None:
             result.timings["mask_refine"] = seconds
         return result
+
+    def _choose_by_masks(self, est, d_est, d, obs, masks):
+        """A sampled frame's estimate chosen among the particles by the masks
+        (:func:`hybridtrack.mask_refine.choose_by_masks`); the weights are unchanged."""
+        from .mask_refine import choose_by_masks
+
+        c = self.config.mask_choice
+        x, k, _ = choose_by_masks(self.particles, d, masks, self.body, c, self.limits, self.config.refine_masks,
+                                  threads=c.threads or self.config.threads)
+        if k >= 0:
+            return self.particles[k], float(d[k])
+        return x, float(self.model.distance(x[None, :], obs)[0])
 
     def _refine_to_masks(self, est, d_est, obs, masks, reinit):
         """The estimate refined to the frame's masks (:func:`hybridtrack.mask_refine.refine_to_masks`,
