@@ -517,6 +517,7 @@ def write_report(results: dict, out: Path, tag: str = "robustness") -> None:
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--seed-start", type=int, default=0, help="the first seed (seeds run from it)")
     ap.add_argument("--pf-seeds", type=int, default=1, help="seeds of pf and apf (slow)")
     ap.add_argument("--frames", type=int, default=60, help="frames at 60 Hz per clip (1 s)")
     ap.add_argument("--motions", default=",".join(MOTIONS))
@@ -530,7 +531,8 @@ def main(argv=None):
     ap.add_argument("--mask-choice", default="", help="MaskChoiceConfig settings (JSON) for the hybrid methods: "
                     "their sampled frames' estimate chosen by the masks (the masks given to the tracker)")
     ap.add_argument("--refine-masks", default="off", help="MaskRefineConfig.mode for the hybrid methods (the "
-                    "estimate refined to the masks every frame)")
+                    "estimate refined to the masks every frame), or its settings as JSON (also the settings "
+                    "--mask-choice's refinement uses)")
     ap.add_argument("--merge", default="", help="comma-separated result JSONs (runs of other methods) to merge "
                     "into --tag's report, instead of running")
     ap.add_argument("--quick", action="store_true", help="one seed, hybrid and icp: a smoke run")
@@ -572,7 +574,9 @@ def main(argv=None):
         from hybridtrack.tracker import TrackerConfig
 
         config = TrackerConfig(mask_choice=MaskChoiceConfig(**json.loads(args.mask_choice or '{"mode": "off"}')),
-                               refine_masks=MaskRefineConfig(mode=args.refine_masks))
+                               refine_masks=MaskRefineConfig(**(json.loads(args.refine_masks)
+                                                                 if args.refine_masks.startswith("{")
+                                                                 else {"mode": args.refine_masks})))
     t_all = time.perf_counter()
     for motion in args.motions.split(","):
         train, test = clips(motion, work)
@@ -593,7 +597,7 @@ def main(argv=None):
             res = {}
             for m in methods:
                 rows = [run(m, prior, test.body, items, test.joints, s, args.threads, overrides, config, fm)
-                        for s in range(seeds[m])]
+                        for s in range(args.seed_start, args.seed_start + seeds[m])]
                 res[m] = {**summarise(rows), "per_seed": rows}
             results["runs"][f"{motion}|{cond}"] = res
             log(f"{motion:8s} {cond:15s} " + "  ".join(f"{m} {res[m]['mpjpe'][0]:.1f}/{res[m]['worst'][0]:.0f}/"

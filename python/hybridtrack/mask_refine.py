@@ -90,8 +90,10 @@ class MaskChoiceConfig:
     same D), but a pose in a ghost leaves true mask pixels uncovered, so the projected model's
     IoU against the masks can tell them apart.
 
-    ``mode``: one of :data:`CHOICE_MODES`; ``"auto"``: on where the frame's masks have at most
-    ``max_views`` non-empty views. ``tolerance``: the candidates are the particles whose D is at
+    ``mode``: one of :data:`CHOICE_MODES`; ``"auto"`` (the default): on where the frame's masks
+    have at most ``max_views`` non-empty views (3: on the robustness bench it paid with 3 cameras,
+    not with 4; README, robustness section, item 23); :func:`hybridtrack.pipeline.track` then
+    keeps the take's masks for it. ``tolerance``: the candidates are the particles whose D is at
     most ``1 + tolerance`` times the lowest; of them the one with the highest mean IoU is the
     estimate (the weights, and so the particle set, are unchanged). ``refine``: then
     :func:`refine_to_masks` from the ``refine`` best candidates by IoU, each a start, the highest
@@ -101,7 +103,7 @@ class MaskChoiceConfig:
     tracker's)."""
 
     mode: str = "auto"
-    max_views: int = 4
+    max_views: int = 3
     tolerance: float = 0.1
     refine: int = 0
     each_frame: bool = True
@@ -120,6 +122,10 @@ class MaskChoiceConfig:
     def refines(self, frame_masks: "FrameMasks") -> bool:
         """Whether that frame's estimate is refined to its masks (``each_frame``)."""
         return self.each_frame and self.applies(frame_masks)
+
+    def wanted(self, n_cameras: int) -> bool:
+        """Whether a take with ``n_cameras`` cameras needs its masks kept for the choice."""
+        return self.mode == "on" or (self.mode == "auto" and n_cameras <= self.max_views)
 
 
 class FrameMasks:

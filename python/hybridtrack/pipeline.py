@@ -587,10 +587,12 @@ def track(sequence, tracker, out_dir=None, start: int = 0, stop: int | None = No
             total = end - start
             if first < end:
                 mode = tracker.config.refine_masks.mode
+                # The sampled frames' choice by the masks (few cameras) needs them too.
+                choice = tracker.config.mask_choice.wanted(len(sequence.rig))
                 fe = front_end or FrontEnd(sequence, tracker.config.silhouettes, tracker.config.hull,
-                                           keep_masks=mode != "off", threads=tracker.config.threads)
+                                           keep_masks=mode != "off" or choice, threads=tracker.config.threads)
                 if masks is None and fe.masks is not None and (
-                        mode == "on" or (mode == "auto" and fe.background_estimate is not None)):
+                        choice or mode == "on" or (mode == "auto" and fe.background_estimate is not None)):
                     from .mask_refine import mask_source
 
                     masks = mask_source(fe.masks, sequence.rig)

@@ -76,6 +76,10 @@ def add_parser(sub):
                    help="refine each frame's estimate to the masks in image space (the projected model's IoU) and "
                         "track on from it: 'auto' where the background was estimated from the take (real footage), "
                         "'on', 'off' (default: hybridtrack.mask_refine.MaskRefineConfig's)")
+    p.add_argument("--mask-choice", choices=("off", "on", "auto"), default=None,
+                   help="hybrid: in the frames where it samples, choose the estimate among the particles by the "
+                        "masks (IoU) and refine it to them every frame: 'auto' with 3 cameras or fewer (the "
+                        "default: hybridtrack.mask_refine.MaskChoiceConfig's), 'on', 'off'")
     p.add_argument("--videos", action="store_true", help="write OUT/overlay_<camera>.mp4: the model and the mask outline")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--profile", action="store_true",
@@ -88,7 +92,7 @@ def add_parser(sub):
 
 def run(args) -> int:
     from ..api import track_sequence
-    from ..mask_refine import MaskRefineConfig
+    from ..mask_refine import MaskChoiceConfig, MaskRefineConfig
     from ..smoothing import SmootherConfig
     from ..tracker import TrackerConfig
 
@@ -100,7 +104,8 @@ def run(args) -> int:
         overlays=args.overlays, plots=args.plots, progress=not args.quiet, resume=args.resume,
         overwrite=args.overwrite, export=args.export, background=args.background, videos=args.videos, echo=print,
         config=TrackerConfig(smoother=SmootherConfig(lag=args.lag),
-                             refine_masks=MaskRefineConfig(**({} if args.refine_masks is None else {"mode": args.refine_masks}))),
+                             refine_masks=MaskRefineConfig(**({} if args.refine_masks is None else {"mode": args.refine_masks})),
+                             mask_choice=MaskChoiceConfig(**({} if args.mask_choice is None else {"mode": args.mask_choice}))),
         post_filter=post_filter,
         body_model=args.body_model, occluders=args.occluders,
     )
