@@ -45,6 +45,12 @@ seconds and the other steps' per frame (hybrid's start-up limb search against it
 the frames where hybrid's gate opened (sampled). Seeds: mean +- sd; icp is
 deterministic (one run); pf and apf run ``--pf-seeds`` seeds.
 
+``--mask-choice JSON`` (:class:`hybridtrack.mask_refine.MaskChoiceConfig`'s settings, ``{}``: its
+defaults) gives the hybrid methods every frame's masks too (the same masks the condition's hull
+was built from: the clean renders are kept under ``--work``), for the choice among the sampled
+particles by the masks (on with 3 views or fewer); ``--refine-masks`` sets the tracker's
+refinement to the masks (``off`` by default here). ``--seed-start``: the first seed.
+
 Results: bench/results/robustness.md and robustness.json.
 """
 

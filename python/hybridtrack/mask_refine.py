@@ -107,6 +107,8 @@ class MaskChoiceConfig:
     tolerance: float = 0.1
     refine: int = 0
     each_frame: bool = True
+    #: Where it applies, the previous frame's whole estimate is one more start of the refinement.
+    previous_start: bool = True
     threads: int = 0
 
     def __post_init__(self) -> None:
@@ -187,7 +189,7 @@ def mask_source(store, rig):
 
 def refine_to_masks(x0, frame_masks: FrameMasks, body: BodyDimensions, limits=None,
                     config: MaskRefineConfig | None = None, previous=None, threads: int = 1,
-                    shared_base: bool = True) -> tuple[np.ndarray, dict]:
+                    shared_base: bool = True, extra_starts=()) -> tuple[np.ndarray, dict]:
     """The pose ``x0 (25,)`` refined to one frame's masks: a pattern search that maximises the
     module's ``J`` (the mean IoU over the views), within the joint ``limits`` and ``config``'s
     bounds around ``x0``. Each iteration scores every entry's ``+-step`` candidates in one call
@@ -216,6 +218,8 @@ def refine_to_masks(x0, frame_masks: FrameMasks, body: BodyDimensions, limits=No
         starts.append(np.clip(_swap_legs(x0), lo, hi))
         if previous is not None and np.all(np.isfinite(previous)):
             starts.append(np.clip(np.concatenate([x0[:6], np.asarray(previous)[6:]]), lo, hi))
+    # Further starts (``extra_starts``: poses (25,), e.g. the previous frame's whole estimate).
+    starts += [np.clip(np.asarray(x, dtype=np.float64), lo, hi) for x in extra_starts if np.all(np.isfinite(x))]
     s0 = frame_masks.score(np.stack(starts), body, threads)
     n_eval = len(starts)
     before = float(s0[0])

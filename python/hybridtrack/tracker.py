@@ -402,8 +402,10 @@ class Tracker:
         t0 = time.perf_counter()
         c = self.config.refine_masks
         prev = self.history[-1] if self.history and not reinit else None
+        mc = self.config.mask_choice
+        extra = [prev] if prev is not None and mc.previous_start and mc.applies(masks) else []
         x, info = refine_to_masks(est, masks, self.body, self.limits, c, previous=prev,
-                                  threads=c.threads or self.config.threads)
+                                  threads=c.threads or self.config.threads, extra_starts=extra)
         if info["iou_after"] > info["iou_before"]:
             self.particles[int(np.argmax(self.weights.w))] = x
             est, d_est = x, float(self.model.distance(x[None, :], obs)[0])
