@@ -191,7 +191,15 @@ def test_the_gate_samples_only_when_refinement_alone_fits_worse():
 
     poses = _walk(60)
     prior = VQPCAPrior(n_regions=4, n_dims=2, random_state=0).fit(poses)
-    obs = [Observation(*sample_surface(x, 400, rng=f)[:2]) for f, x in enumerate(poses[:6])]
+
+    def seen(x, f):
+        # Surface points with 3 mm of noise, as a hull has: a perfect fit's D is then the noise's,
+        # steady from frame to frame (noise-free points give a D of ~1e-3 that round-off moves by
+        # more than the gate's 1.5x, and the test then hung on the platform's last bits).
+        points, normals = sample_surface(x, 400, rng=f)[:2]
+        return Observation(points + np.random.default_rng(100 + f).normal(0.0, 3.0, points.shape), normals)
+
+    obs = [seen(x, f) for f, x in enumerate(poses[:6])]
     cfg = TrackerConfig(filter=FilterConfig(n_particles=6, gate=1.5), seed=3)
     hybrid = Tracker(cfg, prior=prior)
     sizes = []
@@ -206,5 +214,5 @@ def test_the_gate_samples_only_when_refinement_alone_fits_worse():
     # the gate opens (all particles sampled and refined).
     jump = poses[6].copy()
     jump[DOF_NAMES.index("r_shoulder_rx")] += 1.2
-    hybrid.step(Observation(*sample_surface(jump, 400, rng=6)[:2]), 6)
+    hybrid.step(seen(jump, 6), 6)
     assert len(hybrid.particles) == 6
