@@ -81,6 +81,10 @@ def add_parser(sub):
                         "images alone: the prior's). A prior learnt at another rate (hybridtrack train --fps) is "
                         "used at this one: its transitions and spreads over one frame's worth of its steps "
                         "(hybridtrack.rate)")
+    p.add_argument("--mask-choice", choices=("off", "on", "auto"), default=None,
+                   help="hybrid: in the frames where it samples, choose the estimate among the particles by the "
+                        "masks (IoU) and refine it to them every frame: 'auto' with 3 cameras or fewer (the "
+                        "default: hybridtrack.mask_refine.MaskChoiceConfig's), 'on', 'off'")
     p.add_argument("--videos", action="store_true", help="write OUT/overlay_<camera>.mp4: the model and the mask outline")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--profile", action="store_true",
@@ -93,7 +97,7 @@ def add_parser(sub):
 
 def run(args) -> int:
     from ..api import track_sequence
-    from ..mask_refine import MaskRefineConfig
+    from ..mask_refine import MaskChoiceConfig, MaskRefineConfig
     from ..smoothing import SmootherConfig
     from ..tracker import FilterConfig, TrackerConfig
 
@@ -105,7 +109,8 @@ def run(args) -> int:
         overlays=args.overlays, plots=args.plots, progress=not args.quiet, resume=args.resume,
         overwrite=args.overwrite, export=args.export, background=args.background, videos=args.videos, echo=print,
         config=TrackerConfig(filter=FilterConfig(fps=args.fps), smoother=SmootherConfig(lag=args.lag),
-                             refine_masks=MaskRefineConfig(**({} if args.refine_masks is None else {"mode": args.refine_masks}))),
+                             refine_masks=MaskRefineConfig(**({} if args.refine_masks is None else {"mode": args.refine_masks})),
+                             mask_choice=MaskChoiceConfig(**({} if args.mask_choice is None else {"mode": args.mask_choice}))),
         post_filter=post_filter,
         body_model=args.body_model, occluders=args.occluders,
     )
