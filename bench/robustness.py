@@ -365,7 +365,9 @@ def condition_masks(motion: str, work: Path, n_frames: int) -> dict:
     for c in OCCLUDER_CONDITIONS:
         out[c] = carved
     for c, k in STRIDES.items():
-        out[c] = [m for i, m in enumerate(clean) if i % k == 0]
+        # As observations(): a strided condition's masks are its base condition's (the camera
+        # subset's for "15Hz 3 cams"), every k-th frame.
+        out[c] = [m for i, m in enumerate(out[STRIDE_BASE.get(c, "60Hz")]) if i % k == 0]
     return out, rig
 
 
