@@ -140,6 +140,20 @@ def learn(biases: list[dict], variant: str) -> dict:
 VARIANTS = ("full", "consistent", "majority", "arms")
 
 
+def table_source(c: dict, n: int) -> str:
+    actors = "CMU 09 and 35, HDM05 dg and tr: " + ", ".join(spec[0].split("/")[1] for spec, _ in POP_TAKES.values())
+    return ('"""The body estimate\'s bias correction (hybridtrack.calibrate.correct_bias): written by\n'
+            "``python bench/bias_correction.py --population-takes all --write-table``; do not edit.\n\n"
+            "The mean log ratio estimate / true of the upper arm's and forearm's lengths over "
+            f"{n} renders (bench/bench_shape.py's builds) of the population skeleton's own actors\n"
+            f"({actors}; never a bench test actor), cylinder model, 7 cameras.\n\"\"\"\n\n"
+            f"N_TAKES = {n}\n"
+            "#: body model -> dimension -> log(estimate / true), divided out of the estimate.\n"
+            "BIAS = {\n"
+            f'    "cylinders": {{"upper_arm": {c["upper_arm"]:.5f}, "forearm": {c["forearm"]:.5f}}},\n'
+            "}\n")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--source", default=str(ROOT / "bench" / "results" / "shape5.json"))
@@ -151,6 +165,10 @@ def main(argv=None):
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--population-takes", default="", help="builds (comma-separated, or all) of POP_TAKES to render, "
                     "estimate and learn on (fold 'population'); their cache goes to --own-work")
+    ap.add_argument("--write-table", action="store_true", help="write python/hybridtrack/_bias_table.py (the 'arms' "
+                    "correction learned on all --population-takes) and stop")
+    ap.add_argument("--check", action="store_true", help="fail if the committed _bias_table.py is not what the "
+                    "population takes give")
     ap.add_argument("--own-work", default=str(ROOT / "bench" / "work" / "shape6"))
     args = ap.parse_args(argv)
     from hybridtrack.calibrate import CalibrateConfig, body_from_factors, prior_reference
@@ -201,7 +219,9 @@ def main(argv=None):
                     from hybridtrack.calibrate import estimate_body
 
                     poses = model.track(prior, data["observations"], reference, args.threads)[1]
-                    e = estimate_body(data["observations"], poses, reference, threads=args.threads)
+                    # Without the shipped correction (it is what this learns).
+                    e = estimate_body(data["observations"], poses, reference, threads=args.threads,
+                                      config=CalibrateConfig(bias_correction=None))
                     cache[key] = {"accepted": e.accepted, "factors": e.factors}
                     cache_path.write_text(json.dumps(cache, indent=1))
                 est = body_from_factors(reference, cache[key]["factors"]) if cache[key]["accepted"] else reference
@@ -209,6 +229,19 @@ def main(argv=None):
                 pop[(name, b)] = {"bias": bias(est, true)}
                 B.log(f"  population take {key}: " + ", ".join(f"{k} {v:+.3f}" for k, v in pop[(name, b)]["bias"].items())
                       + f" ({time.perf_counter() - t0:.0f} s)")
+    if args.write_table or args.check:
+        if not pop:
+            sys.exit("--write-table / --check need --population-takes all")
+        text = table_source(learn([t["bias"] for t in pop.values()], "arms"), len(pop))
+        path = ROOT / "python" / "hybridtrack" / "_bias_table.py"
+        if args.check:
+            if path.read_text() != text:
+                sys.exit(f"{path} is not what the population takes give:\n{text}")
+            B.log(f"{path} is what the {len(pop)} population takes give")
+            return
+        path.write_text(text)
+        B.log(f"wrote {path}")
+        return
     B.log(f"{len(takes)} takes loaded ({time.perf_counter() - t0:.0f} s); rebuilt estimates within "
           f"{max(t['rebuild_mm'] for t in takes.values()):.2f} mm of the recorded dimensions")
 

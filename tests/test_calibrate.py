@@ -50,7 +50,9 @@ def test_a_body_the_model_represents_is_recovered_from_its_own_hull():
     obs = hull_of(body, X)
     # Start from the poses as a tracker with the reference body would have them: a little off.
     start = X + np.random.default_rng(1).normal(0.0, 0.02, X.shape) * np.r_[np.full(3, 500.0), np.ones(22)]
-    est = estimate_body(obs, start, REFERENCE)
+    # Without the bias correction: it corrects the cylinders' bias on people, and this hull is the
+    # model's own surface, which has none (tests/test_bias_correction.py tests the correction).
+    est = estimate_body(obs, start, REFERENCE, config=CalibrateConfig(bias_correction=None))
     print(est.message, est.factors)
     assert est.accepted and est.d_after < est.d_before
     # The dimensions within a few mm (the factors overlap - the stature and a segment's own

@@ -42,6 +42,13 @@ is its surface, so the girth is scaled until the 10th percentile of the points' 
 distances to the model is zero. That raises D (the ghost volume is no longer fitted) and lowers
 the joint error (bench/results/shape.md), so ``d_after`` is the final body's D and the
 acceptance test uses ``d_fit``, the D-fitted body's.
+
+Last, a fixed **bias correction** (``CalibrateConfig.bias_correction="arms"``, the default;
+None: off): the cylinders' arms come out ~4.6 % long on people (D wants them longer: the model has
+no hands' volume and no tapering), so the upper arms and forearms are divided by the ratio
+estimate / true that bench/bias_correction.py measured on renders of the population's own actors
+(:mod:`hybridtrack._bias_table`), never fitted to the take. Only the cylinder model has a table;
+``BodyEstimate.bias`` (``body.json``'s ``estimate.bias_correction``) records what was applied.
 """
 
 from __future__ import annotations
@@ -121,6 +128,29 @@ def prior_reference(model_body: BodyDimensions, config: "CalibrateConfig | None"
     return population_body(stature(model_body), model_body.model)
 
 
+#: ``CalibrateConfig.bias_correction``: None, or "arms" (the upper arms and forearms shortened by
+#: the cylinder model's bias learned on renders of the population's own actors,
+#: :mod:`hybridtrack._bias_table`, written by bench/bias_correction.py).
+BIAS_CORRECTIONS = (None, "arms")
+
+
+def correct_bias(body: BodyDimensions, kind: str | None = "arms") -> tuple[BodyDimensions, dict]:
+    """``body`` with the shipped bias correction ``kind`` taken out (the table's log ratios
+    estimate / true divided out of the segments' lengths), and the log ratios used. A body model
+    the table has no entry for (the correction was learned on cylinders only) is returned as
+    it is, with ``{}``."""
+    from . import _bias_table
+
+    if kind is None or body.model not in _bias_table.BIAS:
+        return body, {}
+    b = _bias_table.BIAS[body.model]
+    L = list(body.lengths)
+    for name, parts in (("upper_arm", (1, 3)), ("forearm", (2, 4))):
+        for k in parts:
+            L[k] *= math.exp(-b[name])
+    return replace(body, lengths=tuple(L)), dict(b)
+
+
 @dataclass(frozen=True)
 class CalibrateConfig:
     """``n_frames``: K, the frames used, spread evenly over the first ``span`` frames given.
@@ -157,8 +187,12 @@ class CalibrateConfig:
     free: tuple[str, ...] = ("scale", "torso", "legs", "arms", "shoulders", "shoulder_height", "hips", "girth")
     prior_skeleton: str = "population"
     prior_sd: str = "literature"
+    bias_correction: str | None = "arms"
 
     def __post_init__(self) -> None:
+        if self.bias_correction not in BIAS_CORRECTIONS:
+            raise InputDataError(f"CalibrateConfig.bias_correction must be one of {BIAS_CORRECTIONS}, "
+                                 f"got {self.bias_correction!r}")
         if self.prior_skeleton not in PRIOR_SKELETONS:
             raise InputDataError(f"CalibrateConfig.prior_skeleton must be one of {', '.join(PRIOR_SKELETONS)}, "
                                  f"got {self.prior_skeleton!r}")
@@ -201,12 +235,14 @@ class BodyEstimate:
     #: Which reference the priors centred on (``CalibrateConfig.prior_skeleton``) and spreads.
     prior_skeleton: str = "model"
     prior_sd: str = "literature"
+    bias: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         return {"accepted": self.accepted, "factors": self.factors, "identified": self.identified,
                 "d_per_point_before": self.d_before, "d_per_point_after": self.d_after, "frames": self.frames,
                 "message": self.message, "seconds": round(self.seconds, 3), "contact_girth": round(self.contact, 4),
-                "d_per_point_fit": self.d_fit, "prior_skeleton": self.prior_skeleton, "prior_sd": self.prior_sd}
+                "d_per_point_fit": self.d_fit, "prior_skeleton": self.prior_skeleton, "prior_sd": self.prior_sd,
+                "bias_correction": self.bias}
 
 
 def body_from_factors(reference: BodyDimensions, f: dict) -> BodyDimensions:
@@ -435,17 +471,27 @@ def estimate_body(observations, poses, reference: BodyDimensions, *, config: Cal
             body = body_from_factors(reference, f)
             X = refit(X, body)
             d_after = hull_term(X, body)
+    corrected, bias_used = correct_bias(body, config.bias_correction)
+    if bias_used:
+        # 5. The model's surface bias (the cylinders' arms come out long on people, whose hands
+        # and tapered limbs they do not have): a fixed correction, learned held out
+        # (bench/bias_correction.py), not fitted here; D rises a little, judged by joint error.
+        body = corrected
+        X = refit(X, body)
+        d_after = hull_term(X, body)
     unseen = [k for k in names if not identified[k]]
     msg = (f"body estimated from {len(frames)} frames: stature x{f['scale']:.3f}, girth x{f['girth']:.3f}"
            + (f" ({contact:.2f} of D's, from the hull's contact points)" if contact != 1.0 else "")
            + f", D per point {d_before:.1f} -> {d_fit:.1f} mm^2 (with the hull's top and floor {data_before:.1f} -> "
              f"{data_after:.1f})"
-           + (f"; kept at the prior (not seen by the hull): {', '.join(unseen)}" if unseen else ""))
+           + (f"; kept at the prior (not seen by the hull): {', '.join(unseen)}" if unseen else "")
+           + (f"; arms x{math.exp(-bias_used['upper_arm']):.3f} / x{math.exp(-bias_used['forearm']):.3f} "
+              f"(the {body.model} model's bias correction)" if bias_used else ""))
     return BodyEstimate(body, True, factors, identified, d_before, d_after, frames, msg, time.perf_counter() - t0,
-                        reference, contact, d_fit, **tags)
+                        reference, contact, d_fit, bias=bias_used, **tags)
 
 
-__all__ = ["FACTORS", "OFFSETS", "PRIOR_SD", "PRIOR_SKELETONS", "prior_sds", "prior_reference", "neutral_value", "prior_range", "CalibrateConfig", "BodyEstimate", "body_from_factors", "estimate_body"]
+__all__ = ["BIAS_CORRECTIONS", "correct_bias", "FACTORS", "OFFSETS", "PRIOR_SD", "PRIOR_SKELETONS", "prior_sds", "prior_reference", "neutral_value", "prior_range", "CalibrateConfig", "BodyEstimate", "body_from_factors", "estimate_body"]
 
 
 def calibrate_sequence(sequence, model, *, frames: tuple[int, int | None] | None = None, threads: int = 0,
@@ -522,7 +568,8 @@ def load_estimate(path) -> BodyEstimate | None:
                             float(report["d_per_point_before"]), float(report["d_per_point_after"]),
                             list(report["frames"]), str(report["message"]), float(report["seconds"]), None,
                             prior_skeleton=str(report.get("prior_skeleton", "model")),
-                            prior_sd=str(report.get("prior_sd", "literature")))
+                            prior_sd=str(report.get("prior_sd", "literature")),
+                            bias=dict(report["bias_correction"]) if isinstance(report.get("bias_correction"), dict) else {})
     except (KeyError, TypeError, ValueError):
         return None
 

@@ -25,6 +25,9 @@ def add_parser(sub):
                    help="what the estimate starts from and its priors centre on: 'population' (default: the mean "
                         "skeleton of several mocap actors, at the model's stature) or 'model' (the model's own "
                         "skeleton, one training actor's); recorded in the body file")
+    p.add_argument("--bias-correction", choices=("arms", "none"), default="arms",
+                   help="'arms' (default): shorten the estimate's arms by the cylinder model's bias, learned on other "
+                        "people (bench/bias_correction.py); 'none': the fitted body as it is")
     p.add_argument("--body-model", choices=("cylinders", "rounded"), default=None,
                    help="the body's surface: the paper's 'cylinders' (default) or 'rounded' (written to the body file)")
     return p
@@ -34,7 +37,8 @@ def run(args) -> int:
     from ..calibrate import CalibrateConfig, calibrate_sequence, save_body
 
     est = calibrate_sequence(args.sequence, args.model, frames=args.frames, threads=args.threads, seed=args.seed,
-                             body_model=args.body_model, config=CalibrateConfig(prior_skeleton=args.prior_skeleton))
+                             body_model=args.body_model, config=CalibrateConfig(prior_skeleton=args.prior_skeleton,
+                                                    bias_correction=None if args.bias_correction == "none" else "arms"))
     save_body(est, args.out)
     print(f"{est.message} ({est.seconds:.1f} s); wrote {args.out}")
     return 0
