@@ -58,3 +58,24 @@ def test_the_estimate_applies_the_correction_after_the_fit_and_records_it():
     assert fixed.body == correct_bias(plain.body)[0] and fixed.body != plain.body
     assert fixed.to_dict()["bias_correction"] == _bias_table.BIAS["cylinders"] and plain.to_dict()["bias_correction"] == {}
     assert "bias correction" in fixed.message and "bias correction" not in plain.message
+
+
+def test_cli_calibrate_bias_correction_reaches_the_library(tmp_path, monkeypatch, capsys):
+    import hybridtrack.calibrate
+    from hybridtrack.calibrate import BodyEstimate
+    from hybridtrack.cli import main
+
+    seen = {}
+
+    def fake(sequence, model, *, frames=None, threads=0, seed=0, config=None, body_model=None):
+        seen["config"] = config
+        body = BodyDimensions()
+        return BodyEstimate(body, False, {}, {}, 1.0, 1.0, [], "kept", 0.0, body)
+
+    monkeypatch.setattr(hybridtrack.calibrate, "calibrate_sequence", fake)
+    out = tmp_path / "body.json"
+    for args, want in (([], "arms"), (["--bias-correction", "none"], None), (["--bias-correction", "arms"], "arms")):
+        assert main(["calibrate", str(tmp_path), "--model", "m.npz", "--out", str(out), *args]) == 0
+        assert seen["config"].bias_correction == want
+    assert CalibrateConfig().bias_correction == "arms"
+    capsys.readouterr()
