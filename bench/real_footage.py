@@ -215,7 +215,8 @@ def _track_items(items, tracker, out: Path, masks=None, rig=None):
 
 def run(seq, prior_path: Path, out: Path, frames: tuple[int, int], seed: int = 0, second_pass: bool = True,
         body_estimate: str = "estimate", colour: bool = False, margin: float = 0.03, fresh: bool = False,
-        refit: int = 0, refine_pose: bool = False, n_passes: int = 2, refine_masks: str = "off") -> dict:
+        refit: int = 0, refine_pose: bool = False, n_passes: int = 2, refine_masks: str = "off",
+        rig_key: str = "") -> dict:
     """Track frames ``frames = (start, stop)`` of the take ``seq`` (a :class:`CachedTake`); with
     ``second_pass``, the background estimated again with the first track's model (dilated by
     ``margin`` of the image height) left out of the vote (``hybridtrack.background``, step 5: the
@@ -253,7 +254,8 @@ def run(seq, prior_path: Path, out: Path, frames: tuple[int, int], seed: int = 0
                             body=body)
 
     tracker = tracker_for()
-    first_cache = out.parent / f"first_{prior_path.stem}_x{seq.scale:g}_{start}-{stop}.pkl"
+    # rig_key: the --principal-point shifts (a first pass per rig) and the seed
+    first_cache = out.parent / f"first_{prior_path.stem}_x{seq.scale:g}_{start}-{stop}{rig_key}.pkl"
     if first_cache.is_file() and not fresh:
         c = pickle.loads(first_cache.read_bytes())
         print(f"[real] first pass from {first_cache.name}", flush=True)
@@ -381,6 +383,16 @@ def run(seq, prior_path: Path, out: Path, frames: tuple[int, int], seed: int = 0
             passes[f"{name}_unsmoothed"] = {"ious": model_mask_iou(raw, seq.rig, masks, tracker.body), "seconds": t_tr2,
                                             "frames_per_second": n_fps(t_tr2), "reinitialisations": summary.get("reinitialisations"),
                                             "distance": [float(d) for d in raw["distance"]]}
+            if "mask_refined" in summary.get("smoothing", {}):
+                # track.npz is the smoothed track refined to the masks again (MaskRefineConfig.after_smoother):
+                # the smoother's own track, before that, for comparison
+                sm = _smoothed_only(out, tracker, seq)
+                passes[f"{name}_smoothed_only"] = {"ious": model_mask_iou(sm, seq.rig, masks, tracker.body), "seconds": t_tr2,
+                                                   "frames_per_second": n_fps(t_tr2),
+                                                   "reinitialisations": summary.get("reinitialisations"),
+                                                   "distance": [float(d) for d in sm["distance"]]}
+                print(f"[real] {name}: the smoothed track refined to the masks again: {summary['smoothing']['mask_refined']}",
+                      flush=True)
         ms = summary.get("timing", {}).get("stages_ms_mean", {}).get("mask_refine")
         if ms is not None:
             print(f"[real] {name}: in-loop refinement to the masks {ms:.0f} ms per frame (wall)", flush=True)
@@ -410,6 +422,18 @@ def _unsmoothed(out: Path) -> dict:
     rows = [json.loads(line) for line in (out / "frames.jsonl").read_text().splitlines() if line.strip()]
     return {"frames": np.array([r["frame"] for r in rows]), "pose": np.array([r["pose"] for r in rows], dtype=float),
             "distance": np.array([np.nan if r["distance"] is None else r["distance"] for r in rows], dtype=float)}
+
+
+def _smoothed_only(out: Path, tracker, seq) -> dict:
+    """The fixed-lag smoother's track of the run in ``out`` (frames.jsonl smoothed as track.npz
+    was, before :func:`hybridtrack.pipeline.refine_written`)."""
+    from hybridtrack.frames import TrackResult
+    from hybridtrack.pipeline import frame_from_json
+    from hybridtrack.smoothing import smooth_results
+
+    rows = [frame_from_json(json.loads(line)) for line in (out / "frames.jsonl").read_text().splitlines() if line.strip()]
+    sm = smooth_results(rows, tracker.config.smoother, float(seq.fps or 60.0), tracker.body, tracker.limits)
+    return TrackResult(sm).to_arrays()
 
 
 def _mask_sets(masks, track_arrays, seq) -> list[dict]:
@@ -544,6 +568,7 @@ def main(argv=None) -> int:
     ap.add_argument("--principal-point", action="append", default=[], metavar="CAM:DU,DV",
                     help="a diagnostic: shift CAM's principal point by (DU, DV) full-resolution px before tracking "
                          "(bench/check_qca.py's refit, e.g. cam03:22.0,18.6); repeatable")
+    ap.add_argument("--seed", type=int, default=0, help="the filter's seed (every pass)")
     ap.add_argument("--fresh", action="store_true", help="compute the first pass again (not from the work folder)")
     ap.add_argument("--tag", default="", help="a suffix for the results' file names (a variant's run)")
     ap.add_argument("--cache", type=Path, default=ROOT / "bench" / "work" / "real_footage",
@@ -562,9 +587,11 @@ def main(argv=None) -> int:
     t_all = time.perf_counter()
     t0 = time.perf_counter()
     seq = Sequence.open(seq_dir)
+    rig_key = "" if not args.seed else f"_seed{args.seed}"
     if args.principal_point:
         seq.rig = shifted_principal_points(seq.rig, args.principal_point)
-        args.fresh = True  # the cached first pass was made with the file's calibration
+        # the cached first pass of the file's calibration is not this rig's: one cache per shift
+        rig_key += "_pp" + "_".join(s.replace(":", "").replace(",", "_") for s in args.principal_point)
     take = CachedTake(seq, args.scale, work)
     print(f"[real] take at x{args.scale:g} ready in {time.perf_counter() - t0:.1f} s", flush=True)
     runs = {}
@@ -573,7 +600,7 @@ def main(argv=None) -> int:
         runs[p] = run(take, train(p, work), work / f"out_{p}{args.tag}", args.frames, second_pass=not args.one_pass,
                       colour=args.colour, body_estimate=args.body, margin=args.margin, fresh=args.fresh,
                       refit=args.refit, refine_pose=args.refine_pose,
-                      n_passes=args.passes, refine_masks=args.refine_masks)
+                      n_passes=args.passes, refine_masks=args.refine_masks, seed=args.seed, rig_key=rig_key)
         report(runs, args, time.perf_counter() - t_all)  # after each prior: a long run keeps what it finished
     return 0
 

@@ -55,7 +55,10 @@ class MaskRefineConfig:
     ``max_iterations`` iterations per step. ``max_angle`` / ``max_translation``: how far an entry
     may move from the filter's estimate (radians / mm), within the joint limits as well.
     ``hypotheses``: the legs-swapped estimate and the previous frame's limbs tried as starts.
-    ``threads``: the kernel's workers (0 = the tracker's).
+    ``threads``: the kernel's workers (0 = the tracker's). ``after_smoother``: the written track
+    (the fixed-lag smoother's, which pulls the refined poses back towards each other) refined to
+    the masks once more by :func:`refine_track_to_masks` (:func:`hybridtrack.pipeline.track`),
+    the filter's own estimates and the neighbouring frames' limbs as starts.
     """
 
     mode: str = "auto"
@@ -66,6 +69,7 @@ class MaskRefineConfig:
     max_translation: float = 150.0
     hypotheses: bool = True
     threads: int = 0
+    after_smoother: bool = True
 
     def __post_init__(self) -> None:
         if self.mode not in REFINE_MODES:
@@ -201,4 +205,83 @@ def refine_to_masks(x0, frame_masks: FrameMasks, body: BodyDimensions, limits=No
     return best_x, {"iou_before": before, "iou_after": best, "evaluations": n_eval}
 
 
-__all__ = ["FrameMasks", "MaskRefineConfig", "REFINE_MODES", "mask_source", "refine_to_masks"]
+#: The limbs' pose entries (right arm, left arm, right leg, left leg): what a neighbouring
+#: frame's pose lends as a start, one limb at a time.
+LIMB_SLICES = (slice(6, 10), slice(10, 14), slice(14, 18), slice(18, 22))
+
+
+def _donor_starts(x: np.ndarray, donor: np.ndarray) -> list:
+    """``x`` with every limb and the head from ``donor`` (its own root), and with each limb alone from it."""
+    out = [np.concatenate([x[:6], donor[6:]])]
+    for sl in LIMB_SLICES:
+        y = x.copy()
+        y[sl] = donor[sl]
+        out.append(y)
+    return out
+
+
+def refine_track_to_masks(poses, masks_for, frames, body: BodyDimensions, limits=None,
+                          config: MaskRefineConfig | None = None, alternatives=(), threads: int = 1):
+    """A whole track ``poses (T, 25)`` (frames ``frames``) refined to its masks, frame by frame
+    with the neighbours' help: ``masks_for(frame) -> FrameMasks | None`` (:func:`mask_source`).
+
+    Forward: each frame starts from the best-scoring of its own pose, the ``alternatives``'
+    (tracks ``(T, 25)`` of the same frames, e.g. the filter's own estimates before a smoother)
+    and the previous frame's refined limbs (all at once, and each limb alone, on the frame's own
+    root), and is refined by :func:`refine_to_masks` from there (the previous refined pose as its
+    ``previous``). Backward: the next frame's refined limbs are tried the same way, and a start
+    that scores better than the frame's refined pose is refined and kept if it ends better. So a
+    frame whose filter took the wrong branch (a leg on the other side, an arm folded) takes its
+    neighbour's, and no frame ends below its best start. Frames without masks or pose are kept.
+    Returns ``(poses (T, 25), info)``, ``info``: ``iou_before`` / ``iou_after`` per frame (NaN
+    without masks), ``changed`` (frames whose pose moved), ``evaluations``."""
+    c = config or MaskRefineConfig()
+    X = np.array(poses, dtype=np.float64).reshape(-1, 25)
+    alts = [np.asarray(a, dtype=np.float64).reshape(-1, 25) for a in alternatives]
+    if any(len(a) != len(X) for a in alts):
+        raise InputDataError("refine_track_to_masks: every alternative track must have the track's frames")
+    frames = [int(f) for f in frames]
+    if len(frames) != len(X):
+        raise InputDataError(f"refine_track_to_masks: {len(frames)} frames for {len(X)} poses")
+    T = len(X)
+    out = X.copy()
+    before = np.full(T, np.nan)
+    after = np.full(T, np.nan)
+    fm = [None] * T
+    n_eval = 0
+    ok = np.isfinite(X).all(axis=1)
+    for t in range(T):
+        if not ok[t]:
+            continue
+        m = masks_for(frames[t])
+        if m is None or not m.used.any():
+            continue
+        fm[t] = m
+        starts = [X[t]] + [a[t] for a in alts if np.isfinite(a[t]).all()]
+        prev = out[t - 1] if t > 0 and fm[t - 1] is not None else None
+        if prev is not None:
+            starts += _donor_starts(X[t], prev)
+        s = m.score(np.stack(starts), body, threads)
+        n_eval += len(starts)
+        before[t] = s[0]
+        x, info = refine_to_masks(starts[int(np.argmax(s))], m, body, limits, c, previous=prev, threads=threads)
+        n_eval += info["evaluations"]
+        out[t], after[t] = x, info["iou_after"]
+    for t in range(T - 2, -1, -1):
+        if fm[t] is None or fm[t + 1] is None:
+            continue
+        starts = _donor_starts(out[t], out[t + 1])
+        s = fm[t].score(np.stack(starts), body, threads)
+        n_eval += len(starts)
+        k = int(np.argmax(s))
+        if s[k] > after[t] + 1e-6:
+            x, info = refine_to_masks(starts[k], fm[t], body, limits, c, previous=out[t + 1], threads=threads)
+            n_eval += info["evaluations"]
+            if info["iou_after"] > after[t]:
+                out[t], after[t] = x, info["iou_after"]
+    changed = int(np.sum(np.any(np.abs(out - X) > 1e-12, axis=1)))
+    return out, {"iou_before": before, "iou_after": after, "changed": changed, "evaluations": n_eval}
+
+
+__all__ = ["FrameMasks", "LIMB_SLICES", "MaskRefineConfig", "REFINE_MODES", "mask_source", "refine_to_masks",
+           "refine_track_to_masks"]

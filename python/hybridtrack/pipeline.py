@@ -408,6 +408,9 @@ class TrackWriter:
         self.post_filter = post_filter if post_filter is not None else NoFilter()
         #: The results as written to track.npz (smoothed and filtered), once :meth:`close` ran.
         self.final_results: list[FrameResult] | None = None
+        #: ``frame -> FrameMasks | None``: the smoothed track refined to these masks before it is
+        #: written (:func:`refine_written`; :func:`track` sets it when the tracker refines to masks).
+        self.masks_for = None
         self.out.mkdir(parents=True, exist_ok=True)
         self.tracker = tracker
         self.extra = extra_config or {}
@@ -458,6 +461,10 @@ class TrackWriter:
                 summary["smoothing"]["skipped"] = "the frames are not consecutive"
             else:
                 self.final_results = smooth_results(results, smoother, fps, self.tracker.body, self.tracker.limits)
+            if self.masks_for is not None:
+                self.final_results, refined = refine_written(results, self.final_results, self.tracker, self.masks_for)
+                if refined is not None:
+                    summary["smoothing"]["mask_refined"] = refined
             arrays, summary["smoothing"]["filter"] = filter_track(TrackResult(self.final_results).to_arrays(),
                                                                   self.post_filter, fps, self.tracker.body)
             if arrays.pop("pose_unfiltered", None) is not None:
@@ -632,6 +639,7 @@ def track(sequence, tracker, out_dir=None, start: int = 0, stop: int | None = No
         complete = True
     finally:
         if writer:
+            writer.masks_for = masks if tracker.config.refine_masks.mode != "off" else None
             summary = writer.close(results, sequence if is_sequence else None, complete=complete)
     if writer:
         return TrackResult(writer.final_results), summary
@@ -639,7 +647,39 @@ def track(sequence, tracker, out_dir=None, start: int = 0, stop: int | None = No
     frames = np.array([r.frame for r in results])
     if len(frames) > 1 and np.any(np.diff(frames) != 1):  # as TrackWriter.close: no smoothing across gaps
         return TrackResult(results), summary
-    return TrackResult(smooth_results(results, tracker.config.smoother, fps, tracker.body, tracker.limits)), summary
+    smoothed = smooth_results(results, tracker.config.smoother, fps, tracker.body, tracker.limits)
+    if masks is not None and tracker.config.refine_masks.mode != "off":
+        smoothed, _ = refine_written(results, smoothed, tracker, masks)
+    return TrackResult(smoothed), summary
+
+
+def refine_written(results, smoothed, tracker, masks_for):
+    """The smoothed track ``smoothed`` (what track.npz holds) refined to the masks once more
+    (:func:`hybridtrack.mask_refine.refine_track_to_masks`, the filter's own ``results`` as the
+    alternative starts), when ``tracker.config.refine_masks`` refines and ``after_smoother`` is
+    on: the fixed-lag smoother pulls the in-loop refined poses back towards each other (on the
+    real take 0.006-0.012 of IoU, README "Real footage"). Returns ``(results, info | None)``."""
+    from .body import forward_kinematics
+    from .mask_refine import refine_track_to_masks
+
+    c = tracker.config.refine_masks
+    if c.mode == "off" or not c.after_smoother or not smoothed or len(smoothed) != len(results) or any(
+            a.frame != b.frame for a, b in zip(results, smoothed)):
+        return smoothed, None
+    t0 = time.perf_counter()
+    P = np.stack([r.pose for r in smoothed])
+    raw = np.stack([r.pose for r in results])
+    out, info = refine_track_to_masks(P, masks_for, [r.frame for r in smoothed], tracker.body, tracker.limits, c,
+                                      alternatives=[raw], threads=c.threads or tracker.config.threads)
+    new = []
+    for r, p, q in zip(smoothed, P, out):
+        new.append(r if np.array_equal(p, q) else dataclasses.replace(r, pose=q, joints=forward_kinematics(q, tracker.body).joints))
+    b, a = info["iou_before"], info["iou_after"]
+    done = np.isfinite(a)
+    return new, {"frames": int(done.sum()), "changed": info["changed"],
+                 "mean_iou_before": float(np.mean(b[done])) if done.any() else None,
+                 "mean_iou_after": float(np.mean(a[done])) if done.any() else None,
+                 "seconds": time.perf_counter() - t0}
 
 
 def _run_key(tracker, start, stop, init_from_ground_truth, run_info) -> dict:
