@@ -396,6 +396,9 @@ def run(seq, prior_path: Path, out: Path, frames: tuple[int, int], seed: int = 0
         ms = summary.get("timing", {}).get("stages_ms_mean", {}).get("mask_refine")
         if ms is not None:
             print(f"[real] {name}: in-loop refinement to the masks {ms:.0f} ms per frame (wall)", flush=True)
+        # each pass's track kept (the out folder holds the last pass's): comparing runs frame by frame
+        np.savez(out / f"track_{name}.npz", frames=track_arrays["frames"], pose=track_arrays["pose"],
+                 pose_raw=_unsmoothed(out)["pose"] if (out / "frames.jsonl").is_file() else track_arrays["pose"])
         passes[name] = {"ious": ious, "background_seconds": t_bg2, "front_end_seconds": t_fe2, "seconds": t_tr2,
                             "body_seconds": t_body, "frames_per_second": n / (t_fe2 + t_tr2),
                             "reinitialisations": summary.get("reinitialisations"), "body": body_report,

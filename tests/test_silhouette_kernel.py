@@ -106,7 +106,7 @@ def test_refinement_moves_a_perturbed_pose_back_within_its_bounds():
     cfg = MaskRefineConfig(mode="on", max_angle=0.3, max_translation=100.0)
     x, info = refine_to_masks(start, fm, body, lim, cfg)
     assert info["iou_after"] > info["iou_before"] + 0.2 and info["iou_after"] > 0.8
-    assert info["iou_after"] == pytest.approx(float(fm.score(x[None], body)[0]))
+    assert info["iou_after"] == pytest.approx(float(fm.score(x[None], body, balance=cfg.balance)[0]))
     assert np.all(np.abs(x - start)[3:] <= 0.3 + 1e-9) and np.all(np.abs(x - start)[:3] <= 100.0 + 1e-9)
     assert np.all(x >= np.asarray(lim.lower) - 1e-12) and np.all(x <= np.asarray(lim.upper) + 1e-12)
     assert np.linalg.norm(x[:3] - truth[:3]) < np.linalg.norm(start[:3] - truth[:3])

@@ -41,7 +41,7 @@ def test_a_wrong_branch_takes_the_neighbours_limbs_and_no_frame_ends_worse():
     track[4, 14:22] += 0.3
     cfg = MaskRefineConfig(mode="on", steps=(0.1, 0.04), max_iterations=4)
     out, info = refine_track_to_masks(track, store.get, range(10, 16), body, lim, cfg, alternatives=[alt])
-    starts = [[m.score(track[k][None], body)[0], m.score(alt[k][None], body)[0]] for k, m in
+    starts = [[m.score(track[k][None], body, balance=cfg.balance)[0], m.score(alt[k][None], body, balance=cfg.balance)[0]] for k, m in
               ((k, store[10 + k]) for k in range(5))]
     assert np.all(info["iou_after"][:5] >= np.max(starts, axis=1) - 1e-9)
     assert np.isnan(info["iou_after"][5]) and np.array_equal(out[5], track[5])
@@ -53,6 +53,27 @@ def test_a_wrong_branch_takes_the_neighbours_limbs_and_no_frame_ends_worse():
     assert info["changed"] >= 3
     with pytest.raises(InputDataError, match="alternative"):
         refine_track_to_masks(track, store.get, range(10, 16), body, lim, cfg, alternatives=[alt[:3]])
+
+
+def test_the_balance_gives_the_worst_view_more_and_is_checked():
+    from hybridtrack.mask_refine import refine_to_masks
+
+    rig, body, lim = _rig(), BodyDimensions(), JointLimits()
+    truth = _walk()[1]
+    other = truth.copy()
+    other[:3] += [90.0, 60.0, 0.0]                                  # one view's mask from a shifted body
+    other[14:22] += 0.25
+    masks = {c.name: model_silhouette(truth if k else other, c, body, 0.5) for k, c in enumerate(rig)}
+    fm = FrameMasks(rig, masks, {c.name: 0.5 for c in rig})
+    worst = {}
+    for b in (0.0, 0.5):
+        x, _ = refine_to_masks(truth, fm, body, lim, MaskRefineConfig(mode="on", balance=b, steps=(0.1, 0.04)))
+        v = fm.iou(x[None], body)[0]
+        worst[b] = (v.min(), v.mean())
+    assert worst[0.5][0] > worst[0.0][0] + 0.02                     # the worst view gains
+    assert worst[0.5][1] > worst[0.0][1] - 0.05                     # at a small cost in the mean
+    with pytest.raises(InputDataError, match="balance"):
+        MaskRefineConfig(balance=1.5)
 
 
 from test_silhouette_kernel import rendered  # noqa: E402,F401  (the fixture: a 5-frame 4-camera render)
@@ -92,6 +113,7 @@ def test_the_written_track_is_the_smoothed_one_refined_to_the_masks(rendered, tm
     frames = [r.frame for r in raw]
     for f, p_new, p_sm in zip(frames, result.poses, smoothed):
         m = src(f)
-        assert m.score(p_new[None], tracker.body)[0] >= m.score(p_sm[None], tracker.body)[0] - 1e-9
+        b = tracker.config.refine_masks.balance
+        assert m.score(p_new[None], tracker.body, balance=b)[0] >= m.score(p_sm[None], tracker.body, balance=b)[0] - 1e-9
     npz = np.load(tmp_path / "True" / "track.npz")
     assert np.array_equal(npz["pose"], result.poses) and np.array_equal(npz["pose_raw"], np.stack([r.pose for r in raw]))

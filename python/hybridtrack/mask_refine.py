@@ -6,9 +6,11 @@ the pose whose projected model (the Rust kernel ``_core.MaskScorer``, rust/src/s
 silhouette of :func:`hybridtrack.overlay.model_silhouette`, up to a pixel along the outline)
 overlaps the frame's masks best,
 
-    J(x) = 1 / C sum_c IoU(S_c(x), M_c)
+    J(x) = (1 - b) / C sum_c IoU(S_c(x), M_c) + b min_c IoU(S_c(x), M_c)
 
-over the cameras ``c`` whose mask is not empty, within the joint limits and bounds around the
+over the cameras ``c`` whose mask is not empty (``b``: ``MaskRefineConfig.balance``; the mean
+alone lets a pose give up one view for a little more in the others, which a calibration error or
+one view's bad mask makes common), within the joint limits and bounds around the
 filter's estimate; :meth:`hybridtrack.tracker.Tracker.step` feeds the result back (it becomes
 the MAP particle and the estimate the next frame starts from). Kept apart from
 :mod:`hybridtrack.silhouette_fit` (the bench's body fit and post-filter), which reaches up to the
@@ -55,7 +57,9 @@ class MaskRefineConfig:
     ``max_iterations`` iterations per step. ``max_angle`` / ``max_translation``: how far an entry
     may move from the filter's estimate (radians / mm), within the joint limits as well.
     ``hypotheses``: the legs-swapped estimate and the previous frame's limbs tried as starts.
-    ``threads``: the kernel's workers (0 = the tracker's). ``after_smoother``: the written track
+    ``threads``: the kernel's workers (0 = the tracker's). ``balance``: the weight ``b`` in [0, 1]
+    of the worst view's IoU in the objective (the module's ``J``; 0: the views' mean alone).
+    ``after_smoother``: the written track
     (the fixed-lag smoother's, which pulls the refined poses back towards each other) refined to
     the masks once more by :func:`refine_track_to_masks` (:func:`hybridtrack.pipeline.track`),
     the filter's own estimates and the neighbouring frames' limbs as starts.
@@ -70,6 +74,7 @@ class MaskRefineConfig:
     hypotheses: bool = True
     threads: int = 0
     after_smoother: bool = True
+    balance: float = 0.5
 
     def __post_init__(self) -> None:
         if self.mode not in REFINE_MODES:
@@ -78,6 +83,8 @@ class MaskRefineConfig:
             raise InputDataError("MaskRefineConfig: steps must be radians in (0, 1)")
         if not (isinstance(self.max_iterations, (int, np.integer)) and self.max_iterations >= 1):
             raise InputDataError(f"MaskRefineConfig: max_iterations must be a whole number >= 1, got {self.max_iterations!r}")
+        if not (0.0 <= self.balance <= 1.0):
+            raise InputDataError(f"MaskRefineConfig: balance must be in [0, 1], got {self.balance!r}")
         if not (self.max_angle > 0 and self.max_translation > 0 and self.translation_mm > 0):
             raise InputDataError("MaskRefineConfig: max_angle, max_translation and translation_mm must be > 0")
 
@@ -118,11 +125,13 @@ class FrameMasks:
         b = None if base is None else np.ascontiguousarray(base, dtype=np.float64)
         return self.scorer.iou(P, body.to_array(), threads, b)
 
-    def score(self, poses, body: BodyDimensions, threads: int = 1, base=None) -> np.ndarray:
-        """The module's ``J`` for one frame: the mean IoU over the views with a non-empty mask, ``(P,)``."""
+    def score(self, poses, body: BodyDimensions, threads: int = 1, base=None, balance: float = 0.0) -> np.ndarray:
+        """The module's ``J`` for one frame, ``(P,)``: the mean IoU over the views with a non-empty
+        mask, and with ``balance`` b > 0, ``(1 - b) mean + b min`` over them."""
         if not self.used.any():
             return np.zeros(len(np.asarray(poses).reshape(-1, 25)))
-        return self.iou(poses, body, threads, base)[:, self.used].mean(axis=1)
+        v = self.iou(poses, body, threads, base)[:, self.used]
+        return v.mean(axis=1) if not balance else (1.0 - balance) * v.mean(axis=1) + balance * v.min(axis=1)
 
 
 def mask_source(store, rig):
@@ -149,7 +158,7 @@ def refine_to_masks(x0, frame_masks: FrameMasks, body: BodyDimensions, limits=No
     moves at once; the step shrinks through ``config.steps`` when nothing improves.
     ``previous``: the last frame's pose, whose limbs are tried as a start (with
     ``config.hypotheses``, as is the legs-swapped ``x0``). Returns ``(pose, info)``, ``info``
-    with ``iou_before``, ``iou_after`` and ``evaluations``. ``shared_base``: the candidates' unchanged
+    with ``iou_before``, ``iou_after`` (``J``, with ``config.balance``) and ``evaluations``. ``shared_base``: the candidates' unchanged
     parts are drawn once per iteration (the kernel's ``base``; the same result, ~2.5x less CPU;
     False only to measure that)."""
     from .body import JointLimits
@@ -170,7 +179,7 @@ def refine_to_masks(x0, frame_masks: FrameMasks, body: BodyDimensions, limits=No
         starts.append(np.clip(_swap_legs(x0), lo, hi))
         if previous is not None and np.all(np.isfinite(previous)):
             starts.append(np.clip(np.concatenate([x0[:6], np.asarray(previous)[6:]]), lo, hi))
-    s0 = frame_masks.score(np.stack(starts), body, threads)
+    s0 = frame_masks.score(np.stack(starts), body, threads, balance=c.balance)
     n_eval = len(starts)
     before = float(s0[0])
     k = int(np.argmax(s0))
@@ -181,7 +190,7 @@ def refine_to_masks(x0, frame_masks: FrameMasks, body: BodyDimensions, limits=No
         for _ in range(c.max_iterations):
             cand = np.concatenate([best_x + eye * d, best_x - eye * d])
             cand = np.clip(cand, lo, hi)
-            v = frame_masks.score(cand, body, threads, base=best_x if shared_base else None)
+            v = frame_masks.score(cand, body, threads, base=best_x if shared_base else None, balance=c.balance)
             n_eval += len(cand)
             gain = v - best
             # per entry, its better direction
@@ -198,7 +207,7 @@ def refine_to_masks(x0, frame_masks: FrameMasks, body: BodyDimensions, limits=No
                 idx = np.nonzero(improving)[0]
                 combined[idx] = np.where(direction[idx] > 0, cand[idx, idx], cand[25 + idx, idx])
                 moves.append(combined)
-            vm = frame_masks.score(np.stack(moves), body, threads) if len(moves) > 1 else np.array([v[single]])
+            vm = frame_masks.score(np.stack(moves), body, threads, balance=c.balance) if len(moves) > 1 else np.array([v[single]])
             n_eval += len(moves) if len(moves) > 1 else 0
             j = int(np.argmax(vm))
             best_x, best = moves[j], float(vm[j])
@@ -261,7 +270,7 @@ def refine_track_to_masks(poses, masks_for, frames, body: BodyDimensions, limits
         prev = out[t - 1] if t > 0 and fm[t - 1] is not None else None
         if prev is not None:
             starts += _donor_starts(X[t], prev)
-        s = m.score(np.stack(starts), body, threads)
+        s = m.score(np.stack(starts), body, threads, balance=c.balance)
         n_eval += len(starts)
         before[t] = s[0]
         x, info = refine_to_masks(starts[int(np.argmax(s))], m, body, limits, c, previous=prev, threads=threads)
@@ -271,7 +280,7 @@ def refine_track_to_masks(poses, masks_for, frames, body: BodyDimensions, limits
         if fm[t] is None or fm[t + 1] is None:
             continue
         starts = _donor_starts(out[t], out[t + 1])
-        s = fm[t].score(np.stack(starts), body, threads)
+        s = fm[t].score(np.stack(starts), body, threads, balance=c.balance)
         n_eval += len(starts)
         k = int(np.argmax(s))
         if s[k] > after[t] + 1e-6:
