@@ -113,7 +113,7 @@ def test_the_written_track_is_the_smoothed_one_refined_to_the_masks(rendered, tm
     frames = [r.frame for r in raw]
     for f, p_new, p_sm in zip(frames, result.poses, smoothed):
         m = src(f)
-        b = tracker.config.refine_masks.balance
+        b = tracker.config.refine_masks.after_smoother_balance
         assert m.score(p_new[None], tracker.body, balance=b)[0] >= m.score(p_sm[None], tracker.body, balance=b)[0] - 1e-9
     npz = np.load(tmp_path / "True" / "track.npz")
     assert np.array_equal(npz["pose"], result.poses) and np.array_equal(npz["pose_raw"], np.stack([r.pose for r in raw]))

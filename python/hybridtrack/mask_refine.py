@@ -58,8 +58,10 @@ class MaskRefineConfig:
     may move from the filter's estimate (radians / mm), within the joint limits as well.
     ``hypotheses``: the legs-swapped estimate and the previous frame's limbs tried as starts.
     ``threads``: the kernel's workers (0 = the tracker's). ``balance``: the weight ``b`` in [0, 1]
-    of the worst view's IoU in the objective (the module's ``J``; 0: the views' mean alone).
-    ``after_smoother``: the written track
+    of the worst view's IoU in the objective (the module's ``J``; 0: the views' mean alone) in
+    the loop; ``after_smoother_balance``: the same after the smoother (in the loop 0.5 drove the
+    filter off on 3-camera renders without a plate, 31 -> 57 mm; after the smoother it does not
+    feed the filter). ``after_smoother``: the written track
     (the fixed-lag smoother's, which pulls the refined poses back towards each other) refined to
     the masks once more by :func:`refine_track_to_masks` (:func:`hybridtrack.pipeline.track`),
     the filter's own estimates and the neighbouring frames' limbs as starts.
@@ -74,7 +76,8 @@ class MaskRefineConfig:
     hypotheses: bool = True
     threads: int = 0
     after_smoother: bool = True
-    balance: float = 0.5
+    balance: float = 0.0
+    after_smoother_balance: float = 0.5
 
     def __post_init__(self) -> None:
         if self.mode not in REFINE_MODES:
@@ -83,8 +86,9 @@ class MaskRefineConfig:
             raise InputDataError("MaskRefineConfig: steps must be radians in (0, 1)")
         if not (isinstance(self.max_iterations, (int, np.integer)) and self.max_iterations >= 1):
             raise InputDataError(f"MaskRefineConfig: max_iterations must be a whole number >= 1, got {self.max_iterations!r}")
-        if not (0.0 <= self.balance <= 1.0):
-            raise InputDataError(f"MaskRefineConfig: balance must be in [0, 1], got {self.balance!r}")
+        for name in ("balance", "after_smoother_balance"):
+            if not (0.0 <= getattr(self, name) <= 1.0):
+                raise InputDataError(f"MaskRefineConfig: {name} must be in [0, 1], got {getattr(self, name)!r}")
         if not (self.max_angle > 0 and self.max_translation > 0 and self.translation_mm > 0):
             raise InputDataError("MaskRefineConfig: max_angle, max_translation and translation_mm must be > 0")
 

@@ -669,7 +669,8 @@ def refine_written(results, smoothed, tracker, masks_for):
     t0 = time.perf_counter()
     P = np.stack([r.pose for r in smoothed])
     raw = np.stack([r.pose for r in results])
-    out, info = refine_track_to_masks(P, masks_for, [r.frame for r in smoothed], tracker.body, tracker.limits, c,
+    out, info = refine_track_to_masks(P, masks_for, [r.frame for r in smoothed], tracker.body, tracker.limits,
+                                      dataclasses.replace(c, balance=c.after_smoother_balance),
                                       alternatives=[raw], threads=c.threads or tracker.config.threads)
     new = []
     for r, p, q in zip(smoothed, P, out):
