@@ -216,7 +216,7 @@ def _track_items(items, tracker, out: Path, masks=None, rig=None):
 def run(seq, prior_path: Path, out: Path, frames: tuple[int, int], seed: int = 0, second_pass: bool = True,
         body_estimate: str = "estimate", colour: bool = False, margin: float = 0.03, fresh: bool = False,
         refit: int = 0, refine_pose: bool = False, n_passes: int = 2, refine_masks: str = "off",
-        rig_key: str = "") -> dict:
+        rig_key: str = "", final_balance: float | None = None) -> dict:
     """Track frames ``frames = (start, stop)`` of the take ``seq`` (a :class:`CachedTake`); with
     ``second_pass``, the background estimated again with the first track's model (dilated by
     ``margin`` of the image height) left out of the vote (``hybridtrack.background``, step 5: the
@@ -249,7 +249,10 @@ def run(seq, prior_path: Path, out: Path, frames: tuple[int, int], seed: int = 0
 
     def tracker_for(body=None, refine=False):
         # refine: the later passes' in-loop refinement to the masks (--refine-masks; the first pass never)
-        cfg = dataclasses.replace(config, refine_masks=MaskRefineConfig(mode=refine_masks if refine else "off"))
+        mr = MaskRefineConfig(mode=refine_masks if refine else "off")
+        if final_balance is not None:
+            mr = dataclasses.replace(mr, after_smoother_balance=final_balance)
+        cfg = dataclasses.replace(config, refine_masks=mr)
         return make_tracker(prior, "hybrid", threads=2, seed=seed, config=cfg, lost_distance=REAL_LOST_DISTANCE,
                             body=body)
 
@@ -572,6 +575,9 @@ def main(argv=None) -> int:
                     help="a diagnostic: shift CAM's principal point by (DU, DV) full-resolution px before tracking "
                          "(bench/check_qca.py's refit, e.g. cam03:22.0,18.6); repeatable")
     ap.add_argument("--seed", type=int, default=0, help="the filter's seed (every pass)")
+    ap.add_argument("--final-balance", type=float, default=None,
+                    help="MaskRefineConfig.after_smoother_balance (the worst view's weight when the smoothed track is "
+                         "refined to the masks again; default the library's)")
     ap.add_argument("--fresh", action="store_true", help="compute the first pass again (not from the work folder)")
     ap.add_argument("--tag", default="", help="a suffix for the results' file names (a variant's run)")
     ap.add_argument("--cache", type=Path, default=ROOT / "bench" / "work" / "real_footage",
@@ -603,7 +609,8 @@ def main(argv=None) -> int:
         runs[p] = run(take, train(p, work), work / f"out_{p}{args.tag}", args.frames, second_pass=not args.one_pass,
                       colour=args.colour, body_estimate=args.body, margin=args.margin, fresh=args.fresh,
                       refit=args.refit, refine_pose=args.refine_pose,
-                      n_passes=args.passes, refine_masks=args.refine_masks, seed=args.seed, rig_key=rig_key)
+                      n_passes=args.passes, refine_masks=args.refine_masks, seed=args.seed, rig_key=rig_key,
+                      final_balance=args.final_balance)
         report(runs, args, time.perf_counter() - t_all)  # after each prior: a long run keeps what it finished
     return 0
 
