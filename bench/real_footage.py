@@ -500,6 +500,12 @@ def mask_quality(seq: Sequence, masks, track_arrays, every: int = 10) -> dict:
 #: default 600 re-initialised every third frame.
 REAL_LOST_DISTANCE = 3000.0
 
+#: The worst view's weight when the smoothed track is refined to the masks again
+#: (``MaskRefineConfig.after_smoother_balance``) on this take: pass 3 reached every camera >= 0.7 on
+#: 100 % of the frames in every run with it, 72-96 % with the library's 0 (the views' mean; README,
+#: "Stable across runs"). Not the library's default: on renders with ground truth the mean is better.
+REAL_FINAL_BALANCE = 0.5
+
 #: Silhouette clean-up for 1088 x 1920 footage: a closing of 9 px and holes up to 3,000 px filled
 #: (the defaults, 3 px and 300 px, are sized for 640 x 480 renders); at ``scale`` of that
 #: resolution (the development loop's), the same sizes in the scene.
@@ -575,9 +581,9 @@ def main(argv=None) -> int:
                     help="a diagnostic: shift CAM's principal point by (DU, DV) full-resolution px before tracking "
                          "(bench/check_qca.py's refit, e.g. cam03:22.0,18.6); repeatable")
     ap.add_argument("--seed", type=int, default=0, help="the filter's seed (every pass)")
-    ap.add_argument("--final-balance", type=float, default=None,
+    ap.add_argument("--final-balance", type=float, default=REAL_FINAL_BALANCE,
                     help="MaskRefineConfig.after_smoother_balance (the worst view's weight when the smoothed track is "
-                         "refined to the masks again; default the library's)")
+                         f"refined to the masks again; default {REAL_FINAL_BALANCE:g}, this footage's; the library's is 0)")
     ap.add_argument("--fresh", action="store_true", help="compute the first pass again (not from the work folder)")
     ap.add_argument("--tag", default="", help="a suffix for the results' file names (a variant's run)")
     ap.add_argument("--cache", type=Path, default=ROOT / "bench" / "work" / "real_footage",

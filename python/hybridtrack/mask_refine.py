@@ -59,9 +59,11 @@ class MaskRefineConfig:
     ``hypotheses``: the legs-swapped estimate and the previous frame's limbs tried as starts.
     ``threads``: the kernel's workers (0 = the tracker's). ``balance``: the weight ``b`` in [0, 1]
     of the worst view's IoU in the objective (the module's ``J``; 0: the views' mean alone) in
-    the loop; ``after_smoother_balance``: the same after the smoother (in the loop 0.5 drove the
-    filter off on 3-camera renders without a plate, 31 -> 57 mm; after the smoother it does not
-    feed the filter). ``after_smoother``: the written track
+    the loop; ``after_smoother_balance``: the same after the smoother. Both 0 by default: on
+    renders without a plate (ground truth) 0.5 in the loop drove the filter off (3 cameras 31 -> 57
+    mm), and after the smoother it lost most of the pass's gain (3 / 4 cameras 33.2 / 36.5 mm
+    against 30.8 / 25.4 with the mean); on the real take 0.5 after the smoother is what puts every
+    view at >= 0.7 (README, "Stable across runs"). ``after_smoother``: the written track
     (the fixed-lag smoother's, which pulls the refined poses back towards each other) refined to
     the masks once more by :func:`refine_track_to_masks` (:func:`hybridtrack.pipeline.track`),
     the filter's own estimates and the neighbouring frames' limbs as starts.
@@ -77,7 +79,7 @@ class MaskRefineConfig:
     threads: int = 0
     after_smoother: bool = True
     balance: float = 0.0
-    after_smoother_balance: float = 0.5
+    after_smoother_balance: float = 0.0
 
     def __post_init__(self) -> None:
         if self.mode not in REFINE_MODES:
