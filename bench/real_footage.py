@@ -501,9 +501,10 @@ def mask_quality(seq: Sequence, masks, track_arrays, every: int = 10) -> dict:
 REAL_LOST_DISTANCE = 3000.0
 
 #: The worst view's weight when the smoothed track is refined to the masks again
-#: (``MaskRefineConfig.after_smoother_balance``) on this take: pass 3 reached every camera >= 0.7 on
-#: 100 % of the frames in every run with it, 72-96 % with the library's 0 (the views' mean; README,
-#: "Stable across runs"). Not the library's default: on renders with ground truth the mean is better.
+#: (``MaskRefineConfig.after_smoother_balance``) on this take: with seed 0 pass 3 reached every camera
+#: >= 0.7 on 97-100 % of the frames for three shifts of cam03 with it, 72-96 % with the library's 0 (the
+#: views' mean); seeds 1 and 2 29-36 % (README, "Stable across runs"). Not the library's default: on
+#: renders with ground truth the mean is better.
 REAL_FINAL_BALANCE = 0.5
 
 #: Silhouette clean-up for 1088 x 1920 footage: a closing of 9 px and holes up to 3,000 px filled

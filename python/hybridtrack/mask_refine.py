@@ -62,8 +62,8 @@ class MaskRefineConfig:
     the loop; ``after_smoother_balance``: the same after the smoother. Both 0 by default: on
     renders without a plate (ground truth) 0.5 in the loop drove the filter off (3 cameras 31 -> 57
     mm), and after the smoother it lost most of the pass's gain (3 / 4 cameras 33.2 / 36.5 mm
-    against 30.8 / 25.4 with the mean); on the real take 0.5 after the smoother is what puts every
-    view at >= 0.7 (README, "Stable across runs"). ``after_smoother``: the written track
+    against 30.8 / 25.4 with the mean); on the real take 0.5 after the smoother put every view at
+    >= 0.7 on 97-100 % of the frames with seed 0, 29-36 % with seeds 1 and 2 (README, "Stable across runs"). ``after_smoother``: the written track
     (the fixed-lag smoother's, which pulls the refined poses back towards each other) refined to
     the masks once more by :func:`refine_track_to_masks` (:func:`hybridtrack.pipeline.track`),
     the filter's own estimates and the neighbouring frames' limbs as starts.
