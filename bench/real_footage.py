@@ -3,6 +3,7 @@
     python bench/real_footage.py [--quick] [--frames A:B] [--scale S] [--prior walking|boxing|both]
                                  [--passes 2|3|4] [--refit N] [--no-refine-pose] [--body fit|estimate|stature|model]
                                  [--one-pass] [--colour] [--fresh] [--tag T] [--cache DIR] [--refine-masks on|off]
+                                 [--principal-point CAM:DU,DV] [--seed S] [--final-balance B]
 
 Fetches ``pose2sim==0.10.49`` with pip (``pip download --no-deps``) into a cache folder (default
 ``bench/work/real_footage``, git-ignored), unpacks ``Pose2Sim/Demo_SinglePerson/videos/cam0{1..4}.mp4``
@@ -27,7 +28,10 @@ estimated from the take itself (the demo has no empty-scene frames), in passes:
 ``--refine-masks on``: the later passes' tracker refines each frame's estimate to the masks in
 its loop (``TrackerConfig.refine_masks``, ``hybridtrack.mask_refine.refine_to_masks``: the
 post-filter's search, in the Rust kernel, fed back into the filter); with ``--no-refine-pose``
-the rows are the tracker's own track, smoothed (track.npz) and ``*_unsmoothed`` (frames.jsonl).
+the rows are the tracker's own track as written (track.npz: smoothed, then refined to the masks again,
+``MaskRefineConfig.after_smoother``, with the worst view weighted ``--final-balance``, default
+``REAL_FINAL_BALANCE``), ``*_smoothed_only`` (the smoother's alone) and ``*_unsmoothed`` (frames.jsonl).
+``--seed``: the filter's seed; the first pass is cached per seed and principal-point shift.
 
 ``--quick`` (the development loop): frames 0:30 at half resolution, two passes, no pose
 refinement (about 1 min with the first pass cached; ``--scale 0.5`` with all 100 frames: ~2 min
