@@ -3,6 +3,7 @@
     python bench/real_footage.py [--quick] [--frames A:B] [--scale S] [--prior walking|boxing|both]
                                  [--passes 2|3|4] [--refit N] [--no-refine-pose] [--body fit|estimate|stature|model]
                                  [--one-pass] [--colour] [--fresh] [--tag T] [--cache DIR] [--refine-masks on|off]
+                                 [--principal-point CAM:DU,DV] [--seed S] [--final-balance B]
 
 Fetches ``pose2sim==0.10.49`` with pip (``pip download --no-deps``) into a cache folder (default
 ``bench/work/real_footage``, git-ignored), unpacks ``Pose2Sim/Demo_SinglePerson/videos/cam0{1..4}.mp4``
@@ -27,7 +28,10 @@ estimated from the take itself (the demo has no empty-scene frames), in passes:
 ``--refine-masks on``: the later passes' tracker refines each frame's estimate to the masks in
 its loop (``TrackerConfig.refine_masks``, ``hybridtrack.mask_refine.refine_to_masks``: the
 post-filter's search, in the Rust kernel, fed back into the filter); with ``--no-refine-pose``
-the rows are the tracker's own track, smoothed (track.npz) and ``*_unsmoothed`` (frames.jsonl).
+the rows are the tracker's own track as written (track.npz: smoothed, then refined to the masks again,
+``MaskRefineConfig.after_smoother``, with the worst view weighted ``--final-balance``, default
+``REAL_FINAL_BALANCE``), ``*_smoothed_only`` (the smoother's alone) and ``*_unsmoothed`` (frames.jsonl).
+``--seed``: the filter's seed; the first pass is cached per seed and principal-point shift.
 
 ``--quick`` (the development loop): frames 0:30 at half resolution, two passes, no pose
 refinement (about 1 min with the first pass cached; ``--scale 0.5`` with all 100 frames: ~2 min
@@ -215,7 +219,8 @@ def _track_items(items, tracker, out: Path, masks=None, rig=None):
 
 def run(seq, prior_path: Path, out: Path, frames: tuple[int, int], seed: int = 0, second_pass: bool = True,
         body_estimate: str = "estimate", colour: bool = False, margin: float = 0.03, fresh: bool = False,
-        refit: int = 0, refine_pose: bool = False, n_passes: int = 2, refine_masks: str = "off") -> dict:
+        refit: int = 0, refine_pose: bool = False, n_passes: int = 2, refine_masks: str = "off",
+        rig_key: str = "", final_balance: float | None = None) -> dict:
     """Track frames ``frames = (start, stop)`` of the take ``seq`` (a :class:`CachedTake`); with
     ``second_pass``, the background estimated again with the first track's model (dilated by
     ``margin`` of the image height) left out of the vote (``hybridtrack.background``, step 5: the
@@ -248,12 +253,16 @@ def run(seq, prior_path: Path, out: Path, frames: tuple[int, int], seed: int = 0
 
     def tracker_for(body=None, refine=False):
         # refine: the later passes' in-loop refinement to the masks (--refine-masks; the first pass never)
-        cfg = dataclasses.replace(config, refine_masks=MaskRefineConfig(mode=refine_masks if refine else "off"))
+        mr = MaskRefineConfig(mode=refine_masks if refine else "off")
+        if final_balance is not None:
+            mr = dataclasses.replace(mr, after_smoother_balance=final_balance)
+        cfg = dataclasses.replace(config, refine_masks=mr)
         return make_tracker(prior, "hybrid", threads=2, seed=seed, config=cfg, lost_distance=REAL_LOST_DISTANCE,
                             body=body)
 
     tracker = tracker_for()
-    first_cache = out.parent / f"first_{prior_path.stem}_x{seq.scale:g}_{start}-{stop}.pkl"
+    # rig_key: the --principal-point shifts (a first pass per rig) and the seed
+    first_cache = out.parent / f"first_{prior_path.stem}_x{seq.scale:g}_{start}-{stop}{rig_key}.pkl"
     if first_cache.is_file() and not fresh:
         c = pickle.loads(first_cache.read_bytes())
         print(f"[real] first pass from {first_cache.name}", flush=True)
@@ -381,9 +390,22 @@ def run(seq, prior_path: Path, out: Path, frames: tuple[int, int], seed: int = 0
             passes[f"{name}_unsmoothed"] = {"ious": model_mask_iou(raw, seq.rig, masks, tracker.body), "seconds": t_tr2,
                                             "frames_per_second": n_fps(t_tr2), "reinitialisations": summary.get("reinitialisations"),
                                             "distance": [float(d) for d in raw["distance"]]}
+            if "mask_refined" in summary.get("smoothing", {}):
+                # track.npz is the smoothed track refined to the masks again (MaskRefineConfig.after_smoother):
+                # the smoother's own track, before that, for comparison
+                sm = _smoothed_only(out, tracker, seq)
+                passes[f"{name}_smoothed_only"] = {"ious": model_mask_iou(sm, seq.rig, masks, tracker.body), "seconds": t_tr2,
+                                                   "frames_per_second": n_fps(t_tr2),
+                                                   "reinitialisations": summary.get("reinitialisations"),
+                                                   "distance": [float(d) for d in sm["distance"]]}
+                print(f"[real] {name}: the smoothed track refined to the masks again: {summary['smoothing']['mask_refined']}",
+                      flush=True)
         ms = summary.get("timing", {}).get("stages_ms_mean", {}).get("mask_refine")
         if ms is not None:
             print(f"[real] {name}: in-loop refinement to the masks {ms:.0f} ms per frame (wall)", flush=True)
+        # each pass's track kept (the out folder holds the last pass's): comparing runs frame by frame
+        np.savez(out / f"track_{name}.npz", frames=track_arrays["frames"], pose=track_arrays["pose"],
+                 pose_raw=_unsmoothed(out)["pose"] if (out / "frames.jsonl").is_file() else track_arrays["pose"])
         passes[name] = {"ious": ious, "background_seconds": t_bg2, "front_end_seconds": t_fe2, "seconds": t_tr2,
                             "body_seconds": t_body, "frames_per_second": n / (t_fe2 + t_tr2),
                             "reinitialisations": summary.get("reinitialisations"), "body": body_report,
@@ -410,6 +432,18 @@ def _unsmoothed(out: Path) -> dict:
     rows = [json.loads(line) for line in (out / "frames.jsonl").read_text().splitlines() if line.strip()]
     return {"frames": np.array([r["frame"] for r in rows]), "pose": np.array([r["pose"] for r in rows], dtype=float),
             "distance": np.array([np.nan if r["distance"] is None else r["distance"] for r in rows], dtype=float)}
+
+
+def _smoothed_only(out: Path, tracker, seq) -> dict:
+    """The fixed-lag smoother's track of the run in ``out`` (frames.jsonl smoothed as track.npz
+    was, before :func:`hybridtrack.pipeline.refine_written`)."""
+    from hybridtrack.frames import TrackResult
+    from hybridtrack.pipeline import frame_from_json
+    from hybridtrack.smoothing import smooth_results
+
+    rows = [frame_from_json(json.loads(line)) for line in (out / "frames.jsonl").read_text().splitlines() if line.strip()]
+    sm = smooth_results(rows, tracker.config.smoother, float(seq.fps or 60.0), tracker.body, tracker.limits)
+    return TrackResult(sm).to_arrays()
 
 
 def _mask_sets(masks, track_arrays, seq) -> list[dict]:
@@ -469,6 +503,13 @@ def mask_quality(seq: Sequence, masks, track_arrays, every: int = 10) -> dict:
 #: on a real body's hull leaves D at 1,400-1,600 in every frame (against ~300 on renders), so the
 #: default 600 re-initialised every third frame.
 REAL_LOST_DISTANCE = 3000.0
+
+#: The worst view's weight when the smoothed track is refined to the masks again
+#: (``MaskRefineConfig.after_smoother_balance``) on this take: with seed 0 pass 3 reached every camera
+#: >= 0.7 on 97-100 % of the frames for three shifts of cam03 with it, 72-96 % with the library's 0 (the
+#: views' mean); seeds 1 and 2 29-36 % (README, "Stable across runs"). Not the library's default: on
+#: renders with ground truth the mean is better.
+REAL_FINAL_BALANCE = 0.5
 
 #: Silhouette clean-up for 1088 x 1920 footage: a closing of 9 px and holes up to 3,000 px filled
 #: (the defaults, 3 px and 300 px, are sized for 640 x 480 renders); at ``scale`` of that
@@ -544,6 +585,10 @@ def main(argv=None) -> int:
     ap.add_argument("--principal-point", action="append", default=[], metavar="CAM:DU,DV",
                     help="a diagnostic: shift CAM's principal point by (DU, DV) full-resolution px before tracking "
                          "(bench/check_qca.py's refit, e.g. cam03:22.0,18.6); repeatable")
+    ap.add_argument("--seed", type=int, default=0, help="the filter's seed (every pass)")
+    ap.add_argument("--final-balance", type=float, default=REAL_FINAL_BALANCE,
+                    help="MaskRefineConfig.after_smoother_balance (the worst view's weight when the smoothed track is "
+                         f"refined to the masks again; default {REAL_FINAL_BALANCE:g}, this footage's; the library's is 0)")
     ap.add_argument("--fresh", action="store_true", help="compute the first pass again (not from the work folder)")
     ap.add_argument("--tag", default="", help="a suffix for the results' file names (a variant's run)")
     ap.add_argument("--cache", type=Path, default=ROOT / "bench" / "work" / "real_footage",
@@ -562,9 +607,11 @@ def main(argv=None) -> int:
     t_all = time.perf_counter()
     t0 = time.perf_counter()
     seq = Sequence.open(seq_dir)
+    rig_key = "" if not args.seed else f"_seed{args.seed}"
     if args.principal_point:
         seq.rig = shifted_principal_points(seq.rig, args.principal_point)
-        args.fresh = True  # the cached first pass was made with the file's calibration
+        # the cached first pass of the file's calibration is not this rig's: one cache per shift
+        rig_key += "_pp" + "_".join(s.replace(":", "").replace(",", "_") for s in args.principal_point)
     take = CachedTake(seq, args.scale, work)
     print(f"[real] take at x{args.scale:g} ready in {time.perf_counter() - t0:.1f} s", flush=True)
     runs = {}
@@ -573,7 +620,8 @@ def main(argv=None) -> int:
         runs[p] = run(take, train(p, work), work / f"out_{p}{args.tag}", args.frames, second_pass=not args.one_pass,
                       colour=args.colour, body_estimate=args.body, margin=args.margin, fresh=args.fresh,
                       refit=args.refit, refine_pose=args.refine_pose,
-                      n_passes=args.passes, refine_masks=args.refine_masks)
+                      n_passes=args.passes, refine_masks=args.refine_masks, seed=args.seed, rig_key=rig_key,
+                      final_balance=args.final_balance)
         report(runs, args, time.perf_counter() - t_all)  # after each prior: a long run keeps what it finished
     return 0
 

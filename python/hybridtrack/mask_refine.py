@@ -6,9 +6,11 @@ the pose whose projected model (the Rust kernel ``_core.MaskScorer``, rust/src/s
 silhouette of :func:`hybridtrack.overlay.model_silhouette`, up to a pixel along the outline)
 overlaps the frame's masks best,
 
-    J(x) = 1 / C sum_c IoU(S_c(x), M_c)
+    J(x) = (1 - b) / C sum_c IoU(S_c(x), M_c) + b min_c IoU(S_c(x), M_c)
 
-over the cameras ``c`` whose mask is not empty, within the joint limits and bounds around the
+over the cameras ``c`` whose mask is not empty (``b``: ``MaskRefineConfig.balance``; the mean
+alone lets a pose give up one view for a little more in the others, which a calibration error or
+one view's bad mask makes common), within the joint limits and bounds around the
 filter's estimate; :meth:`hybridtrack.tracker.Tracker.step` feeds the result back (it becomes
 the MAP particle and the estimate the next frame starts from). Kept apart from
 :mod:`hybridtrack.silhouette_fit` (the bench's body fit and post-filter), which reaches up to the
@@ -55,7 +57,16 @@ class MaskRefineConfig:
     ``max_iterations`` iterations per step. ``max_angle`` / ``max_translation``: how far an entry
     may move from the filter's estimate (radians / mm), within the joint limits as well.
     ``hypotheses``: the legs-swapped estimate and the previous frame's limbs tried as starts.
-    ``threads``: the kernel's workers (0 = the tracker's).
+    ``threads``: the kernel's workers (0 = the tracker's). ``balance``: the weight ``b`` in [0, 1]
+    of the worst view's IoU in the objective (the module's ``J``; 0: the views' mean alone) in
+    the loop; ``after_smoother_balance``: the same after the smoother. Both 0 by default: on
+    renders without a plate (ground truth) 0.5 in the loop drove the filter off (3 cameras 31 -> 57
+    mm), and after the smoother it lost most of the pass's gain (3 / 4 cameras 33.2 / 36.5 mm
+    against 30.8 / 25.4 with the mean); on the real take 0.5 after the smoother put every view at
+    >= 0.7 on 97-100 % of the frames with seed 0, 29-36 % with seeds 1 and 2 (README, "Stable across runs"). ``after_smoother``: the written track
+    (the fixed-lag smoother's, which pulls the refined poses back towards each other) refined to
+    the masks once more by :func:`refine_track_to_masks` (:func:`hybridtrack.pipeline.track`),
+    the filter's own estimates and the neighbouring frames' limbs as starts.
     """
 
     mode: str = "auto"
@@ -66,6 +77,9 @@ class MaskRefineConfig:
     max_translation: float = 150.0
     hypotheses: bool = True
     threads: int = 0
+    after_smoother: bool = True
+    balance: float = 0.0
+    after_smoother_balance: float = 0.0
 
     def __post_init__(self) -> None:
         if self.mode not in REFINE_MODES:
@@ -74,6 +88,9 @@ class MaskRefineConfig:
             raise InputDataError("MaskRefineConfig: steps must be radians in (0, 1)")
         if not (isinstance(self.max_iterations, (int, np.integer)) and self.max_iterations >= 1):
             raise InputDataError(f"MaskRefineConfig: max_iterations must be a whole number >= 1, got {self.max_iterations!r}")
+        for name in ("balance", "after_smoother_balance"):
+            if not (0.0 <= getattr(self, name) <= 1.0):
+                raise InputDataError(f"MaskRefineConfig: {name} must be in [0, 1], got {getattr(self, name)!r}")
         if not (self.max_angle > 0 and self.max_translation > 0 and self.translation_mm > 0):
             raise InputDataError("MaskRefineConfig: max_angle, max_translation and translation_mm must be > 0")
 
@@ -166,11 +183,13 @@ class FrameMasks:
         b = None if base is None else np.ascontiguousarray(base, dtype=np.float64)
         return self.scorer.iou(P, body.to_array(), threads, b)
 
-    def score(self, poses, body: BodyDimensions, threads: int = 1, base=None) -> np.ndarray:
-        """The module's ``J`` for one frame: the mean IoU over the views with a non-empty mask, ``(P,)``."""
+    def score(self, poses, body: BodyDimensions, threads: int = 1, base=None, balance: float = 0.0) -> np.ndarray:
+        """The module's ``J`` for one frame, ``(P,)``: the mean IoU over the views with a non-empty
+        mask, and with ``balance`` b > 0, ``(1 - b) mean + b min`` over them."""
         if not self.used.any():
             return np.zeros(len(np.asarray(poses).reshape(-1, 25)))
-        return self.iou(poses, body, threads, base)[:, self.used].mean(axis=1)
+        v = self.iou(poses, body, threads, base)[:, self.used]
+        return v.mean(axis=1) if not balance else (1.0 - balance) * v.mean(axis=1) + balance * v.min(axis=1)
 
 
 def mask_source(store, rig):
@@ -197,7 +216,7 @@ def refine_to_masks(x0, frame_masks: FrameMasks, body: BodyDimensions, limits=No
     moves at once; the step shrinks through ``config.steps`` when nothing improves.
     ``previous``: the last frame's pose, whose limbs are tried as a start (with
     ``config.hypotheses``, as is the legs-swapped ``x0``). Returns ``(pose, info)``, ``info``
-    with ``iou_before``, ``iou_after`` and ``evaluations``. ``shared_base``: the candidates' unchanged
+    with ``iou_before``, ``iou_after`` (``J``, with ``config.balance``) and ``evaluations``. ``shared_base``: the candidates' unchanged
     parts are drawn once per iteration (the kernel's ``base``; the same result, ~2.5x less CPU;
     False only to measure that)."""
     from .body import JointLimits
@@ -220,7 +239,7 @@ def refine_to_masks(x0, frame_masks: FrameMasks, body: BodyDimensions, limits=No
             starts.append(np.clip(np.concatenate([x0[:6], np.asarray(previous)[6:]]), lo, hi))
     # Further starts (``extra_starts``: poses (25,), e.g. the previous frame's whole estimate).
     starts += [np.clip(np.asarray(x, dtype=np.float64), lo, hi) for x in extra_starts if np.all(np.isfinite(x))]
-    s0 = frame_masks.score(np.stack(starts), body, threads)
+    s0 = frame_masks.score(np.stack(starts), body, threads, balance=c.balance)
     n_eval = len(starts)
     before = float(s0[0])
     k = int(np.argmax(s0))
@@ -231,7 +250,7 @@ def refine_to_masks(x0, frame_masks: FrameMasks, body: BodyDimensions, limits=No
         for _ in range(c.max_iterations):
             cand = np.concatenate([best_x + eye * d, best_x - eye * d])
             cand = np.clip(cand, lo, hi)
-            v = frame_masks.score(cand, body, threads, base=best_x if shared_base else None)
+            v = frame_masks.score(cand, body, threads, base=best_x if shared_base else None, balance=c.balance)
             n_eval += len(cand)
             gain = v - best
             # per entry, its better direction
@@ -248,7 +267,7 @@ def refine_to_masks(x0, frame_masks: FrameMasks, body: BodyDimensions, limits=No
                 idx = np.nonzero(improving)[0]
                 combined[idx] = np.where(direction[idx] > 0, cand[idx, idx], cand[25 + idx, idx])
                 moves.append(combined)
-            vm = frame_masks.score(np.stack(moves), body, threads) if len(moves) > 1 else np.array([v[single]])
+            vm = frame_masks.score(np.stack(moves), body, threads, balance=c.balance) if len(moves) > 1 else np.array([v[single]])
             n_eval += len(moves) if len(moves) > 1 else 0
             j = int(np.argmax(vm))
             best_x, best = moves[j], float(vm[j])
@@ -280,5 +299,84 @@ def choose_by_masks(X, d, frame_masks: FrameMasks, body: BodyDimensions, config:
     return best, k, info
 
 
-__all__ = ["CHOICE_MODES", "FrameMasks", "MaskChoiceConfig", "MaskRefineConfig", "REFINE_MODES", "choose_by_masks",
-           "mask_source", "refine_to_masks"]
+
+#: The limbs' pose entries (right arm, left arm, right leg, left leg): what a neighbouring
+#: frame's pose lends as a start, one limb at a time.
+LIMB_SLICES = (slice(6, 10), slice(10, 14), slice(14, 18), slice(18, 22))
+
+
+def _donor_starts(x: np.ndarray, donor: np.ndarray) -> list:
+    """``x`` with every limb and the head from ``donor`` (its own root), and with each limb alone from it."""
+    out = [np.concatenate([x[:6], donor[6:]])]
+    for sl in LIMB_SLICES:
+        y = x.copy()
+        y[sl] = donor[sl]
+        out.append(y)
+    return out
+
+
+def refine_track_to_masks(poses, masks_for, frames, body: BodyDimensions, limits=None,
+                          config: MaskRefineConfig | None = None, alternatives=(), threads: int = 1):
+    """A whole track ``poses (T, 25)`` (frames ``frames``) refined to its masks, frame by frame
+    with the neighbours' help: ``masks_for(frame) -> FrameMasks | None`` (:func:`mask_source`).
+
+    Forward: each frame starts from the best-scoring of its own pose, the ``alternatives``'
+    (tracks ``(T, 25)`` of the same frames, e.g. the filter's own estimates before a smoother)
+    and the previous frame's refined limbs (all at once, and each limb alone, on the frame's own
+    root), and is refined by :func:`refine_to_masks` from there (the previous refined pose as its
+    ``previous``). Backward: the next frame's refined limbs are tried the same way, and a start
+    that scores better than the frame's refined pose is refined and kept if it ends better. So a
+    frame whose filter took the wrong branch (a leg on the other side, an arm folded) takes its
+    neighbour's, and no frame ends below its best start. Frames without masks or pose are kept.
+    Returns ``(poses (T, 25), info)``, ``info``: ``iou_before`` / ``iou_after`` per frame (NaN
+    without masks), ``changed`` (frames whose pose moved), ``evaluations``."""
+    c = config or MaskRefineConfig()
+    X = np.array(poses, dtype=np.float64).reshape(-1, 25)
+    alts = [np.asarray(a, dtype=np.float64).reshape(-1, 25) for a in alternatives]
+    if any(len(a) != len(X) for a in alts):
+        raise InputDataError("refine_track_to_masks: every alternative track must have the track's frames")
+    frames = [int(f) for f in frames]
+    if len(frames) != len(X):
+        raise InputDataError(f"refine_track_to_masks: {len(frames)} frames for {len(X)} poses")
+    T = len(X)
+    out = X.copy()
+    before = np.full(T, np.nan)
+    after = np.full(T, np.nan)
+    fm = [None] * T
+    n_eval = 0
+    ok = np.isfinite(X).all(axis=1)
+    for t in range(T):
+        if not ok[t]:
+            continue
+        m = masks_for(frames[t])
+        if m is None or not m.used.any():
+            continue
+        fm[t] = m
+        starts = [X[t]] + [a[t] for a in alts if np.isfinite(a[t]).all()]
+        prev = out[t - 1] if t > 0 and fm[t - 1] is not None else None
+        if prev is not None:
+            starts += _donor_starts(X[t], prev)
+        s = m.score(np.stack(starts), body, threads, balance=c.balance)
+        n_eval += len(starts)
+        before[t] = s[0]
+        x, info = refine_to_masks(starts[int(np.argmax(s))], m, body, limits, c, previous=prev, threads=threads)
+        n_eval += info["evaluations"]
+        out[t], after[t] = x, info["iou_after"]
+    for t in range(T - 2, -1, -1):
+        if fm[t] is None or fm[t + 1] is None:
+            continue
+        starts = _donor_starts(out[t], out[t + 1])
+        s = fm[t].score(np.stack(starts), body, threads, balance=c.balance)
+        n_eval += len(starts)
+        k = int(np.argmax(s))
+        if s[k] > after[t] + 1e-6:
+            x, info = refine_to_masks(starts[k], fm[t], body, limits, c, previous=out[t + 1], threads=threads)
+            n_eval += info["evaluations"]
+            if info["iou_after"] > after[t]:
+                out[t], after[t] = x, info["iou_after"]
+    changed = int(np.sum(np.any(np.abs(out - X) > 1e-12, axis=1)))
+    return out, {"iou_before": before, "iou_after": after, "changed": changed, "evaluations": n_eval}
+
+
+__all__ = ["CHOICE_MODES", "FrameMasks", "LIMB_SLICES", "MaskChoiceConfig", "MaskRefineConfig", "REFINE_MODES",
+           "choose_by_masks", "mask_source", "refine_to_masks", "refine_track_to_masks"]
