@@ -254,6 +254,8 @@ def run(seq, prior_path: Path, out: Path, frames: tuple[int, int], seed: int = 0
 
     tracker = tracker_for()
     first_cache = out.parent / f"first_{prior_path.stem}_x{seq.scale:g}_{start}-{stop}.pkl"
+    if getattr(seq, "rig_changed", False):  # a corrected rig: its own first pass
+        first_cache = first_cache.with_name(first_cache.stem + f"_K{_fix_key(seq.rig)}.pkl")
     if first_cache.is_file() and not fresh:
         c = pickle.loads(first_cache.read_bytes())
         print(f"[real] first pass from {first_cache.name}", flush=True)
@@ -514,6 +516,35 @@ def shifted_principal_points(rig, specs: list[str]):
     return rig
 
 
+def calibration_fix_for(take, frames, n: int = 24, offset: int = 0, height: int = 480) -> dict:
+    """``hybridtrack track --calibration-fix auto`` on the take: the rig checked against the
+    silhouettes of ``n`` frames spread over ``frames`` (moved by ``offset``), outlined at
+    ``height`` px, before any multi-view step (the background estimated from the take, per-pixel
+    mode, as the first pass has it); the camera that clearly stands out, if any, shifted in
+    ``take.rig``. Returns the fix's record (its shift in full-resolution px)."""
+    from hybridtrack.calibration_check import check_frames, front_end_fix
+    from hybridtrack.pipeline import FrontEnd
+
+    t0 = time.perf_counter()
+    fe = FrontEnd(take, _real_silhouettes(take.scale), consistency=False, threads=2)
+    picks = [f + offset for f in check_frames(*frames, n) if f + offset < frames[1]]
+    fix = front_end_fix(fe, picks, height)
+    take.rig = fix.apply(take.rig)
+    rec = fix.to_dict()
+    if fix.applied:
+        rec["shift_px_full_resolution"] = [v / take.scale for v in fix.shift_px]
+    rec["seconds_with_background"] = time.perf_counter() - t0
+    rec["settings"] = {"frames": n, "offset": offset, "height_px": height}
+    return rec
+
+
+def _fix_key(rig) -> str:
+    """A short digest of the rig's intrinsics: the first pass's cache is per calibration."""
+    import hashlib
+
+    return hashlib.sha1(np.concatenate([np.asarray(c.K).ravel() for c in rig]).tobytes()).hexdigest()[:8]
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true",
@@ -544,6 +575,15 @@ def main(argv=None) -> int:
     ap.add_argument("--principal-point", action="append", default=[], metavar="CAM:DU,DV",
                     help="a diagnostic: shift CAM's principal point by (DU, DV) full-resolution px before tracking "
                          "(bench/check_qca.py's refit, e.g. cam03:22.0,18.6); repeatable")
+    ap.add_argument("--calibration-fix", choices=("auto", "off"), default="off",
+                    help="'auto': check the rig against the take's silhouettes (hybridtrack.calibration_check."
+                         "front_end_fix, as 'hybridtrack track --calibration-fix auto' does) and shift the principal "
+                         "point of a camera that clearly stands out, before tracking (instead of --principal-point)")
+    ap.add_argument("--fix-frames", type=int, default=24, help="--calibration-fix: frames checked (default 24, as track)")
+    ap.add_argument("--fix-offset", type=int, default=0,
+                    help="--calibration-fix: the checked frames moved by this many frames (a subset a person could "
+                         "not tell apart from the default's)")
+    ap.add_argument("--fix-height", type=int, default=480, help="--calibration-fix: the outlines' height px (default 480)")
     ap.add_argument("--fresh", action="store_true", help="compute the first pass again (not from the work folder)")
     ap.add_argument("--tag", default="", help="a suffix for the results' file names (a variant's run)")
     ap.add_argument("--cache", type=Path, default=ROOT / "bench" / "work" / "real_footage",
@@ -567,6 +607,11 @@ def main(argv=None) -> int:
         args.fresh = True  # the cached first pass was made with the file's calibration
     take = CachedTake(seq, args.scale, work)
     print(f"[real] take at x{args.scale:g} ready in {time.perf_counter() - t0:.1f} s", flush=True)
+    args.fix = None
+    if args.calibration_fix == "auto":
+        args.fix = calibration_fix_for(take, args.frames, args.fix_frames, args.fix_offset, args.fix_height)
+        take.rig_changed = args.fix["applied"]
+        print(f"[real] {args.fix['message']}", flush=True)
     runs = {}
     for p in priors:
         print(f"[real] tracking with the {p} prior", flush=True)
@@ -657,6 +702,13 @@ def report(runs: dict, args, t_all: float) -> None:
               f"Calibration check (cap centroid triangulated from the 4 views, {cap.get('frames', 0)} frames): reprojection "
               "error median / 90th percentile px " + ", ".join(f"{k}: {v[0]:.1f} / {v[1]:.1f}" for k, v in cap.items() if k != "frames")
               + " (the centroid of a cap's visible part moves with the viewpoint, so this bounds the calibration's error from above).",
+              "", ("Calibration: the file's (`--calibration-fix off`)." if getattr(args, "fix", None) is None else
+                   f"Calibration: `--calibration-fix auto` ({args.fix['settings']['frames']} frames, offset "
+                   f"{args.fix['settings']['offset']}, outlines {args.fix['settings']['height_px']} px high, "
+                   f"{args.fix['seconds_with_background']:.0f} s with the background): {args.fix['message']}. Per camera, "
+                   "held-out px as calibrated -> shifted: " + ", ".join(
+                       f"{c['name']} {c['held_out_px']:.1f} -> {c['held_out_shifted_px']:.1f} ({c['shift_px'][0]:+.2f}, "
+                       f"{c['shift_px'][1]:+.2f})" for c in args.fix["checks"]) + "."),
               "", f"Contact sheet: `{sheet.relative_to(ROOT) if sheet.is_relative_to(ROOT) else sheet}` (frames {picks}, the {best} prior, last pass)."]
     md = args.results / f"real_footage{suffix}.md"
     # The hand-written part (what the contact sheet shows, looked at by a person) is kept.
@@ -666,6 +718,8 @@ def report(runs: dict, args, t_all: float) -> None:
                         "all_cameras_at_least_0.7": _all_cameras_at_least(v["ious"]),
                         "frames_per_second": v["frames_per_second"], "reinitialisations": v["reinitialisations"]}
                        if k != "mask_quality" else v) for k, v in rr["passes"].items()} for p, rr in runs.items()}
+    if getattr(args, "fix", None) is not None:
+        summary["calibration_fix"] = args.fix
     (args.results / f"real_footage{suffix}.json").write_text(json.dumps(summary, indent=1))
     print("\n".join(lines), flush=True)
 

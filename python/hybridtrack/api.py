@@ -53,7 +53,7 @@ def check_frames(start: int, stop: int | None, n_frames: int) -> tuple[int, int]
 def track_sequence(sequence, model, out, method="hybrid", particles=None, threads=0, seed=0, start=0, stop=None,
                    body=None, init_from_ground_truth=False, overlays=None, plots=False, progress=False,
                    config=None, resume=False, overwrite=False, export=(), post_filter=None, background="auto",
-                   videos=False, echo=None, body_model=None, occluders="auto") -> dict:
+                   videos=False, echo=None, body_model=None, occluders="auto", calibration_fix="off") -> dict:
     """Track a sequence folder and write ``out``; returns the summary (also in summary.json).
 
     An ``out`` that holds a run is refused unless ``resume`` (continue it after its last
@@ -79,7 +79,15 @@ def track_sequence(sequence, model, out, method="hybrid", particles=None, thread
     in the summary's config. ``occluders``: ``"auto"`` (``SEQ/occluders/``, else estimated from the
     take with 6 cameras or more: :func:`hybridtrack.occlusion.occluders_for`, ``echo`` gets what
     was found), ``"none"`` or a folder of ``<camera>.png`` masks; the summary's ``"occluders"``
-    says which."""
+    says which.
+
+    ``calibration_fix``: ``"auto"`` checks the rig against the silhouettes of 24 frames spread
+    over the range (the front end's, before any multi-view step;
+    :func:`hybridtrack.calibration_check.front_end_fix`) and, only when one camera clearly
+    stands out, shifts its principal point for the whole run (``echo`` gets which and why; the
+    summary's ``"calibration_fix"``); a rig that agrees is used as it is (the same object).
+    ``"off"`` (the library's default; ``hybridtrack track``'s is ``auto``) skips the check."""
+    from .calibration_check import CALIBRATION_FIX_MODES, check_frames as fix_frames, front_end_fix
     from .evaluate import plot_joint_angles
     from .export import FORMATS, export_run
     from .overlay import iou_summary, model_mask_iou, write_overlay_videos
@@ -90,9 +98,29 @@ def track_sequence(sequence, model, out, method="hybrid", particles=None, thread
     unknown = [f for f in export if f not in FORMATS]
     if unknown:
         raise InputDataError(f"--export {','.join(export)}: unknown format {unknown[0]!r}; choose from {', '.join(FORMATS)}")
+    if calibration_fix not in CALIBRATION_FIX_MODES:
+        raise InputDataError(f"calibration_fix must be one of {', '.join(CALIBRATION_FIX_MODES)}, got {calibration_fix!r}")
     seq = sequence if hasattr(sequence, "read_frame") else Sequence.open(sequence)
     check_frames(start, stop, seq.n_frames)
     prior = model if hasattr(model, "assign") else load_prior(model)
+    fe = fix = None
+    if calibration_fix == "auto":
+        # The front end first (its background, estimated from the take or learnt from the plate,
+        # does not depend on the rig); the check segments 24 frames with it before any multi-view
+        # step uses the calibration, and a correction replaces the rig for everything after.
+        from .tracker import TrackerConfig
+
+        base = config or TrackerConfig()
+        fe = FrontEnd(seq, base.silhouettes, base.hull, background=background, keep_masks=True, echo=echo, threads=threads)
+        fix = front_end_fix(fe, fix_frames(*check_frames(start, stop, seq.n_frames)))
+        if fix.applied:
+            seq.rig = fix.apply(seq.rig)
+            if fe.consistency is not None:
+                from .consistency import MultiViewConsistency
+
+                fe.consistency = MultiViewConsistency(seq.rig, fe.consistency.config)
+        if echo is not None:
+            echo(fix.message)
     estimate = None
     if isinstance(body, str) and body == "model":
         body = None
@@ -109,8 +137,9 @@ def track_sequence(sequence, model, out, method="hybrid", particles=None, thread
     tracker = make_tracker(prior, method, particles, threads, seed, body, config=config, body_model=body_model)
     # The front end first: a take too short for its own background is refused before anything
     # is written.
-    fe = FrontEnd(seq, tracker.config.silhouettes, tracker.config.hull, background=background, keep_masks=True, echo=echo,
-                  threads=tracker.config.threads)
+    if fe is None or fe.silhouette_config != tracker.config.silhouettes or fe.hull_config != tracker.config.hull:
+        fe = FrontEnd(seq, tracker.config.silhouettes, tracker.config.hull, background=background, keep_masks=True,
+                      echo=echo, threads=tracker.config.threads)
     from .occlusion import occluders_for
 
     _, occ_info = occluders_for(fe, occluders, range(*check_frames(start, stop, seq.n_frames)))
@@ -129,12 +158,14 @@ def track_sequence(sequence, model, out, method="hybrid", particles=None, thread
         "frames": {"start": first, "stop": end, "requested": f"{start}:{'' if stop is None else stop}"},
         "method": method, "particles": int(tracker.proposal.n_particles), "seed": int(seed), "threads": int(threads),
         "init_from_ground_truth": bool(init_from_ground_truth), "out_mode": mode,
+        "calibration_fix": {"mode": calibration_fix, **({} if fix is None else fix.to_dict())},
     }
     result, summary = track(seq, tracker, out_dir=out, start=start, stop=stop,
                             init_from_ground_truth=init_from_ground_truth, progress=progress,
                             resume=mode == "resume", run_info=run_info, post_filter=post_filter, front_end=fe)
     arrays = result.to_arrays() if len(result) else None
     summary["occluders"] = occ_info
+    summary["calibration_fix"] = run_info["calibration_fix"]
     est = fe.background_estimate
     summary["background"] = {"estimated": est is not None, "frames": None if est is None else est.n_frames,
                              "method": None if est is None else est.config.method,

@@ -76,6 +76,13 @@ def add_parser(sub):
                    help="refine each frame's estimate to the masks in image space (the projected model's IoU) and "
                         "track on from it: 'auto' where the background was estimated from the take (real footage), "
                         "'on', 'off' (default: hybridtrack.mask_refine.MaskRefineConfig's)")
+    p.add_argument("--calibration-fix", choices=("auto", "off"), default="auto",
+                   help="'auto' (default): check the rig against the person's silhouettes on 24 frames (epipolar "
+                        "tangency, as 'hybridtrack check-calibration') and, only when one camera clearly disagrees "
+                        "with the others (its held-out error over 8 px, 1.8x every other camera's, and 3x lower with "
+                        "its principal point moved), track with that camera's principal point shifted; a message "
+                        "says which camera, by how much and why, and summary.json records it. A rig that agrees is "
+                        "used as it is. 'off': the calibration file as it is")
     p.add_argument("--videos", action="store_true", help="write OUT/overlay_<camera>.mp4: the model and the mask outline")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--profile", action="store_true",
@@ -102,7 +109,7 @@ def run(args) -> int:
         config=TrackerConfig(smoother=SmootherConfig(lag=args.lag),
                              refine_masks=MaskRefineConfig(**({} if args.refine_masks is None else {"mode": args.refine_masks}))),
         post_filter=post_filter,
-        body_model=args.body_model, occluders=args.occluders,
+        body_model=args.body_model, occluders=args.occluders, calibration_fix=args.calibration_fix,
     )
     if "body_estimate" in summary:
         print(summary["body_estimate"]["message"])
