@@ -520,13 +520,15 @@ def calibration_fix_for(take, frames, n: int = 24, offset: int = 0, height: int 
     """``hybridtrack track --calibration-fix auto`` on the take: the rig checked against the
     silhouettes of ``n`` frames spread over ``frames`` (moved by ``offset``), outlined at
     ``height`` px, before any multi-view step (the background estimated from the take, per-pixel
-    mode, as the first pass has it); the camera that clearly stands out, if any, shifted in
-    ``take.rig``. Returns the fix's record (its shift in full-resolution px)."""
+    mode, as the first pass has it; the library's default silhouette clean-up, as ``track`` has
+    it: with this bench's 1920-px clean-up, closing 9 px, the check is unstable, README "The
+    calibration, checked"); the camera that clearly stands out, if any, shifted in ``take.rig``.
+    Returns the fix's record (its shift in full-resolution px)."""
     from hybridtrack.calibration_check import check_frames, front_end_fix
     from hybridtrack.pipeline import FrontEnd
 
     t0 = time.perf_counter()
-    fe = FrontEnd(take, _real_silhouettes(take.scale), consistency=False, threads=2)
+    fe = FrontEnd(take, None, consistency=False, threads=2)
     picks = [f + offset for f in check_frames(*frames, n) if f + offset < frames[1]]
     fix = front_end_fix(fe, picks, height)
     take.rig = fix.apply(take.rig)

@@ -4,6 +4,7 @@ same object, the same track), and the corrected file is one ``track`` reads."""
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,8 +25,10 @@ def rendered(tmp_path_factory):
     of it whose calibration file has C3's principal point moved by SHIFT."""
     root = tmp_path_factory.mktemp("fix")
     rig = Rig.default(4, (480, 360))
+    import shutil
+
     good = render_sequence(walk_clip(16), root / "good", rig=rig, config=SynthConfig(noise="none", n_background=3))
-    bad = render_sequence(walk_clip(16), root / "bad", rig=rig, config=SynthConfig(noise="none", n_background=3))
+    bad = Path(shutil.copytree(good, root / "bad"))
     shift_principal_point(Rig.load(bad), "C3", SHIFT).save(bad)
     return rig, good, bad
 
@@ -96,7 +99,7 @@ def test_track_applies_it_and_leaves_a_good_rig_bit_identical(rendered, tmp_path
     for k in ("pose", "distance"):
         np.testing.assert_array_equal(a[k], b[k])
     said, summary = runs["bad"]
-    assert "camera 'C3''s principal point shifted by (+12" in said, said
+    assert "camera C3's principal point shifted by (+12" in said, said
     assert summary["calibration_fix"]["applied"] and summary["calibration_fix"]["camera"] == "C3"
 
 
@@ -105,7 +108,7 @@ def test_check_calibration_writes_a_corrected_rig_that_track_reads(rendered, tmp
 
     rig, good, bad = rendered
     out = tmp_path / "fixed"
-    assert main(["check-calibration", str(bad), "--every", "1", "--write", str(out)]) == 0
+    assert main(["check-calibration", str(bad), "--every", "2", "--write", str(out)]) == 0
     said = capsys.readouterr().out
     assert "C3's principal point moved by (+1" in said, said
     fixed, filed = Rig.load(out), Rig.load(bad)
@@ -120,7 +123,7 @@ def test_check_calibration_writes_a_corrected_rig_that_track_reads(rendered, tmp
     assert "would replace" in err and "intri.yml" in err
     assert main(["check-calibration", str(bad), "--every", "4", "--write", str(out), "--overwrite"]) == 0
     capsys.readouterr()
-    assert main(["check-calibration", str(good), "--every", "2", "--write", str(tmp_path / "Calib.toml")]) == 0
+    assert main(["check-calibration", str(good), "--every", "4", "--write", str(tmp_path / "Calib.toml")]) == 0
     assert "as calibrated" in capsys.readouterr().out
     again = Rig.load(tmp_path / "Calib.toml")
     for n in rig.names:

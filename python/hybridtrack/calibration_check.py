@@ -15,6 +15,11 @@ and the principal-point shift (px) that would lower it most (a camera with a wro
 video cut or scaled from the calibrated sensor window, stands out). The shift is a diagnostic,
 fitted on some frames and judged on others; nothing here changes the rig unless the caller
 applies :func:`shift_principal_point`.
+
+:func:`front_end_fix` is what ``hybridtrack track --calibration-fix auto`` runs: the check on a
+front end's silhouettes of a few frames, and :func:`stands_out`'s rule for when one camera's
+correction is clear enough to apply (:class:`CalibrationFix`; a rig that agrees is returned as
+the same object by :meth:`CalibrationFix.apply`).
 """
 from __future__ import annotations
 
@@ -298,7 +303,7 @@ class CalibrationFix:
     def message(self) -> str:
         if self.camera is None:
             return f"calibration check: the rig is used as calibrated ({self.reason})"
-        return (f"calibration check: camera {self.camera!r}'s principal point shifted by ({self.shift_px[0]:+.1f}, "
+        return (f"calibration check: camera {self.camera}'s principal point shifted by ({self.shift_px[0]:+.1f}, "
                 f"{self.shift_px[1]:+.1f}) px: it disagrees with the other cameras' silhouettes ({self.reason}; "
                 f"{len(self.fit_frames)} frames fitted, {len(self.held_out_frames)} held out, outlines at "
                 f"{self.max_height_px} px high, {self.seconds:.1f} s); '--calibration-fix off' uses the file as it is")
