@@ -85,7 +85,8 @@ def track_sequence(sequence, model, out, method="hybrid", particles=None, thread
     over the range (the front end's, before any multi-view step;
     :func:`hybridtrack.calibration_check.front_end_fix`) and, only when one camera clearly
     stands out, shifts its principal point for the whole run (``echo`` gets which and why; the
-    summary's ``"calibration_fix"``); a rig that agrees is used as it is (the same object).
+    summary's ``"calibration_fix"``; a :class:`~hybridtrack.sequence.Sequence` passed in has its
+    ``rig`` replaced); a rig that agrees is used as it is (the same object).
     ``"off"`` (the library's default; ``hybridtrack track``'s is ``auto``) skips the check."""
     from .calibration_check import CALIBRATION_FIX_MODES, check_frames as fix_frames, front_end_fix
     from .evaluate import plot_joint_angles

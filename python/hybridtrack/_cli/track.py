@@ -79,7 +79,7 @@ def add_parser(sub):
     p.add_argument("--calibration-fix", choices=("auto", "off"), default="auto",
                    help="'auto' (default): check the rig against the person's silhouettes on 24 frames (epipolar "
                         "tangency, as 'hybridtrack check-calibration') and, only when one camera clearly disagrees "
-                        "with the others (its held-out error over 8 px, 1.8x every other camera's, and 3x lower with "
+                        "with the others (its held-out error over 3 px, 1.8x every other camera's, and 3x lower with "
                         "its principal point moved), track with that camera's principal point shifted; a message "
                         "says which camera, by how much and why, and summary.json records it. A rig that agrees is "
                         "used as it is. 'off': the calibration file as it is")
