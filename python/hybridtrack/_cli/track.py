@@ -85,6 +85,13 @@ def add_parser(sub):
                    help="hybrid: in the frames where it samples, choose the estimate among the particles by the "
                         "masks (IoU) and refine it to them every frame: 'auto' with 3 cameras or fewer (the "
                         "default: hybridtrack.mask_refine.MaskChoiceConfig's), 'on', 'off'")
+    p.add_argument("--calibration-fix", choices=("auto", "off"), default="auto",
+                   help="'auto' (default): check the rig against the person's silhouettes on 24 frames (epipolar "
+                        "tangency, as 'hybridtrack check-calibration') and, only when one camera clearly disagrees "
+                        "with the others (its held-out error over 3 px, 1.8x every other camera's, and 3x lower with "
+                        "its principal point moved), track with that camera's principal point shifted; a message "
+                        "says which camera, by how much and why, and summary.json records it. A rig that agrees is "
+                        "used as it is. 'off': the calibration file as it is")
     p.add_argument("--videos", action="store_true", help="write OUT/overlay_<camera>.mp4: the model and the mask outline")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--profile", action="store_true",
@@ -112,7 +119,7 @@ def run(args) -> int:
                              refine_masks=MaskRefineConfig(**({} if args.refine_masks is None else {"mode": args.refine_masks})),
                              mask_choice=MaskChoiceConfig(**({} if args.mask_choice is None else {"mode": args.mask_choice}))),
         post_filter=post_filter,
-        body_model=args.body_model, occluders=args.occluders,
+        body_model=args.body_model, occluders=args.occluders, calibration_fix=args.calibration_fix,
     )
     if "body_estimate" in summary:
         print(summary["body_estimate"]["message"])
