@@ -407,6 +407,20 @@ def make(method: str, prior, body, seed: int, threads: int, overrides: dict | No
     return make_tracker(prior, method, threads=threads, seed=seed, body=body, **(kw if method == "hybrid" else rate))
 
 
+#: InitConfig overrides for every method (``--init``): the start-up's search, which icp shares.
+INIT_OVERRIDES: dict = {}
+
+
+def with_init(tracker):
+    """``tracker`` with :data:`INIT_OVERRIDES` in its InitConfig (the same for every method)."""
+    import dataclasses
+
+    if INIT_OVERRIDES:
+        tracker.config = dataclasses.replace(tracker.config,
+                                             init=dataclasses.replace(tracker.config.init, **INIT_OVERRIDES))
+    return tracker
+
+
 def timed_steps(tracker) -> list[float]:
     """Time every ``tracker.step`` from now on: the returned list gets each step's CPU seconds
     (this process, all its threads). The first step initialises (the global search, and hybrid's
@@ -430,7 +444,7 @@ def run(method, prior, body, items, gt, seed, threads, overrides=None, fps=FPS, 
     from hybridtrack.pipeline import track
 
     hybrid = method.startswith("hybrid")
-    tracker = make(method, prior, body, seed, threads, overrides, fps, config if hybrid else None)
+    tracker = with_init(make(method, prior, body, seed, threads, overrides, fps, config if hybrid else None))
     step_cpu = timed_steps(tracker)
     # The tracker's frame numbers are the items' positions, so that each frame's random numbers
     # depend on (seed, step), whatever the frame rate.
@@ -550,6 +564,9 @@ def main(argv=None):
     ap.add_argument("--out", default=str(ROOT / "bench" / "results"))
     ap.add_argument("--tag", default="robustness", help="result file name (robustness.md/.json)")
     ap.add_argument("--hybrid", default="{}", help="FilterConfig overrides (JSON) for hybrid and its ablations")
+    ap.add_argument("--init", default="{}", help="InitConfig overrides (JSON) for every method: the "
+                    "start-up's search (e.g. its stiffness per stage: stiffness, limb_stiffness, "
+                    "stiffness_coarse_only)")
     ap.add_argument("--mask-choice", default="", help="MaskChoiceConfig settings (JSON) for the hybrid methods: "
                     "their sampled frames' estimate chosen by the masks (the masks given to the tracker)")
     ap.add_argument("--refine-masks", default="off", help="MaskRefineConfig.mode for the hybrid methods (the "
@@ -582,6 +599,7 @@ def main(argv=None):
             args.methods = "hybrid,icp"
     methods = args.methods.split(",")
     overrides = json.loads(args.hybrid)
+    INIT_OVERRIDES.update(json.loads(args.init))
     conditions = args.conditions.split(",")
     unknown = [m for m in methods if m not in METHODS] + [c for c in conditions if c not in CONDITIONS]
     if unknown:

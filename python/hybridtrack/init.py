@@ -37,7 +37,11 @@ class InitConfig:
     ``coarse_stride``-th point (a smaller stride where that would leave under
     ``coarse_min_points`` points; a hull too small to thin out at all is searched fully), the
     ``coarse_keep`` best refined fully;
-    ``coarse_keep = 0`` refines every candidate fully (the search without a coarse stage)."""
+    ``coarse_keep = 0`` refines every candidate fully (the search without a coarse stage).
+    ``stiffness``: the refinement's stiffness (:class:`hybridtrack.refine.RefineConfig`) in the
+    global search (None: the tracker's refinement's, 5 by default); ``limb_stiffness``: the same
+    for the hybrid filter's limb search (None: ``stiffness``'s); ``stiffness_coarse_only``: both
+    only in the coarse stages, the full refinements at the tracker's (README robustness, item 25)."""
 
     headings: int = 12
     poses_per_heading: int = 12
@@ -47,8 +51,18 @@ class InitConfig:
     coarse_iterations: int = 5
     coarse_keep: int = 24
     coarse_min_points: int = 250
+    stiffness: float | None = None
+    limb_stiffness: float | None = None
+    stiffness_coarse_only: bool = False
 
     def __post_init__(self) -> None:
+        for name in ("stiffness", "limb_stiffness"):
+            v = getattr(self, name)
+            if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating))
+                                  or not np.isfinite(v) or v < 0):
+                raise InputDataError(f"InitConfig.{name} must be None or a number >= 0, got {v!r}")
+        if not isinstance(self.stiffness_coarse_only, (bool, np.bool_)):
+            raise InputDataError(f"InitConfig.stiffness_coarse_only must be true or false, got {self.stiffness_coarse_only!r}")
         for name in ("headings", "poses_per_heading", "iterations", "coarse_stride", "coarse_iterations",
                      "coarse_min_points"):
             v = getattr(self, name)

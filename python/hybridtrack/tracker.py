@@ -291,6 +291,20 @@ class Tracker:
                                  "(train one with 'hybridtrack train')")
         self.reset()
 
+    def _start_at(self, stiffness):
+        """The start-up's model with the refinement's stiffness set to ``stiffness`` (None: the
+        configured refinement's, whatever the rate)."""
+        refine_cfg = self.config.refine
+        if stiffness is None or getattr(refine_cfg, "stiffness", None) in (None, stiffness):
+            return self._start_model
+        cache = self.__dict__.setdefault("_start_models", {})
+        if stiffness not in cache:
+            m = self._start_model
+            cache[stiffness] = TrackingModel(m.body, m.limits, m.prior, m.likelihood,
+                                             dataclasses.replace(refine_cfg, stiffness=float(stiffness)),
+                                             m.dynamics, m.threads)
+        return cache[stiffness]
+
     # -- state -------------------------------------------------------------------------------
     def reset(self) -> None:
         self.particles: np.ndarray | None = None  # (N, 25)
@@ -310,28 +324,40 @@ class Tracker:
             best = self.limits.clamp(np.asarray(truth, dtype=np.float64))[None, :]
             d = self.model.distance(best, obs)
         else:
-            it = self.config.init.iterations
+            ic = self.config.init
+            it = ic.iterations
+            # The start-up's stiffness per stage (InitConfig.stiffness, limb_stiffness,
+            # stiffness_coarse_only; README robustness item 25).
+            search_k = ic.stiffness
+            limb_k = ic.limb_stiffness if ic.limb_stiffness is not None else ic.stiffness
+            full_search = self._start_at(None if ic.stiffness_coarse_only else search_k)
+            coarse_search = self._start_at(search_k)
+            full_limb = self._start_at(None if ic.stiffness_coarse_only else limb_k)
+            coarse_limb = self._start_at(limb_k)
 
             def refine_fn(X):
-                return self._start_model.refine(self.limits.clamp(X), obs, it)
+                return full_search.refine(self.limits.clamp(X), obs, it)
 
             def coarse_fn(X, p, q, k):
-                return self._start_model.refine(X, Observation(p, q), k)
+                return coarse_search.refine(X, Observation(p, q), k)
 
             best, d = global_search(obs.points, obs.normals, self.body, self.limits, self.prior, refine_fn,
-                                    self.config.init, around=around, keep=min(n, 8), coarse_fn=coarse_fn)
+                                    ic, around=around, keep=min(n, 8), coarse_fn=coarse_fn)
             if hasattr(self.proposal, "improve_start"):
                 # The hybrid filter searches the best pose's limbs too (HybridConfig.limb_search),
                 # coarse to fine as the global search; at a re-initialisation (``around``) only
                 # with HybridConfig.reinit_limb_search.
-                ic = self.config.init
                 stride = max(1, min(ic.coarse_stride, len(obs.points) // ic.coarse_min_points))
 
-                def limb_coarse(X):
-                    return coarse_fn(self.limits.clamp(X), obs.points[::stride], obs.normals[::stride],
-                                     ic.coarse_iterations)
+                def limb_refine(X):
+                    return full_limb.refine(self.limits.clamp(X), obs, it)
 
-                best[0], d[0] = self.proposal.improve_start(best[0], float(d[0]), refine_fn, self.prior,
+                def limb_coarse(X):
+                    return coarse_limb.refine(self.limits.clamp(X), Observation(obs.points[::stride],
+                                                                                 obs.normals[::stride]),
+                                              ic.coarse_iterations)
+
+                best[0], d[0] = self.proposal.improve_start(best[0], float(d[0]), limb_refine, self.prior,
                                                             coarse_fn=limb_coarse, reinit=around is not None)
         if hasattr(self.proposal, "reset"):
             self.proposal.reset()  # a new track: the proposal forgets the old one
