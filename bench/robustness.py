@@ -53,7 +53,8 @@ deterministic (one run); pf and apf run ``--pf-seeds`` seeds.
 defaults) gives the hybrid methods every frame's masks too (the same masks the condition's hull
 was built from: the clean renders are kept under ``--work``), for the choice among the sampled
 particles by the masks (on with 3 views or fewer); ``--refine-masks`` sets the tracker's
-refinement to the masks (``off`` by default here). ``--seed-start``: the first seed.
+refinement to the masks (``off`` by default here). ``--init JSON``: InitConfig settings for every
+method (the start-up's search; README robustness item 25). ``--seed-start``: the first seed.
 
 Results: bench/results/robustness.md and robustness.json.
 """
