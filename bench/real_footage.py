@@ -449,34 +449,18 @@ def _smoothed_only(out: Path, tracker, seq) -> dict:
 
 
 def _mask_sets(masks, track_arrays, seq) -> list[dict]:
-    """Per tracked frame, ``camera -> stored mask`` (the cameras that have one)."""
-    out = []
-    for f in np.asarray(track_arrays["frames"]).astype(int):
-        ms = {n: masks.get(int(f), n) for n in seq.camera_names}
-        out.append({n: m for n, m in ms.items() if m is not None})
-    return out
+    """Per tracked frame, ``camera -> stored mask`` (``hybridtrack.passes.mask_sets``)."""
+    from hybridtrack.passes import mask_sets
+
+    return mask_sets(masks, track_arrays["frames"], seq.camera_names)
 
 
 def _front_end_with(seq, tracker, model, estimate):
     """A front end on ``seq`` with background ``model`` (and its ``estimate``), multi-view
-    pruning on, masks kept: the second pass's (the first's, with the background replaced)."""
-    from hybridtrack.pipeline import FrontEnd
+    pruning on, masks kept (``hybridtrack.passes.front_end_with``)."""
+    from hybridtrack.passes import front_end_with
 
-    # FrontEnd estimates a background itself when it has none; hand it the one we have by
-    # building it on a take that reports masks, then switching the background in.
-    class _NoBackground:
-        def __init__(self, take):
-            self._take = take
-            self.has_masks = True
-
-        def __getattr__(self, k):
-            return getattr(self._take, k)
-
-    fe = FrontEnd(_NoBackground(seq), tracker.config.silhouettes, tracker.config.hull, keep_masks=True,
-                  consistency=True)
-    fe.sequence = seq
-    fe.background, fe.background_estimate = model, estimate
-    return fe
+    return front_end_with(seq, tracker.config.silhouettes, tracker.config.hull, model, estimate)
 
 
 def mask_quality(seq: Sequence, masks, track_arrays, every: int = 10) -> dict:
@@ -501,25 +485,18 @@ def mask_quality(seq: Sequence, masks, track_arrays, every: int = 10) -> dict:
     return {k: float(np.nanmean(v)) if v else None for k, v in vals.items()}
 
 
-#: The tracker's re-initialisation threshold on D (mm^2) for this footage: the cylinder model
-#: on a real body's hull leaves D at 1,400-1,600 in every frame (against ~300 on renders), so the
-#: default 600 re-initialised every third frame.
-REAL_LOST_DISTANCE = 3000.0
+#: This footage's settings, now the library's for several passes (``hybridtrack.passes``, which
+#: ``hybridtrack track --passes`` uses): the re-initialisation threshold on D (mm^2), the worst
+#: view's weight in the final refinement, and the silhouette clean-up tuned on 1,920-px frames.
+from hybridtrack.passes import FOOTAGE_FINAL_BALANCE as REAL_FINAL_BALANCE  # noqa: E402
+from hybridtrack.passes import FOOTAGE_LOST_DISTANCE as REAL_LOST_DISTANCE  # noqa: E402
 
-#: The worst view's weight when the smoothed track is refined to the masks again
-#: (``MaskRefineConfig.after_smoother_balance``) on this take: with seed 0 pass 3 reached every camera
-#: >= 0.7 on 97-100 % of the frames for three shifts of cam03 with it, 72-96 % with the library's 0 (the
-#: views' mean); seeds 1 and 2 29-36 % (README, "Stable across runs"). Not the library's default: on
-#: renders with ground truth the mean is better.
-REAL_FINAL_BALANCE = 0.5
 
-#: Silhouette clean-up for 1088 x 1920 footage: a closing of 9 px and holes up to 3,000 px filled
-#: (the defaults, 3 px and 300 px, are sized for 640 x 480 renders); at ``scale`` of that
-#: resolution (the development loop's), the same sizes in the scene.
 def _real_silhouettes(scale: float = 1.0):
-    from hybridtrack.silhouettes import SilhouetteConfig
+    """The clean-up of 1,920-px frames at ``scale`` of that resolution (``hybridtrack.passes.footage_silhouettes``)."""
+    from hybridtrack.passes import footage_silhouettes
 
-    return SilhouetteConfig(close_px=max(1, int(round(9 * scale))), max_hole_area_px=int(round(3000 * scale ** 2)))
+    return footage_silhouettes(1920 * scale)
 
 
 def _mean_iou(per_frame: dict) -> float:

@@ -53,7 +53,8 @@ def check_frames(start: int, stop: int | None, n_frames: int) -> tuple[int, int]
 def track_sequence(sequence, model, out, method="hybrid", particles=None, threads=0, seed=0, start=0, stop=None,
                    body=None, init_from_ground_truth=False, overlays=None, plots=False, progress=False,
                    config=None, resume=False, overwrite=False, export=(), post_filter=None, background="auto",
-                   videos=False, echo=None, body_model=None, occluders="auto", calibration_fix="off") -> dict:
+                   videos=False, echo=None, body_model=None, occluders="auto", calibration_fix="off",
+                   passes="1") -> dict:
     """Track a sequence folder and write ``out``; returns the summary (also in summary.json).
 
     An ``out`` that holds a run is refused unless ``resume`` (continue it after its last
@@ -87,7 +88,17 @@ def track_sequence(sequence, model, out, method="hybrid", particles=None, thread
     stands out, shifts its principal point for the whole run (``echo`` gets which and why; the
     summary's ``"calibration_fix"``; a :class:`~hybridtrack.sequence.Sequence` passed in has its
     ``rig`` replaced); a rig that agrees is used as it is (the same object).
-    ``"off"`` (the library's default; ``hybridtrack track``'s is ``auto``) skips the check."""
+    ``"off"`` (the library's default; ``hybridtrack track``'s is ``auto``) skips the check.
+
+    ``passes``: ``"1"`` (the library's default), ``"2"``, ``"3"`` or ``"auto"`` (``hybridtrack
+    track``'s default: 3 where the background is estimated from the take, 1 with a plate or the
+    sequence's own masks, so studio takes run as before). With more than one
+    (:mod:`hybridtrack.passes`): the footage settings (the clean-up scaled with the frames' height,
+    ``lost_distance`` 3000, 300 contour points, the worst view weighted 0.5 in the final
+    refinement), and each later pass estimates the background again with the previous track's
+    model left out, the body estimated from the hull (pass 2) and refitted to the masks; only the
+    last pass is written. ``echo`` gets a message per pass; the summary's ``"passes"`` records
+    each pass's mean IoU."""
     from .calibration_check import CALIBRATION_FIX_MODES, check_frames as fix_frames, front_end_fix
     from .evaluate import plot_joint_angles
     from .export import FORMATS, export_run
@@ -103,6 +114,14 @@ def track_sequence(sequence, model, out, method="hybrid", particles=None, thread
         raise InputDataError(f"calibration_fix must be one of {', '.join(CALIBRATION_FIX_MODES)}, got {calibration_fix!r}")
     seq = sequence if hasattr(sequence, "read_frame") else Sequence.open(sequence)
     check_frames(start, stop, seq.n_frames)
+    from .passes import footage_config, frame_height, resolve_passes
+
+    estimated = not getattr(seq, "has_masks", False) and (
+        background == "estimate" or (background == "auto" and not getattr(seq, "has_background", True)))
+    n_passes = resolve_passes(passes, estimated)
+    if n_passes > 1 and not estimated:
+        raise InputDataError(f"passes={passes}: more passes re-estimate the background from the take; this run "
+                             "has a plate or its own masks (use passes 1 or auto)")
     prior = model if hasattr(model, "assign") else load_prior(model)
     fe = fix = None
     if calibration_fix == "auto":
@@ -139,6 +158,11 @@ def track_sequence(sequence, model, out, method="hybrid", particles=None, thread
     # is used at this one (FilterConfig.fps; hybridtrack.rate).
     rate = {} if (config is not None and config.filter.fps is not None) or getattr(seq, "fps_source", "default") == "default" \
         else {"fps": float(seq.fps)}
+    if n_passes > 1:
+        from .tracker import TrackerConfig
+
+        # The footage settings go with the passes (hybridtrack.passes): the clean-up scaled with the frames' height.
+        config = footage_config(config or TrackerConfig(), frame_height(seq))
     tracker = make_tracker(prior, method, particles, threads, seed, body, config=config, body_model=body_model, **rate)
     # The front end first: a take too short for its own background is refused before anything
     # is written.
@@ -165,6 +189,16 @@ def track_sequence(sequence, model, out, method="hybrid", particles=None, thread
         "init_from_ground_truth": bool(init_from_ground_truth), "out_mode": mode,
         "calibration_fix": {"mode": calibration_fix, **({} if fix is None else fix.to_dict())},
     }
+    records = []
+    if n_passes > 1:
+        from .passes import earlier_passes
+
+        if echo is not None:
+            echo(f"{n_passes} passes (the background estimated from the take): each later pass estimates it again "
+                 "with the previous track's model left out")
+        fe, tracker, records = earlier_passes(seq, fe, tracker, n_passes, first, end, echo=echo,
+                                              threads=tracker.config.threads)
+        run_info["passes"] = {"mode": str(passes), "passes": n_passes, "body": tracker.body.to_dict()}
     result, summary = track(seq, tracker, out_dir=out, start=start, stop=stop,
                             init_from_ground_truth=init_from_ground_truth, progress=progress,
                             resume=mode == "resume", run_info=run_info, post_filter=post_filter, front_end=fe)
@@ -179,6 +213,17 @@ def track_sequence(sequence, model, out, method="hybrid", particles=None, thread
     if arrays is not None and not seq.has_masks:
         per_frame = model_mask_iou(arrays, seq.rig, fe.masks, tracker.body)
         summary["model_iou"] = {"max_height_px": fe.masks.max_height, "summary": iou_summary(per_frame), "per_frame": per_frame}
+        if n_passes > 1:
+            from .passes import _all_at_least, _mean
+
+            last = {"pass": n_passes, "mean_iou": _mean(per_frame), "all_cameras_at_least_0.7": _all_at_least(per_frame),
+                    "reinitialisations": summary.get("reinitialisations"), "written": True}
+            summary["passes"] = {**run_info["passes"], "per_pass": records + [last]}
+            if echo is not None:
+                echo(f"pass {n_passes} of {n_passes} (written): mean IoU {last['mean_iou']:.3f}, every camera >= 0.7 "
+                     f"on {100 * last['all_cameras_at_least_0.7']:.0f} % of the frames")
+    if n_passes == 1 and str(passes) != "1":
+        summary["passes"] = {"mode": str(passes), "passes": 1}
     if estimate is not None:
         summary["body_estimate"] = estimate.to_dict()
     (Path(out) / "summary.json").write_text(json.dumps(summary, indent=2))

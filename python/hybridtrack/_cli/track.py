@@ -92,6 +92,13 @@ def add_parser(sub):
                         "its principal point moved), track with that camera's principal point shifted; a message "
                         "says which camera, by how much and why, and summary.json records it. A rig that agrees is "
                         "used as it is. 'off': the calibration file as it is")
+    p.add_argument("--passes", choices=("auto", "1", "2", "3"), default="auto",
+                   help="'auto' (default): 3 passes where the background is estimated from the take (no "
+                        "background/ folder), 1 with a plate. Each later pass estimates the background again with the "
+                        "previous track's model left out of the vote, the body from the hull and refitted to the "
+                        "masks, and tracks again; with more than one, the real-footage settings (silhouette clean-up "
+                        "scaled with the frames' height, lost distance 3000 mm^2, 300 contour points). Only the last "
+                        "pass is written; summary.json records each pass's mean IoU")
     p.add_argument("--videos", action="store_true", help="write OUT/overlay_<camera>.mp4: the model and the mask outline")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--profile", action="store_true",
@@ -120,6 +127,7 @@ def run(args) -> int:
                              mask_choice=MaskChoiceConfig(**({} if args.mask_choice is None else {"mode": args.mask_choice}))),
         post_filter=post_filter,
         body_model=args.body_model, occluders=args.occluders, calibration_fix=args.calibration_fix,
+        passes=args.passes,
     )
     if "body_estimate" in summary:
         print(summary["body_estimate"]["message"])
