@@ -130,7 +130,8 @@ def run(args) -> int:
         passes=args.passes,
     )
     if "body_estimate" in summary:
-        print(summary["body_estimate"]["message"])
+        passes = summary.get("passes", {}).get("passes", 1)
+        print(("pass 1's body: " if passes > 1 else "") + summary["body_estimate"]["message"])
     t = summary.get("timing", {})
     resumed = f" (resumed at frame {summary['resumed_at_frame']})" if "resumed_at_frame" in summary else ""
     print(f"tracked {summary['frames_done']} frames with {args.method}{resumed}: "
