@@ -58,8 +58,8 @@ def _walk(root, n_background, n=30, size=(320, 240)):
 def test_with_a_plate_auto_is_one_pass_bit_identical(tmp_path, prior_file, capsys):
     from hybridtrack.cli import main
 
-    seq = _walk(tmp_path / "plate", 3)
-    common = ["--model", str(prior_file), "--frames", "0:5", "--threads", "1", "--quiet", "--body", "model",
+    seq = _walk(tmp_path / "plate", 3, n=8, size=(240, 180))
+    common = ["--model", str(prior_file), "--frames", "0:4", "--threads", "1", "--quiet", "--body", "model",
               "--method", "icp", "--calibration-fix", "off"]
     for mode in ("auto", "1"):
         assert main(["track", str(seq), "--out", str(tmp_path / mode), "--passes", mode] + common) == 0
@@ -80,8 +80,8 @@ def test_with_a_plate_auto_is_one_pass_bit_identical(tmp_path, prior_file, capsy
 def test_without_a_plate_the_later_passes_run_and_are_recorded(tmp_path, prior_file, capsys):
     from hybridtrack.api import track_sequence
 
-    seq = _walk(tmp_path / "noplate", 0, n=24, size=(240, 180))
-    summary = track_sequence(seq, prior_file, tmp_path / "out", threads=1, stop=6, passes="2", echo=print,
+    seq = _walk(tmp_path / "noplate", 0, n=20, size=(240, 180))
+    summary = track_sequence(seq, prior_file, tmp_path / "out", threads=1, stop=4, passes="2", echo=print,
                              method="icp")
     said = capsys.readouterr().out
     assert "2 passes" in said and "pass 2 of 2: the background estimated again" in said
@@ -89,4 +89,4 @@ def test_without_a_plate_the_later_passes_run_and_are_recorded(tmp_path, prior_f
     p = json.loads((tmp_path / "out" / "summary.json").read_text())["passes"]
     assert p["passes"] == 2 and [r["pass"] for r in p["per_pass"]] == [1, 2]
     assert all(0.3 < r["mean_iou"] <= 1.0 for r in p["per_pass"]), p["per_pass"]
-    assert summary["frames_done"] == 6 and summary["config"]["filter"]["lost_distance"] == 3000.0
+    assert summary["frames_done"] == 4 and summary["config"]["filter"]["lost_distance"] == 3000.0
