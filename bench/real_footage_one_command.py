@@ -22,14 +22,11 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "python"))
 
-
-def _all_at_least(per_frame: dict, t: float = 0.7) -> float:
-    v = np.array([[np.nan if x is None else x for x in vals] for vals in per_frame.values()], dtype=float)
-    return float(np.mean(np.all(np.nan_to_num(v, nan=0.0) >= t, axis=0)))
+from hybridtrack.passes import all_cameras_at_least, mean_iou  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -61,8 +58,8 @@ def main(argv=None) -> int:
         s = json.loads(summary_path.read_text())
         per_frame = s["model_iou"]["per_frame"]
         rows[seed] = {"per_camera": {k: v["mean"] for k, v in s["model_iou"]["summary"].items()},
-                      "mean_iou": float(np.nanmean([x for v in per_frame.values() for x in v if x is not None])),
-                      "all_cameras_at_least_0.7": _all_at_least(per_frame),
+                      "mean_iou": mean_iou(per_frame),
+                      "all_cameras_at_least_0.7": all_cameras_at_least(per_frame),
                       "reinitialisations": s.get("reinitialisations"), "passes": s.get("passes"),
                       "calibration_fix": {k: s["calibration_fix"].get(k) for k in ("applied", "camera", "shift_px", "message")},
                       "frames": s.get("frames_done"), "wall_seconds": wall}

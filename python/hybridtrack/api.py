@@ -214,9 +214,9 @@ def track_sequence(sequence, model, out, method="hybrid", particles=None, thread
         per_frame = model_mask_iou(arrays, seq.rig, fe.masks, tracker.body)
         summary["model_iou"] = {"max_height_px": fe.masks.max_height, "summary": iou_summary(per_frame), "per_frame": per_frame}
         if n_passes > 1:
-            from .passes import _all_at_least, _mean
+            from .passes import all_cameras_at_least, mean_iou
 
-            last = {"pass": n_passes, "mean_iou": _mean(per_frame), "all_cameras_at_least_0.7": _all_at_least(per_frame),
+            last = {"pass": n_passes, "mean_iou": mean_iou(per_frame), "all_cameras_at_least_0.7": all_cameras_at_least(per_frame),
                     "reinitialisations": summary.get("reinitialisations"), "written": True}
             summary["passes"] = {**run_info["passes"], "per_pass": records + [last]}
             if echo is not None:

@@ -126,12 +126,12 @@ class _Items(list):
     fps = 60.0
 
 
-def _mean(per_frame: dict) -> float | None:
+def mean_iou(per_frame: dict) -> float | None:
     v = [x for vals in per_frame.values() for x in vals if x is not None]
     return float(np.mean(v)) if v else None
 
 
-def _all_at_least(per_frame: dict, threshold: float = 0.7) -> float | None:
+def all_cameras_at_least(per_frame: dict, threshold: float = 0.7) -> float | None:
     v = np.array([[np.nan if x is None else x for x in vals] for vals in per_frame.values()], dtype=float)
     return float(np.mean(np.all(np.nan_to_num(v, nan=0.0) >= threshold, axis=0))) if v.size else None
 
@@ -203,7 +203,7 @@ def earlier_passes(sequence, fe, tracker, n_passes: int, start: int, end: int, e
                 return fe, tracker_with(body, refine=True), records
             arrays, summary = run(items, tracker_with(body, refine=True), fe)
         ious = model_mask_iou(arrays, sequence.rig, fe.masks, body)
-        rec = {"pass": k, "mean_iou": _mean(ious), "all_cameras_at_least_0.7": _all_at_least(ious),
+        rec = {"pass": k, "mean_iou": mean_iou(ious), "all_cameras_at_least_0.7": all_cameras_at_least(ious),
                "reinitialisations": int(np.asarray(arrays["reinitialised"]).sum()) - 1,
                "seconds": time.perf_counter() - t0}
         records.append(rec)
@@ -212,5 +212,5 @@ def earlier_passes(sequence, fe, tracker, n_passes: int, start: int, end: int, e
     raise InputDataError(f"passes: {n_passes} is below 2")
 
 
-__all__ = ["PASSES_MODES", "resolve_passes", "footage_config", "footage_silhouettes", "front_end_with", "mask_sets",
+__all__ = ["PASSES_MODES", "all_cameras_at_least", "mean_iou", "resolve_passes", "footage_config", "footage_silhouettes", "front_end_with", "mask_sets",
            "earlier_passes", "FOOTAGE_LOST_DISTANCE", "FOOTAGE_FINAL_BALANCE", "FOOTAGE_CONTOUR_POINTS"]
